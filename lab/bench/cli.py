@@ -1,0 +1,48 @@
+"""`lab bench env|search|ui`: performance benchmarks that print (and optionally write) JSON."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+# Each module defines `add_arguments(parser)` and `run(args) -> dict`.
+_BENCHES = {
+    "env": "lab.bench.env",
+    "search": "lab.bench.search",
+    "ui": "lab.bench.ui",
+}
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="performance benchmarks (JSON out)")
+    bsub = p.add_subparsers(dest="bench", required=True)
+    for name, module in _BENCHES.items():
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if e.name and e.name.startswith("lab"):
+                continue
+            raise
+        bp = bsub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0])
+        bp.add_argument("--json", dest="json_path", default=None, help="also write the JSON here")
+        mod.add_arguments(bp)
+        bp.set_defaults(func=_runner(mod))
+
+
+def _runner(mod):
+    def run(args: argparse.Namespace) -> int:
+        result = mod.run(args)
+        text = json.dumps(result, indent=2)
+        print(text)
+        if args.json_path:
+            with open(args.json_path, "w") as f:
+                f.write(text + "\n")
+        return 0
+
+    return run
+
+
+if __name__ == "__main__":
+    sys.exit(0)

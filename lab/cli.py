@@ -1,0 +1,53 @@
+"""The `lab` command: subcommands are registered by the packages that own them."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# (subcommand, module that defines `add_parser(subparsers)`); imported lazily so that
+# `lab scenes list` does not pay for JAX.
+_COMMANDS = [
+    ("scenes", "lab.scenes.cli"),
+    ("eval", "lab.evaluation.cli"),
+    ("train", "lab.nts.cli"),
+    ("serve", "lab.server.cli"),
+    ("bench", "lab.bench.cli"),
+]
+
+
+class CLIError(Exception):
+    """A user-facing error: printed as one line, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="lab", description="NTS Lab: MCTS-based RL for active SLAM.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, module in _COMMANDS:
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if e.name and e.name.startswith("lab"):
+                continue  # that part of the lab is not built yet
+            raise
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from lab.scenes import SceneError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (CLIError, SceneError, FileNotFoundError, ValueError) as e:
+        print(f"lab {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
