@@ -1,0 +1,120 @@
+"""lab.agent: generic MuZero on mctx, dm-haiku and optax (no simulator imports).
+
+Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree nodes):
+
+  Types (`lab.agent.types`)
+    ModelConfig(num_actions, backbone="mlp"|"resnet"|"efficientzero", latent_dim, hidden_sizes,
+                channels, repr_blocks, dyn_blocks, pred_blocks, ..., value_support,
+                reward_support, discount)
+    SearchConfig(policy="muzero"|"gumbel", num_simulations, max_depth, dirichlet_fraction,
+                 dirichlet_alpha, pb_c_init, pb_c_base, max_num_considered_actions, gumbel_scale)
+    TrainConfig(unroll_steps, td_steps, batch_size, learning_rate, ..., replay_ratio,
+                num_envs, max_env_steps, eval_every, eval_episodes, solve_score, seed)
+    TrainState(params, opt_state, step); Batch (see its docstring: obs, actions [B,K],
+    rewards [B,K], values [B,K+1], policies [B,K+1,A], step_mask, state_mask [B,K+1],
+    legal [B,K+1,A], extras {name: [B,K+1,...]}, weights [B], index [B,2]);
+    PlanOutput(action [B], weights [B,A], value [B], tree); Unrolled(hidden [B,K+1,...],
+    policy_logits [B,K+1,A], value_logits [B,K+1,V], reward_logits [B,K,R], extras);
+    Episode; Checkpoint(params, opt_state, config, counters); CheckpointError; AgentError.
+
+  Model
+    model = MuZeroModel(ModelConfig(...), SearchConfig(...), representation=None,
+                        prediction=None, dynamics=None, heads={"name": factory})
+      (factories are zero-arg callables returning haiku modules; see lab.agent.networks)
+    params = model.init(rng, obs_batch)            # obs: pytree, leaves [B, ...]
+    model.initial_inference(params, obs) / model.recurrent_inference(params, hidden, action)
+    model.plan(params, rng, obs, invalid_actions=None, *, temperature=1.0,
+               dirichlet_fraction=None, search=None) -> PlanOutput    # jitted
+    model.unroll(params, batch) -> Unrolled;  model.apply_head(params, name, hidden)
+    model.value(params, obs) -> [B]                 # jitted
+  Trees:   tree_view(tree, batch_index=0) -> TreeView;
+           decode_node(model, params, tree, node, head_name, batch_index=0)
+  Supports: h_transform, h_inverse, two_hot, from_two_hot, scalar_to_support, logits_to_scalar
+  Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
+           muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
+           weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch)
+  Learner: make_optimizer(cfg); Learner(model, cfg, loss_fn=None); learner.init(rng, obs)
+           -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted
+  Replay:  ReplayBuffer(num_actions, unroll_steps, td_steps, discount, capacity, alpha, beta,
+           seed).add(Episode) / .sample(B, value_fn=None, reanalyse_fraction=0.0) -> Batch /
+           .update_priorities(batch.index, priorities); n_step_targets; importance_weights
+  Acting:  Actor(model, vector_env, seed, obs_fn, targets_fn, mask_fn).step(params, rng,
+           temperature) -> [Episode]; evaluate(model, params, env_fn, episodes, ...) -> returns;
+           make_vector_env(env_fn, n)
+  Loop:    fit(model, env_fn, TrainConfig, loss_fn=None, obs_fn=None, targets_fn=None,
+               mask_fn=None, control=None, on_metrics=None, on_params=None, out_dir=None,
+               resume=None, progress=True) -> FitResult
+           TrainControl(): pause(), resume(), stop(), paused, stopped, wait_if_paused(),
+           status() -> dict
+  Checkpoints: save_checkpoint(path, params, opt_state, config, counters);
+           load_checkpoint(path, params_template=None, opt_state_template=None) -> Checkpoint
+
+A custom loss with an extra head and extra per-step targets (targets_fn(info) returned
+{"pose_target": [3]}; the batch carries it as extras["pose_target"] [B, K+1, 3]):
+
+    model = MuZeroModel(cfg, heads={"pose": lambda: hk.nets.MLP([64, 3], name="pose")})
+    def loss_fn(params, batch):
+        un = model.unroll(params, batch)
+        terms = muzero_loss_terms(model, un, batch, train_cfg)
+        err = jnp.sum((un.extras["pose"] - batch.extras["pose_target"]) ** 2, -1)  # [B, K+1]
+        pose = jnp.sum(err * batch.state_mask, 1) / jnp.sum(batch.state_mask, 1)
+        loss = weighted_mean(terms.total + 0.5 * pose, batch)
+        loss += train_cfg.weight_decay * l2_penalty(params)
+        return loss, {"pose_loss": jnp.mean(pose), "priorities": terms.priorities}
+    fit(model, env_fn, train_cfg, loss_fn=loss_fn, targets_fn=..., obs_fn=..., mask_fn=...)
+"""
+
+from lab.agent.actor import Actor, evaluate, make_vector_env, split_info
+from lab.agent.checkpoint import FORMAT_VERSION, load_checkpoint, save_checkpoint
+from lab.agent.control import TrainControl
+from lab.agent.fit import FitResult, fit
+from lab.agent.learner import Learner, make_optimizer
+from lab.agent.loss import (
+    LossTerms,
+    l2_penalty,
+    make_muzero_loss,
+    muzero_loss,
+    muzero_loss_terms,
+    weighted_mean,
+)
+from lab.agent.model import Inference, MuZeroModel, scale_gradient
+from lab.agent.networks import min_max_scale
+from lab.agent.search import run_search
+from lab.agent.replay import ReplayBuffer, importance_weights, n_step_targets
+from lab.agent.support import (
+    from_two_hot,
+    h_inverse,
+    h_transform,
+    logits_to_scalar,
+    scalar_to_support,
+    two_hot,
+)
+from lab.agent.tree import TreeView, decode_node, node_embedding, tree_view
+from lab.agent.types import (
+    AgentError,
+    Batch,
+    Checkpoint,
+    CheckpointError,
+    Episode,
+    LossFn,
+    ModelConfig,
+    PlanOutput,
+    SearchConfig,
+    TrainConfig,
+    TrainState,
+    Unrolled,
+    config_from_dict,
+    config_to_dict,
+)
+
+__all__ = [
+    "FORMAT_VERSION", "Actor", "AgentError", "Batch", "Checkpoint", "CheckpointError",
+    "Episode", "FitResult", "Inference", "Learner", "LossFn", "LossTerms", "ModelConfig",
+    "MuZeroModel", "PlanOutput", "ReplayBuffer", "SearchConfig", "TrainConfig", "TrainControl",
+    "TrainState", "TreeView", "Unrolled", "config_from_dict", "config_to_dict", "decode_node",
+    "evaluate", "fit", "from_two_hot", "h_inverse", "h_transform", "importance_weights",
+    "l2_penalty", "load_checkpoint", "logits_to_scalar", "make_muzero_loss", "make_optimizer",
+    "make_vector_env", "min_max_scale", "muzero_loss", "muzero_loss_terms", "n_step_targets",
+    "node_embedding", "run_search", "save_checkpoint", "scalar_to_support", "scale_gradient", "split_info",
+    "tree_view", "two_hot", "weighted_mean",
+]

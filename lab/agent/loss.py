@@ -1,0 +1,92 @@
+"""The MuZero loss, split into reusable parts so a custom loss adds terms without copying.
+
+    un = model.unroll(params, batch)                 # Unrolled, [B, K+1, ...]
+    terms = muzero_loss_terms(model, un, batch, cfg)  # per-sample [B] terms
+    loss = weighted_mean(terms.total, batch) + cfg.weight_decay * l2_penalty(params)
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from lab.agent import support
+from lab.agent.types import Batch, LossFn, Params, TrainConfig, Unrolled
+
+
+class LossTerms(NamedTuple):
+    """Per-sample [B] cross-entropies (already step-scaled), their weighted sum, and the
+    predicted values [B, K+1] (raw scalars) and priorities |v_0 - z_0| [B]."""
+
+    value: Any
+    reward: Any
+    policy: Any
+    total: Any
+    value_pred: Any
+    priorities: Any
+
+
+def cross_entropy(target_probs: jax.Array, logits: jax.Array) -> jax.Array:
+    """[..., C], [..., C] -> [...]."""
+    return -jnp.sum(target_probs * jax.nn.log_softmax(logits, axis=-1), axis=-1)
+
+
+def step_scale(k1: int) -> jax.Array:
+    """[K+1]: 1 for the initial step, 1/K for each unrolled step (MuZero's gradient scale)."""
+    k = max(k1 - 1, 1)
+    return jnp.concatenate([jnp.ones(1), jnp.full((k1 - 1,), 1.0 / k)])
+
+
+def muzero_loss_terms(model: Any, un: Unrolled, batch: Batch, cfg: TrainConfig) -> LossTerms:
+    mc = model.config
+    k1 = un.value_logits.shape[1]
+    scale = step_scale(k1)  # [K+1]
+    value_t = support.scalar_to_support(jnp.asarray(batch.values, jnp.float32), mc.value_support)
+    reward_t = support.scalar_to_support(jnp.asarray(batch.rewards, jnp.float32),
+                                         mc.reward_support)
+    v = cross_entropy(jax.lax.stop_gradient(value_t), un.value_logits)  # [B, K+1]
+    r = cross_entropy(jax.lax.stop_gradient(reward_t), un.reward_logits)  # [B, K]
+    logits = jnp.where(batch.legal, un.policy_logits, -1e9)  # invalid actions never predicted
+    p = cross_entropy(batch.policies, logits) * batch.step_mask  # [B, K+1]
+    v = jnp.sum(v * scale, axis=1)
+    r = jnp.sum(r * scale[1:], axis=1)
+    p = jnp.sum(p * scale, axis=1)
+    total = cfg.value_weight * v + cfg.reward_weight * r + cfg.policy_weight * p
+    value_pred = support.logits_to_scalar(un.value_logits, mc.value_support)  # [B, K+1]
+    priorities = jnp.abs(value_pred[:, 0] - batch.values[:, 0])
+    return LossTerms(v, r, p, total, jax.lax.stop_gradient(value_pred),
+                     jax.lax.stop_gradient(priorities))
+
+
+def l2_penalty(params: Params) -> jax.Array:
+    """Sum of squares of every weight (biases and norm offsets included, as in muax)."""
+    return sum(jnp.sum(jnp.square(x)) for x in jax.tree_util.tree_leaves(params))
+
+
+def weighted_mean(per_sample: jax.Array, batch: Batch) -> jax.Array:
+    """Importance-weighted batch mean of a per-sample [B] loss."""
+    return jnp.mean(jnp.asarray(batch.weights, jnp.float32) * per_sample)
+
+
+def muzero_loss(model: Any, params: Params, batch: Batch, cfg: TrainConfig):
+    """(loss, aux): aux has scalar metrics and "priorities" [B] for the replay."""
+    un = model.unroll(params, batch)
+    terms = muzero_loss_terms(model, un, batch, cfg)
+    l2 = l2_penalty(params)
+    loss = weighted_mean(terms.total, batch) + cfg.weight_decay * l2
+    aux = {
+        "loss": loss,
+        "value_loss": jnp.mean(terms.value),
+        "reward_loss": jnp.mean(terms.reward),
+        "policy_loss": jnp.mean(terms.policy),
+        "l2": l2,
+        "priorities": terms.priorities,
+    }
+    return loss, aux
+
+
+def make_muzero_loss(model: Any, cfg: TrainConfig) -> LossFn:
+    """The default `loss_fn(params, batch) -> (loss, aux)`."""
+    return lambda params, batch: muzero_loss(model, params, batch, cfg)

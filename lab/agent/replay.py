@@ -1,0 +1,213 @@
+"""Prioritised replay of K-step windows with n-step value targets.
+
+An episode of T decisions has T+1 observations and `values[T]` = the bootstrap value of the
+final observation (0 after a termination, the model's value after a time-limit truncation).
+The n-step target at position j (0 <= j, any j past the end included) is
+
+    z_j = sum_{i < m} discount^i r_{j+i} + discount^m values[j+m],   m = min(n, T - j)_+,
+
+so positions past the end are absorbing: reward 0, target values[T].
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+from typing import Any, Callable
+
+import jax
+import numpy as np
+
+from lab.agent.types import AgentError, Batch, Episode
+
+PRIORITY_EPS = 1e-6
+
+
+def n_step_returns(rewards: np.ndarray, discount: float, n: int, horizon: int):
+    """Partial n-step sums, bootstrap indices and discounts for positions 0..horizon-1.
+
+    rewards [T]; returns (ret [H], boot [H] int index into values (<= T), disc [H]).
+    """
+    t = len(rewards)
+    j = np.arange(horizon)
+    m = np.clip(t - j, 0, n)  # [H]
+    ret = np.zeros(horizon, np.float64)
+    for i in range(n):
+        idx = np.minimum(j + i, max(t - 1, 0))
+        ret += np.where(i < m, discount**i * (rewards[idx] if t else 0.0), 0.0)
+    boot = np.minimum(j + m, t)
+    return ret, boot, discount ** m.astype(np.float64)
+
+
+def n_step_targets(rewards: np.ndarray, values: np.ndarray, discount: float, n: int,
+                   horizon: int | None = None) -> np.ndarray:
+    """z [H] (default H = T+1) from rewards [T] and values [T+1]."""
+    horizon = len(rewards) + 1 if horizon is None else horizon
+    ret, boot, disc = n_step_returns(np.asarray(rewards, np.float64), discount, n, horizon)
+    return (ret + disc * np.asarray(values, np.float64)[boot]).astype(np.float32)
+
+
+def importance_weights(probs: np.ndarray, total: int, beta: float) -> np.ndarray:
+    """(N * P(i))^-beta normalised by the batch maximum; probs [B] -> [B]."""
+    w = (total * np.asarray(probs, np.float64)) ** (-beta)
+    return (w / w.max()).astype(np.float32)
+
+
+def _edge_pad(x: np.ndarray, length: int) -> np.ndarray:
+    """Repeat the last row of x [L, ...] up to [length, ...]."""
+    if len(x) >= length:
+        return x[:length]
+    return np.concatenate([x, np.repeat(x[-1:], length - len(x), axis=0)], axis=0)
+
+
+@dataclasses.dataclass
+class _Stored:
+    episode: Episode
+    actions: np.ndarray  # [T+K] padded with random actions
+    rewards: np.ndarray  # [T+K]
+    ret: np.ndarray  # [T+K+1] partial n-step sums
+    boot: np.ndarray  # [T+K+1] bootstrap index into values
+    disc: np.ndarray  # [T+K+1]
+    policies: np.ndarray  # [T+K+1, A]
+    legal: np.ndarray  # [T+K+1, A]
+    extras: dict  # name -> [T+K+1, ...]
+    priorities: np.ndarray  # [T] per window start
+
+    def targets(self, start: int, k1: int, values: np.ndarray | None = None) -> np.ndarray:
+        v = self.episode.values if values is None else values
+        s = slice(start, start + k1)
+        return (self.ret[s] + self.disc[s] * v[self.boot[s]]).astype(np.float32)
+
+
+class ReplayBuffer:
+    """Episodes in, fixed-shape prioritised `Batch`es out (no recompiles downstream).
+
+    Windows start anywhere in [0, T), episodes shorter than K included. Capacity is in steps;
+    the oldest episodes go first. Priorities are (|v - z| + eps)^alpha per window start.
+    """
+
+    def __init__(self, num_actions: int, unroll_steps: int, td_steps: int, discount: float,
+                 capacity: int = 100_000, alpha: float = 1.0, beta: float = 1.0, seed: int = 0):
+        self.num_actions = num_actions
+        self.k = unroll_steps
+        self.n = td_steps
+        self.discount = discount
+        self.capacity = capacity
+        self.alpha = alpha
+        self.beta = beta
+        self._rng = np.random.default_rng(seed)
+        self._store: collections.OrderedDict[int, _Stored] = collections.OrderedDict()
+        self._next_id = 0
+        self.num_steps = 0
+
+    def __len__(self) -> int:
+        return self.num_steps
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self._store)
+
+    def add(self, ep: Episode) -> int:
+        """Store an episode; returns its id."""
+        t, k, a = ep.length, self.k, self.num_actions
+        if t < 1:
+            raise AgentError("an episode needs at least one decision")
+        if ep.values.shape != (t + 1,) or ep.policies.shape != (t, a):
+            raise AgentError(f"episode arrays mismatch: T={t}, values {ep.values.shape}, "
+                             f"policies {ep.policies.shape}, expected [T+1] and [T, {a}]")
+        if ep.terminated:
+            ep.values = ep.values.copy()
+            ep.values[t] = 0.0
+        pad_actions = self._rng.integers(0, a, size=k)
+        ret, boot, disc = n_step_returns(ep.rewards.astype(np.float64), self.discount, self.n,
+                                         t + k + 1)
+        uniform = np.full((k + 1, a), 1.0 / a, np.float32)
+        legal = ep.legal if ep.legal is not None else np.ones((t, a), bool)
+        extras = {name: _edge_pad(np.asarray(x), t + k + 1) for name, x in ep.extras.items()}
+        z = ret[:t] + disc[:t] * ep.values[boot[:t]]
+        prio = (np.abs(ep.values[:t] - z) + PRIORITY_EPS) ** self.alpha
+        stored = _Stored(
+            episode=ep,
+            actions=np.concatenate([ep.actions.astype(np.int32), pad_actions.astype(np.int32)]),
+            rewards=np.concatenate([ep.rewards.astype(np.float32), np.zeros(k, np.float32)]),
+            ret=ret, boot=boot, disc=disc,
+            policies=np.concatenate([ep.policies.astype(np.float32), uniform]),
+            legal=np.concatenate([legal.astype(bool), np.ones((k + 1, a), bool)]),
+            extras=extras, priorities=prio.astype(np.float64))
+        uid = self._next_id
+        self._next_id += 1
+        self._store[uid] = stored
+        self.num_steps += t
+        while self.num_steps > self.capacity and len(self._store) > 1:
+            _, old = self._store.popitem(last=False)
+            self.num_steps -= old.episode.length
+        return uid
+
+    def sample(self, batch_size: int, value_fn: Callable[[Any], Any] | None = None,
+               reanalyse_fraction: float = 0.0) -> Batch:
+        """A prioritised batch of windows.
+
+        value_fn: obs pytree [R*(K+1), ...] -> values [R*(K+1)] with recent params; when given,
+        the bootstrap values of R = round(reanalyse_fraction * B) windows are recomputed
+        (reanalysis) and also written back into the stored episodes.
+        """
+        if not self._store:
+            raise AgentError("cannot sample from an empty replay buffer")
+        uids = list(self._store)
+        prios = [self._store[u].priorities for u in uids]
+        sizes = np.array([len(p) for p in prios])
+        flat = np.concatenate(prios)
+        probs = flat / flat.sum()
+        picks = self._rng.choice(len(flat), size=batch_size, p=probs)
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        ep_idx = np.searchsorted(offsets, picks, side="right") - 1
+        starts = picks - offsets[ep_idx]
+        chosen = [self._store[uids[e]] for e in ep_idx]
+        k1 = self.k + 1
+        values = [s.targets(int(t), k1) for s, t in zip(chosen, starts)]
+        n_re = int(round(reanalyse_fraction * batch_size)) if value_fn is not None else 0
+        if n_re:
+            values[:n_re] = self._reanalyse(chosen[:n_re], starts[:n_re], value_fn)
+        obs = [jax.tree_util.tree_map(lambda x, t=int(t): x[t], s.episode.obs)
+               for s, t in zip(chosen, starts)]
+        names = sorted(chosen[0].extras)
+        return Batch(
+            obs=jax.tree_util.tree_map(lambda *xs: np.stack(xs), *obs),
+            actions=np.stack([s.actions[t:t + self.k] for s, t in zip(chosen, starts)]),
+            rewards=np.stack([s.rewards[t:t + self.k] for s, t in zip(chosen, starts)]),
+            values=np.stack(values),
+            policies=np.stack([s.policies[t:t + k1] for s, t in zip(chosen, starts)]),
+            step_mask=np.stack([(np.arange(t, t + k1) < s.episode.length).astype(np.float32)
+                                for s, t in zip(chosen, starts)]),
+            state_mask=np.stack([(np.arange(t, t + k1) <= s.episode.length).astype(np.float32)
+                                 for s, t in zip(chosen, starts)]),
+            legal=np.stack([s.legal[t:t + k1] for s, t in zip(chosen, starts)]),
+            extras={n: np.stack([s.extras[n][t:t + k1] for s, t in zip(chosen, starts)])
+                    for n in names},
+            weights=importance_weights(probs[picks], len(flat), self.beta),
+            index=np.stack([np.array(uids)[ep_idx], starts], axis=1).astype(np.int64),
+        )
+
+    def _reanalyse(self, chosen, starts, value_fn) -> list[np.ndarray]:
+        k1 = self.k + 1
+        idx = [np.minimum(s.boot[t:t + k1], s.episode.length) for s, t in zip(chosen, starts)]
+        obs = [jax.tree_util.tree_map(lambda x, i=i: x[i], s.episode.obs)
+               for s, i in zip(chosen, idx)]
+        stacked = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *obs)
+        fresh = np.asarray(value_fn(stacked), np.float64).reshape(len(chosen), k1)
+        out = []
+        for s, t, i, f in zip(chosen, starts, idx, fresh):
+            t_len = s.episode.length
+            keep = i < t_len  # the final bootstrap stays (0 after termination)
+            vals = s.episode.values.astype(np.float64)
+            vals[i[keep]] = f[keep]
+            s.episode.values = vals.astype(np.float32)
+            out.append(s.targets(int(t), k1))
+        return out
+
+    def update_priorities(self, index: np.ndarray, priorities: np.ndarray) -> None:
+        """index [B, 2] (episode id, start) from a Batch; priorities [B] = |v - z|."""
+        for (uid, t), p in zip(np.asarray(index), np.asarray(priorities, np.float64)):
+            s = self._store.get(int(uid))
+            if s is not None:
+                s.priorities[int(t)] = (abs(p) + PRIORITY_EPS) ** self.alpha

@@ -1,0 +1,265 @@
+"""Shared types of `lab.agent`: configs, train state, batches, plans and unrolls.
+
+Shapes use B = batch, K = unroll steps, A = actions, N = search nodes, V / R = value / reward
+support bins (2 * support_size + 1). Observations are pytrees (an array or a dict of arrays).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+Params = Any  # haiku params: dict[str, dict[str, Array]]
+PyTree = Any
+
+
+class CheckpointError(Exception):
+    """A checkpoint file is missing, corrupt, truncated, of another version or mismatched."""
+
+
+class AgentError(ValueError):
+    """Bad argument or configuration given to `lab.agent`."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelConfig:
+    """The network: backbone, sizes and categorical supports.
+
+    backbone: "mlp" (vector observations), "resnet" or "efficientzero" (image observations
+    [H, W, C]; "efficientzero" downsamples by 4 in the stem and uses 1x1-reduced heads).
+    """
+
+    num_actions: int
+    backbone: str = "mlp"
+    latent_dim: int = 64  # mlp: hidden-state width
+    hidden_sizes: tuple[int, ...] = (64,)  # mlp: layers of each network
+    channels: int = 32  # conv: hidden-state channels
+    repr_blocks: int = 2
+    dyn_blocks: int = 2
+    pred_blocks: int = 1
+    head_channels: int = 8  # conv: 1x1 reduction before value/policy/reward heads
+    head_hidden: int = 64
+    action_channels: int = 8  # conv: channels of the broadcast action embedding
+    image_key: str | None = None  # conv: which leaf of a dict observation is the image
+    value_support: int = 20
+    reward_support: int = 5
+    discount: float = 0.997
+
+    def __post_init__(self) -> None:
+        if self.num_actions < 1:
+            raise AgentError(f"num_actions must be >= 1, got {self.num_actions}")
+        if self.backbone not in ("mlp", "resnet", "efficientzero"):
+            raise AgentError(f"unknown backbone {self.backbone!r} (mlp, resnet, efficientzero)")
+        if not 0.0 < self.discount <= 1.0:
+            raise AgentError(f"discount must be in (0, 1], got {self.discount}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SearchConfig:
+    """mctx settings. Hashable: `plan` compiles once per distinct SearchConfig.
+
+    policy: "muzero" (PUCT + Dirichlet noise, visit-count sampling with `temperature`) or
+    "gumbel" (Gumbel MuZero; `temperature` scales the Gumbel noise, 0 = greedy).
+    """
+
+    policy: str = "muzero"
+    num_simulations: int = 30
+    max_depth: int | None = None
+    dirichlet_fraction: float = 0.25
+    dirichlet_alpha: float = 0.3
+    pb_c_init: float = 1.25
+    pb_c_base: float = 19652.0
+    max_num_considered_actions: int = 16
+    gumbel_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.policy not in ("muzero", "gumbel"):
+            raise AgentError(f"unknown search policy {self.policy!r} (muzero, gumbel)")
+        if self.num_simulations < 1:
+            raise AgentError(f"num_simulations must be >= 1, got {self.num_simulations}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Learner, replay and loop settings used by `Learner`, `ReplayBuffer` and `fit`."""
+
+    unroll_steps: int = 5  # K
+    td_steps: int = 10  # n
+    batch_size: int = 128
+    learning_rate: float = 3e-3
+    warmup_steps: int = 200
+    decay_steps: int = 20_000  # cosine decay to lr * end_lr_fraction after warm-up
+    end_lr_fraction: float = 0.1
+    max_grad_norm: float = 5.0
+    weight_decay: float = 1e-4  # L2 in the loss (AdamW's decoupled decay: adamw_decay)
+    adamw_decay: float = 0.0
+    value_weight: float = 0.25
+    reward_weight: float = 1.0
+    policy_weight: float = 1.0
+    buffer_capacity: int = 100_000  # steps
+    priority_alpha: float = 1.0
+    priority_beta: float = 1.0
+    reanalyse_fraction: float = 0.0  # share of sampled windows whose bootstrap values are recomputed
+    num_envs: int = 8
+    async_envs: bool = False
+    replay_ratio: float = 0.25  # gradient updates per environment step
+    warmup_env_steps: int = 1_000  # acting before the first update
+    max_env_steps: int = 100_000
+    temperature_schedule: tuple[tuple[float, float], ...] = ((0.0, 1.0), (0.5, 0.5), (0.75, 0.25))
+    eval_every: int = 2_000  # env steps
+    eval_episodes: int = 20
+    solve_score: float | None = None  # stop when a greedy evaluation mean reaches it
+    checkpoint_every: int = 0  # env steps; 0 = only best/last
+    log_every: int = 500  # env steps between metric records
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.unroll_steps < 1 or self.td_steps < 1 or self.batch_size < 1:
+            raise AgentError("unroll_steps, td_steps and batch_size must be >= 1")
+
+    def temperature(self, progress: float) -> float:
+        """The acting temperature at `progress` in [0, 1] of max_env_steps."""
+        t = self.temperature_schedule[0][1]
+        for start, value in self.temperature_schedule:
+            if progress >= start:
+                t = value
+        return float(t)
+
+
+def config_to_dict(model: ModelConfig, search: SearchConfig, train: TrainConfig | None = None
+                   ) -> dict:
+    """JSON-ready {"model", "search", "train"} (stored in checkpoints)."""
+    out = {"model": dataclasses.asdict(model), "search": dataclasses.asdict(search)}
+    if train is not None:
+        out["train"] = dataclasses.asdict(train)
+    return out
+
+
+def _tuplify(x: Any) -> Any:
+    return tuple(_tuplify(v) for v in x) if isinstance(x, list) else x
+
+
+def config_from_dict(d: dict) -> tuple[ModelConfig, SearchConfig, TrainConfig | None]:
+    """Inverse of `config_to_dict`; raises AgentError on unknown or missing fields."""
+    try:
+        model = ModelConfig(**{k: _tuplify(v) for k, v in d["model"].items()})
+        search = SearchConfig(**d.get("search", {}))
+        train = TrainConfig(**{k: _tuplify(v) for k, v in d["train"].items()}) if d.get(
+            "train") else None
+    except (KeyError, TypeError) as e:
+        raise AgentError(f"bad agent config: {e}") from e
+    return model, search, train
+
+
+class TrainState(NamedTuple):
+    params: Params
+    opt_state: Any
+    step: Any  # [] int32 update counter
+
+
+class Batch(NamedTuple):
+    """K-step windows sampled from replay (numpy or jax arrays).
+
+    obs:        pytree, leaves [B, ...]: observation at the window start.
+    actions:    [B, K] int32; past an episode's end a uniform-random padding action.
+    rewards:    [B, K] reward targets of the K unrolled transitions (0 past the end).
+    values:     [B, K+1] n-step value targets (0 after termination, bootstrap after truncation).
+    policies:   [B, K+1, A] policy targets (uniform past the end, masked by step_mask).
+    step_mask:  [B, K+1] 1 where a real decision was taken at that position.
+    state_mask: [B, K+1] 1 where a real observation exists (includes the final one).
+    legal:      [B, K+1, A] bool valid actions (all True when unknown or past the end).
+    extras:     dict name -> [B, K+1, ...] per-step extra targets (edge-padded; use state_mask).
+    weights:    [B] importance weights (max 1).
+    index:      [B, 2] int64 (episode id, start step) to update priorities.
+    """
+
+    obs: PyTree
+    actions: Any
+    rewards: Any
+    values: Any
+    policies: Any
+    step_mask: Any
+    state_mask: Any
+    legal: Any
+    extras: dict
+    weights: Any
+    index: Any
+
+
+class PlanOutput(NamedTuple):
+    """Result of `MuZeroModel.plan`.
+
+    action:  [B] int32 chosen action.
+    weights: [B, A] search action weights (visit distribution / improved policy).
+    value:   [B] root value of the search.
+    tree:    the `mctx.Tree` (node index = mctx node index; see `tree_view`).
+    """
+
+    action: Any
+    weights: Any
+    value: Any
+    tree: Any
+
+
+class Unrolled(NamedTuple):
+    """The model unrolled K steps along a batch's actions (`MuZeroModel.unroll`).
+
+    hidden:         [B, K+1, ...] hidden states (min-max scaled).
+    policy_logits:  [B, K+1, A]
+    value_logits:   [B, K+1, V]
+    reward_logits:  [B, K, R]
+    extras:         dict head -> [B, K+1, ...] outputs of the extra heads on `hidden`.
+    """
+
+    hidden: Any
+    policy_logits: Any
+    value_logits: Any
+    reward_logits: Any
+    extras: dict
+
+
+class Checkpoint(NamedTuple):
+    params: Params
+    opt_state: Any
+    config: dict
+    counters: dict
+
+
+@dataclasses.dataclass
+class Episode:
+    """One finished (or cut) trajectory of T decisions, as stored in replay.
+
+    obs:      pytree, leaves [T+1, ...] (the final observation included).
+    actions:  [T] int32
+    rewards:  [T] float32
+    policies: [T, A] float32 search weights
+    values:   [T+1] float32 search root values; values[T] = value of the final observation
+              if truncated, 0 if terminated.
+    legal:    [T, A] bool or None
+    extras:   dict name -> [T+1, ...]
+    terminated / truncated: how it ended.
+    """
+
+    obs: PyTree
+    actions: np.ndarray
+    rewards: np.ndarray
+    policies: np.ndarray
+    values: np.ndarray
+    legal: np.ndarray | None = None
+    extras: dict = dataclasses.field(default_factory=dict)
+    terminated: bool = False
+    truncated: bool = False
+
+    @property
+    def length(self) -> int:
+        return int(len(self.actions))
+
+    @property
+    def score(self) -> float:
+        return float(np.sum(self.rewards))
+
+
+LossFn = Callable[[Params, Batch], tuple[Any, dict]]
+"""`loss_fn(params, batch) -> (loss, aux)`; aux: scalar metrics plus optional "priorities" [B]."""

@@ -1,0 +1,122 @@
+"""Frontier-based exploration (Yamauchi 1997) over the env's goal cells.
+
+Each decision: frontier cells (free explored cells with an unknown 4-neighbour, on the robot's
+own map, after closing one-cell holes that the every-2nd-pixel point cloud leaves in far floor)
+are grouped into 8-connected regions and tiny ones dropped; the nearest region by geodesic
+distance from the robot (FMM over the planner's traversible map) is chosen, and its nearest
+point is the target. The action is the goal cell whose driven-to point (the env snaps a goal
+cell to its reachable cell nearest the cell centre) lies closest to that target. A target whose
+decision ended blocked, unreachable or stuck, or that gained no coverage, is blacklisted for
+the episode, so the agent replans instead of looping.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from lab.env.agent import Decision
+from lab.sim.fmm import BIG, fmm_distance
+from lab.sim.frontier import frontier_regions
+from lab.sim.planner import nearest_in
+
+_BLACKLIST_CELLS = 10  # 0.5 m around a failed target
+
+
+class FrontierAgent:
+    """Nearest-frontier exploration.
+
+    Args:
+      goals: G of the env's G x G goal grid.
+      min_region: frontier regions with fewer cells are ignored.
+      seed: for the fallback (no frontier left) random choice.
+    """
+
+    name = "frontier"
+
+    def __init__(self, goals: int = 10, min_region: int = 10, seed: int | None = 0):
+        self.goals = int(goals)
+        self.min_region = int(min_region)
+        self.rng = np.random.default_rng(seed)
+        self._blacklist: list[tuple[int, int]] = []
+        self._last: tuple[tuple[int, int], int, float] | None = None
+
+    def reset(self, obs: dict, info: dict, seed: int | None = None) -> None:
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        self._blacklist = []
+        self._last = None
+
+    def _learn(self, info: dict) -> None:
+        if self._last is None:
+            return
+        target, action, cov = self._last
+        failed = info.get("end_reason") in ("blocked", "unreachable", "stuck")
+        if failed or info["coverage_m2"] <= cov + 1e-9:
+            self._blacklist.append(target)
+
+    def act(self, obs: dict, info: dict) -> Decision:
+        self._learn(info)
+        G = self.goals
+        trav = np.asarray(info["traversible"], bool)
+        obstacle = np.asarray(info["map_obstacle"], bool)
+        explored = np.asarray(info["map_explored"], bool)
+        res = float(info["resolution"])
+        ox, oy = info["grid_origin"]
+        x0, y0, side = info["map_frame"]
+        x, y = float(obs["pose"][0]), float(obs["pose"][1])
+        H, W = trav.shape
+        ri = min(max(int(math.floor((y - oy) / res)), 0), H - 1)
+        ci = min(max(int(math.floor((x - ox) / res)), 0), W - 1)
+
+        closed = explored | ndimage.binary_closing(explored, structure=np.ones((3, 3), bool))
+        labels, n = frontier_regions(obstacle & closed, closed, self.min_region)
+        t = trav.copy()
+        t[ri, ci] = True
+        dist = fmm_distance(t, (ri, ci))  # [H, W] cells from the robot
+        near = ndimage.minimum_filter(dist, size=5)  # frontier cells may hug walls
+        if self._blacklist and n:
+            bl = np.zeros((H, W), bool)
+            for r, c in self._blacklist:
+                bl[max(r - _BLACKLIST_CELLS, 0):r + _BLACKLIST_CELLS + 1,
+                   max(c - _BLACKLIST_CELLS, 0):c + _BLACKLIST_CELLS + 1] = True
+            labels = np.where(bl, 0, labels)
+        target = None
+        if n:
+            ids = np.arange(1, n + 1)
+            mins = np.asarray(ndimage.minimum(near, labels, ids), np.float64)
+            pos = ndimage.minimum_position(near, labels, ids)
+            ok = np.isfinite(mins) & (mins < BIG)
+            if ok.any():
+                k = int(np.argmin(np.where(ok, mins, np.inf)))
+                target = (int(pos[k][0]), int(pos[k][1]))
+        valid = np.asarray(info["valid_goals"], bool)
+        if target is None:
+            choices = np.flatnonzero(valid) if valid.any() else np.arange(G * G)
+            action = int(self.rng.choice(choices))
+            self._last = None
+            return Decision(action=action, extras={"frontier": None})
+
+        reach = dist < BIG
+        step = side / G
+        best, action = math.inf, None
+        for a in np.flatnonzero(valid):
+            gi, gj = divmod(int(a), G)
+            cx, cy = x0 + (gj + 0.5) * step, y0 + (gi + 0.5) * step
+            r0 = int(round((y0 + gi * step - oy) / res))
+            r1 = int(round((y0 + (gi + 1) * step - oy) / res))
+            c0 = int(round((x0 + gj * step - ox) / res))
+            c1 = int(round((x0 + (gj + 1) * step - ox) / res))
+            snapped = nearest_in(reach, ((cy - oy) / res, (cx - ox) / res), (r0, r1, c0, c1))
+            if snapped is None:
+                continue
+            d = math.hypot(snapped[0] - target[0], snapped[1] - target[1])
+            if d < best:
+                best, action = d, int(a)
+        if action is None:
+            action = int(self.rng.choice(np.flatnonzero(valid))) if valid.any() else 0
+        self._last = (target, action, float(info["coverage_m2"]))
+        tx, ty = ox + (target[1] + 0.5) * res, oy + (target[0] + 0.5) * res
+        return Decision(action=action, extras={"frontier": (tx, ty), "regions": n})

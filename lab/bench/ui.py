@@ -1,0 +1,125 @@
+"""Time of Session.step() plus pushing its updates to a live lab page, idle and while training.
+
+Per decision: ``env_ms`` (the env's own up-to-25 low-level steps), ``act_ms`` (the agent's
+search), ``push_ms`` (LabApp.refresh with every image and figure forced, i.e. the full
+server-side update path of a real ViserServer), ``total_ms`` = step + push and
+``overhead_ms`` = total - env. Targets: idle overhead <= 150 ms (p50); total while training
+<= 2x idle total (p50).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+TARGET_OVERHEAD_MS = 150.0
+TARGET_TRAIN_RATIO = 2.0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scene", default=None, help="scene (default: the default bundled scene)")
+    p.add_argument("--decisions", type=int, default=20, help="decisions timed per phase (default 20)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: shipped, else frontier)")
+    p.add_argument("--train-config", default="small", help="config trained during the second phase")
+    p.add_argument("--warmup-s", type=float, default=120.0, help="longest wait for training to produce metrics")
+    p.add_argument("--no-train", action="store_true", help="skip the phase with training running")
+
+
+def _stats(rows: list[dict], key: str) -> dict:
+    v = np.array([r[key] for r in rows], np.float64)
+    return {"p50": round(float(np.median(v)), 2), "mean": round(float(v.mean()), 2), "p90": round(float(np.percentile(v, 90)), 2)}
+
+
+def _phase(session, app, n: int) -> list[dict]:
+    rows = []
+    for _ in range(n):
+        if session.summary()["done"]:
+            session.reset()
+        t0 = time.perf_counter()
+        result = session.step()
+        t1 = time.perf_counter()
+        app.refresh(images=True)
+        t2 = time.perf_counter()
+        step_ms, push_ms = 1e3 * (t1 - t0), 1e3 * (t2 - t1)
+        rows.append(
+            {
+                "step_ms": step_ms,
+                "env_ms": result["env_ms"],
+                "act_ms": result["act_ms"],
+                "push_ms": push_ms,
+                "total_ms": step_ms + push_ms,
+                "overhead_ms": step_ms + push_ms - result["env_ms"],
+            }
+        )
+    return rows
+
+
+def _summary(rows: list[dict]) -> dict:
+    return {k: _stats(rows, k) for k in ("total_ms", "env_ms", "act_ms", "push_ms", "overhead_ms", "step_ms")}
+
+
+def run(args: argparse.Namespace) -> dict:
+    import tempfile
+
+    import viser
+
+    from lab.server.app import LabApp
+    from lab.session import Session, SessionError
+
+    session = Session(args.scene, checkpoint=args.checkpoint, seed=args.seed)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    # The page's own throttle is bypassed: refresh(images=True) pushes every image each time.
+    app = LabApp(session, server)
+    app.close()  # unsubscribe: the bench pushes explicitly, once per decision
+    try:
+        session.step()  # warm-up (JIT compile of the agent's search, first renders)
+        app.refresh(images=True)
+        idle = _phase(session, app, args.decisions)
+        result = {
+            "scene": session.scene.name,
+            "agent": session.agent_name,
+            "decisions": args.decisions,
+            "idle": _summary(idle),
+            "target_overhead_ms": TARGET_OVERHEAD_MS,
+            "idle_overhead_ok": _stats(idle, "overhead_ms")["p50"] <= TARGET_OVERHEAD_MS,
+        }
+        if not args.no_train:
+            with tempfile.TemporaryDirectory() as out:
+                try:
+                    session.train.start(args.train_config, out_dir=out)
+                except SessionError as e:
+                    result["training"] = {"skipped": str(e)}
+                    return result
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < args.warmup_s:
+                    st = session.train.status()
+                    if st["history"] or st["updates"] > 0 or st["state"] not in ("running", "paused"):
+                        break
+                    time.sleep(0.5)
+                st = session.train.status()
+                warm = bool(st["history"] or st["updates"] > 0)
+                training = _phase(session, app, args.decisions)
+                st_after = session.train.status()
+                try:
+                    session.train.stop()
+                except SessionError:
+                    pass
+            ratio = _stats(training, "total_ms")["p50"] / max(_stats(idle, "total_ms")["p50"], 1e-9)
+            result["training"] = {
+                "config": args.train_config,
+                "trainer_warm_before_timing": warm,
+                "trainer_state": st_after["state"],
+                "trainer_error": st_after["error"],
+                "updates_during_timing": st_after["updates"] - st["updates"],
+                **_summary(training),
+            }
+            result["train_over_idle_total_p50"] = round(ratio, 2)
+            result["target_train_ratio"] = TARGET_TRAIN_RATIO
+            result["training_ok"] = ratio <= TARGET_TRAIN_RATIO
+        return result
+    finally:
+        session.close()
+        server.stop()

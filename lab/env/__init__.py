@@ -1,0 +1,48 @@
+"""The exploration task as a Gymnasium environment, and the agent interface.
+
+``import lab.env`` registers ``lab/Exploration-v0`` (kwargs are `ExplorationEnv`'s).
+
+`ExplorationEnv(scenes="train", goals=10, frame_size=128, map_size=240, mode="goal",
+noise=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_step=False)`
+
+- ``reset(seed=None, options={"scene": Scene | name, "start_pose": (x, y, heading)})``.
+- Observation (Dict): ``rgb [S, S, 3] uint8``; ``depth [S, S, 1] float32`` z-depth in metres
+  (0-10); ``pose [3] float32`` sensor pose (x, y, heading) in the scene frame; ``map [3, M, M]
+  uint8`` 0/1 channels obstacle, explored, visited (the robot's own maps, max-pooled into the
+  square map frame ``info["map_frame"]`` that the G x G goal grid divides).
+- ``step(action)``: goal mode, action = goal cell ``gi * G + gj`` (row ``gi`` along +y) of the
+  square map frame; the FMM planner drives to the reachable cell of the robot's map nearest to
+  that cell's centre (inside the cell when it holds one) for up to ``local_steps`` steps and the
+  decision ends early when the goal is reached or given up (always at least one step).
+  Motion mode: 0 left 10 deg, 1 right 10 deg, 2 forward 0.25 m. Reward = 0.02 x new coverage
+  m^2; ``terminated`` is always False, ``truncated`` after ``max_steps`` low-level steps.
+- ``env.unwrapped.step_motion(a)`` works in goal mode too (teleop; counts towards max_steps).
+- ``env.unwrapped``: ``scene``, ``goals``, ``sim`` (the `lab.sim.Simulator`), ``frame``
+  (`lab.sim.MapFrame`), ``cell_center(action) -> (x, y)``, ``goal_of_xy(x, y) -> action``,
+  ``valid_goals() -> [G*G] bool``.
+- info: ``pose`` (true) and ``sensor_pose`` ``[3] float32``; ``coverage_m2``, ``coverage_ratio``,
+  ``steps``; ``curve [k] float32`` (coverage m^2 after every 25 steps so far); ``path [n, 3]``
+  true poses of this decision (start first); ``goal_cell`` (-1 outside goal steps);
+  ``goal_xy [2]`` (the snapped goal actually driven to, NaN if none); ``planned_path [k, 2]``
+  (the plan at the decision's start); full-resolution ``[H, W] bool`` maps on the scene grid:
+  ``gt_obstacle`` (solid cells: obstacle or unknown), ``gt_explorable``, ``map_obstacle``,
+  ``map_explored``, ``map_visited``; ``valid_goals [G*G] bool`` (goal cells holding a cell
+  reachable on the robot's map; unknown counts as traversible, as in ANS); ``scene_name``;
+  ``map_frame`` = (x0, y0, side_m). Added keys: ``map_collision`` and ``traversible``
+  (the planner's maps), ``end_reason`` ("reached", "steps", "blocked", "stuck", "unreachable",
+  "episode_end", "motion", "reset"), ``collisions`` (count so far), and ``frames
+  [n, S, S, 3] uint8`` (RGB after each step) when ``render_rgb_every_step``.
+"""
+
+import gymnasium as gym
+
+from lab.env.agent import Decision, ExplorationAgent
+from lab.env.exploration import MODES, SPLIT_NAMES, EnvError, ExplorationEnv
+
+ENV_ID = "lab/Exploration-v0"
+
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point="lab.env.exploration:ExplorationEnv")
+
+__all__ = ["ENV_ID", "Decision", "EnvError", "ExplorationAgent", "ExplorationEnv", "MODES",
+           "SPLIT_NAMES"]

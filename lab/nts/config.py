@@ -1,0 +1,213 @@
+"""NTS settings: one frozen dataclass, two named presets (`paper`, `small`).
+
+`paper` follows the paper's Table II (256-px env frames, 128-px network input, 16x16x64 hidden
+state, 8 residual blocks, 30 simulations, K = 5, n = 10, 4 trajectories x 16 samples).
+`small` keeps the same architecture, narrower and shallower, so that acting and training fit
+on two CPU cores in well under an hour.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+INPUTS = ("rgb+map", "rgb")
+ACTION_ENCODINGS = ("spatial", "scalar")
+POLICIES = ("gumbel", "muzero")
+PLANNER_MAPS = ("sensor", "predicted")
+
+
+class ConfigError(ValueError):
+    """An NTS setting is unknown or out of range; the message names it."""
+
+
+@dataclasses.dataclass(frozen=True)
+class NTSConfig:
+    """Every NTS setting (model, search, loss, training).
+
+    Attributes (model):
+      frame_size: env camera frame in pixels (the env renders S x S).
+      input_size: network input in pixels; the RGB frame and the map channels are resized
+        to ``input_size x input_size``.
+      inputs: ``"rgb+map"`` (default: RGB + the robot's own map channels, frontier and pose
+        planes) or ``"rgb"`` (the paper's RGB-only representation).
+      hidden_size, hidden_channels: the hidden state is ``[hidden_size, hidden_size,
+        hidden_channels]``, min-max scaled to [0, 1].
+      repr_channels: conv widths of the stride-2 stages down to ``hidden_size``.
+      repr_blocks, dynamics_blocks: residual blocks after the downsampling / in dynamics.
+      head_channels: channels of the policy/value/reward heads (spatial 3x3 convs).
+      action_encoding: ``"spatial"`` (one plane, 1 over the part of the hidden grid the goal
+        cell covers) or ``"scalar"`` (the paper's constant plane ``a / (A - 1)``).
+      map_size: SLAM head output ``map_size x map_size`` over the env's square map frame.
+      slam_channels: widths of the SLAM head's deconvolution stages.
+      value_support, reward_support: the categorical supports are ``[-S, S]`` after h(x).
+    Search: policy, num_simulations, max_considered (gumbel), temperature.
+    Loss: unroll_steps (K), td_steps (n), discount, weights, l2.
+    Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
+      decision), warmup_decisions, reward_scale (env reward multiplier for the supports).
+    """
+
+    name: str = "small"
+    goals: int = 10
+    # model
+    frame_size: int = 128
+    input_size: int = 64
+    inputs: str = "rgb+map"
+    hidden_size: int = 16
+    hidden_channels: int = 32
+    repr_channels: tuple[int, ...] = (16, 32)
+    repr_blocks: int = 1
+    dynamics_blocks: int = 4
+    head_channels: int = 8
+    action_encoding: str = "spatial"
+    map_size: int = 64
+    slam_channels: tuple[int, ...] = (16, 8)
+    value_support: int = 10
+    reward_support: int = 5
+    # search
+    policy: str = "gumbel"
+    num_simulations: int = 16
+    max_considered: int = 16
+    temperature: float = 1.0
+    planner_map: str = "sensor"
+    # loss
+    unroll_steps: int = 5
+    td_steps: int = 10
+    discount: float = 0.97
+    value_weight: float = 0.25
+    reward_weight: float = 1.0
+    policy_weight: float = 1.0
+    map_weight: float = 1.0
+    pose_weight: float = 1.0
+    l2: float = 1e-4
+    # training
+    trajectories: int = 4
+    samples_per_trajectory: int = 8
+    learning_rate: float = 1e-3
+    warmup_updates: int = 50
+    max_grad_norm: float = 5.0
+    replay_ratio: float = 1.0
+    warmup_decisions: int = 40
+    reward_scale: float = 10.0
+    episodes: int = 30
+    max_minutes: float = 35.0
+    seed: int = 0
+
+    @property
+    def num_actions(self) -> int:
+        return self.goals * self.goals
+
+    @property
+    def batch_size(self) -> int:
+        return self.trajectories * self.samples_per_trajectory
+
+    @property
+    def input_channels(self) -> int:
+        return 3 if self.inputs == "rgb" else 3 + MAP_PLANES
+
+    def validate(self) -> "NTSConfig":
+        """Raise ConfigError naming the first bad setting; return self."""
+        checks = [
+            (self.goals in (4, 10) or 2 <= self.goals <= 16, "goals must be in [2, 16]"),
+            (self.inputs in INPUTS, f"inputs must be one of {INPUTS}"),
+            (self.action_encoding in ACTION_ENCODINGS,
+             f"action_encoding must be one of {ACTION_ENCODINGS}"),
+            (self.policy in POLICIES, f"policy must be one of {POLICIES}"),
+            (self.planner_map in PLANNER_MAPS, f"planner_map must be one of {PLANNER_MAPS}"),
+            (self.input_size % self.hidden_size == 0, "input_size must be a multiple of hidden_size"),
+            (self.input_size // self.hidden_size == 2 ** len(self.repr_channels),
+             "input_size / hidden_size must equal 2 ** len(repr_channels)"),
+            (self.map_size % self.hidden_size == 0
+             and self.map_size // self.hidden_size == 2 ** len(self.slam_channels),
+             "map_size / hidden_size must equal 2 ** len(slam_channels)"),
+            (self.unroll_steps >= 1, "unroll_steps must be >= 1"),
+            (self.td_steps >= 1, "td_steps must be >= 1"),
+            (0.0 < self.discount <= 1.0, "discount must be in (0, 1]"),
+            (self.num_simulations >= 1, "num_simulations must be >= 1"),
+            (1 <= self.episodes <= 1000, "episodes must be in [1, 1000]"),
+            (self.replay_ratio >= 0.0, "replay_ratio must be >= 0"),
+            (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ConfigError(f"bad NTS config {self.name!r}: {msg}")
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["repr_channels"] = list(self.repr_channels)
+        d["slam_channels"] = list(self.slam_channels)
+        return d
+
+
+# Map-derived input planes when inputs == "rgb+map": obstacle, explored, visited, frontier,
+# robot position, sin(heading), cos(heading).
+MAP_PLANES = 7
+
+PRESETS: dict[str, NTSConfig] = {
+    "small": NTSConfig(),
+    "paper": NTSConfig(
+        name="paper",
+        frame_size=256,
+        input_size=128,
+        hidden_size=16,
+        hidden_channels=64,
+        repr_channels=(32, 64, 64),
+        repr_blocks=2,
+        dynamics_blocks=8,
+        head_channels=16,
+        map_size=64,
+        slam_channels=(32, 16),
+        policy="muzero",
+        num_simulations=30,
+        max_considered=30,
+        trajectories=4,
+        samples_per_trajectory=16,
+        td_steps=10,
+        unroll_steps=5,
+        max_minutes=60.0,
+    ),
+}
+
+
+def make_config(config: "str | dict | NTSConfig | None" = None, **overrides: Any) -> NTSConfig:
+    """A validated config from a preset name, a dict (``{"name": preset, ...overrides}``) or
+    an NTSConfig, with keyword overrides (None values ignored)."""
+    if config is None:
+        config = "small"
+    if isinstance(config, NTSConfig):
+        base, extra = config, {}
+    elif isinstance(config, str):
+        if config not in PRESETS:
+            raise ConfigError(f"unknown NTS config {config!r}; choose one of {sorted(PRESETS)}")
+        base, extra = PRESETS[config], {}
+    elif isinstance(config, dict):
+        extra = dict(config)
+        preset = extra.pop("name", "small")
+        if preset not in PRESETS:
+            raise ConfigError(f"unknown NTS config {preset!r}; choose one of {sorted(PRESETS)}")
+        base = PRESETS[preset]
+    else:
+        raise ConfigError(f"config must be a preset name, dict or NTSConfig, not {type(config)}")
+    extra.update({k: v for k, v in overrides.items() if v is not None})
+    fields = {f.name for f in dataclasses.fields(NTSConfig)}
+    unknown = sorted(set(extra) - fields)
+    if unknown:
+        raise ConfigError(f"unknown NTS setting(s): {', '.join(unknown)}")
+    for key in ("repr_channels", "slam_channels"):
+        if key in extra:
+            extra[key] = tuple(int(c) for c in extra[key])
+    return dataclasses.replace(base, **extra).validate()
+
+
+def config_from_dict(d: dict[str, Any]) -> NTSConfig:
+    """Rebuild an NTSConfig stored in a checkpoint (all fields present)."""
+    d = dict(d)
+    name = d.get("name", "small")
+    base = PRESETS.get(name, PRESETS["small"])
+    fields = {f.name for f in dataclasses.fields(NTSConfig)}
+    kept = {k: v for k, v in d.items() if k in fields}
+    for key in ("repr_channels", "slam_channels"):
+        if key in kept:
+            kept[key] = tuple(int(c) for c in kept[key])
+    return dataclasses.replace(base, **kept).validate()

@@ -1,0 +1,178 @@
+"""The four NTS modules (haiku): representation, prediction, dynamics and the SLAM head.
+
+Shapes (B batch, S input pixels, C input channels, h hidden size, c hidden channels,
+A = G*G goal cells, V / W = 2 * value_support / reward_support + 1, R SLAM map size):
+  Representation: obs [B, S, S, C] in [0, 1]        -> hidden [B, h, h, c] in [0, 1]
+  Prediction:     hidden [B, h, h, c]                -> policy logits [B, A], value logits [B, V]
+  Dynamics:       hidden [B, h, h, c], action [B]    -> next hidden [B, h, h, c], reward logits [B, W]
+  SlamHead:       hidden [B, h, h, c]                -> map logits [B, R, R, 2], pose [B, 4]
+All kernels are 3x3 (the paper's choice). `lab.agent.MuZeroModel` min-max scales every
+hidden state these modules return to [0, 1] and halves the gradient entering the dynamics. The map head's two channels are (obstacle,
+explored) over the env's square map frame, row 0 = lowest y, like the env's obs map. The
+pose is (x, y) normalised to the map frame's side in [0, 1], then (sin, cos) of the heading.
+"""
+
+from __future__ import annotations
+
+import haiku as hk
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from lab.nts.config import NTSConfig
+
+K3 = (3, 3)
+
+
+def action_planes(cfg: NTSConfig) -> np.ndarray:
+    """The dynamics' action encoding for every goal cell: ``[A, h, h] float32`` in [0, 1].
+
+    "spatial": cell (i, j) of the hidden grid holds the fraction of it that goal cell
+    ``a = row * G + col`` covers (the goal grid and the hidden grid span the same square
+    map frame), so *where* the goal lies is visible to the convolutions. "scalar": the
+    paper's constant plane ``a / (A - 1)``.
+    """
+    g, h, a = cfg.goals, cfg.hidden_size, cfg.num_actions
+    if cfg.action_encoding == "scalar":
+        vals = np.arange(a, dtype=np.float32) / max(a - 1, 1)
+        return np.broadcast_to(vals[:, None, None], (a, h, h)).astype(np.float32).copy()
+    lo_g, hi_g = np.arange(g) / g, (np.arange(g) + 1) / g  # [G]
+    lo_h, hi_h = np.arange(h) / h, (np.arange(h) + 1) / h  # [h]
+    overlap = np.clip(
+        np.minimum(hi_g[:, None], hi_h[None, :]) - np.maximum(lo_g[:, None], lo_h[None, :]),
+        0.0, None,
+    ) * h  # [G, h]: fraction of hidden cell i covered by goal row/col r
+    planes = overlap[:, None, :, None] * overlap[None, :, None, :]  # [G, G, h, h]
+    return planes.reshape(a, h, h).astype(np.float32)
+
+
+class ResBlock(hk.Module):
+    """conv-norm-relu-conv-norm + skip, 3x3, same channels."""
+
+    def __init__(self, channels: int, name: str | None = None):
+        super().__init__(name=name)
+        self.channels = channels
+
+    def __call__(self, x: jnp.ndarray) -> jnp.ndarray:
+        y = hk.Conv2D(self.channels, K3)(x)
+        y = jax.nn.relu(hk.LayerNorm(-1, create_scale=True, create_offset=True)(y))
+        y = hk.Conv2D(self.channels, K3)(y)
+        y = hk.LayerNorm(-1, create_scale=True, create_offset=True)(y)
+        return jax.nn.relu(x + y)
+
+
+class _Tower(hk.Module):
+    """Stride-2 3x3 convolutions from S x S down to h x h."""
+
+    def __init__(self, channels: tuple[int, ...], name: str | None = None):
+        super().__init__(name=name)
+        self.channels = channels
+
+    def __call__(self, x: jnp.ndarray) -> jnp.ndarray:
+        for c in self.channels:
+            x = jax.nn.relu(hk.Conv2D(c, K3, stride=2)(x))
+        return x
+
+
+class Representation(hk.Module):
+    """obs [B, S, S, C] uint8 (see `lab.nts.preprocess`) -> hidden [B, h, h, c].
+
+    With ``inputs="rgb+map"`` the egocentric RGB frame and the allocentric map planes go
+    through separate towers (their pixels are unrelated) and meet at the hidden grid, which
+    stays aligned with the map frame, hence with the goal grid.
+    """
+
+    def __init__(self, cfg: NTSConfig, name: str | None = "representation"):
+        super().__init__(name=name)
+        self.cfg = cfg
+
+    def __call__(self, obs: jnp.ndarray) -> jnp.ndarray:
+        cfg = self.cfg
+        obs = obs.astype(jnp.float32) / 255.0  # the paper's [0, 1] rescaling
+        feats = [_Tower(cfg.repr_channels, name="rgb_tower")(obs[..., :3])]
+        if cfg.inputs == "rgb+map":
+            feats.append(_Tower(cfg.repr_channels, name="map_tower")(obs[..., 3:]))
+        x = jnp.concatenate(feats, axis=-1)
+        x = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K3)(x))
+        for i in range(cfg.repr_blocks):
+            x = ResBlock(cfg.hidden_channels, name=f"block_{i}")(x)
+        return x
+
+
+def _flat_head(x: jnp.ndarray, channels: int, out: int, hidden: int | None, name: str):
+    """Spatial 3x3 conv keeping the resolution, then linear layers to ``out``."""
+    with hk.experimental.name_scope(name):
+        y = jax.nn.relu(hk.Conv2D(channels, K3)(x))
+        y = hk.Flatten()(y)
+        if hidden:
+            y = jax.nn.relu(hk.Linear(hidden)(y))
+        return hk.Linear(out, w_init=hk.initializers.VarianceScaling(0.01))(y)
+
+
+class Prediction(hk.Module):
+    """hidden [B, h, h, c] -> (policy logits [B, A], value logits [B, V])."""
+
+    def __init__(self, cfg: NTSConfig, name: str | None = "prediction"):
+        super().__init__(name=name)
+        self.cfg = cfg
+
+    def __call__(self, hidden: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+        cfg = self.cfg
+        v = 2 * cfg.value_support + 1
+        policy = _flat_head(hidden, cfg.head_channels, cfg.num_actions, None, "policy")
+        value = _flat_head(hidden, cfg.head_channels, v, 64, "value")
+        return policy, value
+
+
+class Dynamics(hk.Module):
+    """(hidden [B, h, h, c], action [B] int) -> (next hidden [B, h, h, c], reward logits [B, W]).
+
+    The action enters as one extra plane (`action_planes`).
+    """
+
+    def __init__(self, cfg: NTSConfig, name: str | None = "dynamics"):
+        super().__init__(name=name)
+        self.cfg = cfg
+        self.planes = jnp.asarray(action_planes(cfg))  # [A, h, h]
+
+    def __call__(self, hidden: jnp.ndarray, action: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+        cfg = self.cfg
+        plane = self.planes[action.astype(jnp.int32)][..., None]  # [B, h, h, 1]
+        x = jnp.concatenate([hidden, plane.astype(hidden.dtype)], axis=-1)
+        x = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K3)(x))
+        for i in range(cfg.dynamics_blocks):
+            x = ResBlock(cfg.hidden_channels, name=f"block_{i}")(x)
+        reward = _flat_head(x, cfg.head_channels, 2 * cfg.reward_support + 1, 64, "reward")
+        return x, reward
+
+
+class SlamHead(hk.Module):
+    """hidden [B, h, h, c] -> (map logits [B, R, R, 2], pose [B, 4]).
+
+    Deconvolutions (stride-2 transposed 3x3 convs) up to the map resolution, a 3x3 conv to
+    the two map channels, then the pose estimator: stride-2 convolutions over the decoded
+    map (and deconv features) and linear layers.
+    """
+
+    def __init__(self, cfg: NTSConfig, name: str | None = "slam"):
+        super().__init__(name=name)
+        self.cfg = cfg
+
+    def __call__(self, hidden: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+        cfg = self.cfg
+        x, feats = hidden, []
+        for c in cfg.slam_channels:
+            x = jax.nn.relu(hk.Conv2DTranspose(c, K3, stride=2)(x))
+            feats.append(x)
+        map_logits = hk.Conv2D(2, K3, name="map_out")(x)  # [B, R, R, 2]
+        # Pose estimator on the decoded map (pooled to R/2) and the R/2 deconv features:
+        # the same information as at R, at a quarter of the cost.
+        b, r = map_logits.shape[0], map_logits.shape[1]
+        pooled = jnp.mean(jax.nn.sigmoid(map_logits).reshape(b, r // 2, 2, r // 2, 2, 2), axis=(2, 4))
+        y = jnp.concatenate([pooled, feats[-2] if len(feats) > 1 else hidden], axis=-1)
+        for c in (16, 32):
+            y = jax.nn.relu(hk.Conv2D(c, K3, stride=2)(y))
+        y = hk.Flatten()(y)
+        y = jax.nn.relu(hk.Linear(128)(y))
+        pose = hk.Linear(4, name="pose_out")(y)  # (x, y, sin, cos)
+        return map_logits, pose

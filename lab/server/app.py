@@ -1,0 +1,464 @@
+"""`LabApp`: the page. Builds every GUI widget and scene node once, wires the callbacks to a
+`Session`, and pushes the session's state to the (shared) handles after every change.
+
+Cheap updates (poses, paths, text, buttons) go out at once; images and figures at most
+`image_hz` times per second (software WebGL drops textures replaced faster than ~3 Hz),
+with a timer that sends the latest state once the period has passed.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Any, Callable
+
+import numpy as np
+import viser
+
+from lab.server import render
+from lab.server.help import HELP_MARKDOWN
+from lab.server.scene3d import OVERLAYS, SceneLayer, ray_floor_hit
+from lab.session import Session, SessionError
+
+log = logging.getLogger(__name__)
+
+NO_NODE = "(no tree yet)"
+TREE_OPTIONS = 60  # nodes listed in the dropdown
+
+
+def _coverage_text(snap: dict) -> str:
+    return f"Coverage: {snap['coverage_m2']:.1f} m² ({100 * snap['coverage_ratio']:.1f} %)"
+
+
+class LabApp:
+    """The lab page on one `viser.ViserServer`, driven by one `Session`.
+
+    Args:
+      session: the session to show and steer (the app subscribes to it).
+      server: a running ViserServer; every handle is created on ``server`` (shared by all
+        browsers), so every client sees the same state.
+      image_hz: most image/figure updates per second.
+      checkpoint_path: default path of the Save/Load checkpoint field.
+      train_configs: names offered in the training config dropdown.
+    """
+
+    def __init__(
+        self,
+        session: Session,
+        server: viser.ViserServer,
+        *,
+        image_hz: float = 2.5,
+        checkpoint_path: str = "",
+        train_configs: tuple[str, ...] = ("small",),
+    ):
+        from lab.scenes import CAMERA_HEIGHT
+
+        self.session = session
+        self.server = server
+        self._push_lock = threading.RLock()
+        self._image_period = 1.0 / image_hz
+        self._last_images = 0.0
+        self._last_train = 0.0
+        self._timer: threading.Timer | None = None
+        self._train_timer: threading.Timer | None = None
+        self._tree_nodes: list[int] = []
+        self._tree_key: Any = None
+        self._selected: int | None = None
+        self._syncing = False  # True while Python sets widget values (their callbacks ignore it)
+        self._closed = False
+        self.layer = SceneLayer(server, CAMERA_HEIGHT)
+        self._build_gui(checkpoint_path, train_configs)
+        server.scene.on_click()(self._guard("Click", self._on_click))
+        self._unsubscribe = session.subscribe(self._on_session)
+        self.refresh(images=True)
+        self.refresh_training(force=True)
+
+    # -- building ----------------------------------------------------------------------------
+    def _build_gui(self, checkpoint_path: str, train_configs: tuple[str, ...]) -> None:
+        gui = self.server.gui
+        snap = self.session.snapshot()
+        gui.configure_theme(control_width="large", show_share_button=False)
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Explore"):
+            self.coverage_md = gui.add_markdown(_coverage_text(snap))
+            self.status_md = gui.add_markdown("")
+            with gui.add_folder("Episode"):
+                names = [r["name"] for r in self.session.list_scenes()]
+                if snap["scene"] not in names:
+                    names.append(snap["scene"])
+                self.scene_dd = gui.add_dropdown("Scene", names, initial_value=snap["scene"])
+                self.seed_num = gui.add_number("Seed", initial_value=int(snap["seed"]), min=0, step=1)
+                self.reset_btn = gui.add_button("Reset", hint="new episode in the chosen scene and seed")
+                self.step_btn = gui.add_button("Step", hint="one decision: search, then drive up to 25 steps")
+                self.run_btn = gui.add_button("Run")
+                self.pause_btn = gui.add_button("Pause", disabled=True)
+                self.speed = gui.add_slider("Speed (decisions/s)", min=0.5, max=10.0, step=0.5, initial_value=2.0)
+                self.upload = gui.add_upload_button(
+                    "Upload scene", hint="floor plan (PNG/JPG), ROS map (zip of YAML + image), mesh (OBJ/GLB/PLY/STL)"
+                )
+                gui.add_markdown("*Click a goal cell on the floor to send the robot there.*")
+            with gui.add_folder("Teleop"):
+                self.tele_fwd = gui.add_button("W Forward")
+                self.tele_left = gui.add_button("A Left")
+                self.tele_right = gui.add_button("D Right")
+            self.coverage_plot = gui.add_plotly(self._coverage_fig(snap), aspect=1.8)
+            with gui.add_folder("Display"):
+                self.overlay_dd = gui.add_dropdown("Floor overlay", OVERLAYS, initial_value=self.layer.overlay)
+                self.heat_cb = gui.add_checkbox("Goal heatmap", initial_value=True)
+                self.mesh_cb = gui.add_checkbox("Scene mesh", initial_value=True)
+        with tabs.add_tab("Views"):
+            self.rgb_img = gui.add_image(snap["rgb"], label="first-person RGB", format="jpeg")
+            self.depth_img = gui.add_image(render.depth_rgb(snap["depth"]), label="depth", format="jpeg")
+            self.maps_img = gui.add_image(self._maps_panel(snap), label="maps", format="png")
+        with tabs.add_tab("Tree"):
+            self.tree_plot = gui.add_plotly(render.tree_figure(None, snap["goals"]), aspect=1.3)
+            self.node_dd = gui.add_dropdown("Node", [NO_NODE])
+            self.node_md = gui.add_markdown("Choose a node to see the map and pose it imagines.")
+            self.imagined_img = gui.add_image(np.full((8, 8, 3), 255, np.uint8), label="imagined map", format="png")
+        with tabs.add_tab("Train"):
+            self.config_dd = gui.add_dropdown("Config", list(train_configs), initial_value=train_configs[0])
+            self.train_start = gui.add_button("Start training")
+            self.train_pause = gui.add_button("Pause training", disabled=True)
+            self.train_resume = gui.add_button("Resume training", disabled=True)
+            self.train_stop = gui.add_button("Stop training", disabled=True)
+            self.train_bar = gui.add_progress_bar(0.0)
+            self.train_md = gui.add_markdown("Training: idle")
+            self.loss_plot = gui.add_plotly(render.curve_figure({}, "loss", "loss"), aspect=1.8)
+            self.train_cov_plot = gui.add_plotly(render.curve_figure({}, "training coverage", "ratio"), aspect=1.8)
+            with gui.add_folder("Checkpoint"):
+                self.ckpt_text = gui.add_text("Path", initial_value=checkpoint_path)
+                self.save_btn = gui.add_button("Save checkpoint")
+                self.load_btn = gui.add_button("Load checkpoint")
+        with tabs.add_tab("Help"):
+            gui.add_markdown(HELP_MARKDOWN)
+
+        g = self._guard
+        self.reset_btn.on_click(g("Reset", lambda e: self.session.reset(scene=self.scene_dd.value, seed=int(self.seed_num.value))))
+        self.step_btn.on_click(g("Step", lambda e: self.session.step()))
+        self.run_btn.on_click(g("Run", lambda e: self.session.run(speed=self.speed.value)))
+        self.pause_btn.on_click(g("Pause", lambda e: self.session.pause()))
+        self.speed.on_update(g("Speed", lambda e: self.session.set_speed(self.speed.value)))
+        self.upload.on_upload(g("Upload", self._on_upload))
+        self.tele_fwd.on_click(g("Teleop", lambda e: self.session.teleop("forward")))
+        self.tele_left.on_click(g("Teleop", lambda e: self.session.teleop("left")))
+        self.tele_right.on_click(g("Teleop", lambda e: self.session.teleop("right")))
+        self.overlay_dd.on_update(g("Overlay", lambda e: self.layer.set_overlay(self.overlay_dd.value)))
+        self.heat_cb.on_update(g("Heatmap", lambda e: setattr(self.layer.heatmap, "visible", self.heat_cb.value)))
+        self.mesh_cb.on_update(g("Mesh", lambda e: setattr(self.layer.mesh, "visible", self.mesh_cb.value)))
+        self.node_dd.on_update(g("Tree node", self._on_node))
+        self.train_start.on_click(g("Training", lambda e: self.session.train.start(self.config_dd.value)))
+        self.train_pause.on_click(g("Training", lambda e: self.session.train.pause()))
+        self.train_resume.on_click(g("Training", lambda e: self.session.train.resume()))
+        self.train_stop.on_click(g("Training", self._on_train_stop))
+        self.save_btn.on_click(g("Save checkpoint", self._on_save))
+        self.load_btn.on_click(g("Load checkpoint", self._on_load))
+
+    def _guard(self, title: str, fn: Callable[[Any], Any]) -> Callable[[Any], None]:
+        """Run a callback; any failure becomes an error notification for the client that acted."""
+
+        def wrapped(event: Any) -> None:
+            try:
+                fn(event)
+            except SessionError as e:
+                self.notify(getattr(event, "client", None), f"{title} refused", str(e), error=True)
+            except Exception as e:  # the page must keep working whatever a callback hits
+                log.exception("%s failed", title)
+                self.notify(getattr(event, "client", None), f"{title} failed", f"{type(e).__name__}: {e}", error=True)
+
+        return wrapped
+
+    def notify(self, client: Any, title: str, body: str, *, error: bool = False) -> None:
+        """A notification for ``client`` (all clients when None)."""
+        targets = [client] if client is not None else list(self.server.get_clients().values())
+        for c in targets:
+            try:
+                c.add_notification(title, body, color="red" if error else "green", auto_close_seconds=None if error else 6.0)
+            except Exception:
+                log.exception("notification failed")
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def _on_click(self, event: Any) -> None:
+        self.handle_click(event.ray_origin, event.ray_direction)
+
+    def handle_click(self, ray_origin, ray_direction) -> int | None:
+        """A click ray: the goal cell under it (on the floor) becomes the next, hand-picked goal."""
+        hit = ray_floor_hit(ray_origin, ray_direction)
+        if hit is None:
+            return None
+        goal = self.session.goal_of_xy(*hit)
+        self.session.step(goal=goal)
+        return goal
+
+    def _on_upload(self, event: Any) -> None:
+        uploaded = self.upload.value
+        self.handle_upload(uploaded.name, uploaded.content, getattr(event, "client", None))
+
+    def handle_upload(self, name: str, content: bytes, client: Any = None) -> dict:
+        """Import an uploaded scene, add it to the dropdown and start exploring it."""
+        limit = self.session.max_upload_bytes
+        if len(content) > limit:
+            raise SessionError(f"{name!r} is {len(content) / 2**20:.1f} MB, over the {limit / 2**20:.0f} MB limit")
+        row = self.session.import_scene(name, content)
+        self._sync_scene_options(select=row["name"])
+        self.session.reset(scene=row["name"], seed=int(self.seed_num.value))
+        self.notify(client, "Scene imported", f"{row['name']}: {row['explorable_m2']:.1f} m² explorable; now exploring it")
+        return row
+
+    def _on_node(self, event: Any) -> None:
+        if self._syncing or self.node_dd.value == NO_NODE:
+            return
+        node = int(str(self.node_dd.value).split()[0].lstrip("#"))
+        out = self.session.decode(node)
+        self._selected = node
+        snap = self.session.snapshot()
+        frame = snap["map_frame"]
+        img = render.to_display(render.predicted_map_rgb(out["map"]))
+        img = render.draw_pose(img, out["pose"], frame, color=(31, 111, 235))
+        with self._push_lock, self.server.atomic():
+            self.imagined_img.image = img
+            self.layer.show_imagined(img, out["pose"])
+            x, y, h = out["pose"]
+            tree = snap["tree"]
+            self.node_md.content = (
+                f"**{render.node_label(tree, node, snap['goals'])}**  \n"
+                f"imagined pose: x={x:.2f} m, y={y:.2f} m, heading={np.degrees(h):.0f}°"
+            )
+            self.tree_plot.figure = render.tree_figure(tree, snap["goals"], selected=node)
+
+    def _on_train_stop(self, event: Any) -> None:
+        # Stopping may wait for the trainer's next pause point: do not block the click handler.
+        if not self.session.train.active:
+            raise SessionError("training is not running")
+        threading.Thread(target=self._stop_training, args=(getattr(event, "client", None),), daemon=True).start()
+
+    def _stop_training(self, client: Any) -> None:
+        try:
+            self.session.train.stop()
+        except SessionError as e:
+            self.notify(client, "Stop training", str(e), error=True)
+
+    def _on_save(self, event: Any) -> None:
+        path = self.session.save(self.ckpt_text.value)
+        self.notify(getattr(event, "client", None), "Checkpoint saved", str(path))
+
+    def _on_load(self, event: Any) -> None:
+        self.session.load(self.ckpt_text.value)
+        self.notify(getattr(event, "client", None), "Checkpoint loaded", f"acting with {self.ckpt_text.value}")
+
+    def _on_session(self, kind: str) -> None:
+        if self._closed:
+            return
+        if kind == "train":
+            self.refresh_training()
+        elif kind == "scenes":
+            self._sync_scene_options()
+        else:
+            self.refresh()
+
+    # -- pushing state -----------------------------------------------------------------------
+    def refresh(self, images: bool | None = None) -> dict:
+        """Push the session's state to the page; returns the snapshot pushed.
+
+        ``images``: True forces images and figures now, False skips them, None (default)
+        sends them if the throttle period has passed and schedules them otherwise.
+        """
+        snap = self.session.snapshot()
+        with self._push_lock:
+            with self.server.atomic():
+                self._push_fast(snap)
+            now = time.monotonic()
+            if images or (images is None and now - self._last_images >= self._image_period):
+                with self.server.atomic():
+                    self._push_images(snap)
+                self._last_images = time.monotonic()
+            elif images is None:
+                self._schedule_images(self._image_period - (now - self._last_images))
+        return snap
+
+    def _schedule_images(self, delay: float) -> None:
+        if self._timer is not None and self._timer.is_alive():
+            return
+        self._timer = threading.Timer(max(0.0, delay), self._flush_images)
+        self._timer.daemon = True
+        self._timer.start()
+
+    def _flush_images(self) -> None:
+        if self._closed:
+            return
+        try:
+            snap = self.session.snapshot()
+            with self._push_lock, self.server.atomic():
+                self._push_images(snap)
+                self._last_images = time.monotonic()
+        except Exception:
+            log.exception("image update failed")
+
+    def _push_fast(self, snap: dict) -> None:
+        from lab.scenes import scene_mesh
+
+        scene = self.session.scene
+        if self.layer._scene_key is None or self.layer._scene_key[0] != scene.name or self.layer.frame != snap["map_frame"]:
+            self.layer.set_scene(scene.name, scene_mesh(scene), snap["map_frame"], snap["goals"])
+            self.layer.heatmap.visible = self.heat_cb.value
+            self.layer.mesh.visible = self.mesh_cb.value
+            self.layer.set_overlay(self.overlay_dd.value)
+        self.layer.update_agent(snap)
+        self.coverage_md.content = _coverage_text(snap)
+        goal = snap["goal_cell"]
+        parts = [
+            f"**{snap['scene']}** seed {snap['seed']} · agent **{snap['agent']}**",
+            f"decision {snap['decisions']} · step {snap['steps']}/1000" + (" · **episode over**" if snap["done"] else ""),
+        ]
+        if goal is not None:
+            who = "hand-picked" if snap["hand_picked"] else "agent's choice"
+            line = f"goal cell {goal} ({who})"
+            if snap["hand_picked"] and snap["agent_action"] is not None:
+                line += f"; the agent would have chosen {snap['agent_action']}"
+            parts.append(line)
+        if snap["agent_note"]:
+            parts.append(f"*{snap['agent_note']}*")
+        if snap["run_error"]:
+            parts.append(f"run stopped: {snap['run_error']}")
+        self.status_md.content = "  \n".join(parts)
+        self.run_btn.disabled = snap["running"] or snap["done"]
+        self.pause_btn.disabled = not snap["running"]
+        self.step_btn.disabled = snap["done"]
+        self._syncing = True
+        try:
+            if self.scene_dd.value != snap["scene"] and snap["scene"] in self.scene_dd.options:
+                self.scene_dd.value = snap["scene"]
+            self._sync_tree_options(snap)
+        finally:
+            self._syncing = False
+
+    def _sync_tree_options(self, snap: dict) -> None:
+        tree = snap["tree"]
+        key = (snap["version"], snap["decisions"]) if tree is not None else None
+        if key == self._tree_key:
+            return
+        self._tree_key = key
+        if tree is None:
+            self._tree_nodes = []
+            self.node_dd.options = [NO_NODE]
+            self.node_dd.value = NO_NODE
+            return
+        parent, visits = tree["parent"], tree["visits"]
+        alive = np.flatnonzero(((parent >= 0) & (visits > 0)) | (np.arange(parent.shape[0]) == 0))
+        order = alive[np.argsort(-visits[alive], kind="stable")][:TREE_OPTIONS]
+        self._tree_nodes = [int(i) for i in order]
+        options = [NO_NODE] + [render.node_label(tree, i, snap["goals"]) for i in self._tree_nodes]
+        self.node_dd.options = options
+        self.node_dd.value = NO_NODE
+        self._selected = None
+        self.layer.imagined.visible = False
+
+    def _push_images(self, snap: dict) -> None:
+        truth, sensor, pred = self._map_images(snap)
+        self.rgb_img.image = snap["rgb"]
+        self.depth_img.image = render.depth_rgb(snap["depth"])
+        self.maps_img.image = self._maps_panel(snap, (truth, sensor, pred))
+        self.layer.update_images(snap, truth, sensor, pred)
+        self.coverage_plot.figure = self._coverage_fig(snap)
+        self.tree_plot.figure = render.tree_figure(snap["tree"], snap["goals"], selected=self._selected)
+
+    def _map_images(self, snap: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Truth, sensor and predicted maps as display images of the map frame (top = high y)."""
+        frame, m = snap["map_frame"], snap["obs_map"].shape[-1]
+        rs = lambda g: render.resample_to_frame(g, snap["scene_origin"], snap["resolution"], frame, m)  # noqa: E731
+        truth = render.truth_map_rgb(rs(snap["gt_obstacle"]), rs(snap["gt_explorable"]), rs(snap["map_explored"]))
+        obs = snap["obs_map"]
+        sensor = render.sensor_map_rgb(obs[0], obs[1], obs[2])
+        pred = None if snap["predicted_map"] is None else render.predicted_map_rgb(snap["predicted_map"])
+        truth = render.draw_pose(render.to_display(truth), snap["pose"], frame)
+        sensor = render.draw_pose(render.to_display(sensor), snap["sensor_pose"], frame)
+        if pred is not None:
+            pose = snap["predicted_pose"] if snap["predicted_pose"] is not None else snap["sensor_pose"]
+            pred = render.draw_pose(render.to_display(pred), pose, frame, color=(31, 111, 235))
+        return truth, sensor, pred
+
+    def _maps_panel(self, snap: dict, images: tuple | None = None) -> np.ndarray:
+        truth, sensor, pred = images if images is not None else self._map_images(snap)
+        panels = [render.caption(truth, "ground truth"), render.caption(sensor, "sensor map")]
+        if pred is not None:
+            panels.append(render.caption(pred, "predicted (SLAM head)"))
+        return render.side_by_side(panels)
+
+    def _coverage_fig(self, snap: dict) -> Any:
+        curve = snap["curve"]
+        steps = 25 * np.arange(1, curve.shape[0] + 1)
+        return render.curve_figure({"coverage": (steps, curve)}, _coverage_text(snap), "m²")
+
+    # -- training panel ------------------------------------------------------------------------
+    def refresh_training(self, force: bool = False) -> None:
+        """Push the training status (throttled like images)."""
+        now = time.monotonic()
+        if not force and now - self._last_train < self._image_period:
+            if self._train_timer is None or not self._train_timer.is_alive():
+                self._train_timer = threading.Timer(self._image_period, self.refresh_training, kwargs={"force": True})
+                self._train_timer.daemon = True
+                self._train_timer.start()
+            return
+        if self._closed:
+            return
+        self._last_train = now
+        st = self.session.train.status()
+        state = st["state"]
+        with self._push_lock, self.server.atomic():
+            active = state in ("running", "paused")
+            self.train_start.disabled = active
+            self.train_pause.disabled = state != "running"
+            self.train_resume.disabled = state != "paused"
+            self.train_stop.disabled = not active
+            self.train_bar.value = float(np.clip(100 * st["progress"], 0, 100))
+            self.train_bar.animated = state == "running"
+            lines = [f"Training: **{state}**" + (f" ({st['config']})" if st["config"] else "")]
+            if st["updates"] or st["env_steps"]:
+                lines.append(f"{st['updates']} updates · {st['env_steps']} env steps · {st['elapsed_s']:.0f} s")
+            shown = {k: v for k, v in st["metrics"].items() if isinstance(v, float)}
+            if shown:
+                lines.append(" · ".join(f"{k} {v:.4g}" for k, v in list(shown.items())[:6]))
+            if st["error"]:
+                lines.append(f"error: {st['error']}")
+            self.train_md.content = "  \n".join(lines)
+            history = st["history"]
+            if history:
+                self.loss_plot.figure = render.curve_figure(_series(history, "loss"), "loss", "loss")
+                self.train_cov_plot.figure = render.curve_figure(_series(history, "coverage"), "training coverage", "")
+
+    def _sync_scene_options(self, select: str | None = None) -> None:
+        names = [r["name"] for r in self.session.list_scenes()]
+        current = self.session.scene.name
+        if current not in names:
+            names.append(current)
+        with self._push_lock:
+            self._syncing = True
+            try:
+                self.scene_dd.options = names
+                self.scene_dd.value = select if select in names else current
+            finally:
+                self._syncing = False
+
+    def close(self) -> None:
+        self._closed = True
+        self._unsubscribe()
+        for t in (self._timer, self._train_timer):
+            if t is not None:
+                t.cancel()
+
+
+def _series(history: list[dict], word: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Curves of every numeric metric whose name contains ``word`` (x = record index or updates)."""
+    keys = [k for k in history[-1] if word in k and isinstance(history[-1][k], float)]
+    if "loss" in keys:
+        keys = ["loss"] + [k for k in keys if k != "loss"][:4]
+    out = {}
+    for k in keys[:5]:
+        xs, ys = [], []
+        for i, rec in enumerate(history):
+            v = rec.get(k)
+            if isinstance(v, (int, float)) and np.isfinite(v):
+                xs.append(rec.get("updates", i) if isinstance(rec.get("updates"), (int, float)) else i)
+                ys.append(v)
+        out[k] = (np.asarray(xs), np.asarray(ys))
+    return out

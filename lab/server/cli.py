@@ -1,0 +1,70 @@
+"""`lab serve`: the lab in the browser."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="start the lab in the browser (viser)")
+    p.add_argument("--scene", default=None, help="scene name or file (default: the default bundled scene)")
+    p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1, this machine only)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; a busy port moves to the next free one)")
+    p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
+    p.add_argument("--goals", type=int, default=10, help="goal grid size G (G x G cells)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    p.add_argument("--max-upload-mb", type=float, default=50.0, help="largest accepted upload in MB (default 50)")
+    p.set_defaults(func=serve)
+
+
+def serve(args: argparse.Namespace) -> int:
+    from lab.cli import CLIError
+    from lab.server.launch import start
+    from lab.session import Session
+
+    if not 0 <= args.port <= 65535:
+        raise CLIError(f"--port must be in 0..65535, got {args.port}")
+    if args.max_upload_mb <= 0:
+        raise CLIError(f"--max-upload-mb must be positive, got {args.max_upload_mb}")
+    if args.host not in LOOPBACK:
+        print(
+            f"lab serve: warning: binding {args.host}: anyone who can reach this machine can drive the lab",
+            file=sys.stderr,
+        )
+    session = Session(
+        args.scene,
+        checkpoint=args.checkpoint,
+        goals=args.goals,
+        seed=args.seed,
+        max_upload_bytes=int(args.max_upload_mb * 2**20),
+    )
+    if session.agent_note:
+        print(f"lab serve: {session.agent_note}", file=sys.stderr)
+    lab = start(session, host=args.host, port=args.port, train_configs=_train_configs())
+    print(f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, agent {session.agent_name}; Ctrl+C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        session.close()
+        lab.stop()
+    return 0
+
+
+def _train_configs() -> tuple[str, ...]:
+    try:
+        import lab.nts as nts
+    except ImportError:
+        return ("small",)
+    names = getattr(nts, "PRESETS", None) or getattr(nts, "CONFIGS", None)
+    if isinstance(names, dict) and names:
+        return tuple(names)
+    if isinstance(names, (list, tuple)) and names:
+        return tuple(str(n) for n in names)
+    return ("small", "paper")

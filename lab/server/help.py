@@ -1,0 +1,37 @@
+"""The "How to read this" text of the page."""
+
+HELP_MARKDOWN = """
+### How to read this
+
+**The room.** The 3D view shows the scene; the red ball with its frustum is the robot and
+what its camera sees. The blue line is where it has been, the orange line the path the
+planner is following to the current goal (orange ball).
+
+**The goal grid.** The floor is divided into G x G goal cells. At every decision the agent
+picks one cell; the robot then drives towards its centre for up to 25 low-level steps.
+*Click a cell* to pick it yourself: the agent still searches, and its own choice is shown
+as a purple ball, so you can compare.
+
+**The heatmap.** How often the tree search visited each goal cell from the root (red = most).
+MCTS spends its simulations where it expects the most new coverage; the most visited cell is
+usually the one chosen. Grey cells cannot be reached.
+
+**The two maps.** *Ground truth* is the real room (light = explorable floor, dark = obstacle,
+bright = already seen). The *sensor map* is what the robot has built from its depth camera.
+The *predicted map* is what the agent's learned model (the SLAM head, decoded from its hidden
+state) believes: it can fill in walls it has not seen yet, or get them wrong. Switch the floor
+overlay under *Display*.
+
+**The tree.** Each dot is a node of the last search: the root on top, then the goal cells it
+tried, then what it imagined doing next. Size = visits, colour = Q (expected return). Choose a
+node in the list to see the map and pose that node *imagines*: the model's dream of the future.
+
+**Coverage.** Explored and explorable floor in m^2 and as a share of the room; the curve is
+sampled every 25 steps. An episode ends after 1000 steps.
+
+**Drive it yourself.** *W Forward* (0.25 m), *A Left* and *D Right* (10 deg turns) move the
+robot one step; watch the sensor map grow.
+
+**Train.** *Start training* runs NTS training in the background; the robot keeps acting with
+the newest parameters. Loss and coverage curves update as it learns.
+"""

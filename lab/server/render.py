@@ -1,0 +1,310 @@
+"""Pure converters from snapshot arrays to images and figures (no viser, no session).
+
+Map images are drawn in the square map frame ``(x0, y0, side)``; image row 0 is the top,
+i.e. the *highest* y (the scene grid's row 0 is the lowest y, so grids are flipped).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import cv2
+import numpy as np
+
+UNKNOWN_RGB = (96, 99, 110)
+FREE_RGB = (238, 236, 226)
+OBSTACLE_RGB = (33, 37, 48)
+EXPLORABLE_RGB = (200, 214, 190)
+VISITED_RGB = (66, 140, 244)
+ROBOT_RGB = (230, 60, 50)
+
+
+def resample_to_frame(
+    grid: np.ndarray, origin: tuple[float, float], resolution: float, frame: tuple[float, float, float], size: int
+) -> np.ndarray:
+    """Nearest-neighbour resample of a scene grid ``[H, W]`` into the map frame ``[size, size]``.
+
+    Row i of the output covers y in [y0 + i*side/size, ...) (lowest y first, like the scene
+    grid); cells outside the scene are 0.
+    """
+    x0, y0, side = frame
+    centers = (np.arange(size) + 0.5) * side / size
+    rows = np.floor((y0 + centers - origin[1]) / resolution).astype(np.int64)
+    cols = np.floor((x0 + centers - origin[0]) / resolution).astype(np.int64)
+    h, w = grid.shape
+    rok = (rows >= 0) & (rows < h)
+    cok = (cols >= 0) & (cols < w)
+    out = np.zeros((size, size), grid.dtype)
+    sub = grid[np.clip(rows, 0, h - 1)][:, np.clip(cols, 0, w - 1)]
+    mask = rok[:, None] & cok[None, :]
+    out[mask] = sub[mask]
+    return out
+
+
+def sensor_map_rgb(obstacle: np.ndarray, explored: np.ndarray, visited: np.ndarray | None = None) -> np.ndarray:
+    """The robot's own map: unknown / free / obstacle (+ visited cells). ``[H, W] -> [H, W, 3] uint8``."""
+    img = np.empty(obstacle.shape + (3,), np.uint8)
+    img[:] = UNKNOWN_RGB
+    img[explored.astype(bool)] = FREE_RGB
+    if visited is not None:
+        img[visited.astype(bool)] = VISITED_RGB
+    img[obstacle.astype(bool)] = OBSTACLE_RGB
+    return img
+
+
+def truth_map_rgb(obstacle: np.ndarray, explorable: np.ndarray, explored: np.ndarray | None = None) -> np.ndarray:
+    """Ground truth: explorable floor, obstacles, and (if given) the explored part brighter."""
+    img = np.empty(obstacle.shape + (3,), np.uint8)
+    img[:] = UNKNOWN_RGB
+    explorable = explorable.astype(bool)
+    img[explorable] = EXPLORABLE_RGB
+    if explored is not None:
+        img[explorable & explored.astype(bool)] = FREE_RGB
+    img[obstacle.astype(bool)] = OBSTACLE_RGB
+    return img
+
+
+def predicted_map_rgb(pred: np.ndarray) -> np.ndarray:
+    """The SLAM head's belief ``[2, M, M]`` (obstacle, explored probabilities) -> ``[M, M, 3]``."""
+    p_obs = np.clip(pred[0], 0.0, 1.0)[..., None]
+    p_exp = np.clip(pred[1], 0.0, 1.0)[..., None]
+    unknown = np.array(UNKNOWN_RGB, np.float32)
+    free = np.array(FREE_RGB, np.float32)
+    wall = np.array(OBSTACLE_RGB, np.float32)
+    img = unknown + p_exp * (free - unknown)
+    img = img + p_obs * (wall - img)
+    return img.astype(np.uint8)
+
+
+def to_display(img: np.ndarray, min_size: int = 240) -> np.ndarray:
+    """Flip a lowest-y-first image to top-is-up and upscale it (nearest) for crisp cells."""
+    img = np.ascontiguousarray(img[::-1])
+    k = max(1, int(np.ceil(min_size / max(img.shape[0], 1))))
+    if k > 1:
+        img = np.repeat(np.repeat(img, k, axis=0), k, axis=1)
+    return img
+
+
+def draw_pose(img: np.ndarray, pose: np.ndarray, frame: tuple[float, float, float], color=ROBOT_RGB) -> np.ndarray:
+    """Draw a robot marker (dot + heading tick) on a display image of the map frame."""
+    x0, y0, side = frame
+    n = img.shape[0]
+    px = (pose[0] - x0) / side * n
+    py = n - (pose[1] - y0) / side * n
+    r = max(3, n // 60)
+    out = img.copy()
+    center = (int(round(px)), int(round(py)))
+    tip = (int(round(px + 2.5 * r * np.cos(pose[2]))), int(round(py - 2.5 * r * np.sin(pose[2]))))
+    cv2.line(out, center, tip, color, max(1, r // 2), cv2.LINE_AA)
+    cv2.circle(out, center, r, color, -1, cv2.LINE_AA)
+    return out
+
+
+def caption(img: np.ndarray, text: str) -> np.ndarray:
+    """A caption band above an image."""
+    band = np.full((22, img.shape[1], 3), 250, np.uint8)
+    cv2.putText(band, text, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
+    return np.concatenate([band, img], axis=0)
+
+
+def side_by_side(images: list[np.ndarray], gap: int = 6) -> np.ndarray:
+    h = max(i.shape[0] for i in images)
+    parts = []
+    for k, im in enumerate(images):
+        if im.shape[0] < h:
+            im = np.concatenate([im, np.full((h - im.shape[0],) + im.shape[1:], 255, np.uint8)])
+        parts.append(im)
+        if k < len(images) - 1:
+            parts.append(np.full((h, gap, 3), 255, np.uint8))
+    return np.concatenate(parts, axis=1)
+
+
+def depth_rgb(depth: np.ndarray, max_m: float = 10.0) -> np.ndarray:
+    """Depth in metres ``[S, S]`` -> a colour map (near = bright) ``[S, S, 3] uint8``."""
+    d = np.clip(np.nan_to_num(depth, nan=max_m) / max_m, 0.0, 1.0)
+    gray = ((1.0 - d) * 255).astype(np.uint8)
+    return cv2.applyColorMap(gray, cv2.COLORMAP_VIRIDIS)[..., ::-1].copy()
+
+
+def heatmap_rgba(weights: np.ndarray | None, goals: int, valid: np.ndarray | None = None, cell_px: int = 16) -> np.ndarray:
+    """Root visit distribution ``[G*G]`` -> a translucent floor texture ``[G*k, G*k, 4]`` (top = high y).
+
+    Unreachable goal cells are hatched grey; cells the search never visited stay clear.
+    """
+    g = goals
+    w = np.zeros(g * g) if weights is None else np.asarray(weights, np.float64).reshape(g * g)
+    peak = w.max() if w.size and w.max() > 0 else 1.0
+    t = (w / peak).reshape(g, g)
+    rgba = np.zeros((g, g, 4), np.float64)
+    # white -> orange -> red, alpha grows with the weight
+    rgba[..., 0] = 255
+    rgba[..., 1] = 200 * (1 - t) + 40 * t
+    rgba[..., 2] = 80 * (1 - t)
+    rgba[..., 3] = np.where(t > 0, 60 + 150 * t, 0)
+    if valid is not None:
+        bad = ~np.asarray(valid, bool).reshape(g, g)
+        rgba[bad] = (90, 90, 90, 70)
+    img = rgba.astype(np.uint8)[::-1]
+    return np.repeat(np.repeat(img, cell_px, axis=0), cell_px, axis=1)
+
+
+def grid_segments(frame: tuple[float, float, float], goals: int, z: float) -> np.ndarray:
+    """Line segments ``[2*(G+1), 2, 3]`` of the goal grid over the map frame."""
+    x0, y0, side = frame
+    ticks = np.linspace(0.0, side, goals + 1)
+    segs = []
+    for t in ticks:
+        segs.append([[x0 + t, y0, z], [x0 + t, y0 + side, z]])
+        segs.append([[x0, y0 + t, z], [x0 + side, y0 + t, z]])
+    return np.asarray(segs, np.float32)
+
+
+def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
+    """Points ``[n, >=2]`` -> consecutive segments ``[max(n-1, 1), 2, 3]`` at height z (degenerate if n < 2)."""
+    pts = np.asarray(points, np.float32)
+    if pts.shape[0] == 0:
+        pts = np.zeros((1, 2), np.float32)
+    xyz = np.concatenate([pts[:, :2], np.full((pts.shape[0], 1), z, np.float32)], axis=1)
+    if xyz.shape[0] == 1:
+        xyz = np.concatenate([xyz, xyz])
+    return np.stack([xyz[:-1], xyz[1:]], axis=1)
+
+
+# -- the search tree ---------------------------------------------------------------------------
+
+
+def tree_layout(tree: dict[str, np.ndarray], max_nodes: int = 120) -> dict[str, np.ndarray]:
+    """A tidy top-down layout of the expanded nodes with the most visits.
+
+    Returns ``nodes [K]`` (node ids), ``x [K]``, ``y [K]`` (= -depth) and ``edges [E, 2]``
+    (indices into ``nodes``). Leaves are spread evenly; a parent sits above its children.
+    """
+    parent = np.asarray(tree["parent"])
+    n = parent.shape[0]
+    visits = np.asarray(tree.get("visits", np.ones(n)))
+    alive = (parent >= 0) | (np.arange(n) == 0)
+    alive &= (visits > 0) | (np.arange(n) == 0)
+    ids = np.flatnonzero(alive)
+    if ids.size > max_nodes:
+        # keep the most visited, then their ancestors, so the drawing stays a tree
+        top = set(ids[np.argsort(-visits[ids], kind="stable")[:max_nodes]].tolist()) | {0}
+        for i in list(top):
+            j = i
+            while j > 0 and parent[j] >= 0:
+                j = int(parent[j])
+                top.add(j)
+        ids = np.array(sorted(top))
+    keep = set(ids.tolist())
+    children: dict[int, list[int]] = {int(i): [] for i in ids}
+    for i in ids:
+        p = int(parent[i])
+        if i != 0 and p in keep:
+            children[p].append(int(i))
+    for c in children.values():
+        c.sort(key=lambda k: -visits[k])
+    x: dict[int, float] = {}
+    depth: dict[int, int] = {}
+    cursor = [0.0]
+
+    def place(i: int, d: int) -> None:
+        depth[i] = d
+        if not children[i]:
+            x[i] = cursor[0]
+            cursor[0] += 1.0
+            return
+        for c in children[i]:
+            place(c, d + 1)
+        x[i] = 0.5 * (x[children[i][0]] + x[children[i][-1]])
+
+    import sys
+
+    sys.setrecursionlimit(max(sys.getrecursionlimit(), 4 * len(ids) + 100))
+    place(0, 0)
+    nodes = np.array([i for i in ids if i in x], np.int64)
+    index = {int(i): k for k, i in enumerate(nodes)}
+    edges = np.array([[index[int(parent[i])], index[int(i)]] for i in nodes if i != 0 and int(parent[i]) in index], np.int64).reshape(-1, 2)
+    return {
+        "nodes": nodes,
+        "x": np.array([x[int(i)] for i in nodes]),
+        "y": -np.array([depth[int(i)] for i in nodes], np.float64),
+        "edges": edges,
+    }
+
+
+def node_label(tree: dict[str, np.ndarray], i: int, goals: int) -> str:
+    """One line for a node: id, goal cell (row, col), visits, Q, prior, reward."""
+    a = int(tree["action"][i]) if "action" in tree else -1
+    cell = "root" if i == 0 or a < 0 else f"goal {a} ({a // goals},{a % goals})"
+    parts = [f"#{i}", cell, f"N={int(tree['visits'][i])}" if "visits" in tree else ""]
+    if "q" in tree:
+        parts.append(f"Q={float(tree['q'][i]):.3f}")
+    if "prior" in tree and i != 0:
+        parts.append(f"P={float(tree['prior'][i]):.3f}")
+    if "reward" in tree and i != 0:
+        parts.append(f"r={float(tree['reward'][i]):.3f}")
+    return " ".join(p for p in parts if p)
+
+
+def tree_figure(tree: dict[str, np.ndarray] | None, goals: int, selected: int | None = None) -> Any:
+    """A plotly figure of the search tree: marker size ~ visits, colour = Q."""
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    fig.update_layout(
+        margin=dict(l=4, r=4, t=24, b=4),
+        height=300,
+        showlegend=False,
+        xaxis=dict(visible=False),
+        yaxis=dict(visible=False),
+        plot_bgcolor="white",
+        title=dict(text="search tree (size = visits, colour = Q)", font=dict(size=12)),
+    )
+    if tree is None:
+        fig.add_annotation(text="no search tree (this agent does not search)", showarrow=False)
+        return fig
+    lay = tree_layout(tree)
+    nodes, x, y, edges = lay["nodes"], lay["x"], lay["y"], lay["edges"]
+    ex, ey = [], []
+    for a, b in edges:
+        ex += [x[a], x[b], None]
+        ey += [y[a], y[b], None]
+    fig.add_trace(go.Scatter(x=ex, y=ey, mode="lines", line=dict(color="#b0b4bc", width=1), hoverinfo="skip"))
+    visits = tree["visits"][nodes].astype(np.float64) if "visits" in tree else np.ones(nodes.size)
+    q = tree["q"][nodes] if "q" in tree else tree.get("value", np.zeros_like(visits))[nodes]
+    size = 6 + 22 * np.sqrt(visits / max(visits.max(), 1.0))
+    text = [node_label(tree, int(i), goals) for i in nodes]
+    fig.add_trace(
+        go.Scatter(
+            x=x,
+            y=y,
+            mode="markers",
+            marker=dict(size=size, color=q, colorscale="RdYlGn", line=dict(width=1, color="#333")),
+            text=text,
+            hoverinfo="text",
+        )
+    )
+    if selected is not None and selected in set(nodes.tolist()):
+        k = int(np.flatnonzero(nodes == selected)[0])
+        fig.add_trace(
+            go.Scatter(x=[x[k]], y=[y[k]], mode="markers", marker=dict(size=size[k] + 8, color="rgba(0,0,0,0)", line=dict(width=3, color="#1f6feb")), hoverinfo="skip")
+        )
+    return fig
+
+
+def curve_figure(series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, y_title: str, height: int = 220) -> Any:
+    """Line plot of named (x, y) series."""
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    for name, (xs, ys) in series.items():
+        fig.add_trace(go.Scatter(x=np.asarray(xs).tolist(), y=np.asarray(ys).tolist(), mode="lines", name=name))
+    fig.update_layout(
+        margin=dict(l=40, r=8, t=26, b=30),
+        height=height,
+        title=dict(text=title, font=dict(size=12)),
+        yaxis=dict(title=y_title),
+        showlegend=len(series) > 1,
+        legend=dict(orientation="h", y=-0.25),
+        plot_bgcolor="white",
+    )
+    return fig

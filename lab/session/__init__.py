@@ -1,0 +1,18 @@
+"""The headless lab: one thread-safe `Session` that the server, tests and scripts drive."""
+
+from lab.session.errors import SessionError
+from lab.session.session import DEFAULT_MAX_UPLOAD_BYTES, MOTION_NAMES, Session, sanitize_filename
+from lab.session.training import Training
+from lab.session.views import expanded_nodes, node_depths, tree_arrays
+
+__all__ = [
+    "DEFAULT_MAX_UPLOAD_BYTES",
+    "MOTION_NAMES",
+    "Session",
+    "SessionError",
+    "Training",
+    "expanded_nodes",
+    "node_depths",
+    "sanitize_filename",
+    "tree_arrays",
+]

@@ -1,0 +1,707 @@
+"""`Session`: the one thread-safe object that the server, the tests and scripts drive.
+
+It owns an `ExplorationEnv` episode and an agent, and exposes decisions, hand-picked goals,
+teleoperation, a background run loop, background training, checkpoints and scene uploads.
+Every public method validates before it mutates: a refused call raises `SessionError` and
+leaves the session exactly as it was. One re-entrant lock serialises all state changes;
+listeners (the server) are told after the lock is released.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from lab.session.agents import default_agent, nts_agent_from_checkpoint
+from lab.session.errors import SessionError
+from lab.session.training import Training
+from lab.session.views import as_path, as_pose, tree_arrays
+
+log = logging.getLogger(__name__)
+
+DEFAULT_MAX_UPLOAD_BYTES = 50 * 1024 * 1024
+MOTIONS = {"left": 0, "right": 1, "forward": 2, "a": 0, "d": 1, "w": 2}
+MOTION_NAMES = ("left", "right", "forward")
+MAX_SPEED = 20.0  # decisions per second of the run loop
+_SAFE_NAME = re.compile(r"[^A-Za-z0-9_.-]+")
+
+Listener = Callable[[str], None]
+
+
+class Session:
+    """A live exploration episode with an agent, shared by every caller.
+
+    Args:
+      scene: scene name, path or `Scene` (default `lab.scenes.DEFAULT_SCENE`).
+      agent: any `ExplorationAgent`; default: the shipped NTS agent (``checkpoint`` or the
+        one in static/checkpoints), falling back to the frontier baseline.
+      checkpoint: NTS checkpoint for the default agent.
+      goals: G, the goal grid is G x G.
+      seed: episode seed of the first reset.
+      env_kwargs: extra `ExplorationEnv` arguments (frame_size, map_size, noise, ...).
+      max_upload_bytes: uploads larger than this are refused.
+      train_dir: where background training runs write (default LAB_HOME/training).
+    """
+
+    def __init__(
+        self,
+        scene: Any = None,
+        *,
+        agent: Any = None,
+        checkpoint: str | Path | None = None,
+        goals: int = 10,
+        seed: int = 0,
+        env_kwargs: dict | None = None,
+        max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
+        train_dir: str | Path | None = None,
+    ):
+        if int(goals) < 1:
+            raise SessionError(f"goals must be >= 1, got {goals}")
+        self._lock = threading.RLock()
+        self.goals = int(goals)
+        self.max_upload_bytes = int(max_upload_bytes)
+        self._env_kwargs = dict(env_kwargs or {})
+        self._train_dir = None if train_dir is None else Path(train_dir)
+        self._listeners: list[Listener] = []
+        self._uploaded: dict[str, Any] = {}  # name -> Scene, selectable even if not saved
+        if agent is None:
+            agent, note = default_agent(self.goals, checkpoint)
+        else:
+            note = ""
+        self._agent = agent
+        self.agent_note = note
+        self._pending_params: Any = None
+        self._version = 0
+        self._closed = False
+        # The run loop.
+        self._run_thread: threading.Thread | None = None
+        self._run_stop = threading.Event()
+        self._speed = 2.0
+        self._run_error: str | None = None
+        self.train = Training(self._receive_params, lambda: self._notify("train"), self._default_train_dir)
+        self._episode: _Episode | None = None
+        from lab.scenes import DEFAULT_SCENE
+
+        self.reset(scene=DEFAULT_SCENE if scene is None else scene, seed=seed)
+
+    # -- listeners -------------------------------------------------------------------------
+    def subscribe(self, listener: Listener) -> Callable[[], None]:
+        """Call ``listener(kind)`` after every change; returns an unsubscribe function.
+
+        ``kind`` is one of "reset", "step", "teleop", "run", "train", "scenes", "agent".
+        Listeners run in the thread that made the change, after the session lock is released.
+        """
+        with self._lock:
+            self._listeners.append(listener)
+
+        def unsubscribe() -> None:
+            with self._lock:
+                if listener in self._listeners:
+                    self._listeners.remove(listener)
+
+        return unsubscribe
+
+    def _notify(self, kind: str) -> None:
+        with self._lock:
+            listeners = list(self._listeners)
+        for listener in listeners:
+            try:
+                listener(kind)
+            except Exception:  # a broken view must not break the session
+                log.exception("session listener failed on %r", kind)
+
+    # -- episode ---------------------------------------------------------------------------
+    @property
+    def agent(self) -> Any:
+        return self._agent
+
+    @property
+    def scene(self) -> Any:
+        """The `Scene` of the current episode."""
+        return self._episode.scene
+
+    @property
+    def version(self) -> int:
+        """Increases with every change of the episode (a cheap "has anything moved?")."""
+        return self._version
+
+    @property
+    def running(self) -> bool:
+        return self._run_thread is not None and self._run_thread.is_alive()
+
+    def reset(self, scene: Any = None, seed: int | None = None) -> dict:
+        """Start a new episode (same scene and next seed by default); returns `summary()`."""
+        self.pause()
+        with self._lock:
+            self._check_open()
+            ep = self._episode
+            if scene is None:
+                if ep is None:
+                    raise SessionError("no scene given")
+                scene_obj = ep.scene
+            else:
+                scene_obj = self._resolve_scene(scene)
+            if seed is None:
+                seed = 0 if ep is None else ep.seed + 1
+            seed = _as_int(seed, "seed")
+            if seed < 0:
+                raise SessionError(f"seed must be >= 0, got {seed}")
+            # A fresh env per episode: if building it fails, the old episode is untouched.
+            try:
+                env = self._make_env(scene_obj)
+                obs, info = env.reset(seed=seed, options={"scene": scene_obj})
+            except SessionError:
+                raise
+            except Exception as e:
+                raise SessionError(f"cannot start an episode in scene {scene_obj.name!r}: {e}") from e
+            self._agent.reset(obs, info, seed=seed)
+            old = self._episode
+            self._episode = _Episode(env=env, scene=scene_obj, seed=seed, obs=obs, info=info)
+            self._run_error = None
+            self._version += 1
+            if old is not None:
+                _close_quietly(old.env)
+            summary = self.summary()
+        self._notify("reset")
+        return summary
+
+    def step(self, goal: int | None = None) -> dict:
+        """One decision: the agent searches, then the robot drives (up to `local_steps`).
+
+        With ``goal`` (a goal cell in [0, G*G)) the robot goes there instead; the agent's
+        own choice, weights and tree are still computed and kept for comparison.
+        Returns a small summary: action, agent_action, hand_picked, reward, coverage, done,
+        and the time the agent (act_ms) and the env (env_ms) took.
+        """
+        with self._lock:
+            self._check_open()
+            ep = self._episode
+            if ep.done:
+                raise SessionError("the episode is over: reset to start another")
+            if goal is not None:
+                goal = self._check_goal(goal)
+            self._apply_pending_params()
+            with self.train.yield_to_actor():
+                t0 = time.perf_counter()
+                decision = self._agent.act(ep.obs, ep.info)
+                t1 = time.perf_counter()
+                agent_action = int(decision.action)
+                if not 0 <= agent_action < self.goals**2:
+                    raise SessionError(f"agent {self.agent_name!r} chose goal {agent_action}, outside [0, {self.goals**2})")
+                action = agent_action if goal is None else goal
+                obs, reward, terminated, truncated, info = ep.env.step(action)
+                t2 = time.perf_counter()
+            ep.advance(obs, info, reward, terminated or truncated, path=info.get("path"))
+            ep.decisions += 1
+            ep.last = _Last(decision=decision, agent_action=agent_action, action=action, hand_picked=goal is not None, reward=float(reward))
+            self._version += 1
+            result = {
+                "action": action,
+                "agent_action": agent_action,
+                "hand_picked": goal is not None,
+                "reward": float(reward),
+                "coverage_m2": float(info.get("coverage_m2", 0.0)),
+                "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
+                "done": ep.done,
+                "act_ms": 1e3 * (t1 - t0),
+                "env_ms": 1e3 * (t2 - t1),
+            }
+        self._notify("step")
+        return result
+
+    def teleop(self, action: int | str) -> dict:
+        """One low-level motion: 0/"left"/"a", 1/"right"/"d", 2/"forward"/"w"."""
+        with self._lock:
+            self._check_open()
+            ep = self._episode
+            if ep.done:
+                raise SessionError("the episode is over: reset to start another")
+            motion = _as_motion(action)
+            obs, reward, terminated, truncated, info = ep.env.unwrapped.step_motion(motion)
+            ep.advance(obs, info, reward, terminated or truncated, path=None)
+            self._version += 1
+            result = {
+                "motion": MOTION_NAMES[motion],
+                "reward": float(reward),
+                "coverage_m2": float(info.get("coverage_m2", 0.0)),
+                "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
+                "done": ep.done,
+            }
+        self._notify("teleop")
+        return result
+
+    # -- the run loop ----------------------------------------------------------------------
+    def run(self, speed: float | None = None) -> None:
+        """Step in the background at ``speed`` decisions per second until paused or done."""
+        with self._lock:
+            self._check_open()
+            if speed is not None:
+                speed = _as_float(speed, "speed")
+                if not 0 < speed <= MAX_SPEED:
+                    raise SessionError(f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}")
+                self._speed = speed
+            if self._episode.done:
+                raise SessionError("the episode is over: reset to start another")
+            if self.running:
+                return
+            self._run_error = None
+            self._run_stop.clear()
+            self._run_thread = threading.Thread(target=self._run_loop, name="lab-run", daemon=True)
+            self._run_thread.start()
+        self._notify("run")
+
+    def set_speed(self, speed: float) -> None:
+        speed = _as_float(speed, "speed")
+        if not 0 < speed <= MAX_SPEED:
+            raise SessionError(f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}")
+        self._speed = speed
+
+    def pause(self, timeout: float = 30.0) -> None:
+        """Stop the run loop (waits for the decision in progress); no-op when not running."""
+        thread = self._run_thread
+        if thread is None:
+            return
+        self._run_stop.set()
+        if thread is not threading.current_thread():
+            thread.join(timeout)
+        with self._lock:
+            if self._run_thread is thread and not thread.is_alive():
+                self._run_thread = None
+
+    def _run_loop(self) -> None:
+        while not self._run_stop.is_set():
+            t0 = time.monotonic()
+            try:
+                self.step()
+            except SessionError as e:
+                if not self._episode.done:
+                    self._run_error = str(e)
+                break
+            except Exception as e:  # shown on the page; the loop stops, the session lives
+                log.exception("run loop step failed")
+                self._run_error = f"{type(e).__name__}: {e}"
+                break
+            if self._episode.done:
+                break
+            self._run_stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
+        self._notify("run")
+
+    # -- views -----------------------------------------------------------------------------
+    @property
+    def agent_name(self) -> str:
+        return str(getattr(self._agent, "name", type(self._agent).__name__))
+
+    def summary(self) -> dict:
+        """Small plain dict: scene, seed, steps, coverage, agent, running."""
+        with self._lock:
+            ep = self._episode
+            info = ep.info
+            return {
+                "scene": ep.scene.name,
+                "seed": ep.seed,
+                "decisions": ep.decisions,
+                "steps": int(info.get("steps", 0)),
+                "done": ep.done,
+                "coverage_m2": float(info.get("coverage_m2", 0.0)),
+                "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
+                "agent": self.agent_name,
+                "agent_note": self.agent_note,
+                "running": self.running,
+                "speed": self._speed,
+                "run_error": self._run_error,
+                "version": self._version,
+            }
+
+    def snapshot(self) -> dict:
+        """Everything a view needs, as plain numpy arrays and Python numbers (copies).
+
+        Keys (M = map cells of the square map frame, H x W = the scene grid, G = goals):
+          scene, scene_origin (x, y), resolution, seed, decisions, steps, done, version,
+          agent, agent_note, running, speed, run_error, goals (G),
+          pose [3] (true), sensor_pose [3], trajectory [T, 3] (true poses so far),
+          rgb [S, S, 3] uint8, depth [S, S] float32 (metres),
+          obs_map [3, M, M] uint8 (the agent's obstacle, explored, visited channels),
+          map_frame (x0, y0, side_m),
+          gt_obstacle, gt_explorable, map_obstacle, map_explored, map_visited [H, W] bool,
+          predicted_map [2, M, M] float32 in [0, 1] or None, predicted_pose [3] or None,
+          coverage_m2, coverage_ratio, explorable_m2, curve [n] (m^2 every 25 steps),
+          goal_cell (int or None), goal_xy [2] or None, planned_path [n, 2], last_path [n, 3],
+          agent_action, hand_picked, reward, value, weights [G*G] or None,
+          valid_goals [G*G] bool or None,
+          tree: {parent, action, visits, value, q, prior, reward, depth: [N]} or None,
+          train: `Training.status()` without its history.
+        """
+        with self._lock:
+            ep = self._episode
+            obs, info, last = ep.obs, ep.info, ep.last
+            decision = last.decision if last else None
+            extras = dict(decision.extras) if decision is not None and decision.extras else {}
+            goal_xy = info.get("goal_xy")
+            depth = np.asarray(obs["depth"], np.float32)
+            snap = {
+                **self.summary(),
+                "goals": self.goals,
+                "scene_origin": tuple(float(v) for v in ep.scene.origin),
+                "resolution": float(ep.scene.resolution),
+                "explorable_m2": float(ep.scene.explorable_m2),
+                "pose": as_pose(info["pose"]),
+                "sensor_pose": as_pose(info.get("sensor_pose", obs["pose"])),
+                "trajectory": np.concatenate(ep.trajectory, axis=0),
+                "rgb": np.array(obs["rgb"], np.uint8),
+                "depth": depth.reshape(depth.shape[0], depth.shape[1]),
+                "obs_map": np.array(obs["map"], np.uint8),
+                "map_frame": tuple(float(v) for v in info["map_frame"]),
+                "curve": np.asarray(info.get("curve", []), np.float64).copy(),
+                "goal_cell": None if info.get("goal_cell") is None or last is None else int(info["goal_cell"]),
+                "goal_xy": None if goal_xy is None or last is None else np.asarray(goal_xy, np.float64).reshape(2).copy(),
+                "planned_path": as_path(info.get("planned_path"), 2),
+                "last_path": as_path(info.get("path"), 3),
+                "agent_action": None if last is None else last.agent_action,
+                "hand_picked": False if last is None else last.hand_picked,
+                "reward": None if last is None else last.reward,
+                "value": None if decision is None or decision.value is None else float(decision.value),
+                "weights": None if decision is None or decision.weights is None else np.asarray(decision.weights, np.float64).copy(),
+                "valid_goals": None if info.get("valid_goals") is None else np.asarray(info["valid_goals"], bool).copy(),
+                "tree": None if decision is None else tree_arrays(decision.tree),
+                "predicted_map": None if extras.get("predicted_map") is None else np.array(extras["predicted_map"], np.float32),
+                "predicted_pose": None if extras.get("predicted_pose") is None else as_pose(extras["predicted_pose"]),
+            }
+            for name in ("gt_obstacle", "gt_explorable", "map_obstacle", "map_explored", "map_visited"):
+                snap[name] = np.array(info[name], bool)
+        train = self.train.status()
+        train.pop("history", None)
+        snap["train"] = train
+        return snap
+
+    def decode(self, node: int) -> dict:
+        """The map ``[2, M, M]`` (obstacle, explored) and pose ``[3]`` that a node of the last tree imagines."""
+        with self._lock:
+            ep = self._episode
+            last = ep.last
+            tree = None if last is None else last.decision.tree
+            if tree is None:
+                raise SessionError("no search tree yet: take a step with an agent that searches (NTS)")
+            decode = getattr(self._agent, "decode", None)
+            if decode is None:
+                raise SessionError(f"agent {self.agent_name!r} cannot decode tree nodes")
+            n = int(np.asarray(tree.parent).shape[0])
+            node = _as_int(node, "node")
+            if not 0 <= node < n:
+                raise SessionError(f"node {node} is outside the last tree (0..{n - 1})")
+            out = decode(node)
+            return {
+                "node": node,
+                "map": np.array(out["map"], np.float32),
+                "pose": as_pose(out["pose"]),
+            }
+
+    # -- geometry helpers for views --------------------------------------------------------
+    def goal_of_xy(self, x: float, y: float) -> int:
+        """The goal cell that contains the metric point (x, y); SessionError outside the map frame."""
+        with self._lock:
+            x0, y0, side = (float(v) for v in self._episode.info["map_frame"])
+            x, y = float(x), float(y)
+            if not (x0 <= x < x0 + side and y0 <= y < y0 + side):
+                raise SessionError(f"({x:.2f}, {y:.2f}) m is outside the map")
+            cell = side / self.goals
+            col = min(int((x - x0) / cell), self.goals - 1)
+            row = min(int((y - y0) / cell), self.goals - 1)
+            return row * self.goals + col
+
+    def cell_center(self, cell: int) -> tuple[float, float]:
+        with self._lock:
+            cell = self._check_goal(cell)
+            x0, y0, side = (float(v) for v in self._episode.info["map_frame"])
+            size = side / self.goals
+            row, col = divmod(cell, self.goals)
+            return x0 + (col + 0.5) * size, y0 + (row + 0.5) * size
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write the acting agent's parameters to ``path`` (atomic, by the agent's own format)."""
+        with self._lock:
+            save = getattr(self._agent, "save", None)
+            if save is None:
+                raise SessionError(f"agent {self.agent_name!r} has no parameters to save")
+            path = Path(path)
+            if path.is_dir():
+                raise SessionError(f"{str(path)!r} is a folder, not a checkpoint file")
+            if not path.parent.is_dir():
+                raise SessionError(f"folder {str(path.parent)!r} does not exist")
+            self._apply_pending_params()
+            try:
+                save(str(path))
+            except Exception as e:
+                raise SessionError(f"cannot save checkpoint to {str(path)!r}: {e}") from e
+            return path
+
+    def load(self, path: str | Path) -> dict:
+        """Act with the parameters in ``path``; the agent is unchanged if the file is bad.
+
+        An agent without `load` (e.g. the frontier fallback) is replaced by an NTS agent
+        built from the checkpoint. Refused while training runs (it would overwrite them).
+        """
+        with self._lock:
+            self._check_open()
+            if self.train.active:
+                raise SessionError("stop training before loading a checkpoint")
+            path = Path(path)
+            if not path.is_file():
+                raise SessionError(f"checkpoint {str(path)!r} does not exist")
+            load = getattr(self._agent, "load", None)
+            if load is not None:
+                try:
+                    load(str(path))
+                except Exception as e:
+                    raise SessionError(f"cannot load checkpoint {str(path)!r}: {e}") from e
+            else:
+                agent = nts_agent_from_checkpoint(path, self.goals)
+                ep = self._episode
+                agent.reset(ep.obs, ep.info, seed=ep.seed)
+                self._agent = agent
+                self.agent_note = ""
+            self._pending_params = None
+            self._version += 1
+            summary = self.summary()
+        self._notify("agent")
+        return summary
+
+    def _receive_params(self, params: Any) -> None:
+        # From the trainer thread: swapped in at the start of the next decision, under the lock.
+        self._pending_params = params
+
+    def _apply_pending_params(self) -> None:
+        params, self._pending_params = self._pending_params, None
+        if params is None:
+            return
+        set_params = getattr(self._agent, "set_params", None)
+        if set_params is None:
+            # The fallback agent cannot take NTS parameters: switch to an NTS agent.
+            try:
+                from lab.nts import make_agent
+
+                agent = make_agent(checkpoint=None, goals=self.goals)
+                agent.set_params(params)
+            except Exception as e:
+                log.warning("cannot act with the trained parameters: %s", e)
+                return
+            ep = self._episode
+            agent.reset(ep.obs, ep.info, seed=ep.seed)
+            self._agent = agent
+            self.agent_note = ""
+            return
+        try:
+            set_params(params)
+        except Exception as e:  # e.g. a training config whose shapes differ from the agent's
+            log.warning("cannot act with the trained parameters: %s", e)
+
+    def _default_train_dir(self) -> Path:
+        from lab.paths import lab_home
+
+        base = self._train_dir or (lab_home() / "training")
+        return base / time.strftime("run-%Y%m%d-%H%M%S")
+
+    # -- scenes ----------------------------------------------------------------------------
+    def list_scenes(self) -> list[dict]:
+        """Bundled and user scenes (and this session's uploads): name, source, explorable_m2."""
+        from lab.scenes import list_scenes
+
+        with self._lock:
+            rows = [dict(r) for r in list_scenes()]
+            known = {r["name"] for r in rows}
+            for name, scene in self._uploaded.items():
+                if name not in known:
+                    rows.append({"name": name, "source": scene.source, "explorable_m2": scene.explorable_m2})
+            return rows
+
+    def import_scene(self, filename: str, data: bytes) -> dict:
+        """Import an uploaded file (floor plan, ROS map zip, mesh); it is then selectable by name.
+
+        Refused (SessionError, nothing stored) when too large, of an unsafe or unsupported
+        name, or not a valid scene. Content is only parsed as data, never executed.
+        """
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise SessionError(f"upload data must be bytes, not {type(data).__name__}")
+        data = bytes(data)
+        if len(data) > self.max_upload_bytes:
+            raise SessionError(
+                f"upload {filename!r} is {len(data) / 2**20:.1f} MB, over the {self.max_upload_bytes / 2**20:.0f} MB limit"
+            )
+        if len(data) == 0:
+            raise SessionError(f"upload {filename!r} is empty")
+        safe = sanitize_filename(filename)
+        from lab.scenes import SceneError, import_scene_bytes
+
+        with self._lock:
+            stem = safe.rsplit(".", 1)[0] if "." in safe else safe
+            name = _unique_name(stem, {r["name"] for r in self.list_scenes()})
+            try:
+                scene = import_scene_bytes(safe, data, name=name)
+            except SceneError as e:
+                raise SessionError(f"upload {safe!r} rejected: {e}") from e
+            except Exception as e:  # a parser bug on hostile input is still a refused upload
+                raise SessionError(f"upload {safe!r} rejected: {type(e).__name__}: {e}") from e
+            self._uploaded[scene.name] = scene
+            row = {"name": scene.name, "source": scene.source, "explorable_m2": float(scene.explorable_m2)}
+        self._notify("scenes")
+        return row
+
+    def _resolve_scene(self, ref: Any):
+        from lab.scenes import Scene, SceneError, load_scene
+
+        if isinstance(ref, Scene):
+            return ref
+        if not isinstance(ref, (str, Path)):
+            raise SessionError(f"scene must be a name, a path or a Scene, not {type(ref).__name__}")
+        if isinstance(ref, str) and ref in self._uploaded:
+            return self._uploaded[ref]
+        try:
+            return load_scene(ref)
+        except SceneError as e:
+            raise SessionError(f"unknown scene {str(ref)!r}: {e}") from e
+        except FileNotFoundError as e:
+            raise SessionError(f"unknown scene {str(ref)!r}: {e}") from e
+
+    def _make_env(self, scene):
+        from lab.env import ExplorationEnv
+
+        return ExplorationEnv(scenes=scene, goals=self.goals, **self._env_kwargs)
+
+    # -- misc ------------------------------------------------------------------------------
+    def _check_goal(self, goal: Any) -> int:
+        goal = _as_int(goal, "goal")
+        if not 0 <= goal < self.goals**2:
+            raise SessionError(f"goal cell {goal} is out of range [0, {self.goals**2})")
+        return goal
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise SessionError("the session is closed")
+
+    def close(self) -> None:
+        """Stop the run loop and training, release the env. Idempotent."""
+        self.pause()
+        if self.train.active:
+            try:
+                self.train.stop()
+            except SessionError:
+                pass
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            if self._episode is not None:
+                _close_quietly(self._episode.env)
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _Last:
+    """The last decision: what the agent chose, what was done, and the reward."""
+
+    __slots__ = ("decision", "agent_action", "action", "hand_picked", "reward")
+
+    def __init__(self, decision, agent_action: int, action: int, hand_picked: bool, reward: float):
+        self.decision = decision
+        self.agent_action = agent_action
+        self.action = action
+        self.hand_picked = hand_picked
+        self.reward = reward
+
+
+class _Episode:
+    """Mutable state of the current episode (only touched under the session lock)."""
+
+    def __init__(self, env, scene, seed: int, obs: dict, info: dict):
+        self.env = env
+        self.scene = scene
+        self.seed = seed
+        self.obs = obs
+        self.info = info
+        self.done = False
+        self.decisions = 0
+        self.last: _Last | None = None
+        self.trajectory: list[np.ndarray] = [as_pose(info["pose"])[None]]  # [n, 3] pieces
+
+    def advance(self, obs: dict, info: dict, reward: float, done: bool, path: Any) -> None:
+        self.obs, self.info = obs, info
+        self.done = bool(done)
+        poses = as_path(path, 3)
+        if poses.shape[0] == 0:
+            poses = as_pose(info["pose"])[None]
+        self.trajectory.append(poses)
+
+
+def sanitize_filename(filename: Any) -> str:
+    """An uploaded file name -> a safe base name (no folders, no odd characters, <= 64 chars)."""
+    if not isinstance(filename, str) or not filename.strip():
+        raise SessionError("an upload needs a file name")
+    base = re.split(r"[\\/]", filename.strip())[-1]
+    if "." in base:
+        stem, ext = base.rsplit(".", 1)
+        ext = _SAFE_NAME.sub("", ext).lower()[:8]
+    else:
+        stem, ext = base, ""
+    stem = _SAFE_NAME.sub("_", stem).strip("._-")[:56] or "upload"
+    return f"{stem}.{ext}" if ext else stem
+
+
+def _unique_name(stem: str, taken: set[str]) -> str:
+    stem = re.sub(r"[^A-Za-z0-9_-]+", "_", stem).strip("_-") or "upload"
+    if stem not in taken:
+        return stem
+    i = 2
+    while f"{stem}-{i}" in taken:
+        i += 1
+    return f"{stem}-{i}"
+
+
+def _as_int(value: Any, what: str) -> int:
+    if isinstance(value, bool):
+        raise SessionError(f"{what} must be an integer, got {value!r}")
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)) and float(value).is_integer():
+        return int(value)
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        return int(value.strip())
+    raise SessionError(f"{what} must be an integer, got {value!r}")
+
+
+def _as_float(value: Any, what: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise SessionError(f"{what} must be a number, got {value!r}") from None
+    if not np.isfinite(out):
+        raise SessionError(f"{what} must be finite, got {value!r}")
+    return out
+
+
+def _as_motion(action: Any) -> int:
+    if isinstance(action, str):
+        key = action.strip().lower()
+        if key not in MOTIONS:
+            raise SessionError(f"unknown motion {action!r}: use left/right/forward (a/d/w) or 0/1/2")
+        return MOTIONS[key]
+    motion = _as_int(action, "motion")
+    if motion not in (0, 1, 2):
+        raise SessionError(f"motion must be 0 (left), 1 (right) or 2 (forward), got {motion}")
+    return motion
+
+
+def _close_quietly(env) -> None:
+    try:
+        env.close()
+    except Exception:
+        pass

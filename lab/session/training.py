@@ -1,0 +1,236 @@
+"""Background training for a session: one thread running `lab.nts.train`, steered from any thread.
+
+The trainer hands every new set of parameters to the session (which swaps them into its
+acting agent before its next decision) and yields to the actor: while the session is taking a
+decision, the trainer waits at its next pause point, and its thread runs at a lower OS
+priority, so that a `Step` during training stays close to its idle time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from lab.session.errors import SessionError
+
+# How long the trainer waits for one decision to finish before it goes on anyway (no deadlock
+# if an act hangs, no starvation of training by a fast Run loop).
+_YIELD_TIMEOUT_S = 2.0
+_TRAINER_NICE = 10
+_HISTORY_CAP = 5000
+
+
+def _plain(value: Any) -> Any:
+    """Metrics -> JSON-friendly numbers (JAX/numpy scalars become floats)."""
+    if isinstance(value, (str, bool, int, float)) or value is None:
+        return value
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+class Training:
+    """Start, pause, resume, stop and watch one background training run.
+
+    Args:
+      on_params: called from the trainer thread with each new parameter set.
+      on_event: called (no arguments) after every metrics record and state change.
+      default_out_dir: where runs go when `start` is given no ``out_dir``.
+    """
+
+    def __init__(
+        self,
+        on_params: Callable[[Any], None],
+        on_event: Callable[[], None],
+        default_out_dir: Callable[[], Path],
+    ):
+        self._on_params_cb = on_params
+        self._on_event = on_event
+        self._default_out_dir = default_out_dir
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._control: Any = None
+        self._state = "idle"  # idle | running | paused | finished | stopped | failed
+        self._error: str | None = None
+        self._history: list[dict[str, Any]] = []
+        self._config: Any = None
+        self._out_dir: Path | None = None
+        self._started_at: float | None = None
+        self._ended_at: float | None = None
+        self._actor_idle = threading.Event()
+        self._actor_idle.set()
+
+    # -- the actor side ------------------------------------------------------------------
+    @contextlib.contextmanager
+    def yield_to_actor(self):
+        """Held by the session while it takes a decision: the trainer waits at its next pause point."""
+        self._actor_idle.clear()
+        try:
+            yield
+        finally:
+            self._actor_idle.set()
+
+    def _yield(self) -> None:
+        self._actor_idle.wait(_YIELD_TIMEOUT_S)
+
+    # -- controls ------------------------------------------------------------------------
+    @property
+    def active(self) -> bool:
+        """True while a run is running or paused (its thread is alive)."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def start(
+        self, config: str | dict = "small", *, out_dir: str | Path | None = None, resume: bool = False
+    ) -> dict:
+        """Start training in the background; returns `status()`.
+
+        Raises SessionError if a run is active, lab.nts is missing, or the config is invalid.
+        """
+        with self._lock:
+            if self.active:
+                raise SessionError("training is already running: stop it before starting another")
+            if not isinstance(config, (str, dict)):
+                raise SessionError(f"training config must be a name or a dict, not {type(config).__name__}")
+            try:
+                import lab.nts as nts
+                from lab.agent import TrainControl
+            except ImportError as e:
+                raise SessionError(f"training needs the NTS agent (lab.nts), which is not available: {e}") from e
+            _check_config(nts, config)
+            out = Path(out_dir) if out_dir is not None else self._default_out_dir()
+            control = _yielding_control(TrainControl, self._yield)
+            self._control = control
+            self._state = "running"
+            self._error = None
+            self._history = []
+            self._config = config
+            self._out_dir = out
+            self._started_at = time.time()
+            self._ended_at = None
+            self._thread = threading.Thread(
+                target=self._run, args=(nts, config, out, control, resume), name="lab-train", daemon=True
+            )
+            self._thread.start()
+        self._on_event()
+        return self.status()
+
+    def pause(self) -> dict:
+        with self._lock:
+            if not self.active or self._state != "running":
+                raise SessionError(f"training is not running (it is {self._state})")
+            self._control.pause()
+            self._state = "paused"
+        self._on_event()
+        return self.status()
+
+    def resume(self) -> dict:
+        with self._lock:
+            if not self.active or self._state != "paused":
+                raise SessionError(f"training is not paused (it is {self._state})")
+            self._control.resume()
+            self._state = "running"
+        self._on_event()
+        return self.status()
+
+    def stop(self, timeout: float = 120.0) -> dict:
+        """Ask the run to stop and wait up to ``timeout`` seconds for its thread to end."""
+        with self._lock:
+            if not self.active:
+                raise SessionError(f"training is not running (it is {self._state})")
+            control, thread = self._control, self._thread
+            control.stop()
+            if getattr(control, "paused", False):
+                control.resume()  # a paused trainer must wake up to see the stop
+        thread.join(timeout)
+        if thread.is_alive():
+            raise SessionError(f"training did not stop within {timeout:.0f} s; it will stop at its next pause point")
+        return self.status()
+
+    def status(self) -> dict:
+        """Plain dict: state, error, progress in [0, 1], counters, latest metrics, history."""
+        with self._lock:
+            control_status: dict = {}
+            if self._control is not None:
+                try:
+                    control_status = dict(self._control.status())
+                except Exception:  # a status read must never break the page
+                    control_status = {}
+            end = self._ended_at or time.time()
+            latest = self._history[-1] if self._history else control_status.get("metrics") or {}
+            return {
+                "state": self._state,
+                "error": self._error,
+                "config": self._config if isinstance(self._config, (str, type(None))) else dict(self._config),
+                "out_dir": None if self._out_dir is None else str(self._out_dir),
+                "progress": float(control_status.get("progress", 0.0) or 0.0),
+                "env_steps": int(control_status.get("env_steps", 0) or 0),
+                "updates": int(control_status.get("updates", 0) or 0),
+                "elapsed_s": 0.0 if self._started_at is None else end - self._started_at,
+                "metrics": {k: _plain(v) for k, v in dict(latest).items()},
+                "history": list(self._history),
+            }
+
+    # -- the trainer thread ----------------------------------------------------------------
+    def _run(self, nts, config, out_dir: Path, control, resume: bool) -> None:
+        with contextlib.suppress(OSError, AttributeError):
+            # Linux: a thread id works as a process id here, so this lowers only the trainer
+            # (and threads it starts), never the actor or the server.
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), _TRAINER_NICE)
+        try:
+            nts.train(
+                config,
+                out_dir,
+                control=control,
+                on_metrics=self._on_metrics,
+                on_params=self._on_params,
+                resume=resume,
+            )
+            final, error = ("stopped" if control.stopped else "finished"), None
+        except Exception as e:  # reported through status(); the session keeps working
+            final, error = "failed", f"{type(e).__name__}: {e}"
+        with self._lock:
+            self._state = final
+            self._error = error
+            self._ended_at = time.time()
+        self._on_event()
+
+    def _on_metrics(self, metrics: dict) -> None:
+        record = {k: _plain(v) for k, v in dict(metrics).items()}
+        with self._lock:
+            self._history.append(record)
+            del self._history[:-_HISTORY_CAP]
+        self._on_event()
+        self._yield()
+
+    def _on_params(self, params: Any) -> None:
+        self._on_params_cb(params)
+        self._yield()
+
+
+def _check_config(nts, config) -> None:
+    """Reject a bad config before the thread starts, using whatever resolver lab.nts offers."""
+    for name in ("make_config", "resolve_config", "get_config", "load_config"):
+        resolver = getattr(nts, name, None)
+        if callable(resolver):
+            try:
+                resolver(config)
+            except Exception as e:
+                raise SessionError(f"bad training config {config!r}: {e}") from e
+            return
+
+
+def _yielding_control(base: type, yield_fn: Callable[[], None]):
+    """An instance of `lab.agent.TrainControl` whose pause points also yield to the actor."""
+
+    class YieldingControl(base):  # type: ignore[misc, valid-type]
+        def wait_if_paused(self, *args, **kwargs):
+            result = super().wait_if_paused(*args, **kwargs)
+            yield_fn()
+            return result
+
+    return YieldingControl()

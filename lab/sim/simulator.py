@@ -1,0 +1,293 @@
+"""The simulator core: one robot in one scene, its sensing, its maps and its planner.
+
+Stateful but gym-free: `lab.env.ExplorationEnv` is a thin shell around it. All coordinates are
+the scene frame; maps are the scene grid (5 cm cells).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lab.scenes.scene import FREE, ROBOT_RADIUS, Scene
+from lab.sim.camera import Camera
+from lab.sim.coverage import CURVE_EVERY
+from lab.sim.mapping import Mapper
+from lab.sim.motion import FORWARD, TURN_LEFT, apply_motion, commanded_delta, disk_clear
+from lab.sim.noise import NoiseModel, compose, relative_motion
+from lab.sim.planner import Planner
+
+COLLISION_THRESHOLD = 0.20  # a forward step shorter than this is a collision (ANS)
+STUCK_COLLISIONS = 3  # consecutive collisions that give up a goal
+NO_PROGRESS_STEPS = 30  # steps without getting closer that give up a goal
+
+
+@dataclasses.dataclass(frozen=True)
+class NavResult:
+    """What one goal-directed decision did.
+
+    Attributes:
+      path: ``[n, 3] float32`` true poses, the start pose first.
+      planned_path: ``[k, 2] float32`` the plan at the decision's start (metres).
+      goal_rc: the (row, col) cell actually driven to (snapped), or None.
+      goal_xy: its metric centre, or None.
+      reason: "reached", "steps", "blocked", "stuck", "unreachable" or "episode_end".
+      frames: ``[n-1, S, S, 3] uint8`` RGB after each step when rendering every step, else None.
+    """
+
+    path: np.ndarray
+    planned_path: np.ndarray
+    goal_rc: tuple[int, int] | None
+    goal_xy: tuple[float, float] | None
+    reason: str
+    frames: np.ndarray | None
+
+
+class Simulator:
+    """Robot + camera + mapper + planner over one scene.
+
+    Attributes:
+      true_pose, sensor_pose: (x, y, heading).
+      steps: low-level steps taken this episode.
+      curve: coverage m^2 after every CURVE_EVERY steps.
+      visited: ``[H, W] bool`` cells the sensor pose passed through.
+    """
+
+    def __init__(self, scene: Scene, frame_size: int = 128, noise: NoiseModel | None = None,
+                 rng: np.random.Generator | None = None, render_rgb_every_step: bool = False):
+        self.scene = scene
+        self.camera = Camera(scene, frame_size)
+        self.noise = noise
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.render_rgb_every_step = bool(render_rgb_every_step)
+        self.solid = np.ascontiguousarray(scene.grid != FREE)
+        self.explorable = np.ascontiguousarray(scene.explorable, bool)
+        self.explorable_cells = int(self.explorable.sum())
+        self.res = scene.resolution
+        self.timing = {"render": 0.0, "mapping": 0.0, "planning": 0.0}
+
+    # -- episode -------------------------------------------------------------------------
+    def reset(self, start_pose: tuple[float, float, float]) -> None:
+        x, y, th = (float(v) for v in start_pose)
+        ox, oy = self.scene.origin
+        if not all(math.isfinite(v) for v in (x, y, th)):
+            raise ValueError(f"start pose {start_pose!r} is not finite")
+        if not disk_clear(self.solid, ox, oy, self.res, x, y, ROBOT_RADIUS):
+            raise ValueError(f"start pose ({x:.3f}, {y:.3f}) puts the robot (radius "
+                             f"{ROBOT_RADIUS} m) into an obstacle or outside scene "
+                             f"{self.scene.name!r}")
+        th = (th + math.pi) % (2 * math.pi) - math.pi
+        shape = self.scene.shape
+        self.true_pose = (x, y, th)
+        self.sensor_pose = (x, y, th)
+        self.steps = 0
+        self.mapper = Mapper(shape, self.scene.origin, self.res, self.explorable)
+        # coverage uses the true pose (as ANS); without noise it is the robot's own map
+        self.truth = Mapper(shape, self.scene.origin, self.res, self.explorable) if self.noise else None
+        self.planner = Planner(shape, self.scene.origin, self.res)
+        self.visited = np.zeros(shape, bool)
+        self.collisions = 0
+        self._col_width = 1
+        self.curve: list[float] = []
+        self.last_rgb: np.ndarray | None = None
+        self._mark_visited(self.sensor_pose, self.sensor_pose)
+        self._sense(rgb=True)
+
+    @property
+    def covered_cells(self) -> int:
+        return (self.truth or self.mapper).covered_cells
+
+    @property
+    def coverage_m2(self) -> float:
+        return self.covered_cells * self.res * self.res
+
+    @property
+    def coverage_ratio(self) -> float:
+        return self.covered_cells / max(self.explorable_cells, 1)
+
+    @property
+    def coverage_explored(self) -> np.ndarray:
+        """``[H, W] bool`` explored map the metric counts (true-pose map under noise)."""
+        return (self.truth or self.mapper).explored
+
+    # -- sensing ---------------------------------------------------------------------------
+    def _sense(self, rgb: bool) -> None:
+        import time
+
+        t0 = time.perf_counter()
+        frame, depth = self.camera.render(self.true_pose, rgb=rgb)
+        t1 = time.perf_counter()
+        self.last_depth = depth
+        self.last_rgb = frame if rgb else None
+        new_obs = self.mapper.integrate(depth, self.sensor_pose)
+        if self.truth is not None:
+            self.truth.integrate(depth, self.true_pose)
+        t2 = time.perf_counter()
+        if len(new_obs):
+            self.planner.add_obstacles(new_obs)
+        t3 = time.perf_counter()
+        self.timing["render"] += t1 - t0
+        self.timing["mapping"] += t2 - t1
+        self.timing["planning"] += t3 - t2
+
+    def rgb(self) -> np.ndarray:
+        """RGB frame at the current pose (rendered now if the last step skipped it)."""
+        if self.last_rgb is None:
+            self.last_rgb, _ = self.camera.render(self.true_pose, rgb=True)
+        return self.last_rgb
+
+    def _cells_on_segment(self, p0, p1) -> np.ndarray:
+        n = max(1, int(math.ceil(math.hypot(p1[0] - p0[0], p1[1] - p0[1]) / (0.5 * self.res))))
+        t = np.linspace(0.0, 1.0, n + 1)
+        xs = p0[0] + t * (p1[0] - p0[0])
+        ys = p0[1] + t * (p1[1] - p0[1])
+        r, c = self.scene.world_to_cell(xs, ys)
+        h, w = self.scene.shape
+        keep = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        return np.unique(np.stack([r[keep], c[keep]], 1), axis=0)
+
+    def _mark_visited(self, p0, p1) -> None:
+        cells = self._cells_on_segment(p0, p1)
+        self.visited[cells[:, 0], cells[:, 1]] = True
+        self.planner.add_visited(cells)
+
+    def _mark_collision(self, p0) -> None:
+        """ANS: cells 15-20 cm ahead of the pre-move sensor pose, `col_width` wide."""
+        x1, y1, t1 = p0
+        c, s = math.cos(t1), math.sin(t1)
+        cells = []
+        for i in range(2):
+            for j in range(self._col_width):
+                a = (i + 3) * self.res
+                b = (j - self._col_width // 2) * self.res
+                wx = x1 + a * c + b * s
+                wy = y1 + a * s - b * c
+                r, cc = self.scene.world_to_cell(wx, wy)
+                cells.append((int(r), int(cc)))
+        self.planner.add_collisions(np.asarray(cells, np.int64))
+
+    # -- motion ----------------------------------------------------------------------------
+    def step_motion(self, action: int, rgb: bool | None = None) -> bool:
+        """One low-level step: move, sense, map. Returns True when it was a collision."""
+        delta = self.noise.actuation(action, self.rng) if self.noise else commanded_delta(action)
+        p0, s0 = self.true_pose, self.sensor_pose
+        p1 = apply_motion(self.solid, self.scene.origin, self.res, p0, delta, ROBOT_RADIUS)
+        rel = relative_motion(p0, p1)
+        if self.noise:
+            e = self.noise.sensor(action, self.rng)
+            rel = (rel[0] + e[0], rel[1] + e[1], rel[2] + e[2])
+        s1 = compose(s0, rel)
+        self.true_pose, self.sensor_pose = p1, s1
+        self.steps += 1
+        collided = False
+        if action == FORWARD:
+            moved = math.hypot(s1[0] - s0[0], s1[1] - s0[1])
+            if abs(s1[0] - s0[0]) < 0.05 and abs(s1[1] - s0[1]) < 0.05:
+                self._col_width = min(self._col_width + 2, 9)
+            else:
+                self._col_width = 1
+            if moved < COLLISION_THRESHOLD:
+                collided = True
+                self.collisions += 1
+                self._mark_collision(s0)
+        self._mark_visited(s0, s1)
+        self._sense(rgb=self.render_rgb_every_step if rgb is None else rgb)
+        if self.steps % CURVE_EVERY == 0:
+            self.curve.append(self.coverage_m2)
+        return collided
+
+    # -- goal-directed driving ---------------------------------------------------------------
+    def _snap(self, target_xy, region) -> tuple[int, int] | None:
+        r, c = self.planner.cell_of(*self.sensor_pose[:2])
+        tr, tc = self.planner.cell_of(*target_xy)
+        return self.planner.nearest_reachable((tr, tc), r, c, region)
+
+    def navigate(self, target_xy: tuple[float, float], region: tuple[int, int, int, int] | None,
+                 max_steps: int, episode_steps: int) -> NavResult:
+        """Drive towards `target_xy` with the FMM planner for up to `max_steps` steps.
+
+        The goal is snapped to the reachable cell of the robot's map nearest to `target_xy`,
+        preferring cells inside `region` (the goal cell), and re-snapped whenever it becomes
+        blocked or unreachable. The decision ends when the goal is reached, given up (blocked:
+        nothing near the robot gets closer; stuck: repeated collisions or no progress), after
+        `max_steps`, or at `episode_steps`. It always takes at least one step (a left turn
+        when there is nothing to drive), so that every decision advances the episode.
+        """
+        import time
+
+        path = [self.true_pose]
+        frames: list[np.ndarray] = []
+        goal = self._snap(target_xy, region)
+        reason = "steps"
+        planned = np.zeros((0, 2), np.float32)
+        if goal is None:
+            reason = "unreachable"
+        else:
+            self.planner.set_goal(goal)
+            planned = self.planner.path(*self.sensor_pose[:2])
+        best = math.inf
+        since_progress = 0
+        consecutive = 0
+        taken = 0
+        while goal is not None and taken < max_steps:
+            if self.steps >= episode_steps:
+                reason = "episode_end"
+                break
+            t0 = time.perf_counter()
+            plan = None
+            for _ in range(3):  # re-target a goal that became blocked or unreachable
+                if self.planner.traversible[goal]:
+                    plan = self.planner.step(*self.sensor_pose)
+                    if math.isfinite(plan.distance):
+                        break
+                new = self._snap(target_xy, region)
+                if new is None:
+                    plan = None
+                    break
+                goal = new
+                self.planner.set_goal(goal)
+                plan = None
+            self.timing["planning"] += time.perf_counter() - t0
+            if plan is None:
+                reason = "unreachable"
+                break
+            if plan.reached:
+                reason = "reached"
+                break
+            if plan.replan:
+                reason = "blocked"
+                break
+            if plan.distance < best - 1e-6:
+                best, since_progress = plan.distance, 0
+            else:
+                since_progress += 1
+            collided = self.step_motion(plan.action)
+            taken += 1
+            path.append(self.true_pose)
+            if self.render_rgb_every_step:
+                frames.append(self.last_rgb)
+            consecutive = consecutive + 1 if collided else (0 if plan.action == FORWARD else consecutive)
+            if consecutive >= STUCK_COLLISIONS or since_progress >= NO_PROGRESS_STEPS:
+                reason = "stuck"
+                break
+        if taken == 0 and self.steps < episode_steps:
+            self.step_motion(TURN_LEFT)
+            path.append(self.true_pose)
+            if self.render_rgb_every_step:
+                frames.append(self.last_rgb)
+        if self.steps >= episode_steps and reason == "steps":
+            reason = "episode_end"
+        goal_xy = None
+        if goal is not None:
+            gx, gy = self.scene.cell_to_world(goal[0], goal[1])
+            goal_xy = (float(gx), float(gy))
+        return NavResult(
+            path=np.asarray(path, np.float32),
+            planned_path=planned,
+            goal_rc=goal,
+            goal_xy=goal_xy,
+            reason=reason,
+            frames=np.stack(frames) if frames else None,
+        )

@@ -1,0 +1,160 @@
+"""End to end in a real Chromium (Debian's, through Playwright): the page drives the session.
+
+Set LAB_SCREENSHOT_DIR to also save the mid-episode screenshot used by the README (lab.png).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+VIEWPORT = {"width": 1440, "height": 900}
+
+
+def wait_for(cond, timeout=30.0, what="condition"):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    from lab.baselines import FrontierAgent
+    from lab.server import start
+    from lab.session import Session
+
+    home = tmp_path_factory.mktemp("lab_home")
+    old = os.environ.get("LAB_HOME")
+    os.environ["LAB_HOME"] = str(home)
+    session = Session(agent=FrontierAgent(10), goals=10, seed=2)
+    lab = start(session, host="127.0.0.1", port=0)
+    yield lab
+    session.close()
+    lab.stop()
+    if old is None:
+        os.environ.pop("LAB_HOME", None)
+    else:
+        os.environ["LAB_HOME"] = old
+
+
+@pytest.fixture(scope="module")
+def page(served):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        pg = browser.new_page(viewport=VIEWPORT)
+        pg.goto(served.url)
+        pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
+        wait_for(lambda: served.server.get_clients(), 30, "the browser's first camera message")
+        yield pg
+        browser.close()
+
+
+def coverage_text(page) -> str:
+    return page.get_by_text("Coverage:", exact=False).first.inner_text()
+
+
+def test_step_changes_the_coverage_text(served, page, tmp_path):
+    session = served.session
+    before = coverage_text(page)
+    page.get_by_role("button", name="Step", exact=True).click()
+    wait_for(lambda: session.summary()["decisions"] == 1, 30, "the step")
+    s = session.summary()
+    expected = f"Coverage: {s['coverage_m2']:.1f} m² ({100 * s['coverage_ratio']:.1f} %)"
+    wait_for(lambda: coverage_text(page) == expected, 15, "the coverage text")
+    assert coverage_text(page) != before
+    page.screenshot(path=str(tmp_path / "after_step.png"))
+
+
+def test_click_on_a_map_cell_sends_the_robot_there(served, page, tmp_path):
+    session = served.session
+    snap = session.snapshot()
+    valid = np.flatnonzero(snap["valid_goals"])
+    # a reachable cell at least 1.5 m away, so the robot visibly drives there
+    cells = [int(k) for k in valid if np.hypot(*(np.array(session.cell_center(int(k))) - snap["pose"][:2])) > 1.5]
+    goal = cells[len(cells) // 2]
+    cx, cy = session.cell_center(goal)
+    client = next(iter(served.server.get_clients().values()))
+    client.camera.look_at = (cx, cy, 0.0)
+    client.camera.position = (cx, cy - 4.0, 9.0)
+    time.sleep(1.5)  # the camera message travels, the view re-renders
+    d0 = np.hypot(cx - snap["pose"][0], cy - snap["pose"][1])
+    n0 = snap["decisions"]
+    canvas = page.locator("canvas").first.bounding_box()
+    page.mouse.click(canvas["x"] + canvas["width"] / 2, canvas["y"] + canvas["height"] / 2)
+    wait_for(lambda: session.summary()["decisions"] == n0 + 1, 30, "the click's step")
+    after = session.snapshot()
+    assert after["hand_picked"] and after["goal_cell"] == goal
+    assert np.hypot(cx - after["pose"][0], cy - after["pose"][1]) < d0
+    page.screenshot(path=str(tmp_path / "after_click.png"))
+
+
+def _floor_plan() -> bytes:
+    img = np.full((100, 160), 255, np.uint8)
+    cv2.rectangle(img, (0, 0), (159, 99), 0, 4)
+    cv2.rectangle(img, (60, 30), (80, 50), 0, -1)  # a pillar
+    ok, buf = cv2.imencode(".png", img)
+    assert ok
+    return buf.tobytes()
+
+
+def test_uploads_broken_then_good(served, page, tmp_path):
+    session = served.session
+    upload = page.locator("input[type=file]").first
+    upload.set_input_files(files=[{"name": "broken.png", "mimeType": "image/png", "buffer": b"\x89PNG\r\n broken"}])
+    page.get_by_text("Upload refused").first.wait_for(timeout=30_000)
+    page.screenshot(path=str(tmp_path / "upload_error.png"))
+    assert session.scene.name != "broken"
+    upload.set_input_files(files=[{"name": "student room.png", "mimeType": "image/png", "buffer": _floor_plan()}])
+    wait_for(lambda: session.scene.name == "student_room", 60, "the uploaded scene")
+    page.get_by_text("Scene imported").first.wait_for(timeout=30_000)
+    page.get_by_text("student_room", exact=False).first.wait_for(timeout=30_000)
+    page.screenshot(path=str(tmp_path / "uploaded.png"))
+
+
+def test_mid_episode_screenshot(served, page, tmp_path):
+    """A few decisions into the default scene, seen from above at an angle."""
+    from lab.scenes import DEFAULT_SCENE
+
+    session = served.session
+    session.reset(scene=DEFAULT_SCENE, seed=2)
+    for _ in range(8):
+        session.step()
+    snap = session.snapshot()
+    x0, y0, side = snap["map_frame"]
+    client = next(iter(served.server.get_clients().values()))
+    client.camera.look_at = (x0 + side / 2, y0 + side / 2, 0.0)
+    client.camera.position = (x0 + side / 2, y0 - 0.15 * side, 0.85 * side)
+    time.sleep(3.0)  # throttled images arrive, textures paint
+    out = tmp_path / "lab.png"
+    page.screenshot(path=str(out))
+    assert out.stat().st_size > 20_000
+    target = os.environ.get("LAB_SCREENSHOT_DIR")
+    if target:
+        Path(target).mkdir(parents=True, exist_ok=True)
+        shutil.copy(out, Path(target) / "lab.png")
