@@ -52,5 +52,5 @@ class Learner:
         params = optax.apply_updates(state.params, updates)
         metrics = dict(aux)
         metrics.setdefault("loss", loss)
-        metrics["grad_norm"] = optax.global_norm(grads)
+        metrics["grad_norm"] = jnp.sqrt(sum(jnp.sum(jnp.square(g)) for g in jax.tree_util.tree_leaves(grads)))
         return TrainState(params, opt_state, state.step + 1), metrics

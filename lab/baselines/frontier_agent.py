@@ -6,8 +6,9 @@ are grouped into 8-connected regions and tiny ones dropped; the nearest region b
 distance from the robot (FMM over the planner's traversible map) is chosen, and its nearest
 point is the target. The action is the goal cell whose driven-to point (the env snaps a goal
 cell to its reachable cell nearest the cell centre) lies closest to that target. A target whose
-decision ended blocked, unreachable or stuck, or that gained no coverage, is blacklisted for
-the episode, so the agent replans instead of looping.
+decision ended blocked, unreachable or stuck, or gained almost no coverage, or that was aimed
+at twice and is still a frontier (e.g. a niche whose floor the camera cannot see), is
+blacklisted for the episode, so the agent replans instead of looping.
 """
 
 from __future__ import annotations
@@ -23,6 +24,12 @@ from lab.sim.frontier import frontier_regions
 from lab.sim.planner import nearest_in
 
 _BLACKLIST_CELLS = 10  # 0.5 m around a failed target
+# The camera sees the floor only from ~1.25 m ahead, so the frontier right around the robot is
+# its own blind spot, not a place to go: frontier points closer than this are skipped.
+MIN_TARGET_CELLS = 30
+_ARRIVED_CELLS = 10
+_MAX_TRIES = 2  # decisions aimed at (nearly) the same frontier point before it is dropped
+_MIN_GAIN_M2 = 0.05
 
 
 class FrontierAgent:
@@ -32,21 +39,27 @@ class FrontierAgent:
       goals: G of the env's G x G goal grid.
       min_region: frontier regions with fewer cells are ignored.
       seed: for the fallback (no frontier left) random choice.
+      min_distance: frontier points nearer than this many cells (geodesic) are skipped while
+        farther ones exist.
     """
 
     name = "frontier"
 
-    def __init__(self, goals: int = 10, min_region: int = 10, seed: int | None = 0):
+    def __init__(self, goals: int = 10, min_region: int = 10, seed: int | None = 0,
+                 min_distance: int = MIN_TARGET_CELLS):
         self.goals = int(goals)
+        self.min_distance = float(min_distance)
         self.min_region = int(min_region)
         self.rng = np.random.default_rng(seed)
         self._blacklist: list[tuple[int, int]] = []
+        self._tries: dict[tuple[int, int], int] = {}
         self._last: tuple[tuple[int, int], int, float] | None = None
 
     def reset(self, obs: dict, info: dict, seed: int | None = None) -> None:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         self._blacklist = []
+        self._tries = {}
         self._last = None
 
     def _learn(self, info: dict) -> None:
@@ -54,7 +67,7 @@ class FrontierAgent:
             return
         target, action, cov = self._last
         failed = info.get("end_reason") in ("blocked", "unreachable", "stuck")
-        if failed or info["coverage_m2"] <= cov + 1e-9:
+        if failed or info["coverage_m2"] < cov + _MIN_GAIN_M2:
             self._blacklist.append(target)
 
     def act(self, obs: dict, info: dict) -> Decision:
@@ -86,12 +99,22 @@ class FrontierAgent:
         target = None
         if n:
             ids = np.arange(1, n + 1)
-            mins = np.asarray(ndimage.minimum(near, labels, ids), np.float64)
-            pos = ndimage.minimum_position(near, labels, ids)
-            ok = np.isfinite(mins) & (mins < BIG)
-            if ok.any():
-                k = int(np.argmin(np.where(ok, mins, np.inf)))
-                target = (int(pos[k][0]), int(pos[k][1]))
+            near_f = np.where(labels > 0, near, BIG)
+            far = np.where(near_f >= self.min_distance, near_f, BIG)
+            use = far if (far < BIG).any() else near_f
+            mins = np.asarray(ndimage.minimum(use, labels, ids), np.float64)
+            pos = ndimage.minimum_position(use, labels, ids)
+            for k in np.argsort(mins, kind="stable"):
+                if not mins[k] < BIG:
+                    break
+                cand = (int(pos[k][0]), int(pos[k][1]))
+                key = (cand[0] // _BLACKLIST_CELLS, cand[1] // _BLACKLIST_CELLS)
+                if self._tries.get(key, 0) >= _MAX_TRIES:
+                    self._blacklist.append(cand)  # went there twice, still a frontier: unseeable
+                    continue
+                self._tries[key] = self._tries.get(key, 0) + 1
+                target = cand
+                break
         valid = np.asarray(info["valid_goals"], bool)
         if target is None:
             choices = np.flatnonzero(valid) if valid.any() else np.arange(G * G)
@@ -110,8 +133,8 @@ class FrontierAgent:
             c0 = int(round((x0 + gj * step - ox) / res))
             c1 = int(round((x0 + (gj + 1) * step - ox) / res))
             snapped = nearest_in(reach, ((cy - oy) / res, (cx - ox) / res), (r0, r1, c0, c1))
-            if snapped is None:
-                continue
+            if snapped is None or math.hypot(snapped[0] - ri, snapped[1] - ci) < _ARRIVED_CELLS:
+                continue  # a goal the robot already stands on would end the decision at once
             d = math.hypot(snapped[0] - target[0], snapped[1] - target[1])
             if d < best:
                 best, action = d, int(a)

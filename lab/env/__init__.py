@@ -23,7 +23,7 @@ noise=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_
 - info: ``pose`` (true) and ``sensor_pose`` ``[3] float32``; ``coverage_m2``, ``coverage_ratio``,
   ``steps``; ``curve [k] float32`` (coverage m^2 after every 25 steps so far); ``path [n, 3]``
   true poses of this decision (start first); ``goal_cell`` (-1 outside goal steps);
-  ``goal_xy [2]`` (the snapped goal actually driven to, NaN if none); ``planned_path [k, 2]``
+  ``goal_xy [2]`` (the snapped goal actually driven to, None if none); ``planned_path [k, 2]``
   (the plan at the decision's start); full-resolution ``[H, W] bool`` maps on the scene grid:
   ``gt_obstacle`` (solid cells: obstacle or unknown), ``gt_explorable``, ``map_obstacle``,
   ``map_explored``, ``map_visited``; ``valid_goals [G*G] bool`` (goal cells holding a cell

@@ -25,6 +25,7 @@ from lab.sim.simulator import NavResult, Simulator
 SPLIT_NAMES = ("train", "val", "test")
 MODES = ("goal", "motion")
 _SCENE_CACHE_SIZE = 8
+_POSE_LIMIT = 1e4  # metres; scenes are at most 50 m a side
 
 
 class EnvError(ValueError):
@@ -85,7 +86,8 @@ class ExplorationEnv(gym.Env):
         self.observation_space = spaces.Dict({
             "rgb": spaces.Box(0, 255, (s, s, 3), np.uint8),
             "depth": spaces.Box(0.0, MAX_DEPTH, (s, s, 1), np.float32),
-            "pose": spaces.Box(-np.inf, np.inf, (3,), np.float32),
+            "pose": spaces.Box(np.array([-_POSE_LIMIT, -_POSE_LIMIT, -np.pi], np.float32),
+                               np.array([_POSE_LIMIT, _POSE_LIMIT, np.pi], np.float32)),
             "map": spaces.Box(0, 1, (3, m, m), np.uint8),
         })
         self.scene: Scene | None = None
@@ -265,8 +267,7 @@ class ExplorationEnv(gym.Env):
             "curve": np.asarray(sim.curve, np.float32),
             "path": np.asarray(path, np.float32),
             "goal_cell": int(goal_cell),
-            "goal_xy": (np.asarray(goal_xy, np.float32) if goal_xy is not None
-                        else np.full(2, np.nan, np.float32)),
+            "goal_xy": np.asarray(goal_xy, np.float32) if goal_xy is not None else None,
             "planned_path": np.asarray(planned, np.float32),
             "gt_obstacle": sim.solid.copy(),
             "gt_explorable": sim.explorable.copy(),

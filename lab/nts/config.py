@@ -57,7 +57,7 @@ class NTSConfig:
     hidden_channels: int = 32
     repr_channels: tuple[int, ...] = (16, 32)
     repr_blocks: int = 1
-    dynamics_blocks: int = 4
+    dynamics_blocks: int = 2
     head_channels: int = 8
     action_encoding: str = "spatial"
     map_size: int = 64

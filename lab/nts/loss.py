@@ -15,8 +15,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from lab.agent.loss import l2_penalty, muzero_loss_terms, step_scale, weighted_mean
-from lab.agent.types import Batch, TrainConfig
+from lab.agent import Batch, TrainConfig, l2_penalty, muzero_loss_terms, weighted_mean
+from lab.agent.loss import step_scale
 from lab.nts.config import NTSConfig
 from lab.nts.model import SLAM
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-from lab.agent.model import MuZeroModel
-from lab.agent.types import ModelConfig, SearchConfig, TrainConfig
+from lab.agent import MuZeroModel
+from lab.agent import ModelConfig, SearchConfig, TrainConfig
 from lab.nts.config import NTSConfig
 from lab.nts.networks import Dynamics, Prediction, Representation, SlamHead
 

@@ -1,7 +1,18 @@
-"""Scenes: every room the robot can explore (bundled, generated, imported)."""
+"""Scenes: every room the robot can explore (bundled, generated, imported).
+
+    scene = load_scene(DEFAULT_SCENE)          # bundled name, user name, "train-17", or a file
+    scene = split_scene("train", 17)           # the 17th training scene (generate(seed) inside)
+    scene = import_scene("plan.png", name="home")   # floor plan / ROS yaml / mesh / zip -> LAB_HOME
+    mesh = scene_mesh(scene)                   # coloured trimesh (kept mesh or built from grid)
+
+Every scene passes `finalize_scene`: 5 cm grid of FREE/OBSTACLE/UNKNOWN with a solid outer
+ring, unknown cells solid (full wall height) and never explorable, `explorable` = free cells a
+0.1 m-radius robot can reach from the start poses (>= 2 m^2). Regenerate the bundled files with
+``python -m lab.scenes.bundle``.
+"""
 
 from lab.scenes.build import finalize_scene, safe_name, traversable_mask
-from lab.scenes.generate import KINDS, SPLITS, generate, split_scene
+from lab.scenes.generator import KINDS, SPLITS, generate, split_scene
 from lab.scenes.library import (
     BUNDLED,
     DEFAULT_SCENE,

@@ -84,8 +84,8 @@ def traversable_mask(grid: np.ndarray, resolution: float = RESOLUTION,
     Returns:
       ``[H, W] bool``.
     """
-    free = grid == FREE
-    dist = ndimage.distance_transform_edt(free)  # [H, W] cells to the nearest non-free cell
+    free = np.pad(grid == FREE, 1)  # outside the grid is solid
+    dist = ndimage.distance_transform_edt(free)[1:-1, 1:-1]  # [H, W] cells to the nearest non-free
     return dist > radius / resolution + 0.5
 
 

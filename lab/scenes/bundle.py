@@ -17,7 +17,7 @@ from scipy import ndimage
 
 from lab import paths
 from lab.scenes.build import finalize_scene
-from lab.scenes.generate import SPLITS, generate
+from lab.scenes.generator import SPLITS, generate
 from lab.scenes.library import BUNDLED, DEFAULT_SCENE, SMALL_SCENE
 from lab.scenes.mesh_import import import_mesh
 from lab.scenes.rosmap import import_rosmap
@@ -159,7 +159,7 @@ def _mesh_loft_file(folder: Path) -> Path:
 def mesh_loft() -> Scene:
     with tempfile.TemporaryDirectory() as tmp:
         scene = import_mesh(_mesh_loft_file(Path(tmp)), "mesh-loft")
-    return dataclasses.replace(scene, source="bundled:mesh")
+    return dataclasses.replace(scene, source="mesh:mesh-loft.glb")  # rendered from its mesh
 
 
 def _generated(name: str, seed: int, kind: str) -> Callable[[], Scene]:

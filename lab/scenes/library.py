@@ -18,7 +18,7 @@ from typing import Any
 from lab import paths
 from lab.scenes.build import MAX_EXTENT_M, check_resolution, safe_name
 from lab.scenes.floorplan import import_floorplan
-from lab.scenes.generate import KINDS, SPLITS, generate, split_scene
+from lab.scenes.generator import KINDS, SPLITS, generate, split_scene
 from lab.scenes.mesh_import import MESH_SUFFIXES, import_mesh
 from lab.scenes.rosmap import import_rosmap
 from lab.scenes.scene import Scene, SceneError

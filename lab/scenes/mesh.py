@@ -7,6 +7,7 @@ stay fast. Every face has its own vertices so that flat shading looks right.
 
 from __future__ import annotations
 
+import threading
 import weakref
 
 import numpy as np
@@ -14,6 +15,7 @@ import numpy as np
 from lab.scenes.scene import FREE, Scene
 
 _CACHE: "weakref.WeakKeyDictionary[Scene, object]" = weakref.WeakKeyDictionary()
+_LOCK = threading.Lock()  # the server builds meshes from several threads
 
 
 def _rectangles(key: np.ndarray, skip: int) -> np.ndarray:
@@ -121,7 +123,8 @@ def scene_mesh(scene: Scene):
     Imported meshes are returned as kept (a ``trimesh.Scene`` is flattened into one mesh);
     grid scenes get a mesh built from the grid. Cached per scene object.
     """
-    cached = _CACHE.get(scene)
+    with _LOCK:
+        cached = _CACHE.get(scene)
     if cached is not None:
         return cached
     import trimesh
@@ -132,5 +135,5 @@ def scene_mesh(scene: Scene):
         mesh = scene.mesh.to_geometry() if hasattr(scene.mesh, "to_geometry") else scene.mesh.dump(concatenate=True)
     else:
         mesh = scene.mesh
-    _CACHE[scene] = mesh
-    return mesh
+    with _LOCK:
+        return _CACHE.setdefault(scene, mesh)

@@ -93,7 +93,10 @@ def find_floor(mesh) -> float:
     hist = np.bincount(bins, weights=area[up])
     big = np.flatnonzero(hist >= 0.2 * hist.max())
     sel = bins == big[0]
-    return float(np.average(z[sel], weights=area[up][sel]))
+    zs, ws = z[sel], area[up][sel]
+    order = np.argsort(zs)
+    cum = np.cumsum(ws[order])
+    return float(zs[order][np.searchsorted(cum, 0.5 * cum[-1])])  # area-weighted median
 
 
 def sample_surface(tris: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
@@ -169,14 +172,23 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
     xy_hi = mesh.bounds[1, :2]
     shape = (int(np.ceil((xy_hi[1] - xy_lo[1]) / res)) + 1, int(np.ceil((xy_hi[0] - xy_lo[0]) / res)) + 1)
 
-    eps = 1e-4  # geometry within 0.1 mm of a cell boundary marks both cells (format rounding)
+    eps = 1e-4 / res  # geometry within 0.1 mm of a cell boundary marks both cells (format rounding)
 
-    def cells(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rr, cc = [], []
-        for dx, dy in ((-eps, -eps), (-eps, eps), (eps, -eps), (eps, eps)):
-            rr.append(np.clip(((p[:, 1] + dy - xy_lo[1]) / res).astype(np.int64), 0, shape[0] - 1))
-            cc.append(np.clip(((p[:, 0] + dx - xy_lo[0]) / res).astype(np.int64), 0, shape[1] - 1))
-        return np.stack(rr, axis=1).ravel(), np.stack(cc, axis=1).ravel()  # [4P], point-major
+    def cells(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cells of points `p`: (rows, cols, point index), a point near a boundary twice."""
+        fy = (p[:, 1] - xy_lo[1]) / res
+        fx = (p[:, 0] - xy_lo[0]) / res
+        r, c = np.floor(fy).astype(np.int64), np.floor(fx).astype(np.int64)
+        idx = np.arange(len(p))
+        rs, cs, ids = [r], [c], [idx]
+        for shift_r, shift_c, near in (
+            (-1, 0, fy - r < eps), (1, 0, fy - r > 1 - eps), (0, -1, fx - c < eps), (0, 1, fx - c > 1 - eps),
+        ):
+            rs.append(r[near] + shift_r)
+            cs.append(c[near] + shift_c)
+            ids.append(idx[near])
+        r, c, idx = np.concatenate(rs), np.concatenate(cs), np.concatenate(ids)
+        return np.clip(r, 0, shape[0] - 1), np.clip(c, 0, shape[1] - 1), idx
 
     face_rgb = np.asarray(mesh.visual.face_colors)[:, :3] if colored else None
     grid = np.full(shape, UNKNOWN, np.uint8)
@@ -187,10 +199,10 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
         fp, fi = sample_surface(tris[floorish], res / 2)
         order = np.argsort(fp[:, 2], kind="stable")  # a rug over the floor wins the colour
         fp, fi = fp[order], fi[order]
-        r, c = cells(fp)
+        r, c, k = cells(fp)
         grid[r, c] = FREE
         if colored:
-            colors[r, c] = np.repeat(face_rgb[np.flatnonzero(floorish)[fi]], 4, axis=0)
+            colors[r, c] = face_rgb[np.flatnonzero(floorish)[fi[k]]]
         # Close pinholes between floor samples of a coarse, tilted or noisy floor.
         filled = ndimage.binary_closing(grid == FREE, structure=np.ones((3, 3), bool), border_value=0)
         grid[filled & (grid == UNKNOWN)] = FREE
@@ -200,23 +212,23 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
     if band.any():
         bp, bi = sample_surface(tris[band], res / 2)
         in_band = (bp[:, 2] >= lo_band) & (bp[:, 2] <= hi_band)
-        r, c = cells(bp[in_band])
+        r, c, _ = cells(bp[in_band])
         grid[r, c] = OBSTACLE
         # Heights: the top of any band-crossing geometry in the cell; colours: of the highest
         # sample (what is seen from above). Samples sorted by z, so later writes are higher.
         above = np.flatnonzero(bp[:, 2] >= lo_band)
         above = above[np.argsort(bp[above, 2], kind="stable")]
-        ra, ca = cells(bp[above])
-        z = np.repeat(np.minimum(bp[above, 2], wall_height), 4).astype(np.float32)
+        ra, ca, k = cells(bp[above])
+        z = np.minimum(bp[above[k], 2], wall_height).astype(np.float32)
         np.maximum.at(heights, (ra, ca), z)
         if colored:
-            colors[ra, ca] = np.repeat(face_rgb[np.flatnonzero(band)[bi[above]]], 4, axis=0)
+            colors[ra, ca] = face_rgb[np.flatnonzero(band)[bi[above[k]]]]
     _fill_solids(grid, heights, colors)
     heights[grid != OBSTACLE] = 0.0
     if colored:
         painted = np.zeros(shape, bool)
         if floorish.any():
-            painted[cells(fp)] = True
+            painted[cells(fp)[:2]] = True
         if band.any():
             painted[ra, ca] = True
         defaults = np.select([grid == FREE, grid == OBSTACLE], [0, 1], 2)

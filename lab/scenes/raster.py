@@ -70,11 +70,12 @@ def resample_classes(grid: np.ndarray, src_res: float, dst_res: float = RESOLUTI
     return out
 
 
-def denoise(grid: np.ndarray, speckle_cells: int = 3, gap_cells: int = 2) -> np.ndarray:
+def denoise(grid: np.ndarray, speckle_cells: int = 6, gap_cells: int = 2) -> np.ndarray:
     """Clean a SLAM-built map so that it imports into a sensible scene.
 
-    - speckle: obstacle blobs of at most `speckle_cells` cells with no other obstacle within
-      0.15 m become free (a dotted wall keeps its dots: they have neighbours);
+    - speckle: groups of at most `speckle_cells` obstacle cells (cells within 0.1 m of each
+      other form a group) surrounded by free space become free; a dotted wall keeps its dots,
+      which form one large group;
     - gaps: the solid mask (obstacle or unknown) is closed with a disk of radius `gap_cells`,
       so broken walls and thin laser streaks through windows (gaps up to about
       2 * gap_cells cells, too narrow for the robot anyway) become walls;
@@ -87,20 +88,21 @@ def denoise(grid: np.ndarray, speckle_cells: int = 3, gap_cells: int = 2) -> np.
     """
     g = grid.astype(np.uint8).copy()
     obstacle = g == OBSTACLE
-    labels, n = ndimage.label(obstacle, structure=np.ones((3, 3), bool))
+    # Blobs larger than `speckle_cells` are walls; small blobs within 0.1 m of a wall may be
+    # pieces of it and stay. The other small blobs, grouped when within 0.1 m of each other,
+    # are speckle if a group has at most `speckle_cells` cells and only free space around it.
+    blobs, n = ndimage.label(obstacle, structure=np.ones((3, 3), bool))
     if n:
-        sizes = np.bincount(labels.ravel())
-        small = sizes <= speckle_cells
-        small[0] = False
-        # A speckle blob has no other obstacle within 3 cells and only free cells around it.
-        objects = ndimage.find_objects(labels)
-        for i in np.flatnonzero(small):
-            sl = objects[i - 1]
-            win = tuple(slice(max(s.start - 3, 0), s.stop + 3) for s in sl)
-            blob = labels[win] == i
-            rim = ndimage.binary_dilation(blob, structure=np.ones((3, 3), bool)) & ~blob
-            if (labels[win][~blob] == 0).all() and (g[win][rim] == FREE).all():
-                g[win][blob] = FREE
+        sizes = np.bincount(blobs.ravel())
+        small = (sizes <= speckle_cells)[blobs] & obstacle
+        box = np.ones((5, 5), bool)
+        by_wall = ndimage.binary_dilation(obstacle & ~small, structure=box)
+        groups, m = ndimage.label(ndimage.binary_dilation(small, structure=box), structure=np.ones((3, 3), bool))
+        count = np.bincount(groups[small], minlength=m + 1)
+        blocked = np.bincount(groups[(g == UNKNOWN) | (small & by_wall)], minlength=m + 1) > 0
+        speckle = (count <= speckle_cells) & ~blocked
+        speckle[0] = False
+        g[small & speckle[groups]] = FREE
     solid = g != FREE
     yy, xx = np.mgrid[-gap_cells:gap_cells + 1, -gap_cells:gap_cells + 1]
     disk = xx**2 + yy**2 <= gap_cells**2

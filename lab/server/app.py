@@ -257,7 +257,7 @@ class LabApp:
             self.refresh()
 
     # -- pushing state -----------------------------------------------------------------------
-    def refresh(self, images: bool | None = None) -> dict:
+    def refresh(self, images: bool | None = None) -> dict | None:
         """Push the session's state to the page; returns the snapshot pushed.
 
         ``images``: True forces images and figures now, False skips them, None (default)
@@ -265,6 +265,8 @@ class LabApp:
         """
         snap = self.session.snapshot()
         with self._push_lock:
+            if self._closed and images is None:
+                return None
             with self.server.atomic():
                 self._push_fast(snap)
             now = time.monotonic()
@@ -289,6 +291,8 @@ class LabApp:
         try:
             snap = self.session.snapshot()
             with self._push_lock, self.server.atomic():
+                if self._closed:
+                    return
                 self._push_images(snap)
                 self._last_images = time.monotonic()
         except Exception:
@@ -405,6 +409,8 @@ class LabApp:
         st = self.session.train.status()
         state = st["state"]
         with self._push_lock, self.server.atomic():
+            if self._closed:
+                return
             active = state in ("running", "paused")
             self.train_start.disabled = active
             self.train_pause.disabled = state != "running"
@@ -440,7 +446,9 @@ class LabApp:
                 self._syncing = False
 
     def close(self) -> None:
-        self._closed = True
+        """Stop pushing (the server itself stays up; the session is not closed)."""
+        with self._push_lock:
+            self._closed = True
         self._unsubscribe()
         for t in (self._timer, self._train_timer):
             if t is not None:
@@ -449,7 +457,9 @@ class LabApp:
 
 def _series(history: list[dict], word: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Curves of every numeric metric whose name contains ``word`` (x = record index or updates)."""
-    keys = [k for k in history[-1] if word in k and isinstance(history[-1][k], float)]
+    keys: list[str] = []
+    for rec in history:
+        keys += [k for k, v in rec.items() if word in k and isinstance(v, float) and k not in keys]
     if "loss" in keys:
         keys = ["loss"] + [k for k in keys if k != "loss"][:4]
     out = {}

@@ -84,7 +84,7 @@ class Session:
         self._run_stop = threading.Event()
         self._speed = 2.0
         self._run_error: str | None = None
-        self.train = Training(self._receive_params, lambda: self._notify("train"), self._default_train_dir)
+        self.train = Training(self._receive_params, lambda: self._notify("train"), self._default_train_dir, self.goals)
         self._episode: _Episode | None = None
         from lab.scenes import DEFAULT_SCENE
 
@@ -224,7 +224,7 @@ class Session:
                 raise SessionError("the episode is over: reset to start another")
             motion = _as_motion(action)
             obs, reward, terminated, truncated, info = ep.env.unwrapped.step_motion(motion)
-            ep.advance(obs, info, reward, terminated or truncated, path=None)
+            ep.advance(obs, info, reward, terminated or truncated, path=info.get("path"))
             self._version += 1
             result = {
                 "motion": MOTION_NAMES[motion],
@@ -358,8 +358,8 @@ class Session:
                 "obs_map": np.array(obs["map"], np.uint8),
                 "map_frame": tuple(float(v) for v in info["map_frame"]),
                 "curve": np.asarray(info.get("curve", []), np.float64).copy(),
-                "goal_cell": None if info.get("goal_cell") is None or last is None else int(info["goal_cell"]),
-                "goal_xy": None if goal_xy is None or last is None else np.asarray(goal_xy, np.float64).reshape(2).copy(),
+                "goal_cell": _goal_cell(info.get("goal_cell")),
+                "goal_xy": _finite_xy(goal_xy),
                 "planned_path": as_path(info.get("planned_path"), 2),
                 "last_path": as_path(info.get("path"), 3),
                 "agent_action": None if last is None else last.agent_action,
@@ -472,34 +472,36 @@ class Session:
         self._notify("agent")
         return summary
 
-    def _receive_params(self, params: Any) -> None:
+    def _receive_params(self, params: Any, config: Any) -> None:
         # From the trainer thread: swapped in at the start of the next decision, under the lock.
-        self._pending_params = params
+        self._pending_params = (params, config)
 
     def _apply_pending_params(self) -> None:
-        params, self._pending_params = self._pending_params, None
-        if params is None:
+        pending, self._pending_params = self._pending_params, None
+        if pending is None:
             return
+        params, config = pending
         set_params = getattr(self._agent, "set_params", None)
-        if set_params is None:
-            # The fallback agent cannot take NTS parameters: switch to an NTS agent.
+        if set_params is not None and getattr(self._agent, "cfg", config) == config:
             try:
-                from lab.nts import make_agent
-
-                agent = make_agent(checkpoint=None, goals=self.goals)
-                agent.set_params(params)
-            except Exception as e:
-                log.warning("cannot act with the trained parameters: %s", e)
+                set_params(params)
                 return
-            ep = self._episode
-            agent.reset(ep.obs, ep.info, seed=ep.seed)
-            self._agent = agent
-            self.agent_note = ""
-            return
+            except Exception as e:  # shapes that do not fit: build an agent of the trained config
+                log.info("trained parameters do not fit the acting agent (%s); switching agent", e)
+        # The acting agent is another model (or the frontier fallback): act with an NTS agent
+        # of the config being trained.
         try:
-            set_params(params)
-        except Exception as e:  # e.g. a training config whose shapes differ from the agent's
+            from lab.nts import make_agent
+
+            agent = make_agent(config=config, goals=self.goals)
+            agent.set_params(params)
+        except Exception as e:
             log.warning("cannot act with the trained parameters: %s", e)
+            return
+        ep = self._episode
+        agent.reset(ep.obs, ep.info, seed=ep.seed)
+        self._agent = agent
+        self.agent_note = ""
 
     def _default_train_dir(self) -> Path:
         from lab.paths import lab_home
@@ -636,7 +638,7 @@ class _Episode:
     def advance(self, obs: dict, info: dict, reward: float, done: bool, path: Any) -> None:
         self.obs, self.info = obs, info
         self.done = bool(done)
-        poses = as_path(path, 3)
+        poses = as_path(path, 3)[1:]  # the env's path starts with the pose we already have
         if poses.shape[0] == 0:
             poses = as_pose(info["pose"])[None]
         self.trajectory.append(poses)
@@ -657,7 +659,13 @@ def sanitize_filename(filename: Any) -> str:
 
 
 def _unique_name(stem: str, taken: set[str]) -> str:
-    stem = re.sub(r"[^A-Za-z0-9_-]+", "_", stem).strip("_-") or "upload"
+    """The scenes package's safe form of ``stem``, numbered if a scene already has that name."""
+    from lab.scenes import SceneError, safe_name
+
+    try:
+        stem = safe_name(stem)
+    except SceneError:
+        stem = "upload"
     if stem not in taken:
         return stem
     i = 2
@@ -698,6 +706,20 @@ def _as_motion(action: Any) -> int:
     if motion not in (0, 1, 2):
         raise SessionError(f"motion must be 0 (left), 1 (right) or 2 (forward), got {motion}")
     return motion
+
+
+def _goal_cell(value: Any) -> int | None:
+    """The env reports -1 (or None) when the last step was not a goal step."""
+    if value is None or int(value) < 0:
+        return None
+    return int(value)
+
+
+def _finite_xy(value: Any) -> np.ndarray | None:
+    if value is None:
+        return None
+    xy = np.asarray(value, np.float64).reshape(-1)[:2].copy()
+    return xy if xy.shape == (2,) and np.all(np.isfinite(xy)) else None
 
 
 def _close_quietly(env) -> None:

@@ -38,17 +38,22 @@ class Training:
     """Start, pause, resume, stop and watch one background training run.
 
     Args:
-      on_params: called from the trainer thread with each new parameter set.
+      on_params: called from the trainer thread as ``on_params(params, config)`` with each
+        new parameter set and the resolved `lab.nts.NTSConfig` they belong to.
       on_event: called (no arguments) after every metrics record and state change.
       default_out_dir: where runs go when `start` is given no ``out_dir``.
+      goals: G of the session; the trained agent must act on the same goal grid.
     """
 
     def __init__(
         self,
-        on_params: Callable[[Any], None],
+        on_params: Callable[[Any, Any], None],
         on_event: Callable[[], None],
         default_out_dir: Callable[[], Path],
+        goals: int,
     ):
+        self._goals = int(goals)
+        self._cfg: Any = None
         self._on_params_cb = on_params
         self._on_event = on_event
         self._default_out_dir = default_out_dir
@@ -85,9 +90,11 @@ class Training:
         return self._thread is not None and self._thread.is_alive()
 
     def start(
-        self, config: str | dict = "small", *, out_dir: str | Path | None = None, resume: bool = False
+        self, config: str | dict = "small", *, out_dir: str | Path | None = None, resume: bool = False, **train_kwargs: Any
     ) -> dict:
         """Start training in the background; returns `status()`.
+
+        ``train_kwargs`` go to `lab.nts.train` (e.g. ``scenes=[...]``, ``max_minutes=...``).
 
         Raises SessionError if a run is active, lab.nts is missing, or the config is invalid.
         """
@@ -101,19 +108,20 @@ class Training:
                 from lab.agent import TrainControl
             except ImportError as e:
                 raise SessionError(f"training needs the NTS agent (lab.nts), which is not available: {e}") from e
-            _check_config(nts, config)
+            cfg = _resolve_config(nts, config, self._goals)
             out = Path(out_dir) if out_dir is not None else self._default_out_dir()
             control = _yielding_control(TrainControl, self._yield)
             self._control = control
             self._state = "running"
             self._error = None
             self._history = []
-            self._config = config
+            self._config = config if isinstance(config, str) else dict(config)
+            self._cfg = cfg
             self._out_dir = out
             self._started_at = time.time()
             self._ended_at = None
             self._thread = threading.Thread(
-                target=self._run, args=(nts, config, out, control, resume), name="lab-train", daemon=True
+                target=self._run, args=(nts, cfg, out, control, resume, train_kwargs), name="lab-train", daemon=True
             )
             self._thread.start()
         self._on_event()
@@ -166,7 +174,9 @@ class Training:
                 "state": self._state,
                 "error": self._error,
                 "config": self._config if isinstance(self._config, (str, type(None))) else dict(self._config),
+                "config_name": None if self._cfg is None else getattr(self._cfg, "name", None),
                 "out_dir": None if self._out_dir is None else str(self._out_dir),
+                "trainer_state": control_status.get("state"),
                 "progress": float(control_status.get("progress", 0.0) or 0.0),
                 "env_steps": int(control_status.get("env_steps", 0) or 0),
                 "updates": int(control_status.get("updates", 0) or 0),
@@ -176,7 +186,7 @@ class Training:
             }
 
     # -- the trainer thread ----------------------------------------------------------------
-    def _run(self, nts, config, out_dir: Path, control, resume: bool) -> None:
+    def _run(self, nts, config, out_dir: Path, control, resume: bool, train_kwargs: dict) -> None:
         with contextlib.suppress(OSError, AttributeError):
             # Linux: a thread id works as a process id here, so this lowers only the trainer
             # (and threads it starts), never the actor or the server.
@@ -189,6 +199,7 @@ class Training:
                 on_metrics=self._on_metrics,
                 on_params=self._on_params,
                 resume=resume,
+                **train_kwargs,
             )
             final, error = ("stopped" if control.stopped else "finished"), None
         except Exception as e:  # reported through status(); the session keeps working
@@ -208,20 +219,21 @@ class Training:
         self._yield()
 
     def _on_params(self, params: Any) -> None:
-        self._on_params_cb(params)
+        self._on_params_cb(params, self._cfg)
         self._yield()
 
 
-def _check_config(nts, config) -> None:
-    """Reject a bad config before the thread starts, using whatever resolver lab.nts offers."""
-    for name in ("make_config", "resolve_config", "get_config", "load_config"):
-        resolver = getattr(nts, name, None)
-        if callable(resolver):
-            try:
-                resolver(config)
-            except Exception as e:
-                raise SessionError(f"bad training config {config!r}: {e}") from e
-            return
+def _resolve_config(nts, config, goals: int):
+    """The validated `NTSConfig` for the session's G; a bad config fails before the thread starts."""
+    try:
+        cfg = nts.make_config(config)
+        if isinstance(config, str) or "goals" not in config:
+            cfg = nts.make_config(cfg, goals=goals)
+    except Exception as e:
+        raise SessionError(f"bad training config {config!r}: {e}") from e
+    if cfg.goals != goals:
+        raise SessionError(f"training config has G={cfg.goals} goal cells but the session uses G={goals}")
+    return cfg
 
 
 def _yielding_control(base: type, yield_fn: Callable[[], None]):

@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import math
+import sys
 
+import numba
 import numpy as np
 import numpy.ma as ma
 import skfmm
 
+try:
+    from skfmm.cfmm import cFastMarcher as _cFastMarcher
+except ImportError:  # pragma: no cover - other scikit-fmm layouts
+    _cFastMarcher = None
+
 BIG = 1e6  # distance of masked or unreached cells
+_MASK = 3  # scikit-fmm's flag for masked points
+_DX = np.array([1.0, 1.0])
+_FLOAT_MAX = sys.float_info.max
 STEP_CELLS = 5  # ANS's short-term-goal radius (25 cm)
 
 
@@ -27,21 +37,63 @@ def fmm_distance(traversible: np.ndarray, goal: tuple[int, int], narrow: float =
     """
     phi = np.ones(traversible.shape, np.float64)
     phi[goal] = 0.0
+    if _cFastMarcher is not None:
+        # scikit-fmm's own kernel with the arguments `skfmm.distance` builds for a masked
+        # array (checked equal in the tests); skips the per-call masked-array overhead.
+        flag = np.where(traversible, 0, _MASK).astype(np.int64)
+        flag[goal] = 0
+        d = _cFastMarcher(phi, _DX, flag, None, np.zeros(phi.shape, np.int64), 0, 0, 2,
+                          float(narrow), 0)
+        d[d == _FLOAT_MAX] = BIG
+        d[flag == _MASK] = BIG
+        return d
     mask = ~traversible
     mask[goal] = False
     d = skfmm.distance(ma.MaskedArray(phi, mask), dx=1, narrow=narrow)
     return np.ascontiguousarray(ma.filled(d, BIG), np.float64)
 
 
-def _patch_masks(dr: float, dc: float, step: int) -> tuple[np.ndarray, np.ndarray]:
-    """ANS's `get_mask` / `get_dist`: cells within `step` of the fractional position."""
+def fmm_distance_reference(traversible: np.ndarray, goal: tuple[int, int],
+                           narrow: float = 0.0) -> np.ndarray:
+    """`fmm_distance` through the public `skfmm.distance` API (for tests)."""
+    phi = np.ones(traversible.shape, np.float64)
+    phi[goal] = 0.0
+    mask = ~traversible
+    mask[goal] = False
+    d = skfmm.distance(ma.MaskedArray(phi, mask), dx=1, narrow=narrow)
+    return np.ascontiguousarray(ma.filled(d, BIG), np.float64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _patch_scores(dist, traversible, r, c, step, sub, trav):
+    """Fill the patch's distance decrease ``sub`` (ANS's masked, jump-filtered subset) and its
+    traversible cells ``trav``; returns the patch's top-left cell."""
+    H, W = dist.shape
+    ri = int(math.floor(r))
+    ci = int(math.floor(c))
+    dr = r - ri
+    dc = c - ci
     size = 2 * step + 1
-    ii = np.arange(size)[:, None] + 0.5 - (step + dr)
-    jj = np.arange(size)[None, :] + 0.5 - (step + dc)
-    r = np.sqrt(ii**2 + jj**2)  # [size, size]
-    mask = r <= step
-    dist = np.where(mask, np.maximum(5.0, r), 1e-10)
-    return mask, dist
+    r0 = ri - step
+    c0 = ci - step
+    centre = dist[ri, ci] if (0 <= ri < H and 0 <= ci < W) else BIG
+    for i in range(size):
+        for j in range(size):
+            a = r0 + i
+            b = c0 + j
+            inside = 0 <= a < H and 0 <= b < W
+            trav[i, j] = traversible[a, b] if inside else False
+            rr = math.sqrt((i + 0.5 - (step + dr)) ** 2 + (j + 0.5 - (step + dc)) ** 2)
+            if rr <= step:  # ANS's get_mask / get_dist
+                v = (dist[a, b] if inside else BIG) - centre
+                dm = max(5.0, rr)
+            else:
+                v = BIG - centre
+                dm = 1e-10
+            if v / dm < -1.5:
+                v = 1.0
+            sub[i, j] = v
+    return r0, c0
 
 
 def short_term_goal(dist: np.ndarray, traversible: np.ndarray, r: float, c: float,
@@ -60,20 +112,10 @@ def short_term_goal(dist: np.ndarray, traversible: np.ndarray, r: float, c: floa
       (row, col) of the short-term goal's centre in cell units, and ``replan`` (True when no
       cell in the patch gets closer to the goal).
     """
-    H, W = dist.shape
-    ri, ci = int(math.floor(r)), int(math.floor(c))
-    mask, dmask = _patch_masks(r - ri, c - ci, step)
     size = 2 * step + 1
-    sub = np.full((size, size), BIG)
-    trav = np.zeros((size, size), bool)
-    r0, c0 = ri - step, ci - step
-    a0, a1 = max(r0, 0), min(r0 + size, H)
-    b0, b1 = max(c0, 0), min(c0 + size, W)
-    sub[a0 - r0:a1 - r0, b0 - c0:b1 - c0] = dist[a0:a1, b0:b1]
-    trav[a0 - r0:a1 - r0, b0 - c0:b1 - c0] = traversible[a0:a1, b0:b1]
-    sub = np.where(mask, sub, BIG)
-    sub = sub - sub[step, step]
-    sub[sub / dmask < -1.5] = 1.0
+    sub = np.empty((size, size), np.float64)
+    trav = np.empty((size, size), np.bool_)
+    r0, c0 = _patch_scores(dist, traversible, float(r), float(c), step, sub, trav)
     local = fmm_distance(trav, (step, step))
     reached = local < BIG
     local = np.where(reached, local, (local[reached].max() + 1.0))

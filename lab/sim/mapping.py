@@ -6,9 +6,9 @@ pose and binned by height above the floor: below 0.25 m (floor), 0.25-1.5 m (obs
 A cell is *obstacle* once a point fell in its obstacle bin and *explored* once any point fell in
 it; both accumulate over the episode (ANS adds counts and thresholds at one point).
 
-Each point is pushed 1 mm further along its ray before binning: a point on a wall face lies
+Each point is pushed 10 um further along its ray before binning: a point on a wall face lies
 exactly on a cell boundary, and the nudge puts it in the wall's cell rather than the free cell
-in front of it, whichever way the ray runs.
+in front of it, whichever way the ray runs (float32 depth is good to ~0.4 um at 3 m).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from lab.scenes.scene import CAMERA_HEIGHT, OBSTACLE_BAND
 
 VISION_RANGE_M = 3.2  # 64 cells
 DU_SCALE = 2
-_NUDGE = 1e-3
+_NUDGE = 1e-5
 
 
 @numba.njit(cache=True, nogil=True)

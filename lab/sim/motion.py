@@ -1,8 +1,10 @@
 """Robot motion: the three actions, exact disk-vs-cell collision, optional actuation noise.
 
 The robot is a disk of radius ROBOT_RADIUS; it may never overlap a solid (non-free) cell of the
-scene grid. A forward move advances in 1 cm sub-steps and stops at the last sub-step where the
-disk is clear (no sliding), so a move into a wall is short and the planner sees a collision.
+scene grid. A move advances in 1 cm sub-steps up to the last sub-step where the disk is clear;
+the rest of a blocked move then slides along the wall (the remaining displacement's x or y
+part, whichever gets farther), as Habitat's sliding does. A move straight into a wall stays
+short, so the planner sees a collision.
 """
 
 from __future__ import annotations
@@ -101,5 +103,15 @@ def apply_motion(solid: np.ndarray, origin: tuple[float, float], res: float,
     dx = fwd * math.cos(th_mid) - left * math.sin(th_mid)
     dy = fwd * math.sin(th_mid) + left * math.cos(th_mid)
     if dx != 0.0 or dy != 0.0:
-        x, y = sweep(solid, origin[0], origin[1], res, x, y, dx, dy, radius, SUBSTEP)
+        ox, oy = origin
+        bx, by = sweep(solid, ox, oy, res, x, y, dx, dy, radius, SUBSTEP)
+        rx, ry = x + dx - bx, y + dy - by  # the blocked remainder
+        if rx * rx + ry * ry > 1e-12:
+            ax, ay = sweep(solid, ox, oy, res, bx, by, rx, 0.0, radius, SUBSTEP)
+            cx, cy = sweep(solid, ox, oy, res, bx, by, 0.0, ry, radius, SUBSTEP)
+            if abs(ax - bx) >= abs(cy - by):
+                bx, by = ax, ay
+            else:
+                bx, by = cx, cy
+        x, y = bx, by
     return float(x), float(y), wrap_angle(th + turn)

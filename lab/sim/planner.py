@@ -1,21 +1,30 @@
 """ANS's FMM planner on the robot's own map, replanned every step, computed only when needed.
 
-Traversible = NOT dilate(obstacle, robot footprint) AND NOT collision, OR forced, where forced
-holds the 3x3 patch around every visited cell (the robot stood there, so it is free; this also
-covers ANS's start patch). The goal distance is scikit-fmm's on the masked grid; each step the
+Traversible = NOT dilate(obstacle, robot footprint) AND NOT collision, OR visited: the cells the
+robot's centre passed through (it fitted there; this includes the robot's own cell, which ANS's
+start patch is for). The footprint is the exact configuration-space dilation for the 0.1 m disk
+(see `footprint_offsets`), not ANS's one-cell disk, so that a planned path is drivable. The goal distance is scikit-fmm's on the masked grid; each step the
 short-term goal within 5 cells is chosen as ANS does and the 15 deg local policy turns or moves.
 
-Why caching the distance field is exact. Fast marching accepts cells in increasing distance
-and computes each from already accepted (smaller) neighbours. So when some cells change,
-every cell whose old distance is below ``m`` keeps its distance, where ``m`` is the smallest old
-distance of a cell that became blocked and of a neighbour of a cell that became traversible;
-and every other cell stays at distance >= m. The step's decision only depends on the cells
-closer to the goal than the robot (the others can never be the short-term goal, and the
-``replan`` test only asks whether any closer cell exists). Hence while the robot's distance is
-below the smallest such ``m`` seen since the last computation, the cached field gives exactly
-the decision a fresh full computation would, and it is recomputed otherwise. The same argument
-makes a narrow band (stop marching past the robot's distance plus a margin) and a crop to the
-cells that band can reach exact.
+Why caching the distance field is exact (the decision equals replanning from scratch every
+step). Fast marching accepts cells in increasing distance and computes each one from
+already accepted, smaller axis neighbours (at most two cells away, for the second-order
+stencil). The step's decision only reads the cells of the robot's patch that are closer to the
+goal than the robot (the others can never be the short-term goal, and the ``replan`` test
+only asks whether a closer cell exists); call them the seeds.
+
+- Cells that became traversible (visited) can lower distances, but never below ``m``, the
+  smallest old distance of their neighbours; every cell below ``m`` keeps its value. So the
+  cache stays valid while the robot's distance is below the smallest such ``m`` since the
+  last computation (also the narrow band's bound).
+- Cells that became blocked (new obstacles, collisions) only raise distances, and a cell's
+  value changes only if its domain of dependence (itself, its smaller axis neighbours within
+  two cells, theirs, and so on) holds a blocked cell. Each step walks the seeds' domain of
+  dependence in the cached field and recomputes only if it meets a cell blocked since the
+  last computation.
+
+The same argument makes a narrow band (stop marching past the robot's distance) and a crop to
+the cells that band can reach exact.
 """
 
 from __future__ import annotations
@@ -28,7 +37,7 @@ import numpy as np
 from scipy import ndimage
 
 from lab.scenes.scene import ROBOT_RADIUS
-from lab.sim.fmm import BIG, fmm_distance, short_term_goal
+from lab.sim.fmm import BIG, STEP_CELLS, fmm_distance, short_term_goal
 from lab.sim.motion import FORWARD, TURN_LEFT, TURN_RIGHT
 
 TURN_THRESHOLD = math.radians(15.0)
@@ -91,22 +100,20 @@ def _block(cells, offsets, count, collision, forced, trav, collide, changed):
 
 @numba.njit(cache=True, nogil=True)
 def _force(cells, forced, trav, changed):
-    """Force the 3x3 patches around `cells` traversible; returns the number that changed."""
+    """Force `cells` traversible; returns the number that changed."""
     H, W = trav.shape
     n = 0
     for k in range(cells.shape[0]):
-        for da in range(-1, 2):
-            for db in range(-1, 2):
-                a = cells[k, 0] + da
-                b = cells[k, 1] + db
-                if 0 <= a < H and 0 <= b < W and not forced[a, b]:
-                    forced[a, b] = True
-                    if not trav[a, b]:
-                        trav[a, b] = True
-                        if n < changed.shape[0]:
-                            changed[n, 0] = a
-                            changed[n, 1] = b
-                        n += 1
+        a = cells[k, 0]
+        b = cells[k, 1]
+        if 0 <= a < H and 0 <= b < W and not forced[a, b]:
+            forced[a, b] = True
+            if not trav[a, b]:
+                trav[a, b] = True
+                if n < changed.shape[0]:
+                    changed[n, 0] = a
+                    changed[n, 1] = b
+                n += 1
     return n
 
 
@@ -146,6 +153,46 @@ def nearest_in(mask: np.ndarray, target: tuple[float, float],
     rows, cols = rows + r0, cols + c0
     k = int(np.argmin((rows + 0.5 - target[0]) ** 2 + (cols + 0.5 - target[1]) ** 2))
     return int(rows[k]), int(cols[k])
+
+
+@numba.njit(cache=True, nogil=True)
+def _dependence_hits(dist, pending, stamp, cur, r0, c0, size, d_robot, stack):
+    """Does the domain of dependence of the patch cells closer than `d_robot` hold a pending
+    (blocked since the last computation) cell?
+
+    Args:
+      dist: ``[H, W]`` cached distances; pending: ``[H, W] bool``; stamp: ``[H, W] int32``
+        visit marks (cells equal to `cur` are visited); stack: ``[H*W] int64`` scratch.
+    """
+    H, W = dist.shape
+    top = 0
+    for a in range(r0, r0 + size):
+        for b in range(c0, c0 + size):
+            if 0 <= a < H and 0 <= b < W and dist[a, b] <= d_robot and stamp[a, b] != cur:
+                if pending[a, b]:
+                    return True
+                stamp[a, b] = cur
+                stack[top] = a * W + b
+                top += 1
+    while top > 0:
+        top -= 1
+        a = stack[top] // W
+        b = stack[top] % W
+        v = dist[a, b]
+        for k in range(8):
+            step = 1 if k < 4 else 2
+            d = k % 4
+            da = step if d == 0 else (-step if d == 1 else 0)
+            db = step if d == 2 else (-step if d == 3 else 0)
+            y = a + da
+            x = b + db
+            if 0 <= y < H and 0 <= x < W and dist[y, x] < v and stamp[y, x] != cur:
+                if pending[y, x]:
+                    return True
+                stamp[y, x] = cur
+                stack[top] = y * W + x
+                top += 1
+    return False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,7 +237,13 @@ class Planner:
         self.goal: tuple[int, int] | None = None
         self.dist: np.ndarray | None = None  # [H, W] cells
         self._exact_below = -np.inf  # cached distances below this equal a fresh computation
+        self._pending = np.zeros(self.shape, bool)  # blocked since the last computation
+        self._pending_cells: list[np.ndarray] = []
+        self._stamp = np.zeros(self.shape, np.int32)
+        self._stamp_id = 0
+        self._stack = np.zeros(self.shape[0] * self.shape[1], np.int64)
         self.recomputes = 0
+        self.dependence_checks = 0
 
     # -- map updates -------------------------------------------------------------------
     def cell_of(self, x: float, y: float) -> tuple[float, float]:
@@ -210,7 +263,7 @@ class Planner:
                     blocked=True)
 
     def add_visited(self, cells: np.ndarray) -> None:
-        """Cells ``[n, 2]`` the robot stood on; their 3x3 patches become traversible."""
+        """Cells ``[n, 2]`` the robot's centre passed through become traversible."""
         self._apply(_force(np.asarray(cells, np.int64).reshape(-1, 2), self.forced,
                            self.traversible, self._changed), blocked=False)
 
@@ -221,8 +274,34 @@ class Planner:
             self._exact_below = -np.inf
             self._changed = np.zeros((2 * n, 2), np.int64)
             return
-        m = _min_near(self.dist, self._changed, n, 0 if blocked else 1)
+        if blocked:
+            cells = self._changed[:n].copy()
+            self._pending[cells[:, 0], cells[:, 1]] = True
+            self._pending_cells.append(cells)
+            return
+        m = _min_near(self.dist, self._changed, n, 1)
         self._exact_below = min(self._exact_below, m)
+
+    def _clear_pending(self) -> None:
+        for cells in self._pending_cells:
+            self._pending[cells[:, 0], cells[:, 1]] = False
+        self._pending_cells = []
+
+    def _cache_valid(self, ri: int, ci: int) -> bool:
+        """Whether the cached field gives this step's decision exactly (see the module doc)."""
+        if self.dist is None or not self.dist[ri, ci] < self._exact_below:
+            return False
+        if not self._pending_cells:
+            return True
+        self.dependence_checks += 1
+        self._stamp_id += 1
+        if self._stamp_id >= 2**31 - 1:
+            self._stamp[:] = 0
+            self._stamp_id = 1
+        hit = _dependence_hits(self.dist, self._pending, self._stamp, self._stamp_id,
+                               ri - STEP_CELLS, ci - STEP_CELLS, 2 * STEP_CELLS + 1,
+                               float(self.dist[ri, ci]), self._stack)
+        return not hit
 
     # -- goals ---------------------------------------------------------------------------
     def reachable_component(self, r: float, c: float) -> np.ndarray:
@@ -253,11 +332,13 @@ class Planner:
         self.goal = (int(goal[0]), int(goal[1]))
         self.dist = None
         self._exact_below = -np.inf
+        self._clear_pending()
 
     def clear_goal(self) -> None:
         self.goal = None
         self.dist = None
         self._exact_below = -np.inf
+        self._clear_pending()
 
     def _compute(self, ri: int, ci: int) -> float:
         """Distance field for the current goal, exact at least up to the robot's distance."""
@@ -265,6 +346,9 @@ class Planner:
         H, W = self.shape
         euclid = math.hypot(ri - gr, ci - gc)
         narrow = 1.5 * euclid + 20.0
+        if self.dist is not None and self.dist[ri, ci] < BIG:
+            narrow = max(narrow, float(self.dist[ri, ci]) + 20.0)  # distances only grow
+        self._clear_pending()
         while True:
             self.recomputes += 1
             if narrow >= H + W:
@@ -290,7 +374,7 @@ class Planner:
         """Geodesic distance in cells from (x, y) to the goal; inf if unreachable."""
         r, c = self.cell_of(x, y)
         ri, ci = int(math.floor(r)), int(math.floor(c))
-        if self.dist is None or not self.dist[ri, ci] < self._exact_below:
+        if not self._cache_valid(ri, ci):
             d = self._compute(ri, ci)
         else:
             d = float(self.dist[ri, ci])

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numba
 import numpy as np
 
 from lab.scenes.scene import FREE, ROBOT_RADIUS, Scene
@@ -43,6 +44,23 @@ class NavResult:
     goal_xy: tuple[float, float] | None
     reason: str
     frames: np.ndarray | None
+
+
+@numba.njit(cache=True, nogil=True)
+def _segment_cells(x0, y0, x1, y1, ox, oy, res, H, W):
+    """``[n, 2] int64`` grid cells along a segment, sampled every half cell, in order."""
+    n = max(1, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / (0.5 * res))))
+    out = np.empty((n + 1, 2), np.int64)
+    k = 0
+    for s in range(n + 1):
+        t = s / n
+        j = int(math.floor((x0 + t * (x1 - x0) - ox) / res))
+        i = int(math.floor((y0 + t * (y1 - y0) - oy) / res))
+        if 0 <= i < H and 0 <= j < W and (k == 0 or out[k - 1, 0] != i or out[k - 1, 1] != j):
+            out[k, 0] = i
+            out[k, 1] = j
+            k += 1
+    return out[:k]
 
 
 class Simulator:
@@ -139,14 +157,9 @@ class Simulator:
         return self.last_rgb
 
     def _cells_on_segment(self, p0, p1) -> np.ndarray:
-        n = max(1, int(math.ceil(math.hypot(p1[0] - p0[0], p1[1] - p0[1]) / (0.5 * self.res))))
-        t = np.linspace(0.0, 1.0, n + 1)
-        xs = p0[0] + t * (p1[0] - p0[0])
-        ys = p0[1] + t * (p1[1] - p0[1])
-        r, c = self.scene.world_to_cell(xs, ys)
-        h, w = self.scene.shape
-        keep = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-        return np.unique(np.stack([r[keep], c[keep]], 1), axis=0)
+        ox, oy = self.scene.origin
+        return _segment_cells(p0[0], p0[1], p1[0], p1[1], ox, oy, self.res,
+                              self.scene.shape[0], self.scene.shape[1])
 
     def _mark_visited(self, p0, p1) -> None:
         cells = self._cells_on_segment(p0, p1)

@@ -93,7 +93,7 @@ def test_invalid_actions_never_chosen(policy):
     invalid = np.zeros((3, 4), bool)
     invalid[:, 1] = True  # the best arm is forbidden
     invalid[2, 3] = True
-    search = SearchConfig(policy=policy, num_simulations=16)
+    search = SearchConfig(policy=policy, num_simulations=32)
     fn = jax.jit(lambda rng, t, d: run_search(None, rng, root, _bandit_recurrent_fn, search,
                                               jnp.asarray(invalid), t, d))
     for seed in range(3):

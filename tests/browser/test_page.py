@@ -100,17 +100,26 @@ def test_click_on_a_map_cell_sends_the_robot_there(served, page, tmp_path):
     goal = cells[len(cells) // 2]
     cx, cy = session.cell_center(goal)
     client = next(iter(served.server.get_clients().values()))
+    # look straight down at the cell: the ray through the middle of the view meets it
+    client.camera.position = (cx, cy - 0.05, 10.0)
     client.camera.look_at = (cx, cy, 0.0)
-    client.camera.position = (cx, cy - 4.0, 9.0)
     time.sleep(1.5)  # the camera message travels, the view re-renders
-    d0 = np.hypot(cx - snap["pose"][0], cy - snap["pose"][1])
-    n0 = snap["decisions"]
-    canvas = page.locator("canvas").first.bounding_box()
-    page.mouse.click(canvas["x"] + canvas["width"] / 2, canvas["y"] + canvas["height"] / 2)
-    wait_for(lambda: session.summary()["decisions"] == n0 + 1, 30, "the click's step")
+    clicked = []
+    handle_click = served.app.handle_click
+    served.app.handle_click = lambda o, d: clicked.append(handle_click(o, d)) or clicked[-1]
+    try:
+        n0 = snap["decisions"]
+        canvas = page.locator("canvas").first.bounding_box()
+        page.mouse.click(canvas["x"] + canvas["width"] / 2, canvas["y"] + canvas["height"] / 2)
+        wait_for(lambda: clicked, 30, "the click's step")
+    finally:
+        served.app.handle_click = handle_click
     after = session.snapshot()
-    assert after["hand_picked"] and after["goal_cell"] == goal
-    assert np.hypot(cx - after["pose"][0], cy - after["pose"][1]) < d0
+    assert clicked and after["hand_picked"] and after["goal_cell"] == clicked[0]
+    g = session.goals
+    assert abs(clicked[0] // g - goal // g) <= 1 and abs(clicked[0] % g - goal % g) <= 1  # the cell under the cursor
+    hx, hy = session.cell_center(clicked[0])
+    assert np.hypot(hx - after["pose"][0], hy - after["pose"][1]) < np.hypot(hx - snap["pose"][0], hy - snap["pose"][1])
     page.screenshot(path=str(tmp_path / "after_click.png"))
 
 

@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lab.scenes import FREE, OBSTACLE, UNKNOWN, SceneError, finalize_scene, safe_name
 from lab.scenes.build import check_resolution
@@ -92,3 +94,15 @@ def test_safe_name(raw, clean):
 def test_unusable_names(raw):
     with pytest.raises(SceneError, match="usable"):
         safe_name(raw)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.02, 0.3))
+def test_traversable_matches_disk_geometry(seed, density):
+    from lab.scenes import traversable_mask
+
+    from .conftest import robot_fits
+
+    rng = np.random.default_rng(seed)
+    grid = np.where(rng.random((40, 50)) < density, rng.choice([OBSTACLE, UNKNOWN], (40, 50)), FREE)
+    np.testing.assert_array_equal(traversable_mask(grid.astype(np.uint8)), robot_fits(grid, 0.05))

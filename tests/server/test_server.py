@@ -86,12 +86,13 @@ def test_buttons_drive_the_session_and_errors_notify(lab):
     app, session = lab.app, lab.session
     app.step_btn.value = True  # a click from Python runs the same callback
     assert session.summary()["decisions"] == 1
+    steps = session.summary()["steps"]
+    heading = session.snapshot()["pose"][2]
     app.tele_left.value = True
-    assert session.summary()["steps"] == session.snapshot()["steps"]
-    app.scene_dd.options = list(app.scene_dd.options)
-    before = session.snapshot()["pose"].copy()
-    app.tele_fwd.value = True
-    assert not np.array_equal(session.snapshot()["pose"], before) or lab.notes
+    snap = session.snapshot()
+    assert snap["steps"] == steps + 1
+    assert (snap["pose"][2] - heading) % (2 * np.pi) == pytest.approx(np.radians(10), abs=1e-3)
+    np.testing.assert_allclose(app.layer.frustum.wxyz, lab.app.layer.frustum.wxyz)
     # a refused request becomes an error notification and the page keeps working
     app.ckpt_text.value = "/nonexistent/x.npz"
     app.load_btn.value = True

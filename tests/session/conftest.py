@@ -25,6 +25,12 @@ def frontier_session():
     s.close()
 
 
+@pytest.fixture
+def same_snapshot():
+    """``same_snapshot(a, b)`` asserts two snapshots hold equal values."""
+    return assert_same_snapshot
+
+
 def assert_same_snapshot(a: dict, b: dict) -> None:
     """Two snapshots hold equal values (arrays compared element-wise)."""
     assert a.keys() == b.keys()

@@ -11,8 +11,6 @@ import pytest
 
 from lab.session import Session, SessionError, sanitize_filename
 
-from .conftest import assert_same_snapshot
-
 
 def floor_plan_png(width_m: float = 6.0, height_m: float = 4.0) -> bytes:
     """A two-room floor plan at 5 cm per pixel: dark walls, white floor, a doorway."""
@@ -60,7 +58,7 @@ def test_step_takes_one_decision(frontier_session):
     assert 0 < snap["steps"] <= 25
     assert out["action"] == out["agent_action"] and not out["hand_picked"]
     assert snap["goal_cell"] is not None and snap["hand_picked"] is False
-    assert snap["trajectory"].shape[0] > before["trajectory"].shape[0]
+    assert snap["trajectory"].shape[0] == snap["steps"] + 1
     assert snap["coverage_m2"] >= before["coverage_m2"]
     assert out["env_ms"] > 0 and out["act_ms"] >= 0
     # snapshots are copies: a later step does not change an earlier one
@@ -162,21 +160,22 @@ def test_concurrent_callers_are_serialised(frontier_session):
     assert not errors
     snap = s.snapshot()
     assert snap["decisions"] == 3
-    assert snap["trajectory"].shape[0] == 1 + 3 + (snap["trajectory"].shape[0] - 4)  # 3 teleops + paths
+    # every low-level step (3 teleops + the decisions' steps) added exactly one pose
+    assert snap["trajectory"].shape[0] == snap["steps"] + 1
 
 
 def test_import_floor_plan_then_select_it(frontier_session, lab_home):
     s = frontier_session
     row = s.import_scene("../../My Room!.png", floor_plan_png())
-    assert row["name"] == "My_Room"
+    assert row["name"] == "my_room"
     assert 2.0 < row["explorable_m2"] < 24.0
     assert row["name"] in [r["name"] for r in s.list_scenes()]
     s.reset(scene=row["name"], seed=0)
-    assert s.scene.name == "My_Room"
+    assert s.scene.name == "my_room"
     s.step()
     # the same file again gets a fresh name instead of an error
-    assert s.import_scene("My Room!.png", floor_plan_png())["name"] == "My_Room-2"
-    assert not any(p.is_file() and "My" in p.name for p in lab_home.parent.glob("*"))  # nothing outside LAB_HOME
+    assert s.import_scene("My Room!.png", floor_plan_png())["name"] == "my_room-2"
+    assert sorted(p.name for p in (lab_home / "scenes").iterdir()) == ["my_room-2.npz", "my_room.npz"]
 
 
 BAD_CALLS = [
@@ -200,7 +199,7 @@ BAD_CALLS = [
 
 
 @pytest.mark.parametrize("name,call", BAD_CALLS, ids=[b[0] for b in BAD_CALLS])
-def test_bad_input_is_refused_and_changes_nothing(frontier_session, name, call, lab_home):
+def test_bad_input_is_refused_and_changes_nothing(frontier_session, name, call, lab_home, same_snapshot):
     s = frontier_session
     s.step()
     before = s.snapshot()
@@ -208,34 +207,34 @@ def test_bad_input_is_refused_and_changes_nothing(frontier_session, name, call, 
     with pytest.raises(SessionError) as info:
         call(s)
     assert str(info.value)
-    assert_same_snapshot(before, s.snapshot())
+    same_snapshot(before, s.snapshot())
     assert s.list_scenes() == scenes_before
     assert not (lab_home / "scenes").exists() or not any((lab_home / "scenes").iterdir())
 
 
-def test_oversized_upload_is_refused(lab_home):
+def test_oversized_upload_is_refused(lab_home, same_snapshot):
     from lab.baselines import FrontierAgent
 
-    s = Session(agent=FrontierAgent(4), goals=4, max_upload_bytes=1000)
+    s = Session(agent=FrontierAgent(4), goals=4, max_upload_bytes=100)
     try:
         before = s.snapshot()
         with pytest.raises(SessionError, match="limit"):
             s.import_scene("plan.png", floor_plan_png())
-        assert_same_snapshot(before, s.snapshot())
+        same_snapshot(before, s.snapshot())
     finally:
         s.close()
 
 
-def test_corrupt_checkpoint_is_refused(frontier_session, tmp_path):
+def test_corrupt_checkpoint_is_refused(frontier_session, tmp_path, same_snapshot):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"PK\x03\x04 truncated zip")
     before = frontier_session.snapshot()
     with pytest.raises(SessionError, match="checkpoint"):
         frontier_session.load(bad)
-    assert_same_snapshot(before, frontier_session.snapshot())
+    same_snapshot(before, frontier_session.snapshot())
 
 
-def test_episode_end_refuses_more_steps(lab_home):
+def test_episode_end_refuses_more_steps(lab_home, same_snapshot):
     from lab.baselines import FrontierAgent
 
     s = Session(agent=FrontierAgent(4), goals=4, env_kwargs={"max_steps": 50})
@@ -247,7 +246,7 @@ def test_episode_end_refuses_more_steps(lab_home):
             s.step()
         with pytest.raises(SessionError, match="over"):
             s.teleop("w")
-        assert_same_snapshot(before, s.snapshot())
+        same_snapshot(before, s.snapshot())
     finally:
         s.close()
 

@@ -1,0 +1,61 @@
+"""`lab eval`: coverage of an agent over scenes and seeds (JSON and a curve plot)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def add_parser(sub: "argparse._SubParsersAction") -> None:
+    p = sub.add_parser("eval", help="evaluate an agent's coverage (JSON, coverage-curve plot)")
+    p.add_argument("--agent", default="frontier", choices=("random", "frontier", "nts"))
+    p.add_argument("--scenes", nargs="+", default=["val"], metavar="SCENE",
+                   help="split names (train/val/test), bundled or user scene names, or files "
+                        "that `lab scenes import` accepts (default: val)")
+    p.add_argument("--episodes", type=int, default=5,
+                   help="episodes per scene; for a split, that many of its scenes (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
+    p.add_argument("--goals", type=int, default=None, help="G of the G x G goal grid (default 10)")
+    p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
+    p.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
+    p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
+    p.add_argument("--json", dest="json_path", type=Path, default=None, help="write the JSON here")
+    p.add_argument("--plot", type=Path, default=None, help="write the coverage-curve PNG here")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lab.evaluation.evaluate import evaluate
+    from lab.evaluation.plot import plot_curves
+    from lab.evaluation.registry import make_agent
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be at least 1, got {args.max_steps}")
+    if args.goals is not None and args.goals < 1:
+        raise ValueError(f"--goals must be at least 1, got {args.goals}")
+    agent = make_agent(args.agent, goals=args.goals, seed=args.seed, checkpoint=args.checkpoint)
+
+    def progress(done: int, total: int) -> None:
+        print(f"\r{args.agent}: episode {done}/{total}", end="", file=sys.stderr, flush=True)
+
+    result = evaluate(agent, args.scenes, episodes=args.episodes, seed=args.seed,
+                      max_steps=args.max_steps, env_kwargs={"noise": bool(args.noise)},
+                      progress=progress)
+    print(file=sys.stderr)
+    for e in result["episodes"]:
+        print(f"{e['scene']:>20s} seed {e['seed']:4d}: {e['coverage_m2']:7.2f} m^2  "
+              f"{e['coverage_ratio']:.3f}")
+    print(f"{result['agent']}: mean coverage {result['mean_coverage_ratio']:.3f} "
+          f"(std {result['std_coverage_ratio']:.3f}), {result['mean_coverage_m2']:.2f} m^2 "
+          f"(std {result['std_coverage_m2']:.2f}) over {len(result['episodes'])} episodes")
+    text = json.dumps(result, indent=2)
+    if args.json_path:
+        args.json_path.parent.mkdir(parents=True, exist_ok=True)
+        args.json_path.write_text(text + "\n")
+    if args.plot:
+        plot_curves(result, args.plot)
+    return 0

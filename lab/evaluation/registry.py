@@ -1,0 +1,35 @@
+"""Agents by name: "random", "frontier" and (lazily, from `lab.nts`) "nts"."""
+
+from __future__ import annotations
+
+from typing import Any
+
+AGENTS = ("random", "frontier", "nts")
+
+
+def make_agent(name: str, **kw: Any):
+    """Build an `ExplorationAgent` by name.
+
+    Args:
+      name: "random", "frontier" or "nts".
+      kw: ``goals`` (G, default 10), ``seed`` (random/frontier), ``checkpoint`` (nts; None
+        = the shipped one). Unused keys are ignored.
+    Raises:
+      ValueError for an unknown name.
+    """
+    goals = int(kw.get("goals") or 10)
+    if name == "random":
+        from lab.baselines import RandomAgent
+
+        return RandomAgent(goals=goals, seed=kw.get("seed", 0))
+    if name == "frontier":
+        from lab.baselines import FrontierAgent
+
+        return FrontierAgent(goals=goals, seed=kw.get("seed", 0))
+    if name == "nts":
+        try:
+            import lab.nts as nts
+        except ModuleNotFoundError as e:
+            raise ValueError(f"the NTS agent is not available ({e})") from None
+        return nts.make_agent(checkpoint=kw.get("checkpoint"), goals=goals)
+    raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(AGENTS)}")

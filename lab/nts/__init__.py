@@ -1,0 +1,34 @@
+"""lab.nts: Neural Tree Search, MuZero whose hidden state also decodes into a map and a pose.
+
+Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpoints) and
+`lab.env` (the exploration task). Public API:
+
+  make_agent(checkpoint=None, goals=10, planner_map="sensor"|"predicted", temperature=0.0,
+             seed=0, config=None) -> NTSAgent        # None: static/checkpoints/nts{G}.ckpt
+  NTSAgent.act(obs, info) -> Decision(action, weights [G*G], value, tree: TreeView,
+      extras={"predicted_map": [2, M, M], "predicted_pose": [3], "map_iou", "pose_error_m",
+              "planner_obstacle": [H, W] bool (planner_map="predicted" only)})
+  NTSAgent.decode(node) -> {"map": [2, M, M], "pose": [3]};  set_params(params);
+      save(path); load(path)  (CheckpointError, agent unchanged on failure)
+  train(config="small"|"paper"|dict, out_dir, control=None, on_metrics=None, on_params=None,
+        resume=False, goals=None, episodes=None) -> dict   # blocking
+  make_config / resolve_config(name | dict | NTSConfig, **overrides) -> NTSConfig; PRESETS
+  build_model(cfg) -> lab.agent.MuZeroModel (heads={"slam": SlamHead});
+  nts_loss / make_nts_loss; preprocess(obs, info, cfg) -> [S, S, C] uint8
+"""
+
+from lab.nts.agent import NTSAgent, make_agent
+from lab.nts.checkpoints import load_nts, save_nts, shipped_checkpoint
+from lab.nts.config import PRESETS, ConfigError, NTSConfig, make_config
+from lab.nts.loss import make_nts_loss, nts_loss
+from lab.nts.model import SLAM, build_model
+from lab.nts.preprocess import preprocess
+from lab.nts.trainer import train
+
+resolve_config = make_config
+
+__all__ = [
+    "PRESETS", "SLAM", "ConfigError", "NTSAgent", "NTSConfig", "build_model", "load_nts",
+    "make_agent", "make_config", "make_nts_loss", "nts_loss", "preprocess", "resolve_config",
+    "save_nts", "shipped_checkpoint", "train",
+]

@@ -1,0 +1,192 @@
+"""`NTSAgent`: the ExplorationAgent that picks goal cells by mctx search in the NTS model.
+
+Each `act` preprocesses the observation (`lab.nts.preprocess`), masks the goal cells the
+robot cannot reach (``info["valid_goals"]``) at the root, searches, and returns a `Decision`
+whose extras carry the SLAM head's decoding of the root: the predicted map ``[2, M, M]``
+(obstacle, explored probabilities over the env's square map frame, the frame of
+``obs["map"]``) and pose ``[3]`` (x, y, heading in the scene frame). `decode(node)` does the
+same for any node of the last search tree. With ``planner_map="predicted"`` the extras also
+carry ``planner_obstacle``: the predicted obstacles on the scene grid, for the env's planner.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import jax
+import numpy as np
+
+from lab.agent import CheckpointError, tree_view
+from lab.env.agent import Decision
+from lab.nts.checkpoints import check_params, load_nts, save_nts, shipped_checkpoint
+from lab.nts.config import PLANNER_MAPS, ConfigError, NTSConfig, make_config
+from lab.nts.model import SLAM, build_model, init_params
+from lab.nts.preprocess import preprocess
+from lab.nts.targets import SlamTargets, decode_pose, iou, pose_error_m
+
+
+class NTSAgent:
+    """Neural Tree Search over the G x G goal cells.
+
+    Args:
+      cfg: the NTS config (model, search) the params belong to.
+      params: haiku parameters of `build_model(cfg)`.
+      planner_map: "sensor" (the env plans on the robot's own map) or "predicted" (the
+        decision carries the SLAM head's obstacle map for the planner, the paper's choice).
+      temperature: search temperature (gumbel: noise scale; 0 = greedy, the default).
+      seed: base seed of the search keys (re-seeded by `reset(seed=...)`).
+    """
+
+    def __init__(self, cfg: NTSConfig, params: Any, planner_map: str = "sensor",
+                 temperature: float = 0.0, seed: int = 0):
+        if planner_map not in PLANNER_MAPS:
+            raise ConfigError(f"planner_map must be one of {PLANNER_MAPS}, got {planner_map!r}")
+        check_params(params, cfg)
+        self.cfg = cfg
+        self.goals = cfg.goals
+        self.name = f"nts-{cfg.goals}"
+        self.planner_map = planner_map
+        self.temperature = float(temperature)
+        self._model = build_model(cfg)
+        self._params = jax.device_put(params)
+        self._decode_fn = jax.jit(lambda p, h: self._model.apply_head(p, SLAM, h))
+        self._targets = SlamTargets(cfg.map_size)
+        self._key = jax.random.PRNGKey(seed)
+        self._tree = None
+        self._frame = None
+        self._map_size = None
+        self.slam_log: list[dict] = []  # per decision: map IoU and pose error vs the truth
+
+    # -- ExplorationAgent ----------------------------------------------------------------------
+    def reset(self, obs: dict, info: dict, seed: int | None = None) -> None:
+        if seed is not None:
+            self._key = jax.random.PRNGKey(int(seed))
+        self._tree = None
+        self.slam_log = []
+
+    def act(self, obs: dict, info: dict) -> Decision:
+        cfg = self.cfg
+        x = preprocess(obs, info, cfg)[None]  # [1, S, S, C]
+        valid = np.asarray(info.get("valid_goals", np.ones(cfg.num_actions, bool)), bool)
+        if valid.shape != (cfg.num_actions,):
+            raise ValueError(f"info['valid_goals'] has shape {valid.shape}; this NTS agent "
+                             f"has G={cfg.goals} ({cfg.num_actions} goal cells)")
+        if not valid.any():  # nothing known reachable: let the search choose among all
+            valid = np.ones_like(valid)
+        self._key, key = jax.random.split(self._key)
+        out = self._model.plan(self._params, key, x, ~valid[None], temperature=self.temperature)
+        self._tree = out.tree
+        self._frame = tuple(float(v) for v in info["map_frame"])
+        self._map_size = int(np.asarray(obs["map"]).shape[-1])
+        decoded = self.decode(0)
+        action = int(np.asarray(out.action)[0])
+        extras: dict[str, Any] = {"predicted_map": decoded["map"], "predicted_pose": decoded["pose"]}
+        extras.update(self._slam_metrics(decoded, info))
+        if self.planner_map == "predicted" and "grid_origin" in info:
+            extras["planner_obstacle"] = self._grid_obstacles(decoded["map"][0], info)
+        return Decision(
+            action=action,
+            weights=np.asarray(out.weights)[0].astype(np.float32),
+            value=float(np.asarray(out.value)[0]),
+            tree=tree_view(out.tree, 0),
+            extras=extras,
+        )
+
+    # -- decoding ------------------------------------------------------------------------------
+    def decode(self, node: int) -> dict:
+        """The SLAM head on node ``node`` of the last search tree.
+
+        -> {"map": [2, M, M] float32 (obstacle, explored) probabilities over the map frame,
+            "pose": [3] float32 (x, y, heading) in the scene frame}.
+        """
+        if self._tree is None:
+            raise ValueError("no search tree yet: call act() first")
+        n = int(self._tree.embeddings.shape[1])
+        if isinstance(node, bool) or int(node) != node or not 0 <= int(node) < n:
+            raise ValueError(f"node must be an integer in [0, {n}), got {node!r}")
+        hidden = self._tree.embeddings[:, int(node)]  # [1, h, h, c]
+        map_logits, pose = self._decode_fn(self._params, hidden)
+        probs = np.asarray(jax.nn.sigmoid(map_logits[0]), np.float32)  # [R, R, 2]
+        m = self._map_size
+        if probs.shape[0] != m:
+            probs = cv2.resize(probs, (m, m), interpolation=cv2.INTER_LINEAR)
+        return {"map": np.ascontiguousarray(np.clip(probs, 0, 1).transpose(2, 0, 1)),
+                "pose": decode_pose(np.asarray(pose[0]), self._frame)}
+
+    def _slam_metrics(self, decoded: dict, info: dict) -> dict:
+        """Map IoU and pose error of the root decoding vs the truth (for reports only)."""
+        needed = ("gt_obstacle", "map_explored", "grid_origin", "resolution", "pose")
+        if not all(k in info for k in needed):
+            return {}
+        truth, _ = self._targets(info, info["grid_origin"], info["resolution"])
+        r = self.cfg.map_size
+        pred = cv2.resize(decoded["map"].transpose(1, 2, 0), (r, r), interpolation=cv2.INTER_AREA)
+        t = truth.astype(np.float32) / 255.0
+        rec = {
+            "map_iou_obstacle": iou(pred[..., 0], t[..., 0]),
+            "map_iou_explored": iou(pred[..., 1], t[..., 1]),
+            "pose_error_m": pose_error_m(decoded["pose"], np.asarray(info["pose"])),
+        }
+        rec["map_iou"] = 0.5 * (rec["map_iou_obstacle"] + rec["map_iou_explored"])
+        self.slam_log.append(rec)
+        return rec
+
+    def _grid_obstacles(self, obstacle_prob: np.ndarray, info: dict) -> np.ndarray:
+        """Predicted obstacles ``[M, M]`` over the map frame -> ``[H, W] bool`` scene grid."""
+        h, w = np.asarray(info["gt_obstacle"]).shape
+        x0, y0, side = self._frame
+        ox, oy = info["grid_origin"]
+        res = float(info["resolution"])
+        m = obstacle_prob.shape[0]
+        cols = np.clip(((ox + (np.arange(w) + 0.5) * res - x0) / side * m).astype(np.int64), 0, m - 1)
+        rows = np.clip(((oy + (np.arange(h) + 0.5) * res - y0) / side * m).astype(np.int64), 0, m - 1)
+        return obstacle_prob[rows[:, None], cols[None, :]] > 0.5
+
+    # -- parameters and checkpoints -------------------------------------------------------------
+    @property
+    def params(self) -> Any:
+        return self._params
+
+    def set_params(self, params: Any) -> None:
+        """Swap in new parameters of the same model (CheckpointError if they do not fit)."""
+        check_params(params, self.cfg)
+        self._params = jax.device_put(params)
+
+    def save(self, path: str | Path) -> Path:
+        return save_nts(path, self._params, self.cfg, counters={"kind": "agent"})
+
+    def load(self, path: str | Path) -> None:
+        """Load a checkpoint of the same G; the agent is unchanged if anything fails."""
+        cfg, params, _, _ = load_nts(path)
+        if cfg.goals != self.goals:
+            raise CheckpointError(f"checkpoint {path} is for G={cfg.goals} goal cells; this "
+                                  f"agent uses G={self.goals}")
+        if cfg != self.cfg:
+            model = build_model(cfg)
+            self._model = model
+            self._decode_fn = jax.jit(lambda p, h: model.apply_head(p, SLAM, h))
+            self._targets = SlamTargets(cfg.map_size)
+            self.cfg = cfg
+        self._params = jax.device_put(params)
+        self._tree = None
+
+
+def make_agent(checkpoint: str | Path | None = None, goals: int = 10,
+               planner_map: str = "sensor", temperature: float = 0.0, seed: int = 0,
+               config: str | dict | None = None) -> NTSAgent:
+    """An NTS agent from ``checkpoint`` (None: the shipped ``static/checkpoints/nts{G}.ckpt``).
+
+    ``config`` (no checkpoint only, for tests and fresh runs): build an untrained agent.
+    Raises CheckpointError (missing/corrupt/mismatched file) or ConfigError.
+    """
+    if config is not None and checkpoint is None:
+        cfg = make_config(config, goals=goals)
+        return NTSAgent(cfg, init_params(build_model(cfg), cfg, seed), planner_map,
+                        temperature, seed)
+    path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint(goals)
+    cfg, params, _, _ = load_nts(path)
+    if checkpoint is not None and goals is not None and cfg.goals != goals:
+        raise CheckpointError(f"checkpoint {path} is for G={cfg.goals} goal cells, not {goals}")
+    return NTSAgent(cfg, params, planner_map, temperature, seed)

@@ -1,0 +1,91 @@
+"""fit: pause / resume / stop from another thread, resume from a checkpoint, CartPole learns."""
+
+import json
+import threading
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from lab.agent import (Learner, ModelConfig, MuZeroModel, SearchConfig, TrainConfig, TrainControl, fit,
+                       load_checkpoint)
+
+
+def _cartpole():
+    return gym.make("CartPole-v1")
+
+
+def _small(**kw) -> TrainConfig:
+    base = dict(unroll_steps=2, td_steps=3, batch_size=8, num_envs=2, replay_ratio=0.5,
+                warmup_env_steps=20, max_env_steps=10**6, eval_every=10**9, log_every=20)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def _model() -> MuZeroModel:
+    return MuZeroModel(ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,),
+                                   value_support=5, reward_support=2),
+                       SearchConfig(num_simulations=4))
+
+
+def _wait(pred, timeout=60.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.slow
+def test_pause_resume_stop_from_another_thread(tmp_path):
+    control = TrainControl()
+    seen_params = []
+    result = {}
+    model = _model()
+    learner = Learner(model, _small())  # shared with the resumed run: no second compile
+    thread = threading.Thread(target=lambda: result.update(r=fit(
+        model, _cartpole, _small(), learner=learner, control=control, out_dir=tmp_path,
+        progress=False, on_params=lambda p: seen_params.append(1))))
+    thread.start()
+    assert _wait(lambda: control.status()["updates"] > 2)
+    control.pause()
+    assert _wait(lambda: control.status()["state"] == "paused")
+    frozen = control.status()["env_steps"]
+    time.sleep(0.5)
+    assert control.status()["env_steps"] == frozen and control.paused
+    control.resume()
+    assert _wait(lambda: control.status()["env_steps"] > frozen)
+    assert control.status()["state"] == "running"
+    control.stop()
+    thread.join(timeout=60)
+    assert not thread.is_alive()
+    st = control.status()
+    assert st["state"] == "stopped" and st["stopped"] and 0 < st["progress"] < 1
+    assert seen_params and "loss" in st["metrics"]
+    r = result["r"]
+    assert r.env_steps == st["env_steps"] and r.env_steps < 10**6
+    lines = [json.loads(x) for x in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert lines and all("env_steps" in x for x in lines)
+    ck = load_checkpoint(tmp_path / "last.npz")
+    assert ck.counters["env_steps"] == r.env_steps and ck.config["train"]["num_envs"] == 2
+
+    # Resume from the checkpoint: counters continue.
+    r2 = fit(model, _cartpole, _small(max_env_steps=r.env_steps + 40), learner=learner,
+             progress=False, resume=tmp_path / "last.npz")
+    assert r2.env_steps >= r.env_steps + 40 and r2.updates > r.updates
+
+
+@pytest.mark.slow
+def test_cartpole_beats_random_quickly():
+    model = MuZeroModel(ModelConfig(num_actions=2, latent_dim=32, hidden_sizes=(32,),
+                                    value_support=10, reward_support=3, discount=0.997),
+                        SearchConfig(num_simulations=16))
+    cfg = TrainConfig(unroll_steps=5, td_steps=10, batch_size=64, num_envs=8, replay_ratio=0.75,
+                      warmup_env_steps=400, max_env_steps=4000, eval_every=4000,
+                      eval_episodes=8, learning_rate=3e-3, warmup_steps=100, decay_steps=4000,
+                      seed=0, temperature_schedule=((0.0, 1.0),))
+    r = fit(model, _cartpole, cfg, progress=False)
+    random_mean = 22.0
+    assert r.best_score > 3 * random_mean, r.history
