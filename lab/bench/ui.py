@@ -61,6 +61,21 @@ def _summary(rows: list[dict]) -> dict:
     return {k: _stats(rows, k) for k in ("total_ms", "env_ms", "act_ms", "push_ms", "overhead_ms", "step_ms")}
 
 
+def _agent(args: argparse.Namespace):
+    """The NTS agent both phases act with: the checkpoint / shipped one, else an untrained
+    one of the training config (same network cost; its weights do not matter for timing)."""
+    from lab.session.agents import default_agent
+
+    agent, note = default_agent(10, args.checkpoint)
+    if not note:
+        return agent, "checkpoint" if args.checkpoint else "shipped"
+    try:
+        from lab.nts import make_agent
+    except ImportError:
+        return agent, f"fallback ({note})"
+    return make_agent(config=args.train_config, goals=10), f"untrained {args.train_config} ({note})"
+
+
 def run(args: argparse.Namespace) -> dict:
     import tempfile
 
@@ -69,7 +84,8 @@ def run(args: argparse.Namespace) -> dict:
     from lab.server.app import LabApp
     from lab.session import Session, SessionError
 
-    session = Session(args.scene, checkpoint=args.checkpoint, seed=args.seed)
+    agent, weights = _agent(args)
+    session = Session(args.scene, agent=agent, seed=args.seed)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     # The page's own throttle is bypassed: refresh(images=True) pushes every image each time.
     app = LabApp(session, server)
@@ -81,6 +97,7 @@ def run(args: argparse.Namespace) -> dict:
         result = {
             "scene": session.scene.name,
             "agent": session.agent_name,
+            "agent_weights": weights,
             "decisions": args.decisions,
             "idle": _summary(idle),
             "target_overhead_ms": TARGET_OVERHEAD_MS,

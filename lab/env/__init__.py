@@ -30,14 +30,20 @@ noise=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_
   reachable on the robot's map; unknown counts as traversible, as in ANS); ``scene_name``;
   ``map_frame`` = (x0, y0, side_m). Added keys: ``map_collision`` and ``traversible``
   (the planner's maps), ``end_reason`` ("reached", "steps", "blocked", "stuck", "unreachable",
-  "episode_end", "motion", "reset"), ``collisions`` (count so far), and ``frames
-  [n, S, S, 3] uint8`` (RGB after each step) when ``render_rgb_every_step``.
+  "episode_end", "motion", "reset"), ``collisions`` (count so far), ``grid_origin`` (x, y)
+  and ``resolution`` of the scene grid, and ``frames [n, S, S, 3] uint8`` (RGB after each
+  step) when ``render_rgb_every_step``.
+
+Vector envs: `make_vector_env(num_envs, mode="sync" | "async", **env_kwargs)`. Gymnasium's
+vector envs batch an array info only if its shape never varies, so they need
+``vector_info=True`` (set by `make_vector_env`; pass it to ``gym.make_vec`` yourself), which
+gives ``curve``, ``path``, ``planned_path``, ``goal_xy`` and ``frames`` as Python lists.
 """
 
 import gymnasium as gym
 
 from lab.env.agent import Decision, ExplorationAgent
-from lab.env.exploration import MODES, SPLIT_NAMES, EnvError, ExplorationEnv
+from lab.env.exploration import MODES, SPLIT_NAMES, EnvError, ExplorationEnv, make_vector_env
 
 ENV_ID = "lab/Exploration-v0"
 
@@ -45,4 +51,4 @@ if ENV_ID not in gym.registry:
     gym.register(id=ENV_ID, entry_point="lab.env.exploration:ExplorationEnv")
 
 __all__ = ["ENV_ID", "Decision", "EnvError", "ExplorationAgent", "ExplorationEnv", "MODES",
-           "SPLIT_NAMES"]
+           "SPLIT_NAMES", "make_vector_env"]

@@ -49,6 +49,9 @@ class ExplorationEnv(gym.Env):
       render_mode: None or "rgb_array" (`render()` returns the current RGB frame).
       render_rgb_every_step: also render RGB at every low-level step of a decision and return
         the frames as ``info["frames"]`` (otherwise RGB is rendered once per observation).
+      vector_info: give the info entries whose shape varies (``curve``, ``path``,
+        ``planned_path``, ``goal_xy``, ``frames``) as Python lists, which gymnasium's vector
+        envs can batch (they assume every array info has one shape); `make_vector_env` sets it.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -56,7 +59,8 @@ class ExplorationEnv(gym.Env):
     def __init__(self, scenes: str | Scene | Sequence[str | Scene] = "train", goals: int = 10,
                  frame_size: int = 128, map_size: int = 240, mode: str = "goal",
                  noise: bool | NoiseModel = False, max_steps: int = 1000, local_steps: int = 25,
-                 render_mode: str | None = None, render_rgb_every_step: bool = False):
+                 render_mode: str | None = None, render_rgb_every_step: bool = False,
+                 vector_info: bool = False):
         super().__init__()
         for name, v, lo in (("goals", goals, 1), ("frame_size", frame_size, 8),
                             ("map_size", map_size, 8), ("max_steps", max_steps, 1),
@@ -78,6 +82,7 @@ class ExplorationEnv(gym.Env):
         self.local_steps = int(local_steps)
         self.render_mode = render_mode
         self.render_rgb_every_step = bool(render_rgb_every_step)
+        self.vector_info = bool(vector_info)
         self._scenes_spec = self._check_scenes(scenes)
         self._scene_cache: OrderedDict[Any, Scene] = OrderedDict()
 
@@ -186,7 +191,7 @@ class ExplorationEnv(gym.Env):
         info = self._info(path=nav.path, goal_cell=a, goal_xy=nav.goal_xy,
                           planned=nav.planned_path, reason=nav.reason)
         if nav.frames is not None:
-            info["frames"] = nav.frames
+            info["frames"] = list(nav.frames) if self.vector_info else nav.frames
         return self._obs(), float(reward), False, bool(truncated), info
 
     def step_motion(self, action):
@@ -258,7 +263,7 @@ class ExplorationEnv(gym.Env):
 
     def _info(self, path, goal_cell, goal_xy, planned, reason) -> dict[str, Any]:
         sim = self.sim
-        return {
+        info = {
             "pose": np.asarray(sim.true_pose, np.float32),
             "sensor_pose": np.asarray(sim.sensor_pose, np.float32),
             "coverage_m2": float(sim.coverage_m2),
@@ -284,3 +289,22 @@ class ExplorationEnv(gym.Env):
             "end_reason": reason,
             "collisions": int(sim.collisions),
         }
+        if self.vector_info:
+            for key in ("curve", "path", "planned_path", "goal_xy"):
+                if info[key] is not None:
+                    info[key] = info[key].tolist()
+        return info
+
+
+def make_vector_env(num_envs: int, mode: str = "sync", **env_kwargs) -> gym.vector.VectorEnv:
+    """`num_envs` copies of `ExplorationEnv(**env_kwargs, vector_info=True)` in a gymnasium
+    ``SyncVectorEnv`` (mode "sync") or ``AsyncVectorEnv`` (mode "async", one process each)."""
+    if not isinstance(num_envs, int) or num_envs < 1:
+        raise EnvError(f"num_envs must be a positive integer, got {num_envs!r}")
+    if mode not in ("sync", "async"):
+        raise EnvError(f"vector mode must be 'sync' or 'async', got {mode!r}")
+    kwargs = dict(env_kwargs, vector_info=True)
+    fns = [lambda: ExplorationEnv(**kwargs) for _ in range(num_envs)]
+    if mode == "sync":
+        return gym.vector.SyncVectorEnv(fns)
+    return gym.vector.AsyncVectorEnv(fns)

@@ -53,15 +53,15 @@ class NTSConfig:
     frame_size: int = 128
     input_size: int = 64
     inputs: str = "rgb+map"
-    hidden_size: int = 16
+    hidden_size: int = 8
     hidden_channels: int = 32
-    repr_channels: tuple[int, ...] = (16, 32)
+    repr_channels: tuple[int, ...] = (16, 32, 32)
     repr_blocks: int = 1
     dynamics_blocks: int = 2
     head_channels: int = 8
     action_encoding: str = "spatial"
     map_size: int = 64
-    slam_channels: tuple[int, ...] = (16, 8)
+    slam_channels: tuple[int, ...] = (16, 8, 8)
     value_support: int = 10
     reward_support: int = 5
     # search

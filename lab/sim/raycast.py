@@ -115,7 +115,7 @@ def raycast_heightfield(
                             rgb_out[v, u, 2] = min(255, int(cb * shade))
                     vb = vmin
             # top surface (floor when h == 0) between t_in and t_out
-            if h < cam_h and vt < vb:
+            if h < cam_h and vt < vb and t_out > 0.0:
                 below = h - cam_h  # < 0
                 vmin = int(math.ceil(c0 - f * below / t_out))
                 if vmin < vt:
@@ -134,7 +134,7 @@ def raycast_heightfield(
                 if vmin < vb:
                     vb = vmin
             # ceiling between t_in and t_out
-            if h < ceil_h and vt < vb:
+            if h < ceil_h and vt < vb and t_out > 0.0:
                 vmax = int(math.floor(c0 - f * up / t_out))
                 if vmax > vb - 1:
                     vmax = vb - 1
