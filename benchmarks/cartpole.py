@@ -29,7 +29,8 @@ def configs(args: argparse.Namespace) -> tuple[ModelConfig, SearchConfig, TrainC
     search = SearchConfig(policy=args.policy, num_simulations=args.simulations,
                           max_num_considered_actions=2)
     train = TrainConfig(
-        unroll_steps=5, td_steps=10, batch_size=128, learning_rate=3e-3, warmup_steps=200,
+        unroll_steps=5, td_steps=args.td_steps, batch_size=128, value_weight=args.value_weight,
+        reanalyse_fraction=args.reanalyse, learning_rate=3e-3, warmup_steps=200,
         decay_steps=args.max_steps, end_lr_fraction=0.1, num_envs=8, replay_ratio=args.ratio,
         warmup_env_steps=500, max_env_steps=args.max_steps, eval_every=args.eval_every,
         eval_episodes=20, solve_score=SOLVE, seed=args.seed, log_every=500,
@@ -93,6 +94,43 @@ def run(args: argparse.Namespace) -> dict:
     return out
 
 
+def summarise(paths: list[Path], out_json: Path, png: Path) -> dict:
+    """Median env_steps_to_solve over per-seed JSONs (an unsolved seed counts as infinite)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    runs = [json.loads(p.read_text()) for p in paths]
+    steps = [r["env_steps_to_solve"] if r["solved"] else float("inf") for r in runs]
+    median = float(np.median(steps))
+    out = {
+        "task": "CartPole-v1", "solve_rule": "greedy evaluation mean of 20 episodes >= 475",
+        "command": "nice -n 5 .venv/bin/python benchmarks/cartpole.py --seed S --json ...",
+        "median_env_steps_to_solve": median if np.isfinite(median) else None,
+        "target_median_env_steps": 30_000,
+        "seeds": [{k: r[k] for k in ("seed", "env_steps_to_solve", "best_eval_mean",
+                                      "wall_time_s", "updates")} for r in runs],
+        "config": runs[0]["config"],
+    }
+    out_json.write_text(json.dumps(out, indent=2) + "\n")
+    fig, ax = plt.subplots(figsize=(6.5, 3.8), dpi=120)
+    for r in runs:
+        ev = r["evaluations"]
+        ax.plot([e["env_steps"] for e in ev], [e["eval_mean"] for e in ev], "o-", ms=3,
+                label=f"seed {r['seed']}: solved at {r['env_steps_to_solve']}")
+    ax.axhline(SOLVE, color="grey", ls="--", lw=1)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("greedy evaluation return (20 episodes)")
+    ax.set_title("lab.agent MuZero on CartPole-v1")
+    ax.legend(loc="lower right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png)
+    plt.close(fig)
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0)
@@ -101,10 +139,21 @@ def main() -> None:
     p.add_argument("--policy", default="muzero", choices=["muzero", "gumbel"])
     p.add_argument("--simulations", type=int, default=32)
     p.add_argument("--ratio", type=float, default=1.0, help="updates per environment step")
+    p.add_argument("--td-steps", type=int, default=50)
+    p.add_argument("--value-weight", type=float, default=0.5)
+    p.add_argument("--reanalyse", type=float, default=0.5,
+                   help="share of each batch whose bootstrap values use the latest params")
     p.add_argument("--max-steps", type=int, default=40_000)
     p.add_argument("--eval-every", type=int, default=1_000)
     p.add_argument("--progress", action="store_true")
+    p.add_argument("--summarise", type=Path, nargs="+", default=None,
+                   help="per-seed JSONs to combine into --json and --png")
     args = p.parse_args()
+    if args.summarise:
+        out = summarise(args.summarise, args.json or Path("benchmarks/cartpole_results.json"),
+                        args.png or Path("benchmarks/cartpole_curve.png"))
+        print(json.dumps({k: out[k] for k in ("median_env_steps_to_solve", "seeds")}))
+        return
     out = run(args)
     text = json.dumps(out, indent=2)
     summary = {k: out[k] for k in ("seed", "env_steps_to_solve", "best_eval_mean", "wall_time_s")}

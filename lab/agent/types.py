@@ -15,8 +15,9 @@ Params = Any  # haiku params: dict[str, dict[str, Array]]
 PyTree = Any
 
 
-class CheckpointError(Exception):
-    """A checkpoint file is missing, corrupt, truncated, of another version or mismatched."""
+class CheckpointError(ValueError):
+    """A checkpoint file is missing, corrupt, truncated, of another version or mismatched
+    (a ValueError, so `lab` CLIs print it as one line)."""
 
 
 class AgentError(ValueError):

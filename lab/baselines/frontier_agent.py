@@ -24,9 +24,11 @@ from lab.sim.frontier import frontier_regions
 from lab.sim.planner import nearest_in
 
 _BLACKLIST_CELLS = 10  # 0.5 m around a failed target
-# The camera sees the floor only from ~1.25 m ahead, so the frontier right around the robot is
-# its own blind spot, not a place to go: frontier points closer than this are skipped.
-MIN_TARGET_CELLS = 30
+# The camera sees the floor only from ~1.25 m ahead and maps up to 3.2 m, so a frontier point
+# nearer than ~3 m is mostly the robot's own blind spot, cleared by turning rather than driving:
+# such points are skipped while farther ones exist. 60 cells (3 m) and regions of >= 30 cells
+# were chosen on train-split scenes 0-5 (mean coverage 0.993 against 0.958 for 1.5 m / 10).
+MIN_TARGET_CELLS = 60
 _ARRIVED_CELLS = 10
 _MAX_TRIES = 2  # decisions aimed at (nearly) the same frontier point before it is dropped
 _MIN_GAIN_M2 = 0.05
@@ -45,7 +47,7 @@ class FrontierAgent:
 
     name = "frontier"
 
-    def __init__(self, goals: int = 10, min_region: int = 10, seed: int | None = 0,
+    def __init__(self, goals: int = 10, min_region: int = 30, seed: int | None = 0,
                  min_distance: int = MIN_TARGET_CELLS):
         self.goals = int(goals)
         self.min_distance = float(min_distance)

@@ -14,12 +14,15 @@ import numpy as np
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", default=None, help="scene (default: the bundled default scene)")
-    parser.add_argument("--agent", default="random", choices=("random", "frontier"),
+    parser.add_argument("--agent", default="frontier", choices=("random", "frontier"),
                         help="agent driving the env (its own time is not counted)")
     parser.add_argument("--episodes", type=int, default=2, help="episodes per frame size")
     parser.add_argument("--steps", type=int, default=1000, help="low-level steps per episode")
     parser.add_argument("--sizes", type=int, nargs="+", default=[128, 256])
     parser.add_argument("--all-cores", action="store_true", help="do not pin to one core")
+    parser.add_argument("--mesh-scene", default="mesh-loft",
+                        help="an imported-mesh scene whose embree render time is also measured "
+                             "('' to skip)")
 
 
 def _pin_one_core() -> int | None:
@@ -93,6 +96,20 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             p = poses[i % len(poses)]
             cam.render((p[0], p[1], p[2] + rng.uniform(-np.pi, np.pi)), rgb=False)
         out[f"render_depth_only_ms_{size}"] = round(1e3 * (time.perf_counter() - t0) / n, 4)
+    if args.mesh_scene:
+        from lab.sim import Camera
+
+        mesh = load_scene(args.mesh_scene)
+        for size in args.sizes:
+            cam = Camera(mesh, size)
+            poses = mesh.start_poses
+            cam.render(tuple(poses[0]))  # builds the BVH
+            n = 50
+            t0 = time.perf_counter()
+            for i in range(n):
+                cam.render(tuple(poses[i % len(poses)]), rgb=True)
+            out[f"mesh_render_ms_{size}"] = round(1e3 * (time.perf_counter() - t0) / n, 3)
+        out["mesh_scene"] = mesh.name
     out["peak_memory_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
     out["load_average"] = [round(v, 2) for v in os.getloadavg()]
     out["cpu_count"] = os.cpu_count()

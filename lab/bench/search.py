@@ -26,11 +26,17 @@ MODELS = {
                                dyn_blocks=8, pred_blocks=1, head_channels=8, head_hidden=64,
                                action_channels=8, value_support=20, reward_support=10),
                    (16, 16, 4)),
+    # For comparison: a quarter of the channels and half the dynamics blocks.
+    "nts_lite": (ModelConfig(num_actions=100, backbone="resnet", channels=32, repr_blocks=1,
+                             dyn_blocks=4, pred_blocks=1, head_channels=8, head_hidden=64,
+                             action_channels=8, value_support=20, reward_support=10),
+                 (16, 16, 4)),
 }
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
+    p.add_argument("--models", nargs="+", default=["cartpole_mlp", "nts_resnet"],
+                   choices=list(MODELS))
     p.add_argument("--policies", nargs="+", default=["muzero", "gumbel"],
                    choices=["muzero", "gumbel"])
     p.add_argument("--batches", nargs="+", type=int, default=[1, 16])

@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: shipped, else frontier)")
     p.add_argument("--train-config", default="small", help="config trained during the second phase")
-    p.add_argument("--warmup-s", type=float, default=120.0, help="longest wait for training to produce metrics")
+    p.add_argument("--warmup-s", type=float, default=300.0, help="longest wait for the trainer's first update")
     p.add_argument("--no-train", action="store_true", help="skip the phase with training running")
 
 
@@ -79,6 +79,9 @@ def _agent(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> dict:
     import tempfile
 
+    from lab.session.xla import prefer_single_threaded_xla
+
+    single_thread = prefer_single_threaded_xla()  # as `lab serve` runs
     import viser
 
     from lab.server.app import LabApp
@@ -98,6 +101,7 @@ def run(args: argparse.Namespace) -> dict:
             "scene": session.scene.name,
             "agent": session.agent_name,
             "agent_weights": weights,
+            "xla_single_thread": single_thread,
             "decisions": args.decisions,
             "idle": _summary(idle),
             "target_overhead_ms": TARGET_OVERHEAD_MS,
@@ -113,11 +117,11 @@ def run(args: argparse.Namespace) -> dict:
                 t0 = time.monotonic()
                 while time.monotonic() - t0 < args.warmup_s:
                     st = session.train.status()
-                    if st["history"] or st["updates"] > 0 or st["state"] not in ("running", "paused"):
+                    if st["param_rounds"] > 0 or st["state"] not in ("running", "paused"):
                         break
                     time.sleep(0.5)
                 st = session.train.status()
-                warm = bool(st["history"] or st["updates"] > 0)
+                warm = st["param_rounds"] > 0  # updates are running, not just the first episode's acting
                 training = _phase(session, app, args.decisions)
                 st_after = session.train.status()
                 try:
@@ -130,7 +134,7 @@ def run(args: argparse.Namespace) -> dict:
                 "trainer_warm_before_timing": warm,
                 "trainer_state": st_after["state"],
                 "trainer_error": st_after["error"],
-                "updates_during_timing": st_after["updates"] - st["updates"],
+                "param_rounds_during_timing": st_after["param_rounds"] - st["param_rounds"],
                 **_summary(training),
             }
             result["train_over_idle_total_p50"] = round(ratio, 2)

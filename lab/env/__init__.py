@@ -3,7 +3,8 @@
 ``import lab.env`` registers ``lab/Exploration-v0`` (kwargs are `ExplorationEnv`'s).
 
 `ExplorationEnv(scenes="train", goals=10, frame_size=128, map_size=240, mode="goal",
-noise=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_step=False)`
+noise=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_step=False,
+vector_info=False)`
 
 - ``reset(seed=None, options={"scene": Scene | name, "start_pose": (x, y, heading)})``.
 - Observation (Dict): ``rgb [S, S, 3] uint8``; ``depth [S, S, 1] float32`` z-depth in metres
@@ -16,7 +17,11 @@ noise=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_
   decision ends early when the goal is reached or given up (always at least one step).
   Motion mode: 0 left 10 deg, 1 right 10 deg, 2 forward 0.25 m. Reward = 0.02 x new coverage
   m^2; ``terminated`` is always False, ``truncated`` after ``max_steps`` low-level steps.
-- ``env.unwrapped.step_motion(a)`` works in goal mode too (teleop; counts towards max_steps).
+- ``env.unwrapped.step_motion(a)`` works in goal mode too (teleop; counts towards max_steps);
+  ``env.unwrapped.step_goal(action, obstacle_map=None)`` is one goal decision in either mode,
+  optionally planned on a given ``[H, W] bool`` obstacle map (e.g. a predicted map brought
+  onto the scene grid with ``env.unwrapped.frame.to_grid(maps, scene.shape)``) plus whatever
+  the robot sees during the decision.
 - ``env.unwrapped``: ``scene``, ``goals``, ``sim`` (the `lab.sim.Simulator`), ``frame``
   (`lab.sim.MapFrame`), ``cell_center(action) -> (x, y)``, ``goal_of_xy(x, y) -> action``,
   ``valid_goals() -> [G*G] bool``.

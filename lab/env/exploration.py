@@ -174,6 +174,17 @@ class ExplorationEnv(gym.Env):
     def step(self, action):
         if self.mode == "motion":
             return self.step_motion(action)
+        return self.step_goal(action)
+
+    def step_goal(self, action, obstacle_map: np.ndarray | None = None):
+        """One goal decision (usable in motion mode too).
+
+        Args:
+          action: goal cell in ``[0, G*G)``.
+          obstacle_map: optional ``[H, W] bool`` obstacle map on the scene grid to plan this
+            decision on (e.g. a predicted map, see `frame.to_grid`) instead of the robot's
+            sensor map; obstacles seen during the decision are added to it.
+        """
         self._check_running()
         if not self._valid_int(action) or not 0 <= int(action) < self.goals * self.goals:
             raise EnvError(f"goal action must be an integer in [0, {self.goals * self.goals}), "
@@ -182,7 +193,11 @@ class ExplorationEnv(gym.Env):
         sim = self.sim
         before = sim.coverage_m2
         target = self.frame.cell_center(a)
-        nav = sim.navigate(target, self.frame.region(a), self.local_steps, self.max_steps)
+        try:
+            nav = sim.navigate(target, self.frame.region(a), self.local_steps, self.max_steps,
+                               obstacle_map=obstacle_map)
+        except ValueError as e:
+            raise EnvError(str(e)) from None
         self._last_nav = nav
         reward = REWARD_SCALE * (sim.coverage_m2 - before)
         truncated = sim.steps >= self.max_steps
@@ -256,7 +271,7 @@ class ExplorationEnv(gym.Env):
                                    self.map_size)
         return {
             "rgb": sim.rgb(),
-            "depth": sim.last_depth[:, :, None].astype(np.float32),
+            "depth": sim.depth()[:, :, None].astype(np.float32),
             "pose": np.asarray(sim.sensor_pose, np.float32),
             "map": maps,
         }

@@ -15,7 +15,7 @@ def make_agent(name: str, **kw: Any):
       kw: ``goals`` (G, default 10), ``seed`` (random/frontier), ``checkpoint`` (nts; None
         = the shipped one). Unused keys are ignored.
     Raises:
-      ValueError for an unknown name.
+      ValueError for an unknown name or an NTS checkpoint that cannot be loaded.
     """
     goals = int(kw.get("goals") or 10)
     if name == "random":
@@ -31,5 +31,10 @@ def make_agent(name: str, **kw: Any):
             import lab.nts as nts
         except ModuleNotFoundError as e:
             raise ValueError(f"the NTS agent is not available ({e})") from None
-        return nts.make_agent(checkpoint=kw.get("checkpoint"), goals=goals)
+        from lab.agent import CheckpointError
+
+        try:
+            return nts.make_agent(checkpoint=kw.get("checkpoint"), goals=goals)
+        except CheckpointError as e:  # one clear line on the CLI, not a traceback
+            raise ValueError(f"cannot load the NTS agent: {e}") from None
     raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(AGENTS)}")

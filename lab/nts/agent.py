@@ -49,6 +49,7 @@ class NTSAgent:
         self.name = f"nts-{cfg.goals}"
         self.planner_map = planner_map
         self.temperature = float(temperature)
+        self.env_kwargs = {"frame_size": cfg.frame_size}  # what lab.evaluation builds the env with
         self._model = build_model(cfg)
         self._params = jax.device_put(params)
         self._decode_fn = jax.jit(lambda p, h: self._model.apply_head(p, SLAM, h))
@@ -169,23 +170,26 @@ class NTSAgent:
             self._decode_fn = jax.jit(lambda p, h: model.apply_head(p, SLAM, h))
             self._targets = SlamTargets(cfg.map_size)
             self.cfg = cfg
+            self.env_kwargs = {"frame_size": cfg.frame_size}
         self._params = jax.device_put(params)
         self._tree = None
 
 
-def make_agent(checkpoint: str | Path | None = None, goals: int = 10,
+def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10,
                planner_map: str = "sensor", temperature: float = 0.0, seed: int = 0,
                config: str | dict | None = None) -> NTSAgent:
     """An NTS agent from ``checkpoint`` (None: the shipped ``static/checkpoints/nts{G}.ckpt``).
+
+    ``goals``: G; with an explicit checkpoint it must match the file's G (None: the file's).
 
     ``config`` (no checkpoint only, for tests and fresh runs): build an untrained agent.
     Raises CheckpointError (missing/corrupt/mismatched file) or ConfigError.
     """
     if config is not None and checkpoint is None:
-        cfg = make_config(config, goals=goals)
+        cfg = make_config(config, goals=goals or 10)
         return NTSAgent(cfg, init_params(build_model(cfg), cfg, seed), planner_map,
                         temperature, seed)
-    path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint(goals)
+    path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint(goals or 10)
     cfg, params, _, _ = load_nts(path)
     if checkpoint is not None and goals is not None and cfg.goals != goals:
         raise CheckpointError(f"checkpoint {path} is for G={cfg.goals} goal cells, not {goals}")

@@ -6,6 +6,7 @@ The file's config is ``{"kind": "nts", "nts": NTSConfig.to_dict()}``; the shippe
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ def shipped_checkpoint(goals: int) -> Path:
     return CHECKPOINTS_DIR / f"nts{int(goals)}.ckpt"
 
 
+@functools.lru_cache(maxsize=8)
 def param_shapes(cfg: NTSConfig) -> Any:
     """The parameter tree of cfg's model as ShapeDtypeStructs (no compute)."""
     model = build_model(cfg)

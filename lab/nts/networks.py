@@ -14,6 +14,8 @@ pose is (x, y) normalised to the map frame's side in [0, 1], then (sin, cos) of 
 
 from __future__ import annotations
 
+import dataclasses
+
 import haiku as hk
 import jax
 import jax.numpy as jnp
@@ -99,50 +101,82 @@ class Representation(hk.Module):
         return x
 
 
-def _flat_head(x: jnp.ndarray, channels: int, out: int, hidden: int | None, name: str):
-    """Spatial 3x3 conv keeping the resolution, then linear layers to ``out``."""
+def _flat_head(x: jnp.ndarray, channels: int, out: int, hidden: int | None, name: str,
+               pooled: jnp.ndarray | None = None):
+    """Spatial 3x3 conv keeping the resolution, then linear layers to ``out``.
+
+    ``pooled`` [B, P] (pooled features) joins the flattened map before the linear layers:
+    totals over the grid ("how much frontier is left") are then one linear map away.
+    """
     with hk.experimental.name_scope(name):
         y = jax.nn.relu(hk.Conv2D(channels, K3)(x))
         y = hk.Flatten()(y)
+        if pooled is not None:
+            y = jnp.concatenate([y, pooled], axis=-1)
         if hidden:
             y = jax.nn.relu(hk.Linear(hidden)(y))
         return hk.Linear(out, w_init=hk.initializers.VarianceScaling(0.01))(y)
 
 
+def _goal_pool(planes: jnp.ndarray, x: jnp.ndarray) -> jnp.ndarray:
+    """Mean of x [B, h, h, c] over each goal cell's region (planes [A, h, h]) -> [B, A, c]."""
+    w = planes / jnp.maximum(jnp.sum(planes, axis=(1, 2), keepdims=True), 1e-6)
+    return jnp.einsum("aij,bijc->bac", w, x)
+
+
 class Prediction(hk.Module):
-    """hidden [B, h, h, c] -> (policy logits [B, A], value logits [B, V])."""
+    """hidden [B, h, h, c] -> (policy logits [B, A], value logits [B, V]).
+
+    Policy logits = a linear layer over the flattened spatial head + a per-goal-cell term: a
+    3x3 conv score map averaged over the region each goal cell covers (the spatial action
+    encoding's planes), so "goals where the map looks like X" is learnt once for all cells.
+    """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "prediction"):
         super().__init__(name=name)
         self.cfg = cfg
+        self.planes = jnp.asarray(action_planes(dataclasses.replace(cfg, action_encoding="spatial")))
 
     def __call__(self, hidden: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
         cfg = self.cfg
         v = 2 * cfg.value_support + 1
+        mean = jnp.mean(hidden, axis=(1, 2))  # [B, c]
         policy = _flat_head(hidden, cfg.head_channels, cfg.num_actions, None, "policy")
-        value = _flat_head(hidden, cfg.head_channels, v, 64, "value")
+        score = hk.Conv2D(1, K3, name="policy_spatial")(
+            jax.nn.relu(hk.Conv2D(cfg.head_channels, K3, name="policy_spatial_in")(hidden)))
+        policy = policy + _goal_pool(self.planes, score)[..., 0]  # [B, A]
+        value = _flat_head(hidden, cfg.head_channels, v, 64, "value", pooled=mean)
         return policy, value
 
 
 class Dynamics(hk.Module):
     """(hidden [B, h, h, c], action [B] int) -> (next hidden [B, h, h, c], reward logits [B, W]).
 
-    The action enters as one extra plane (`action_planes`).
+    The action enters as one extra plane (`action_planes`). The reward head also sees the
+    input features averaged over the goal cell's region (always the spatial region, whatever
+    the encoding) and the output features averaged over the grid.
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "dynamics"):
         super().__init__(name=name)
         self.cfg = cfg
         self.planes = jnp.asarray(action_planes(cfg))  # [A, h, h]
+        self.regions = jnp.asarray(action_planes(dataclasses.replace(cfg, action_encoding="spatial")))
 
     def __call__(self, hidden: jnp.ndarray, action: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
         cfg = self.cfg
-        plane = self.planes[action.astype(jnp.int32)][..., None]  # [B, h, h, 1]
+        a = action.astype(jnp.int32)
+        plane = self.planes[a][..., None]  # [B, h, h, 1]
+        region = self.regions[a]  # [B, h, h]
+        region = region / jnp.maximum(jnp.sum(region, axis=(1, 2), keepdims=True), 1e-6)
+        at_goal = jnp.einsum("bij,bijc->bc", region, hidden)  # [B, c]
         x = jnp.concatenate([hidden, plane.astype(hidden.dtype)], axis=-1)
         x = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K3)(x))
         for i in range(cfg.dynamics_blocks):
             x = ResBlock(cfg.hidden_channels, name=f"block_{i}")(x)
-        reward = _flat_head(x, cfg.head_channels, 2 * cfg.reward_support + 1, 64, "reward")
+        pooled = jnp.concatenate([at_goal, jnp.mean(x, axis=(1, 2))], axis=-1)
+        reward = _flat_head(x, cfg.head_channels, 2 * cfg.reward_support + 1, 64, "reward",
+                            pooled=pooled)
         return x, reward
 
 

@@ -125,6 +125,7 @@ def train(
     progress: bool = False,
     max_minutes: float | None = None,
     scenes: Any = "train",
+    max_steps: int = 1000,
 ) -> dict:
     """Train an NTS agent; blocking. Returns a summary dict (also the last JSON record).
 
@@ -133,6 +134,7 @@ def train(
     control: pause/resume/stop from another thread (checked before every decision).
     on_metrics(record): every JSON record; on_params(params): after each round of updates.
     resume: continue from ``out_dir/last.npz`` (ConfigError/CheckpointError if unusable).
+    scenes, max_steps: the env's (tests use short episodes; training uses the train split).
     """
     from lab.env import ExplorationEnv  # the env is heavy; only training needs it
 
@@ -165,7 +167,7 @@ def train(
 
     buffer = ReplayBuffer(cfg.num_actions, cfg.unroll_steps, cfg.td_steps, cfg.discount,
                           capacity=200_000, seed=cfg.seed + counters["episodes"])
-    env = ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size)
+    env = ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size, max_steps=max_steps)
     targets = SlamTargets(cfg.map_size)
     rng = jax.random.PRNGKey(cfg.seed + 7919 * counters["episodes"])
     t_start = time.perf_counter() - float(counters["elapsed_s"])

@@ -79,6 +79,14 @@ class LabApp:
         gui = self.server.gui
         snap = self.session.snapshot()
         gui.configure_theme(control_width="large", show_share_button=False)
+        # What the robot sees and believes, docked left so it stays in view beside the 3D scene.
+        views = gui.add_panel()
+        views.dock_left()
+        views.set_width(380)
+        with views.add_tab("Camera & maps"):
+            self.camera_img = gui.add_image(render.camera_panel(snap["rgb"], snap["depth"]), label="first-person RGB | depth (near = bright)", format="jpeg")
+            self.maps_img = gui.add_image(self._maps_panel(snap), label="maps", format="png")
+        self.views_panel = views
         tabs = gui.add_tab_group()
         with tabs.add_tab("Explore"):
             self.coverage_md = gui.add_markdown(_coverage_text(snap))
@@ -102,17 +110,15 @@ class LabApp:
                 self.tele_fwd = gui.add_button("W Forward")
                 self.tele_left = gui.add_button("A Left")
                 self.tele_right = gui.add_button("D Right")
-            self.coverage_plot = gui.add_plotly(self._coverage_fig(snap), aspect=1.8)
+            self._cov_fig = self._coverage_fig(snap)
+            self.coverage_plot = gui.add_plotly(self._cov_fig, aspect=1.8)
             with gui.add_folder("Display"):
                 self.overlay_dd = gui.add_dropdown("Floor overlay", OVERLAYS, initial_value=self.layer.overlay)
                 self.heat_cb = gui.add_checkbox("Goal heatmap", initial_value=True)
                 self.mesh_cb = gui.add_checkbox("Scene mesh", initial_value=True)
-        with tabs.add_tab("Views"):
-            self.rgb_img = gui.add_image(snap["rgb"], label="first-person RGB", format="jpeg")
-            self.depth_img = gui.add_image(render.depth_rgb(snap["depth"]), label="depth", format="jpeg")
-            self.maps_img = gui.add_image(self._maps_panel(snap), label="maps", format="png")
         with tabs.add_tab("Tree"):
-            self.tree_plot = gui.add_plotly(render.tree_figure(None, snap["goals"]), aspect=1.3)
+            self._tree_fig = render.tree_figure(None, snap["goals"])
+            self.tree_plot = gui.add_plotly(self._tree_fig, aspect=1.3)
             self.node_dd = gui.add_dropdown("Node", [NO_NODE])
             self.node_md = gui.add_markdown("Choose a node to see the map and pose it imagines.")
             self.imagined_img = gui.add_image(np.full((8, 8, 3), 255, np.uint8), label="imagined map", format="png")
@@ -124,8 +130,10 @@ class LabApp:
             self.train_stop = gui.add_button("Stop training", disabled=True)
             self.train_bar = gui.add_progress_bar(0.0)
             self.train_md = gui.add_markdown("Training: idle")
-            self.loss_plot = gui.add_plotly(render.curve_figure({}, "loss", "loss"), aspect=1.8)
-            self.train_cov_plot = gui.add_plotly(render.curve_figure({}, "training coverage", "ratio"), aspect=1.8)
+            self._loss_fig = render.curve_figure({}, "loss", "loss")
+            self._train_cov_fig = render.curve_figure({}, "training coverage", "ratio")
+            self.loss_plot = gui.add_plotly(self._loss_fig, aspect=1.8)
+            self.train_cov_plot = gui.add_plotly(self._train_cov_fig, aspect=1.8)
             with gui.add_folder("Checkpoint"):
                 self.ckpt_text = gui.add_text("Path", initial_value=checkpoint_path)
                 self.save_btn = gui.add_button("Save checkpoint")
@@ -224,7 +232,7 @@ class LabApp:
                 f"**{render.node_label(tree, node, snap['goals'])}**  \n"
                 f"imagined pose: x={x:.2f} m, y={y:.2f} m, heading={np.degrees(h):.0f}°"
             )
-            self.tree_plot.figure = render.tree_figure(tree, snap["goals"], selected=node)
+            self.tree_plot.figure = render.tree_figure(tree, snap["goals"], selected=node, fig=self._tree_fig)
 
     def _on_train_stop(self, event: Any) -> None:
         # Stopping may wait for the trainer's next pause point: do not block the click handler.
@@ -263,6 +271,10 @@ class LabApp:
         ``images``: True forces images and figures now, False skips them, None (default)
         sends them if the throttle period has passed and schedules them otherwise.
         """
+        with self.session.priority():
+            return self._refresh(images)
+
+    def _refresh(self, images: bool | None) -> dict | None:
         snap = self.session.snapshot()
         with self._push_lock:
             if self._closed and images is None:
@@ -290,7 +302,7 @@ class LabApp:
             return
         try:
             snap = self.session.snapshot()
-            with self._push_lock, self.server.atomic():
+            with self.session.priority(), self._push_lock, self.server.atomic():
                 if self._closed:
                     return
                 self._push_images(snap)
@@ -359,12 +371,11 @@ class LabApp:
 
     def _push_images(self, snap: dict) -> None:
         truth, sensor, pred = self._map_images(snap)
-        self.rgb_img.image = snap["rgb"]
-        self.depth_img.image = render.depth_rgb(snap["depth"])
+        self.camera_img.image = render.camera_panel(snap["rgb"], snap["depth"])
         self.maps_img.image = self._maps_panel(snap, (truth, sensor, pred))
         self.layer.update_images(snap, truth, sensor, pred)
         self.coverage_plot.figure = self._coverage_fig(snap)
-        self.tree_plot.figure = render.tree_figure(snap["tree"], snap["goals"], selected=self._selected)
+        self.tree_plot.figure = render.tree_figure(snap["tree"], snap["goals"], selected=self._selected, fig=self._tree_fig)
 
     def _map_images(self, snap: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Truth, sensor and predicted maps as display images of the map frame (top = high y)."""
@@ -383,15 +394,17 @@ class LabApp:
 
     def _maps_panel(self, snap: dict, images: tuple | None = None) -> np.ndarray:
         truth, sensor, pred = images if images is not None else self._map_images(snap)
-        panels = [render.caption(truth, "ground truth"), render.caption(sensor, "sensor map")]
-        if pred is not None:
-            panels.append(render.caption(pred, "predicted (SLAM head)"))
-        return render.side_by_side(panels)
+        top = render.side_by_side([render.caption(truth, "ground truth"), render.caption(sensor, "sensor map")])
+        if pred is None:
+            pred = render.placeholder(sensor.shape[:2], "no SLAM head (baseline agent)")
+        blank = np.full_like(sensor, 255)
+        bottom = render.side_by_side([render.caption(pred, "predicted (SLAM head)"), render.caption(blank, "")])
+        return np.concatenate([top, np.full((6, top.shape[1], 3), 255, np.uint8), bottom], axis=0)
 
     def _coverage_fig(self, snap: dict) -> Any:
         curve = snap["curve"]
         steps = 25 * np.arange(1, curve.shape[0] + 1)
-        return render.curve_figure({"coverage": (steps, curve)}, _coverage_text(snap), "m²")
+        return render.curve_figure({"coverage": (steps, curve)}, _coverage_text(snap), "m²", fig=getattr(self, "_cov_fig", None))
 
     # -- training panel ------------------------------------------------------------------------
     def refresh_training(self, force: bool = False) -> None:
@@ -429,8 +442,10 @@ class LabApp:
             self.train_md.content = "  \n".join(lines)
             history = st["history"]
             if history:
-                self.loss_plot.figure = render.curve_figure(_series(history, "loss"), "loss", "loss")
-                self.train_cov_plot.figure = render.curve_figure(_series(history, "coverage"), "training coverage", "")
+                self.loss_plot.figure = render.curve_figure(_series(history, "loss"), "loss", "loss", fig=self._loss_fig)
+                self.train_cov_plot.figure = render.curve_figure(
+                    _series(history, "coverage"), "training coverage", "", fig=self._train_cov_fig
+                )
 
     def _sync_scene_options(self, select: str | None = None) -> None:
         names = [r["name"] for r in self.session.list_scenes()]

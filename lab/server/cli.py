@@ -23,6 +23,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def serve(args: argparse.Namespace) -> int:
     from lab.cli import CLIError
+    from lab.session.xla import prefer_single_threaded_xla
+
+    prefer_single_threaded_xla()  # before anything starts JAX: training must not starve acting
     from lab.server.launch import start
     from lab.session import Session
 

@@ -107,6 +107,15 @@ def caption(img: np.ndarray, text: str) -> np.ndarray:
     return np.concatenate([band, img], axis=0)
 
 
+def placeholder(shape: tuple[int, int], text: str) -> np.ndarray:
+    """A grey image with a centred note, for a map the agent does not have."""
+    img = np.full(shape + (3,), 235, np.uint8)
+    size = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)[0]
+    org = (max(2, (shape[1] - size[0]) // 2), shape[0] // 2)
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1, cv2.LINE_AA)
+    return img
+
+
 def side_by_side(images: list[np.ndarray], gap: int = 6) -> np.ndarray:
     h = max(i.shape[0] for i in images)
     parts = []
@@ -124,6 +133,12 @@ def depth_rgb(depth: np.ndarray, max_m: float = 10.0) -> np.ndarray:
     d = np.clip(np.nan_to_num(depth, nan=max_m) / max_m, 0.0, 1.0)
     gray = ((1.0 - d) * 255).astype(np.uint8)
     return cv2.applyColorMap(gray, cv2.COLORMAP_VIRIDIS)[..., ::-1].copy()
+
+
+def camera_panel(rgb: np.ndarray, depth: np.ndarray, size: int = 256) -> np.ndarray:
+    """The first-person RGB frame and its depth side by side, each ``size`` pixels square."""
+    frames = [cv2.resize(img, (size, size), interpolation=cv2.INTER_NEAREST) for img in (rgb, depth_rgb(depth))]
+    return side_by_side(frames)
 
 
 def heatmap_rgba(weights: np.ndarray | None, goals: int, valid: np.ndarray | None = None, cell_px: int = 16) -> np.ndarray:
@@ -245,66 +260,86 @@ def node_label(tree: dict[str, np.ndarray], i: int, goals: int) -> str:
     return " ".join(p for p in parts if p)
 
 
-def tree_figure(tree: dict[str, np.ndarray] | None, goals: int, selected: int | None = None) -> Any:
-    """A plotly figure of the search tree: marker size ~ visits, colour = Q."""
+def tree_figure(tree: dict[str, np.ndarray] | None, goals: int, selected: int | None = None, fig: Any = None) -> Any:
+    """A plotly figure of the search tree: marker size ~ visits, colour = Q.
+
+    With ``fig`` (a figure this function made before) its traces are updated in place, which
+    is several times cheaper than building a new figure.
+    """
     import plotly.graph_objects as go
 
-    fig = go.Figure()
-    fig.update_layout(
-        margin=dict(l=4, r=4, t=24, b=4),
-        height=300,
-        showlegend=False,
-        xaxis=dict(visible=False),
-        yaxis=dict(visible=False),
-        plot_bgcolor="white",
-        title=dict(text="search tree (size = visits, colour = Q)", font=dict(size=12)),
-    )
-    if tree is None:
-        fig.add_annotation(text="no search tree (this agent does not search)", showarrow=False)
-        return fig
-    lay = tree_layout(tree)
-    nodes, x, y, edges = lay["nodes"], lay["x"], lay["y"], lay["edges"]
-    ex, ey = [], []
-    for a, b in edges:
-        ex += [x[a], x[b], None]
-        ey += [y[a], y[b], None]
-    fig.add_trace(go.Scatter(x=ex, y=ey, mode="lines", line=dict(color="#b0b4bc", width=1), hoverinfo="skip"))
-    visits = tree["visits"][nodes].astype(np.float64) if "visits" in tree else np.ones(nodes.size)
-    q = tree["q"][nodes] if "q" in tree else tree.get("value", np.zeros_like(visits))[nodes]
-    size = 6 + 22 * np.sqrt(visits / max(visits.max(), 1.0))
-    text = [node_label(tree, int(i), goals) for i in nodes]
-    fig.add_trace(
-        go.Scatter(
-            x=x,
-            y=y,
-            mode="markers",
-            marker=dict(size=size, color=q, colorscale="RdYlGn", line=dict(width=1, color="#333")),
-            text=text,
-            hoverinfo="text",
+    if fig is None:
+        fig = go.Figure(
+            data=[
+                go.Scatter(x=[], y=[], mode="lines", line=dict(color="#b0b4bc", width=1), hoverinfo="skip"),
+                go.Scatter(x=[], y=[], mode="markers", marker=dict(colorscale="RdYlGn", line=dict(width=1, color="#333")), hoverinfo="text"),
+                go.Scatter(x=[], y=[], mode="markers", marker=dict(color="rgba(0,0,0,0)", line=dict(width=3, color="#1f6feb")), hoverinfo="skip"),
+            ]
         )
-    )
-    if selected is not None and selected in set(nodes.tolist()):
-        k = int(np.flatnonzero(nodes == selected)[0])
-        fig.add_trace(
-            go.Scatter(x=[x[k]], y=[y[k]], mode="markers", marker=dict(size=size[k] + 8, color="rgba(0,0,0,0)", line=dict(width=3, color="#1f6feb")), hoverinfo="skip")
+        fig.update_layout(
+            margin=dict(l=4, r=4, t=24, b=4),
+            height=300,
+            showlegend=False,
+            xaxis=dict(visible=False),
+            yaxis=dict(visible=False),
+            plot_bgcolor="white",
+            title=dict(text="search tree (size = visits, colour = Q)", font=dict(size=12)),
         )
+    edges_t, nodes_t, sel_t = fig.data
+    with fig.batch_update():
+        fig.layout.annotations = []
+        if tree is None:
+            edges_t.x, edges_t.y, nodes_t.x, nodes_t.y, sel_t.x, sel_t.y = [], [], [], [], [], []
+            fig.add_annotation(text="no search tree (this agent does not search)", showarrow=False)
+            return fig
+        lay = tree_layout(tree)
+        nodes, x, y, edges = lay["nodes"], lay["x"], lay["y"], lay["edges"]
+        ex: list = []
+        ey: list = []
+        for a, b in edges:
+            ex += [float(x[a]), float(x[b]), None]
+            ey += [float(y[a]), float(y[b]), None]
+        visits = tree["visits"][nodes].astype(np.float64) if "visits" in tree else np.ones(nodes.size)
+        q = tree["q"][nodes] if "q" in tree else tree.get("value", np.zeros_like(visits))[nodes]
+        size = 6 + 22 * np.sqrt(visits / max(visits.max(), 1.0))
+        edges_t.x, edges_t.y = ex, ey
+        nodes_t.x, nodes_t.y = x.tolist(), y.tolist()
+        nodes_t.marker.size = size.tolist()
+        nodes_t.marker.color = np.asarray(q, np.float64).tolist()
+        nodes_t.text = [node_label(tree, int(i), goals) for i in nodes]
+        if selected is not None and selected in set(nodes.tolist()):
+            k = int(np.flatnonzero(nodes == selected)[0])
+            sel_t.x, sel_t.y = [float(x[k])], [float(y[k])]
+            sel_t.marker.size = [float(size[k] + 8)]
+        else:
+            sel_t.x, sel_t.y = [], []
     return fig
 
 
-def curve_figure(series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, y_title: str, height: int = 220) -> Any:
-    """Line plot of named (x, y) series."""
+def curve_figure(
+    series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, y_title: str, height: int = 220, fig: Any = None
+) -> Any:
+    """Line plot of named (x, y) series; with ``fig`` (made here before) updated in place."""
     import plotly.graph_objects as go
 
-    fig = go.Figure()
-    for name, (xs, ys) in series.items():
-        fig.add_trace(go.Scatter(x=np.asarray(xs).tolist(), y=np.asarray(ys).tolist(), mode="lines", name=name))
-    fig.update_layout(
-        margin=dict(l=40, r=8, t=26, b=30),
-        height=height,
-        title=dict(text=title, font=dict(size=12)),
-        yaxis=dict(title=y_title),
-        showlegend=len(series) > 1,
-        legend=dict(orientation="h", y=-0.25),
-        plot_bgcolor="white",
-    )
+    if fig is None:
+        fig = go.Figure()
+        fig.update_layout(
+            margin=dict(l=40, r=8, t=26, b=30),
+            height=height,
+            yaxis=dict(title=y_title),
+            legend=dict(orientation="h", y=-0.25),
+            plot_bgcolor="white",
+        )
+    with fig.batch_update():
+        names = list(series)
+        if [t.name for t in fig.data] != names:
+            fig.data = []
+            for name in names:
+                fig.add_trace(go.Scatter(x=[], y=[], mode="lines", name=name))
+        for trace, name in zip(fig.data, names):
+            xs, ys = series[name]
+            trace.x, trace.y = np.asarray(xs).tolist(), np.asarray(ys).tolist()
+        fig.layout.title = dict(text=title, font=dict(size=12))
+        fig.layout.showlegend = len(series) > 1
     return fig

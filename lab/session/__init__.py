@@ -4,6 +4,7 @@ from lab.session.errors import SessionError
 from lab.session.session import DEFAULT_MAX_UPLOAD_BYTES, MOTION_NAMES, Session, sanitize_filename
 from lab.session.training import Training
 from lab.session.views import expanded_nodes, node_depths, tree_arrays
+from lab.session.xla import prefer_single_threaded_xla
 
 __all__ = [
     "DEFAULT_MAX_UPLOAD_BYTES",
@@ -13,6 +14,7 @@ __all__ = [
     "Training",
     "expanded_nodes",
     "node_depths",
+    "prefer_single_threaded_xla",
     "sanitize_filename",
     "tree_arrays",
 ]

@@ -135,6 +135,11 @@ class Session:
     def running(self) -> bool:
         return self._run_thread is not None and self._run_thread.is_alive()
 
+    def priority(self):
+        """Context manager for work the user is waiting on (a view pushing a step): while
+        it is held, background training waits at its next pause point."""
+        return self.train.yield_to_actor()
+
     def reset(self, scene: Any = None, seed: int | None = None) -> dict:
         """Start a new episode (same scene and next seed by default); returns `summary()`."""
         self.pause()

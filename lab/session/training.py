@@ -63,25 +63,32 @@ class Training:
         self._state = "idle"  # idle | running | paused | finished | stopped | failed
         self._error: str | None = None
         self._history: list[dict[str, Any]] = []
+        self._param_rounds = 0  # parameter sets handed to the session so far
         self._config: Any = None
         self._out_dir: Path | None = None
         self._started_at: float | None = None
         self._ended_at: float | None = None
-        self._actor_idle = threading.Event()
-        self._actor_idle.set()
+        self._actor = threading.Condition()
+        self._actor_busy = 0  # decisions / page updates in progress (any thread)
 
     # -- the actor side ------------------------------------------------------------------
     @contextlib.contextmanager
     def yield_to_actor(self):
-        """Held by the session while it takes a decision: the trainer waits at its next pause point."""
-        self._actor_idle.clear()
+        """Held while the session takes a decision or a view pushes it (re-entrant, any thread):
+        the trainer waits at its next pause point until nobody holds it."""
+        with self._actor:
+            self._actor_busy += 1
         try:
             yield
         finally:
-            self._actor_idle.set()
+            with self._actor:
+                self._actor_busy -= 1
+                if self._actor_busy == 0:
+                    self._actor.notify_all()
 
     def _yield(self) -> None:
-        self._actor_idle.wait(_YIELD_TIMEOUT_S)
+        with self._actor:
+            self._actor.wait_for(lambda: self._actor_busy == 0, _YIELD_TIMEOUT_S)
 
     # -- controls ------------------------------------------------------------------------
     @property
@@ -115,6 +122,7 @@ class Training:
             self._state = "running"
             self._error = None
             self._history = []
+            self._param_rounds = 0
             self._config = config if isinstance(config, str) else dict(config)
             self._cfg = cfg
             self._out_dir = out
@@ -160,7 +168,9 @@ class Training:
         return self.status()
 
     def status(self) -> dict:
-        """Plain dict: state, error, progress in [0, 1], counters, latest metrics, history."""
+        """Plain dict: state, trainer_state, error, config, progress in [0, 1], env_steps, updates
+        (as last reported by the trainer), param_rounds (parameter sets handed over), elapsed_s,
+        latest metrics and the metrics history."""
         with self._lock:
             control_status: dict = {}
             if self._control is not None:
@@ -180,6 +190,7 @@ class Training:
                 "progress": float(control_status.get("progress", 0.0) or 0.0),
                 "env_steps": int(control_status.get("env_steps", 0) or 0),
                 "updates": int(control_status.get("updates", 0) or 0),
+                "param_rounds": self._param_rounds,
                 "elapsed_s": 0.0 if self._started_at is None else end - self._started_at,
                 "metrics": {k: _plain(v) for k, v in dict(latest).items()},
                 "history": list(self._history),
@@ -219,6 +230,8 @@ class Training:
         self._yield()
 
     def _on_params(self, params: Any) -> None:
+        with self._lock:
+            self._param_rounds += 1
         self._on_params_cb(params, self._cfg)
         self._yield()
 

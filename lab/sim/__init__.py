@@ -7,7 +7,7 @@ Gymnasium shell is `lab.env.ExplorationEnv`.
 from lab.sim.camera import FOV_DEG, FRAME_SIZES, Camera, is_mesh_scene
 from lab.sim.coverage import CELL_AREA, CURVE_EVERY, REWARD_SCALE, coverage_m2, coverage_ratio
 from lab.sim.fmm import BIG, fmm_distance, short_term_goal
-from lab.sim.frontier import frontier_regions
+from lab.sim.frontier import frontier_cells, frontier_regions
 from lab.sim.mapframe import MapFrame
 from lab.sim.mapping import DU_SCALE, VISION_RANGE_M, Mapper, integrate_depth
 from lab.sim.motion import (
@@ -21,7 +21,7 @@ from lab.sim.motion import (
     wrap_angle,
 )
 from lab.sim.noise import NoiseModel
-from lab.sim.planner import Planner, PlanStep, footprint_offsets
+from lab.sim.planner import Planner, PlanStep, footprint_offsets, nearest_in
 from lab.sim.raycast import MAX_DEPTH, raycast_heightfield
 from lab.sim.simulator import NavResult, Simulator
 
@@ -54,9 +54,11 @@ __all__ = [
     "disk_clear",
     "fmm_distance",
     "footprint_offsets",
+    "frontier_cells",
     "frontier_regions",
     "integrate_depth",
     "is_mesh_scene",
+    "nearest_in",
     "raycast_heightfield",
     "short_term_goal",
     "wrap_angle",

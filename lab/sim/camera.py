@@ -57,6 +57,22 @@ class Camera:
                             self._depth, self._rgb)
         return (self._rgb.copy() if rgb else None), self._depth.copy()
 
+    def render_depth_columns(self, pose: tuple[float, float, float], step: int) -> np.ndarray:
+        """Depth of every `step`-th column only (the others are stale): exactly the pixels a
+        mapper that reads every `step`-th pixel uses, at a fraction of the cost.
+
+        Returns:
+          ``[S, S] float32``, a view of the camera's buffer (valid until the next render).
+        """
+        if self._mesh is not None:
+            return self.render(pose, rgb=False)[1]
+        x, y, th = (float(v) for v in pose)
+        s = self.scene
+        raycast_heightfield(self._heights, self._colors, s.origin[0], s.origin[1], s.resolution,
+                            x, y, th, CAMERA_HEIGHT, float(s.wall_height), self.size, False,
+                            self._depth, self._rgb, step)
+        return self._depth
+
 
 class _MeshRenderer:
     """Embree ray casting against an arbitrary coloured mesh (floor at z = 0)."""

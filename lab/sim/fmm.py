@@ -16,6 +16,7 @@ except ImportError:  # pragma: no cover - other scikit-fmm layouts
     _cFastMarcher = None
 
 BIG = 1e6  # distance of masked or unreached cells
+NARROW_MARGIN = 2.0  # cells; see `fmm_distance`
 _MASK = 3  # scikit-fmm's flag for masked points
 _DX = np.array([1.0, 1.0])
 _FLOAT_MAX = sys.float_info.max
@@ -26,8 +27,10 @@ def fmm_distance(traversible: np.ndarray, goal: tuple[int, int], narrow: float =
                  ) -> np.ndarray:
     """Geodesic distance in cells from `goal` over traversible cells (scikit-fmm, order 2).
 
-    With ``narrow > 0`` only cells closer than `narrow` are computed (the rest are BIG); the
-    march accepts cells in increasing distance, so those values equal the full computation's.
+    With ``narrow > 0`` the march stops at distance `narrow` (the rest is BIG). It accepts cells
+    in increasing distance, but scikit-fmm drops a cell whose *first* tentative value exceeds
+    `narrow`, and a first tentative value is at most one cell above the final one, so values
+    below ``narrow - NARROW_MARGIN`` equal the full computation's (tests check it).
 
     Args:
       traversible: ``[H, W] bool``.

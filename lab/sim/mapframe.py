@@ -114,3 +114,17 @@ class MapFrame:
         for k, src in enumerate(maps):
             _pool_max(np.ascontiguousarray(src, np.bool_), self.pad_r, self.pad_c, self.n, m, out[k])
         return out
+
+    def to_grid(self, maps: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """``[..., m, m]`` maps over the frame -> ``[..., H, W]`` on the scene grid (nearest).
+
+        The inverse of `resample` up to pooling, e.g. to plan on a map a network predicted.
+        """
+        maps = np.asarray(maps)
+        m = maps.shape[-1]
+        if maps.shape[-2] != m:
+            raise ValueError(f"frame maps must be square, got shape {maps.shape}")
+        h, w = shape
+        rows = ((np.arange(h) + self.pad_r + 0.5) * m / self.n).astype(np.int64).clip(0, m - 1)
+        cols = ((np.arange(w) + self.pad_c + 0.5) * m / self.n).astype(np.int64).clip(0, m - 1)
+        return maps[..., rows[:, None], cols[None, :]]

@@ -102,12 +102,12 @@ class Mapper:
         Returns:
           ``[n, 2] int64`` (row, col) of the cells that became obstacle.
         """
+        points = ((depth.shape[0] + DU_SCALE - 1) // DU_SCALE) ** 2
+        if len(self._scratch) < points:  # one slot per point: never overflows
+            self._scratch = np.zeros((points, 2), np.int64)
         n_obs, n_cov = integrate_depth(
             depth, pose[0], pose[1], pose[2], self.origin[0], self.origin[1], self.res,
             CAMERA_HEIGHT, OBSTACLE_BAND[0], OBSTACLE_BAND[1], VISION_RANGE_M, DU_SCALE,
             self.obstacle, self.explored, self.explorable, self._scratch)
         self.covered_cells += n_cov
-        if n_obs > len(self._scratch):  # more than the scratch holds: diff the whole map
-            self._scratch = np.zeros((2 * n_obs, 2), np.int64)
-            return np.argwhere(self.obstacle)  # a superset is safe for the planner
         return self._scratch[:n_obs].copy()

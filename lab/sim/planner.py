@@ -23,8 +23,8 @@ only asks whether a closer cell exists); call them the seeds.
   dependence in the cached field and recomputes only if it meets a cell blocked since the
   last computation.
 
-The same argument makes a narrow band (stop marching past the robot's distance) and a crop to
-the cells that band can reach exact.
+The same argument makes a narrow band (stop marching past the robot's distance plus a margin,
+see `fmm_distance`) and a crop to the cells that band can reach exact.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ import numpy as np
 from scipy import ndimage
 
 from lab.scenes.scene import ROBOT_RADIUS
-from lab.sim.fmm import BIG, STEP_CELLS, fmm_distance, short_term_goal
+from lab.sim.fmm import BIG, NARROW_MARGIN, STEP_CELLS, fmm_distance, short_term_goal
 from lab.sim.motion import FORWARD, TURN_LEFT, TURN_RIGHT
 
 TURN_THRESHOLD = math.radians(15.0)
@@ -195,6 +195,35 @@ def _dependence_hits(dist, pending, stamp, cur, r0, c0, size, d_robot, stack):
     return False
 
 
+@numba.njit(cache=True, nogil=True)
+def _descend(dist, i, j, max_len):
+    """``[n, 2] int64`` cells of the steepest 8-neighbour descent from (i, j)."""
+    H, W = dist.shape
+    out = np.empty((max_len + 1, 2), np.int64)
+    out[0, 0] = i
+    out[0, 1] = j
+    n = 1
+    for _ in range(max_len):
+        if dist[i, j] <= 0.0:
+            break
+        best = dist[i, j]
+        bi, bj = i, j
+        for da in range(-1, 2):
+            for db in range(-1, 2):
+                a = i + da
+                b = j + db
+                if 0 <= a < H and 0 <= b < W and dist[a, b] < best:
+                    best = dist[a, b]
+                    bi, bj = a, b
+        if bi == i and bj == j:
+            break
+        i, j = bi, bj
+        out[n, 0] = i
+        out[n, 1] = j
+        n += 1
+    return out[:n]
+
+
 @dataclasses.dataclass(frozen=True)
 class PlanStep:
     """One step of the planner.
@@ -244,11 +273,18 @@ class Planner:
         self._stack = np.zeros(self.shape[0] * self.shape[1], np.int64)
         self.recomputes = 0
         self.dependence_checks = 0
+        self.version = 0  # bumped whenever `traversible` changes
+        self._labels: np.ndarray | None = None
+        self._labels_version = -1
 
     # -- map updates -------------------------------------------------------------------
     def cell_of(self, x: float, y: float) -> tuple[float, float]:
-        """Fractional (row, col) of a metric point."""
-        return (y - self.origin[1]) / self.res, (x - self.origin[0]) / self.res
+        """Fractional (row, col) of a metric point, clamped into the grid (a drifting sensor
+        pose may leave it)."""
+        r = (y - self.origin[1]) / self.res
+        c = (x - self.origin[0]) / self.res
+        h, w = self.shape
+        return min(max(r, 0.0), h - 1e-6), min(max(c, 0.0), w - 1e-6)
 
     def add_obstacles(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` newly seen as obstacle (dilated by the robot footprint)."""
@@ -268,6 +304,8 @@ class Planner:
                            self.traversible, self._changed), blocked=False)
 
     def _apply(self, n: int, blocked: bool) -> None:
+        if n:
+            self.version += 1
         if n == 0 or self.dist is None:
             return
         if n > len(self._changed):  # overflowed the scratch: give up the cache
@@ -306,7 +344,10 @@ class Planner:
     # -- goals ---------------------------------------------------------------------------
     def reachable_component(self, r: float, c: float) -> np.ndarray:
         """``[H, W] bool`` traversible cells 4-connected to the robot's cell."""
-        labels, _ = ndimage.label(self.traversible, structure=_FOUR)
+        if self._labels_version != self.version:
+            self._labels, _ = ndimage.label(self.traversible, structure=_FOUR)
+            self._labels_version = self.version
+        labels = self._labels
         lab = labels[int(r), int(c)]
         if lab == 0:
             return np.zeros(self.shape, bool)
@@ -351,11 +392,13 @@ class Planner:
         self._clear_pending()
         while True:
             self.recomputes += 1
-            if narrow >= H + W:
+            n = int(math.ceil(narrow)) + 3
+            box = (min(gr + n + 1, H) - max(gr - n, 0)) * (min(gc + n + 1, W) - max(gc - n, 0))
+            if narrow >= H + W or box > 0.6 * H * W:  # a band this wide is cheaper done once
                 self.dist = fmm_distance(self.traversible, self.goal)
                 self._exact_below = np.inf
                 return float(self.dist[ri, ci])
-            n = int(math.ceil(narrow)) + 3  # FMM distances are never much below Euclidean
+            # FMM distances are never much below Euclidean: the band fits in this crop
             r0, r1 = max(gr - n, 0), min(gr + n + 1, H)
             c0, c1 = max(gc - n, 0), min(gc + n + 1, W)
             crop = np.ascontiguousarray(self.traversible[r0:r1, c0:c1])
@@ -363,9 +406,9 @@ class Planner:
             dist = np.full(self.shape, BIG)
             dist[r0:r1, c0:c1] = d
             d_robot = dist[ri, ci]
-            if d_robot < narrow:
+            if d_robot < narrow - NARROW_MARGIN:
                 self.dist = dist
-                self._exact_below = narrow
+                self._exact_below = narrow - NARROW_MARGIN
                 return float(d_robot)
             narrow *= 2.0
 
@@ -416,22 +459,7 @@ class Planner:
         if self.goal is None or not math.isfinite(self.distance(x, y)):
             return np.zeros((0, 2), np.float32)
         r, c = self.cell_of(x, y)
-        i, j = int(r), int(c)
-        H, W = self.shape
-        pts = [(i, j)]
-        for _ in range(max_len):
-            if self.dist[i, j] <= 0.0:
-                break
-            best, bi, bj = self.dist[i, j], i, j
-            for da in (-1, 0, 1):
-                for db in (-1, 0, 1):
-                    a, b = i + da, j + db
-                    if 0 <= a < H and 0 <= b < W and self.dist[a, b] < best:
-                        best, bi, bj = self.dist[a, b], a, b
-            if (bi, bj) == (i, j):
-                break
-            i, j = bi, bj
-            pts.append((i, j))
+        pts = _descend(self.dist, int(r), int(c), max_len)
         arr = np.asarray(pts, np.float64)
         xs = self.origin[0] + (arr[:, 1] + 0.5) * self.res
         ys = self.origin[1] + (arr[:, 0] + 0.5) * self.res

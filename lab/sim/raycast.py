@@ -40,6 +40,7 @@ def raycast_heightfield(
     want_rgb,  # also write colours
     depth_out,  # [S, S] float32, written
     rgb_out,  # [S, S, 3] uint8, written when want_rgb
+    col_step=1,  # render only columns 0, col_step, 2*col_step, ... (the others are left as is)
 ):
     H, W = heights.shape
     f = size / 2.0  # 90 deg horizontal and vertical field of view
@@ -49,7 +50,7 @@ def raycast_heightfield(
     px = (x - ox) / res
     py = (y - oy) / res
     up = ceil_h - cam_h
-    for u in range(size):
+    for u in range(0, size, col_step):
         xc = (u - c0) / f
         dx = (fx + xc * rx) / res  # cells per metre of z-depth
         dy = (fy + xc * ry) / res
@@ -90,14 +91,13 @@ def raycast_heightfield(
                 t_out = t_max_x
             else:
                 t_out = t_max_y
-            if inside:
+            cr = 90
+            cg = 90
+            cb = 94
+            if inside and want_rgb:
                 cr = colors[i, j, 0]
                 cg = colors[i, j, 1]
                 cb = colors[i, j, 2]
-            else:
-                cr = 90
-                cg = 90
-                cb = 94
             # front face at t_in
             if h > 0.0 and t_in > 0.0:
                 top = h - cam_h
@@ -106,7 +106,9 @@ def raycast_heightfield(
                     vmin = vt
                 if vmin < vb:
                     d = t_in if t_in < MAX_DEPTH else MAX_DEPTH
-                    shade = (0.78 if side == 0 else 1.0) * (0.55 + 0.45 * math.exp(-t_in / 6.0))
+                    shade = 1.0
+                    if want_rgb:
+                        shade = (0.78 if side == 0 else 1.0) * (0.55 + 0.45 * math.exp(-t_in / 6.0))
                     for v in range(vmin, vb):
                         depth_out[v, u] = d
                         if want_rgb:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numba
 import numpy as np
@@ -15,7 +16,7 @@ import numpy as np
 from lab.scenes.scene import FREE, ROBOT_RADIUS, Scene
 from lab.sim.camera import Camera
 from lab.sim.coverage import CURVE_EVERY
-from lab.sim.mapping import Mapper
+from lab.sim.mapping import DU_SCALE, Mapper
 from lab.sim.motion import FORWARD, TURN_LEFT, apply_motion, commanded_delta, disk_clear
 from lab.sim.noise import NoiseModel, compose, relative_motion
 from lab.sim.planner import Planner
@@ -105,6 +106,7 @@ class Simulator:
         # coverage uses the true pose (as ANS); without noise it is the robot's own map
         self.truth = Mapper(shape, self.scene.origin, self.res, self.explorable) if self.noise else None
         self.planner = Planner(shape, self.scene.origin, self.res)
+        self._decision_planner: Planner | None = None  # planning on a given map (one decision)
         self.visited = np.zeros(shape, bool)
         self.collisions = 0
         self._col_width = 1
@@ -131,13 +133,18 @@ class Simulator:
         return (self.truth or self.mapper).explored
 
     # -- sensing ---------------------------------------------------------------------------
-    def _sense(self, rgb: bool) -> None:
-        import time
-
+    def _sense(self, rgb: bool, full: bool = True) -> None:
+        """Render at the true pose and map with the sensor pose. With ``full=False`` only the
+        depth columns the mapper reads are rendered (the frame is completed on demand)."""
         t0 = time.perf_counter()
-        frame, depth = self.camera.render(self.true_pose, rgb=rgb)
+        if full or rgb:
+            frame, depth = self.camera.render(self.true_pose, rgb=rgb)
+            self.last_depth = depth
+            self._depth_full = True
+        else:
+            frame, depth = None, self.camera.render_depth_columns(self.true_pose, DU_SCALE)
+            self._depth_full = False
         t1 = time.perf_counter()
-        self.last_depth = depth
         self.last_rgb = frame if rgb else None
         new_obs = self.mapper.integrate(depth, self.sensor_pose)
         if self.truth is not None:
@@ -145,6 +152,8 @@ class Simulator:
         t2 = time.perf_counter()
         if len(new_obs):
             self.planner.add_obstacles(new_obs)
+            if self._decision_planner is not None:
+                self._decision_planner.add_obstacles(new_obs)
         t3 = time.perf_counter()
         self.timing["render"] += t1 - t0
         self.timing["mapping"] += t2 - t1
@@ -153,8 +162,16 @@ class Simulator:
     def rgb(self) -> np.ndarray:
         """RGB frame at the current pose (rendered now if the last step skipped it)."""
         if self.last_rgb is None:
-            self.last_rgb, _ = self.camera.render(self.true_pose, rgb=True)
+            self.last_rgb, self.last_depth = self.camera.render(self.true_pose, rgb=True)
+            self._depth_full = True
         return self.last_rgb
+
+    def depth(self) -> np.ndarray:
+        """``[S, S] float32`` depth frame at the current pose (completed now if needed)."""
+        if not self._depth_full:
+            self.last_rgb, self.last_depth = self.camera.render(self.true_pose, rgb=True)
+            self._depth_full = True
+        return self.last_depth
 
     def _cells_on_segment(self, p0, p1) -> np.ndarray:
         ox, oy = self.scene.origin
@@ -165,6 +182,8 @@ class Simulator:
         cells = self._cells_on_segment(p0, p1)
         self.visited[cells[:, 0], cells[:, 1]] = True
         self.planner.add_visited(cells)
+        if self._decision_planner is not None:
+            self._decision_planner.add_visited(cells)
 
     def _mark_collision(self, p0) -> None:
         """ANS: cells 15-20 cm ahead of the pre-move sensor pose, `col_width` wide."""
@@ -180,6 +199,8 @@ class Simulator:
                 r, cc = self.scene.world_to_cell(wx, wy)
                 cells.append((int(r), int(cc)))
         self.planner.add_collisions(np.asarray(cells, np.int64))
+        if self._decision_planner is not None:
+            self._decision_planner.add_collisions(np.asarray(cells, np.int64))
 
     # -- motion ----------------------------------------------------------------------------
     def step_motion(self, action: int, rgb: bool | None = None) -> bool:
@@ -206,19 +227,48 @@ class Simulator:
                 self.collisions += 1
                 self._mark_collision(s0)
         self._mark_visited(s0, s1)
-        self._sense(rgb=self.render_rgb_every_step if rgb is None else rgb)
+        want = self.render_rgb_every_step if rgb is None else rgb
+        self._sense(rgb=want, full=want)
         if self.steps % CURVE_EVERY == 0:
             self.curve.append(self.coverage_m2)
         return collided
 
     # -- goal-directed driving ---------------------------------------------------------------
-    def _snap(self, target_xy, region) -> tuple[int, int] | None:
-        r, c = self.planner.cell_of(*self.sensor_pose[:2])
-        tr, tc = self.planner.cell_of(*target_xy)
-        return self.planner.nearest_reachable((tr, tc), r, c, region)
+    def _snap(self, planner: Planner, target_xy, region) -> tuple[int, int] | None:
+        r, c = planner.cell_of(*self.sensor_pose[:2])
+        tr, tc = planner.cell_of(*target_xy)
+        return planner.nearest_reachable((tr, tc), r, c, region)
+
+    def planner_for(self, obstacle_map: np.ndarray) -> Planner:
+        """A planner whose obstacles are `obstacle_map` plus what the robot has seen, with the
+        robot's collisions and visited cells (e.g. to plan on a predicted map)."""
+        m = np.asarray(obstacle_map, bool)
+        if m.shape != self.scene.shape:
+            raise ValueError(f"obstacle map has shape {m.shape}, expected the scene grid's "
+                             f"{self.scene.shape}")
+        p = Planner(self.scene.shape, self.scene.origin, self.res)
+        p.add_obstacles(np.argwhere(m | self.mapper.obstacle))
+        p.add_collisions(np.argwhere(self.planner.collision))
+        p.add_visited(np.argwhere(self.visited))
+        return p
 
     def navigate(self, target_xy: tuple[float, float], region: tuple[int, int, int, int] | None,
-                 max_steps: int, episode_steps: int) -> NavResult:
+                 max_steps: int, episode_steps: int, obstacle_map: np.ndarray | None = None
+                 ) -> NavResult:
+        """Drive towards `target_xy`; see `_navigate`. With `obstacle_map` (``[H, W] bool`` on
+        the scene grid) this decision plans on that map plus everything seen meanwhile."""
+        if obstacle_map is None:
+            return self._navigate(self.planner, target_xy, region, max_steps, episode_steps)
+        self._decision_planner = self.planner_for(obstacle_map)
+        try:
+            return self._navigate(self._decision_planner, target_xy, region, max_steps,
+                                  episode_steps)
+        finally:
+            self._decision_planner = None
+
+    def _navigate(self, planner: Planner, target_xy: tuple[float, float],
+                  region: tuple[int, int, int, int] | None, max_steps: int,
+                  episode_steps: int) -> NavResult:
         """Drive towards `target_xy` with the FMM planner for up to `max_steps` steps.
 
         The goal is snapped to the reachable cell of the robot's map nearest to `target_xy`,
@@ -228,18 +278,18 @@ class Simulator:
         `max_steps`, or at `episode_steps`. It always takes at least one step (a left turn
         when there is nothing to drive), so that every decision advances the episode.
         """
-        import time
-
         path = [self.true_pose]
         frames: list[np.ndarray] = []
-        goal = self._snap(target_xy, region)
+        t0 = time.perf_counter()
+        goal = self._snap(planner, target_xy, region)
         reason = "steps"
         planned = np.zeros((0, 2), np.float32)
         if goal is None:
             reason = "unreachable"
         else:
-            self.planner.set_goal(goal)
-            planned = self.planner.path(*self.sensor_pose[:2])
+            planner.set_goal(goal)
+            planned = planner.path(*self.sensor_pose[:2])
+        self.timing["planning"] += time.perf_counter() - t0
         best = math.inf
         since_progress = 0
         consecutive = 0
@@ -251,16 +301,16 @@ class Simulator:
             t0 = time.perf_counter()
             plan = None
             for _ in range(3):  # re-target a goal that became blocked or unreachable
-                if self.planner.traversible[goal]:
-                    plan = self.planner.step(*self.sensor_pose)
+                if planner.traversible[goal]:
+                    plan = planner.step(*self.sensor_pose)
                     if math.isfinite(plan.distance):
                         break
-                new = self._snap(target_xy, region)
+                new = self._snap(planner, target_xy, region)
                 if new is None:
                     plan = None
                     break
                 goal = new
-                self.planner.set_goal(goal)
+                planner.set_goal(goal)
                 plan = None
             self.timing["planning"] += time.perf_counter() - t0
             if plan is None:

@@ -82,10 +82,11 @@ def test_cartpole_beats_random_quickly():
     model = MuZeroModel(ModelConfig(num_actions=2, latent_dim=32, hidden_sizes=(32,),
                                     value_support=10, reward_support=3, discount=0.997),
                         SearchConfig(num_simulations=16))
-    cfg = TrainConfig(unroll_steps=5, td_steps=10, batch_size=64, num_envs=8, replay_ratio=0.75,
-                      warmup_env_steps=400, max_env_steps=4000, eval_every=4000,
-                      eval_episodes=8, learning_rate=3e-3, warmup_steps=100, decay_steps=4000,
-                      seed=0, temperature_schedule=((0.0, 1.0),))
+    cfg = TrainConfig(unroll_steps=5, td_steps=50, batch_size=64, num_envs=8, replay_ratio=1.0,
+                      value_weight=0.5, reanalyse_fraction=0.5, warmup_env_steps=400,
+                      max_env_steps=2400, eval_every=2400, eval_episodes=8,
+                      learning_rate=3e-3, warmup_steps=100, decay_steps=2400, seed=0,
+                      temperature_schedule=((0.0, 1.0),))
     r = fit(model, _cartpole, cfg, progress=False)
     random_mean = 22.0
     assert r.best_score > 3 * random_mean, r.history

@@ -50,7 +50,9 @@ def served(tmp_path_factory):
     home = tmp_path_factory.mktemp("lab_home")
     old = os.environ.get("LAB_HOME")
     os.environ["LAB_HOME"] = str(home)
-    session = Session(agent=FrontierAgent(10), goals=10, seed=2)
+    # The README picture shows the shipped agent; the checks themselves use the quick baseline.
+    agent = None if os.environ.get("LAB_SCREENSHOT_DIR") else FrontierAgent(10)
+    session = Session(agent=agent, goals=10, seed=2)
     lab = start(session, host="127.0.0.1", port=0)
     yield lab
     session.close()
@@ -62,17 +64,29 @@ def served(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def page(served):
+def browser(served):
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        pg = browser.new_page(viewport=VIEWPORT)
-        pg.goto(served.url)
-        pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
-        wait_for(lambda: served.server.get_clients(), 30, "the browser's first camera message")
-        yield pg
-        browser.close()
+        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        yield b
+        b.close()
+
+
+def open_page(browser, served):
+    n = len(served.server.get_clients())
+    pg = browser.new_page(viewport=VIEWPORT)
+    pg.goto(served.url)
+    pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
+    wait_for(lambda: len(served.server.get_clients()) > n, 30, "the browser's first camera message")
+    return pg
+
+
+@pytest.fixture(scope="module")
+def page(browser, served):
+    pg = open_page(browser, served)
+    yield pg
+    pg.close()
 
 
 def coverage_text(page) -> str:
@@ -146,24 +160,37 @@ def test_uploads_broken_then_good(served, page, tmp_path):
     page.screenshot(path=str(tmp_path / "uploaded.png"))
 
 
-def test_mid_episode_screenshot(served, page, tmp_path):
-    """A few decisions into the default scene, seen from above at an angle."""
+def test_mid_episode_screenshot(served, browser, tmp_path):
+    """A second browser sees the same episode; a few decisions in, it makes the README picture."""
     from lab.scenes import DEFAULT_SCENE
 
     session = served.session
     session.reset(scene=DEFAULT_SCENE, seed=2)
-    for _ in range(8):
+    for _ in range(10):
         session.step()
-    snap = session.snapshot()
-    x0, y0, side = snap["map_frame"]
-    client = next(iter(served.server.get_clients().values()))
-    client.camera.look_at = (x0 + side / 2, y0 + side / 2, 0.0)
-    client.camera.position = (x0 + side / 2, y0 - 0.15 * side, 0.85 * side)
-    time.sleep(3.0)  # throttled images arrive, textures paint
-    out = tmp_path / "lab.png"
-    page.screenshot(path=str(out))
-    assert out.stat().st_size > 20_000
-    target = os.environ.get("LAB_SCREENSHOT_DIR")
-    if target:
-        Path(target).mkdir(parents=True, exist_ok=True)
-        shutil.copy(out, Path(target) / "lab.png")
+    clients_before = set(served.server.get_clients())
+    pg = open_page(browser, served)
+    try:
+        s = session.summary()
+        expected = f"Coverage: {s['coverage_m2']:.1f} m² ({100 * s['coverage_ratio']:.1f} %)"
+        wait_for(lambda: coverage_text(pg) == expected, 30, "the new client's coverage text")
+        snap = session.snapshot()
+        x0, y0, side = snap["map_frame"]
+        new_client = next(c for k, c in served.server.get_clients().items() if k not in clients_before)
+        new_client.camera.position = (x0 + side / 2, y0 - 0.1 * side, 1.2 * side)
+        new_client.camera.look_at = (x0 + side / 2, y0 + 0.5 * side, 0.0)
+        for close in pg.locator("[class*='Notification'] button").all():
+            try:  # the "software WebGL" notice would cover part of the picture
+                close.click(timeout=2_000)
+            except Exception:
+                pass
+        time.sleep(4.0)  # throttled images arrive, textures paint
+        out = tmp_path / "lab.png"
+        pg.screenshot(path=str(out))
+        assert out.stat().st_size > 20_000
+        target = os.environ.get("LAB_SCREENSHOT_DIR")
+        if target:
+            Path(target).mkdir(parents=True, exist_ok=True)
+            shutil.copy(out, Path(target) / "lab.png")
+    finally:
+        pg.close()

@@ -60,8 +60,10 @@ def test_step_updates_shared_handles(lab):
     if snap["coverage_m2"] != float(text0.split()[1]):
         assert app.coverage_md.content != text0
     # images follow at most image_hz later (throttled, then flushed by a timer)
-    wait_for(lambda: app.rgb_img.image is not None and np.array_equal(app.rgb_img.image, snap["rgb"]))
-    assert np.array_equal(app.rgb_img.image, snap["rgb"])
+    from lab.server.render import camera_panel
+
+    expected = camera_panel(snap["rgb"], snap["depth"])
+    assert wait_for(lambda: np.array_equal(app.camera_img.image, expected))
 
 
 def test_click_on_the_floor_sends_the_robot_there(lab):

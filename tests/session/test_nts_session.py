@@ -13,7 +13,9 @@ nts = pytest.importorskip("lab.nts")
 
 pytestmark = pytest.mark.slow
 
-# Same architecture family as "small", shrunk so that JIT and training take seconds.
+# The "small" preset's architecture (same number of stages), narrowed so that JIT and
+# training take seconds.
+_SMALL = nts.PRESETS["small"]
 TINY = {
     "name": "small",
     "episodes": 2,
@@ -21,12 +23,13 @@ TINY = {
     "max_considered": 4,
     "warmup_decisions": 2,
     "hidden_channels": 8,
-    "repr_channels": [8, 8],
+    "repr_channels": [8] * len(_SMALL.repr_channels),
     "dynamics_blocks": 1,
-    "slam_channels": [8, 8],
+    "slam_channels": [8] * len(_SMALL.slam_channels),
     "head_channels": 4,
     "trajectories": 2,
     "samples_per_trajectory": 2,
+    "unroll_steps": 1,  # a short unroll compiles the learner much faster
 }
 
 

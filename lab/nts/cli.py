@@ -1,0 +1,49 @@
+"""`lab train`: train an NTS agent on the `train` split (progress bar, JSON lines, PNG, checkpoints)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train an NTS agent on the train split",
+        description="Train Neural Tree Search on the train split. Writes metrics.jsonl, "
+        "curve.png, last.npz (resumable) and agent.ckpt (for --checkpoint) to --out.",
+    )
+    p.add_argument("--config", default="small", choices=["small", "paper"],
+                   help="model/search/training preset (default: small)")
+    p.add_argument("--goals", type=int, default=10, choices=[4, 10],
+                   help="goal grid G (G x G goal cells; default 10)")
+    p.add_argument("--episodes", type=int, default=30,
+                   help="training episodes (default 30, the paper's budget)")
+    p.add_argument("--max-minutes", type=float, default=None,
+                   help="wall-time budget; stop after the episode that passes it")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: $LAB_HOME/runs/nts<G>-<config>)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/last.npz")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lab.agent import CheckpointError
+    from lab.cli import CLIError
+    from lab.nts.config import ConfigError
+    from lab.nts.trainer import train
+    from lab.paths import lab_home
+
+    if not 1 <= args.episodes <= 1000:
+        raise CLIError(f"--episodes must be in [1, 1000], got {args.episodes}")
+    out = args.out or lab_home() / "runs" / f"nts{args.goals}-{args.config}"
+    if args.resume and not (Path(out) / "last.npz").is_file():
+        raise CLIError(f"--resume: no checkpoint {Path(out) / 'last.npz'} to resume from")
+    try:
+        summary = train(args.config, out, resume=args.resume, goals=args.goals,
+                        episodes=args.episodes, progress=True, max_minutes=args.max_minutes)
+    except (ConfigError, CheckpointError) as e:
+        raise CLIError(str(e)) from None
+    print(json.dumps(summary, indent=1))
+    return 0

@@ -1,0 +1,104 @@
+"""The actor's hooks: obs_fn, targets_fn (extra per-step targets) and mask_fn (valid actions)."""
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import haiku as hk
+import numpy as np
+import pytest
+
+from lab.agent import (Actor, Learner, ModelConfig, MuZeroModel, ReplayBuffer, SearchConfig,
+                       TrainConfig, fit, l2_penalty, make_vector_env, muzero_loss_terms,
+                       weighted_mean)
+
+
+class Corridor(gym.Env):
+    """Walk on 0..5; actions 0 left, 1 right, 2 stay (never valid). Truncated after 7 steps,
+    terminated at cell 5. info: the position (an extra target) and the valid actions."""
+
+    observation_space = gym.spaces.Dict({"x": gym.spaces.Box(0, 5, (1,), np.float32)})
+    action_space = gym.spaces.Discrete(3)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x, self.t = int(self.np_random.integers(0, 3)), 0
+        return self._obs(), self._info()
+
+    def step(self, action):
+        assert action != 2, "an invalid action reached the env"
+        self.x = max(0, self.x + (1 if action == 1 else -1))
+        self.t += 1
+        return self._obs(), 1.0 * (self.x == 5), self.x == 5, self.t >= 7, self._info()
+
+    def _obs(self):
+        return {"x": np.array([self.x], np.float32)}
+
+    def _info(self):
+        return {"pos": float(self.x), "valid": np.array([self.x > 0, True, False])}
+
+
+def _model():
+    return MuZeroModel(ModelConfig(num_actions=3, latent_dim=8, hidden_sizes=(8,),
+                                   value_support=3, reward_support=2, discount=0.9),
+                       SearchConfig(num_simulations=4),
+                       heads={"pos": lambda: hk.Linear(1, name="pos")})
+
+
+def _hooks():
+    return dict(obs_fn=lambda o: {"x": o["x"] / 5.0},
+                targets_fn=lambda info: {"pos": np.array([info["pos"]], np.float32)},
+                mask_fn=lambda info: info["valid"])
+
+
+@pytest.mark.slow
+def test_actor_records_targets_masks_and_bootstraps():
+    model = _model()
+    envs = make_vector_env(Corridor, 2)
+    params = model.init(jax.random.PRNGKey(0), {"x": jnp.zeros((1, 1))})
+    actor = Actor(model, envs, seed=3, **_hooks())
+    episodes, rng = [], jax.random.PRNGKey(0)
+    while len(episodes) < 6:
+        rng, key = jax.random.split(rng)
+        episodes += actor.step(params, key)
+    seen_seeds = set()
+    for ep in episodes:
+        t = ep.length
+        pos = ep.extras["pos"][:, 0]
+        assert pos.shape == (t + 1,)
+        np.testing.assert_allclose(ep.obs["x"][:, 0] * 5.0, pos)  # targets aligned with obs
+        assert ep.legal.shape == (t, 3) and not ep.legal[:, 2].any()
+        np.testing.assert_array_equal(ep.legal[:, 0], pos[:-1] > 0)
+        assert not ep.legal[np.arange(t), ep.actions].size or ep.legal[np.arange(t), ep.actions].all()
+        assert ep.terminated != ep.truncated
+        if ep.terminated:
+            assert ep.values[-1] == 0.0
+        else:
+            assert t == 7
+        seen_seeds.add(tuple(pos[:1]))
+    envs.close()
+    buf = ReplayBuffer(3, 2, 2, 0.9)
+    for ep in episodes:
+        buf.add(ep)
+    batch = buf.sample(8)
+    assert batch.extras["pos"].shape == (8, 3, 1) and batch.obs["x"].shape == (8, 1)
+
+
+@pytest.mark.slow
+def test_fit_with_hooks_and_custom_loss():
+    model = _model()
+    cfg = TrainConfig(unroll_steps=2, td_steps=2, batch_size=8, num_envs=2, replay_ratio=0.5,
+                      warmup_env_steps=10, max_env_steps=80, eval_every=80, eval_episodes=2,
+                      log_every=20)
+
+    def loss_fn(params, b):
+        un = model.unroll(params, b)
+        terms = muzero_loss_terms(model, un, b, cfg)
+        err = jnp.sum((un.extras["pos"] - b.extras["pos"]) ** 2, -1) * b.state_mask
+        loss = weighted_mean(terms.total + err.sum(1), b) + 1e-4 * l2_penalty(params)
+        return loss, {"pos_loss": jnp.mean(err), "priorities": terms.priorities}
+
+    records = []
+    r = fit(model, Corridor, cfg, learner=Learner(model, cfg, loss_fn), progress=False,
+            on_metrics=records.append, **_hooks())
+    assert r.env_steps == 80 and r.updates > 0 and len(r.history) == 1
+    assert any("pos_loss" in rec for rec in records)

@@ -1,0 +1,119 @@
+"""The acting agent: masking, decoding tree nodes, parameters and checkpoints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lab.agent import CheckpointError, TreeView
+from lab.nts import make_agent
+from lab.nts.config import ConfigError
+
+from nts_helpers import TINY, fake_obs_info
+
+
+@pytest.fixture(scope="module")
+def agent():
+    return make_agent(config=TINY, goals=10, seed=0)
+
+
+def test_act_returns_a_full_decision(agent):
+    obs, info = fake_obs_info(agent.cfg)
+    d = agent.act(obs, info)
+    assert 0 <= d.action < 100
+    assert d.weights.shape == (100,) and d.weights.dtype == np.float32
+    assert np.isclose(d.weights.sum(), 1.0, atol=1e-4)
+    assert isinstance(d.tree, TreeView) and d.tree.num_nodes == agent.cfg.num_simulations + 1
+    pm = d.extras["predicted_map"]
+    assert pm.shape == (2, 60, 60) and pm.dtype == np.float32  # the obs map's frame and size
+    assert pm.min() >= 0.0 and pm.max() <= 1.0
+    assert d.extras["predicted_pose"].shape == (3,)
+    assert 0.0 <= d.extras["map_iou"] <= 1.0 and d.extras["pose_error_m"] >= 0.0
+
+
+def test_masking_keeps_search_off_invalid_goals(agent):
+    valid = np.zeros(100, bool)
+    valid[[7, 42, 93]] = True
+    obs, info = fake_obs_info(agent.cfg, valid=valid)
+    for seed in range(3):
+        agent.reset(obs, info, seed=seed)
+        d = agent.act(obs, info)
+        assert d.action in (7, 42, 93)
+        assert np.all(d.weights[~valid] == 0.0)
+        root_children = d.tree.action[(d.tree.parent == 0) & (d.tree.visits > 0)]
+        assert set(root_children.tolist()) <= {7, 42, 93}
+
+
+def test_decode_every_node_of_the_tree(agent):
+    obs, info = fake_obs_info(agent.cfg)
+    d = agent.act(obs, info)
+    root = agent.decode(0)
+    np.testing.assert_allclose(root["map"], d.extras["predicted_map"], atol=1e-6)
+    np.testing.assert_allclose(root["pose"], d.extras["predicted_pose"], atol=1e-6)
+    maps = []
+    for node in range(d.tree.num_nodes):
+        out = agent.decode(node)
+        assert out["map"].shape == (2, 60, 60) and out["pose"].shape == (3,)
+        maps.append(out["map"])
+    assert any(not np.allclose(maps[0], m) for m in maps[1:])  # imagined states differ
+    for bad in (-1, d.tree.num_nodes, 1.5, "0"):
+        with pytest.raises(ValueError, match="node must be"):
+            agent.decode(bad)
+
+
+def test_decode_before_any_search():
+    fresh = make_agent(config=TINY, goals=4)
+    with pytest.raises(ValueError, match="no search tree"):
+        fresh.decode(0)
+
+
+def test_wrong_goal_count_is_rejected(agent):
+    obs, info = fake_obs_info(agent.cfg, valid=np.ones(16, bool))
+    with pytest.raises(ValueError, match="valid_goals"):
+        agent.act(obs, info)
+
+
+def test_predicted_planner_map_gives_the_planner_a_grid():
+    a = make_agent(config=TINY, goals=10, planner_map="predicted")
+    obs, info = fake_obs_info(a.cfg)
+    d = a.act(obs, info)
+    grid = d.extras["planner_obstacle"]
+    assert grid.shape == info["gt_obstacle"].shape and grid.dtype == bool
+    with pytest.raises(ConfigError):
+        make_agent(config=TINY, planner_map="imagined")
+
+
+def test_save_load_round_trip_and_set_params(agent, tmp_path):
+    path = agent.save(tmp_path / "a.ckpt")
+    other = make_agent(config=TINY, goals=10, seed=1)
+    other.load(path)
+    obs, info = fake_obs_info(agent.cfg)
+    agent.reset(obs, info, seed=5)
+    other.reset(obs, info, seed=5)
+    assert agent.act(obs, info).action == other.act(obs, info).action
+    again = make_agent(checkpoint=path, goals=10)
+    assert again.cfg == agent.cfg
+    with pytest.raises(CheckpointError, match="G=10"):
+        make_agent(checkpoint=path, goals=4)
+    with pytest.raises(CheckpointError):
+        agent.set_params({"nope": {"w": np.zeros(3)}})
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "missing", "other_goals"])
+def test_corrupt_checkpoint_gives_a_clear_error_and_keeps_the_agent(agent, tmp_path, damage):
+    good = agent.save(tmp_path / "good.ckpt")
+    bad = tmp_path / "bad.ckpt"
+    if damage == "garbage":
+        bad.write_bytes(b"definitely not a checkpoint")
+    elif damage == "truncated":
+        bad.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    elif damage == "other_goals":
+        make_agent(config=TINY, goals=4).save(bad)
+    before = agent.params
+    with pytest.raises(CheckpointError) as e:
+        agent.load(bad)
+    msg = str(e.value)
+    assert str(bad) in msg or "G=4" in msg
+    assert agent.params is before
+    with pytest.raises(CheckpointError):
+        make_agent(checkpoint=bad, goals=10)

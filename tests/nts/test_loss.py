@@ -1,0 +1,82 @@
+"""The NTS loss: every term finite, the total falls on a fixed batch, both configs train."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from lab.agent import Learner
+from lab.nts.config import make_config
+from lab.nts.loss import nts_loss, slam_terms
+from lab.nts.model import build_model, init_params, train_config
+from lab.nts.loss import make_nts_loss
+
+from nts_helpers import PAPER_TINY, TINY, fixed_batch
+
+TERMS = ("loss", "value_loss", "reward_loss", "policy_loss", "map_loss", "pose_loss", "l2",
+         "map_iou", "map_iou_obstacle", "map_iou_explored", "pose_error_m")
+
+
+@pytest.mark.slow
+def test_terms_finite_and_total_falls():
+    cfg = make_config(TINY, warmup_updates=1)
+    model = build_model(cfg)
+    tcfg = train_config(cfg)
+    learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
+    state = learner.init_from_params(init_params(model, cfg))
+    batch = fixed_batch(cfg)
+    losses = []
+    for _ in range(12):
+        state, m = learner.update(state, batch)
+        for k in TERMS:
+            assert np.isfinite(float(m[k])), k
+        assert m["priorities"].shape == (cfg.batch_size,)
+        losses.append(float(m["loss"]))
+    assert losses[-1] < 0.7 * losses[0], losses
+
+
+def test_slam_terms_by_hand(tiny_cfg):
+    """Perfect logits give ~0 BCE and IoU 1, flipped ones a large BCE and IoU 0; pose error in m."""
+    batch = fixed_batch(tiny_cfg)
+    target = np.asarray(batch.extras["map"], np.float32) / 255.0  # [B, K+1, R, R, 2]
+    good = np.where(target > 0.5, 20.0, -20.0).astype(np.float32)
+    pose = np.asarray(batch.extras["pose"]).copy()
+    pose[..., 0] += 0.1  # 0.1 of an 8 m side = 0.8 m
+    map_l, pose_l, m = slam_terms(good, pose, batch)
+    assert float(np.max(map_l)) < 1e-6
+    assert float(m["map_iou"]) == pytest.approx(1.0)
+    assert float(m["pose_error_m"]) == pytest.approx(0.8, rel=1e-5)
+    np.testing.assert_allclose(np.asarray(pose_l), 0.01, rtol=1e-4)
+    map_l, _, m = slam_terms(-good, pose, batch)
+    assert float(np.min(map_l)) > 5.0
+    assert float(m["map_iou_explored"]) == pytest.approx(0.0)
+
+
+def test_masked_steps_do_not_count(tiny_cfg):
+    cfg = tiny_cfg
+    model = build_model(cfg)
+    params = init_params(model, cfg)
+    tcfg = train_config(cfg)
+    loss = jax.jit(lambda p, b: nts_loss(model, p, b, cfg, tcfg)[1])
+    batch = fixed_batch(cfg)
+    a = loss(params, batch)
+    assert float(a["map_loss"]) > 0.0 and float(a["pose_loss"]) > 0.0
+    c = loss(params, batch._replace(state_mask=np.zeros_like(batch.state_mask)))
+    assert float(c["map_loss"]) == 0.0 and float(c["pose_loss"]) == 0.0
+    for k in ("value_loss", "reward_loss", "policy_loss"):
+        assert float(a[k]) == pytest.approx(float(c[k]), rel=1e-5)
+
+
+@pytest.mark.slow
+def test_paper_config_trains_a_couple_of_updates():
+    cfg = make_config(PAPER_TINY)
+    model = build_model(cfg)
+    tcfg = train_config(cfg)
+    learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
+    state = learner.init_from_params(init_params(model, cfg))
+    batch = fixed_batch(cfg)
+    for _ in range(2):
+        state, m = learner.update(state, batch)
+    assert int(state.step) == 2
+    assert all(np.isfinite(float(m[k])) for k in TERMS)

@@ -1,0 +1,106 @@
+"""Shapes of every NTS module under both configs; the action encoding; config errors."""
+
+from __future__ import annotations
+
+import haiku as hk
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from lab.nts.config import ConfigError, make_config
+from lab.nts.model import SLAM, build_model, example_obs
+from lab.nts.networks import Dynamics, Prediction, Representation, SlamHead, action_planes
+
+
+@pytest.mark.parametrize("name", ["small", "paper"])
+def test_module_shapes(name):
+    cfg = make_config(name)
+    b = 2
+
+    def forward(obs, action):
+        h = Representation(cfg)(obs)
+        policy, value = Prediction(cfg)(h)
+        nxt, reward = Dynamics(cfg)(h, action)
+        map_logits, pose = SlamHead(cfg)(nxt)
+        return h, policy, value, nxt, reward, map_logits, pose
+
+    f = hk.without_apply_rng(hk.transform(forward))
+    obs = jax.ShapeDtypeStruct((b, cfg.input_size, cfg.input_size, cfg.input_channels), jnp.uint8)
+    act = jax.ShapeDtypeStruct((b,), jnp.int32)
+    params = jax.eval_shape(f.init, jax.random.PRNGKey(0), obs, act)
+    out = jax.eval_shape(f.apply, params, obs, act)
+    h, c, a = cfg.hidden_size, cfg.hidden_channels, cfg.num_actions
+    assert out[0].shape == (b, h, h, c)
+    assert out[1].shape == (b, a)
+    assert out[2].shape == (b, 2 * cfg.value_support + 1)
+    assert out[3].shape == (b, h, h, c)
+    assert out[4].shape == (b, 2 * cfg.reward_support + 1)
+    assert out[5].shape == (b, cfg.map_size, cfg.map_size, 2)
+    assert out[6].shape == (b, 4)
+
+
+def test_paper_config_matches_table_ii():
+    cfg = make_config("paper")
+    assert (cfg.frame_size, cfg.input_size) == (256, 128)
+    assert (cfg.hidden_size, cfg.hidden_channels, cfg.dynamics_blocks) == (16, 64, 8)
+    assert (cfg.num_simulations, cfg.unroll_steps, cfg.td_steps) == (30, 5, 10)
+    assert (cfg.trajectories, cfg.samples_per_trajectory) == (4, 16)
+
+
+def test_model_hidden_state_is_scaled_and_heads_decode(tiny_cfg):
+    model = build_model(tiny_cfg)
+    params = model.init(jax.random.PRNGKey(0), example_obs(tiny_cfg))
+    obs = np.random.default_rng(0).integers(0, 255, example_obs(tiny_cfg, 3).shape, dtype=np.uint8)
+    inf = model.initial_inference(params, obs)
+    hid = np.asarray(inf.hidden)
+    assert hid.min() >= 0.0 and hid.max() <= 1.0 + 1e-6
+    nxt = model.recurrent_inference(params, inf.hidden, jnp.array([0, 5, 99]))
+    assert np.asarray(nxt.hidden).max() <= 1.0 + 1e-6
+    map_logits, pose = model.apply_head(params, SLAM, inf.hidden)
+    assert map_logits.shape == (3, tiny_cfg.map_size, tiny_cfg.map_size, 2)
+    assert pose.shape == (3, 4)
+
+
+@pytest.mark.parametrize("goals,hidden", [(10, 16), (4, 16), (10, 8)])
+def test_spatial_action_plane_marks_the_goal_cell(goals, hidden):
+    cfg = make_config("small", goals=goals, hidden_size=hidden,
+                      repr_channels=(16,) * int(np.log2(64 // hidden)),
+                      slam_channels=(8,) * int(np.log2(64 // hidden)))
+    planes = action_planes(cfg)  # [A, h, h]
+    assert planes.shape == (goals * goals, hidden, hidden)
+    assert planes.min() >= 0.0 and planes.max() <= 1.0 + 1e-6
+    # the planes tile the grid: every hidden cell is covered exactly once in total
+    np.testing.assert_allclose(planes.sum(0), 1.0, atol=1e-5)
+    # goal cell (row gi, col gj) lights up the matching corner of the hidden grid
+    last = goals * goals - 1
+    assert planes[0, 0, 0] > 0 and planes[0, -1, -1] == 0
+    assert planes[last, -1, -1] > 0 and planes[last, 0, 0] == 0
+    assert planes[goals - 1, 0, -1] > 0  # row 0, last column
+
+
+def test_scalar_action_plane_is_constant():
+    cfg = make_config("small", action_encoding="scalar")
+    planes = action_planes(cfg)
+    assert np.allclose(planes[7], 7 / 99)
+    assert np.allclose(planes[0], 0.0) and np.allclose(planes[-1], 1.0)
+
+
+@pytest.mark.parametrize("bad", [{"inputs": "depth"}, {"policy": "ucb"}, {"goals": 1},
+                                 {"nonsense": 3}, {"input_size": 48}])
+def test_bad_config_is_rejected(bad):
+    with pytest.raises(ConfigError):
+        make_config("small", **bad)
+
+
+def test_unknown_preset():
+    with pytest.raises(ConfigError, match="unknown NTS config"):
+        make_config("huge")
+
+
+def test_rgb_only_input_has_three_channels():
+    cfg = make_config("small", inputs="rgb")
+    assert cfg.input_channels == 3
+    model = build_model(cfg)
+    params = model.init(jax.random.PRNGKey(0), example_obs(cfg))
+    assert not any("map_tower" in k for k in params)
