@@ -24,17 +24,39 @@ SOLVE = 475.0
 
 
 def configs(args: argparse.Namespace) -> tuple[ModelConfig, SearchConfig, TrainConfig]:
-    model = ModelConfig(num_actions=2, backbone="mlp", latent_dim=64, hidden_sizes=(64,),
-                        value_support=20, reward_support=5, discount=0.997)
-    search = SearchConfig(policy=args.policy, num_simulations=args.simulations,
-                          max_num_considered_actions=2)
+    model = ModelConfig(
+        num_actions=2,
+        backbone="mlp",
+        latent_dim=64,
+        hidden_sizes=(64,),
+        value_support=20,
+        reward_support=5,
+        discount=0.997,
+    )
+    search = SearchConfig(
+        policy=args.policy, num_simulations=args.simulations, max_num_considered_actions=2
+    )
     train = TrainConfig(
-        unroll_steps=5, td_steps=args.td_steps, batch_size=128, value_weight=args.value_weight,
-        reanalyse_fraction=args.reanalyse, learning_rate=3e-3, warmup_steps=200,
-        decay_steps=args.max_steps, end_lr_fraction=0.1, num_envs=8, replay_ratio=args.ratio,
-        warmup_env_steps=500, max_env_steps=args.max_steps, eval_every=args.eval_every,
-        eval_episodes=20, solve_score=SOLVE, seed=args.seed, log_every=500,
-        temperature_schedule=((0.0, 1.0), (0.3, 0.5), (0.6, 0.25)))
+        unroll_steps=5,
+        td_steps=args.td_steps,
+        batch_size=128,
+        value_weight=args.value_weight,
+        reanalyse_fraction=args.reanalyse,
+        learning_rate=3e-3,
+        warmup_steps=200,
+        decay_steps=args.max_steps,
+        end_lr_fraction=0.1,
+        num_envs=8,
+        replay_ratio=args.ratio,
+        warmup_env_steps=500,
+        max_env_steps=args.max_steps,
+        eval_every=args.eval_every,
+        eval_episodes=20,
+        solve_score=SOLVE,
+        seed=args.seed,
+        log_every=500,
+        temperature_schedule=((0.0, 1.0), (0.3, 0.5), (0.6, 0.25)),
+    )
     return model, search, train
 
 
@@ -46,10 +68,18 @@ def plot(history: list, train_log: list, path: Path, title: str) -> None:
 
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
     tr = [r for r in train_log if r.get("train_return") is not None]
-    ax.plot([r["env_steps"] for r in tr], [r["train_return"] for r in tr], alpha=0.6,
-            label="training episodes (mean of last 20)")
-    ax.plot([r["env_steps"] for r in history], [r["eval_mean"] for r in history], "o-",
-            label="greedy evaluation (20 episodes)")
+    ax.plot(
+        [r["env_steps"] for r in tr],
+        [r["train_return"] for r in tr],
+        alpha=0.6,
+        label="training episodes (mean of last 20)",
+    )
+    ax.plot(
+        [r["env_steps"] for r in history],
+        [r["eval_mean"] for r in history],
+        "o-",
+        label="greedy evaluation (20 episodes)",
+    )
     ax.axhline(SOLVE, color="grey", ls="--", lw=1, label="solved (475)")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("return")
@@ -72,8 +102,13 @@ def run(args: argparse.Namespace) -> dict:
         else:
             print(json.dumps(record), file=sys.stderr, flush=True)
 
-    result = fit(model, lambda: gym.make("CartPole-v1"), train_cfg, progress=args.progress,
-                 on_metrics=on_metrics)
+    result = fit(
+        model,
+        lambda: gym.make("CartPole-v1"),
+        train_cfg,
+        progress=args.progress,
+        on_metrics=on_metrics,
+    )
     wall = time.perf_counter() - t0
     out = {
         "task": "CartPole-v1",
@@ -85,11 +120,14 @@ def run(args: argparse.Namespace) -> dict:
         "best_eval_mean": result.best_score,
         "wall_time_s": round(wall, 1),
         "evaluations": result.history,
-        "train_curve": [{"env_steps": r["env_steps"], "train_return": r["train_return"]}
-                        for r in train_log],
-        "config": {"model": dataclasses.asdict(model_cfg),
-                   "search": dataclasses.asdict(search_cfg),
-                   "train": dataclasses.asdict(train_cfg)},
+        "train_curve": [
+            {"env_steps": r["env_steps"], "train_return": r["train_return"]} for r in train_log
+        ],
+        "config": {
+            "model": dataclasses.asdict(model_cfg),
+            "search": dataclasses.asdict(search_cfg),
+            "train": dataclasses.asdict(train_cfg),
+        },
     }
     return out
 
@@ -106,20 +144,31 @@ def summarise(paths: list[Path], out_json: Path, png: Path) -> dict:
     steps = [r["env_steps_to_solve"] if r["solved"] else float("inf") for r in runs]
     median = float(np.median(steps))
     out = {
-        "task": "CartPole-v1", "solve_rule": "greedy evaluation mean of 20 episodes >= 475",
+        "task": "CartPole-v1",
+        "solve_rule": "greedy evaluation mean of 20 episodes >= 475",
         "command": "nice -n 5 .venv/bin/python benchmarks/cartpole.py --seed S --json ...",
         "median_env_steps_to_solve": median if np.isfinite(median) else None,
         "target_median_env_steps": 30_000,
-        "seeds": [{k: r[k] for k in ("seed", "env_steps_to_solve", "best_eval_mean",
-                                      "wall_time_s", "updates")} for r in runs],
+        "seeds": [
+            {
+                k: r[k]
+                for k in ("seed", "env_steps_to_solve", "best_eval_mean", "wall_time_s", "updates")
+            }
+            for r in runs
+        ],
         "config": runs[0]["config"],
     }
     out_json.write_text(json.dumps(out, indent=2) + "\n")
     fig, ax = plt.subplots(figsize=(6.5, 3.8), dpi=120)
     for r in runs:
         ev = r["evaluations"]
-        ax.plot([e["env_steps"] for e in ev], [e["eval_mean"] for e in ev], "o-", ms=3,
-                label=f"seed {r['seed']}: solved at {r['env_steps_to_solve']}")
+        ax.plot(
+            [e["env_steps"] for e in ev],
+            [e["eval_mean"] for e in ev],
+            "o-",
+            ms=3,
+            label=f"seed {r['seed']}: solved at {r['env_steps_to_solve']}",
+        )
     ax.axhline(SOLVE, color="grey", ls="--", lw=1)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("greedy evaluation return (20 episodes)")
@@ -141,17 +190,29 @@ def main() -> None:
     p.add_argument("--ratio", type=float, default=1.0, help="updates per environment step")
     p.add_argument("--td-steps", type=int, default=50)
     p.add_argument("--value-weight", type=float, default=0.5)
-    p.add_argument("--reanalyse", type=float, default=0.5,
-                   help="share of each batch whose bootstrap values use the latest params")
+    p.add_argument(
+        "--reanalyse",
+        type=float,
+        default=0.5,
+        help="share of each batch whose bootstrap values use the latest params",
+    )
     p.add_argument("--max-steps", type=int, default=40_000)
     p.add_argument("--eval-every", type=int, default=1_000)
     p.add_argument("--progress", action="store_true")
-    p.add_argument("--summarise", type=Path, nargs="+", default=None,
-                   help="per-seed JSONs to combine into --json and --png")
+    p.add_argument(
+        "--summarise",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="per-seed JSONs to combine into --json and --png",
+    )
     args = p.parse_args()
     if args.summarise:
-        out = summarise(args.summarise, args.json or Path("benchmarks/cartpole_results.json"),
-                        args.png or Path("benchmarks/cartpole_curve.png"))
+        out = summarise(
+            args.summarise,
+            args.json or Path("benchmarks/cartpole_results.json"),
+            args.png or Path("benchmarks/cartpole_curve.png"),
+        )
         print(json.dumps({k: out[k] for k in ("median_env_steps_to_solve", "seeds")}))
         return
     out = run(args)
@@ -162,8 +223,9 @@ def main() -> None:
         args.json.write_text(text + "\n")
     png = args.png or (args.json.with_suffix(".png") if args.json else None)
     if png:
-        plot(out["evaluations"], out["train_curve"], png,
-             f"CartPole-v1, lab.agent seed {args.seed}")
+        plot(
+            out["evaluations"], out["train_curve"], png, f"CartPole-v1, lab.agent seed {args.seed}"
+        )
 
 
 if __name__ == "__main__":

@@ -17,8 +17,9 @@ import numpy as np
 from lab.agent.types import Episode, Params
 
 
-def make_vector_env(env_fn: Callable[[], gym.Env], num_envs: int,
-                    asynchronous: bool = False) -> gym.vector.VectorEnv:
+def make_vector_env(
+    env_fn: Callable[[], gym.Env], num_envs: int, asynchronous: bool = False
+) -> gym.vector.VectorEnv:
     """A vector env with autoreset disabled: the actor resets finished envs with fresh seeds."""
     cls = gym.vector.AsyncVectorEnv if asynchronous else gym.vector.SyncVectorEnv
     return cls([env_fn] * num_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED)
@@ -55,8 +56,9 @@ class _Builder:
     def finish(self, final_obs, final_extras, bootstrap: float, terminated: bool) -> Episode:
         extras = {}
         if self.extras and self.extras[0]:
-            extras = {k: np.stack([e[k] for e in self.extras + [final_extras]])
-                      for k in self.extras[0]}
+            extras = {
+                k: np.stack([e[k] for e in self.extras + [final_extras]]) for k in self.extras[0]
+            }
         return Episode(
             obs=_stack(self.obs + [final_obs]),
             actions=np.asarray(self.actions, np.int32),
@@ -64,7 +66,10 @@ class _Builder:
             policies=np.asarray(self.policies, np.float32),
             values=np.asarray(self.values + [0.0 if terminated else bootstrap], np.float32),
             legal=np.asarray(self.legal, bool) if self.legal else None,
-            extras=extras, terminated=bool(terminated), truncated=not terminated)
+            extras=extras,
+            terminated=bool(terminated),
+            truncated=not terminated,
+        )
 
 
 class Actor:
@@ -74,10 +79,19 @@ class Actor:
     reproducible and no two episodes share a seed.
     """
 
-    def __init__(self, model: Any, envs: gym.vector.VectorEnv, *, seed: int = 0,
-                 obs_fn: Callable | None = None, targets_fn: Callable | None = None,
-                 mask_fn: Callable | None = None, search: Any = None, record: bool = True,
-                 max_episode_steps: int | None = None):
+    def __init__(
+        self,
+        model: Any,
+        envs: gym.vector.VectorEnv,
+        *,
+        seed: int = 0,
+        obs_fn: Callable | None = None,
+        targets_fn: Callable | None = None,
+        mask_fn: Callable | None = None,
+        search: Any = None,
+        record: bool = True,
+        max_episode_steps: int | None = None,
+    ):
         self.model = model
         self.envs = envs
         self.num_envs = envs.num_envs
@@ -103,8 +117,13 @@ class Actor:
     def _net_obs(self, obs: Any) -> Any:
         return _stack([self.obs_fn(_split(obs, i)) for i in range(self.num_envs)])
 
-    def step(self, params: Params, rng: jax.Array, temperature: float = 1.0,
-             dirichlet_fraction: float | None = None) -> list[Episode]:
+    def step(
+        self,
+        params: Params,
+        rng: jax.Array,
+        temperature: float = 1.0,
+        dirichlet_fraction: float | None = None,
+    ) -> list[Episode]:
         """One search + one step in every env; returns the episodes that ended (recorded
         actors) and sets `finished` to [(env index, return, length)] of those episodes."""
         self.finished: list[tuple[int, float, int]] = []
@@ -112,8 +131,15 @@ class Actor:
         invalid = None
         if self.mask_fn is not None:
             invalid = ~np.stack([np.asarray(self.mask_fn(inf), bool) for inf in self._infos])
-        out = self.model.plan(params, rng, net_obs, invalid, temperature=temperature,
-                              dirichlet_fraction=dirichlet_fraction, search=self.search)
+        out = self.model.plan(
+            params,
+            rng,
+            net_obs,
+            invalid,
+            temperature=temperature,
+            dirichlet_fraction=dirichlet_fraction,
+            search=self.search,
+        )
         actions = np.asarray(out.action)
         weights = np.asarray(out.weights)
         values = np.asarray(out.value)
@@ -130,8 +156,9 @@ class Actor:
                 if invalid is not None:
                     b.legal.append(~invalid[i])
                 if self.targets_fn is not None:
-                    b.extras.append({k: np.asarray(v) for k, v in
-                                     self.targets_fn(self._infos[i]).items()})
+                    b.extras.append(
+                        {k: np.asarray(v) for k, v in self.targets_fn(self._infos[i]).items()}
+                    )
             else:
                 b.actions.append(0)  # only the length is kept
             self._returns[i] += float(reward[i])
@@ -143,7 +170,8 @@ class Actor:
         if done.any():
             obs, reset_info = self.envs.reset(
                 seed=[self._new_seed() if d else None for d in done],
-                options={"reset_mask": np.asarray(done, bool)})
+                options={"reset_mask": np.asarray(done, bool)},
+            )
             for i in np.flatnonzero(done):
                 infos[i] = split_info(reset_info, int(i))
         self._obs, self._infos = obs, infos
@@ -159,33 +187,51 @@ class Actor:
             b = self._builders[i]
             self.finished.append((int(i), float(self._returns[i]), len(b.actions)))
             if self.record:
-                extras = ({k: np.asarray(v) for k, v in self.targets_fn(infos[i]).items()}
-                          if self.targets_fn is not None else {})
-                episodes.append(b.finish(_split(final, i), extras, float(boot[i]),
-                                         bool(term[i])))
+                extras = (
+                    {k: np.asarray(v) for k, v in self.targets_fn(infos[i]).items()}
+                    if self.targets_fn is not None
+                    else {}
+                )
+                episodes.append(b.finish(_split(final, i), extras, float(boot[i]), bool(term[i])))
             self._builders[i] = _Builder()
             self._returns[i] = 0.0
             self.episodes_done += 1
         return episodes
 
 
-def evaluate(model: Any, params: Params, env_fn: Callable[[], gym.Env], episodes: int, *,
-             seed: int = 10_000, obs_fn: Callable | None = None, mask_fn: Callable | None = None,
-             search: Any = None, num_envs: int | None = None,
-             max_episode_steps: int | None = None) -> list[float]:
+def evaluate(
+    model: Any,
+    params: Params,
+    env_fn: Callable[[], gym.Env],
+    episodes: int,
+    *,
+    seed: int = 10_000,
+    obs_fn: Callable | None = None,
+    mask_fn: Callable | None = None,
+    search: Any = None,
+    num_envs: int | None = None,
+    max_episode_steps: int | None = None,
+) -> list[float]:
     """Greedy returns (temperature 0, no root noise) of `episodes` episodes on fresh seeds.
 
     Runs `num_envs` (default min(episodes, 20)) envs in parallel and keeps each env's first
     episodes, so short episodes are not over-represented.
     """
     num_envs = num_envs or min(episodes, 20)
-    quota = [episodes // num_envs + (1 if i < episodes % num_envs else 0)
-             for i in range(num_envs)]
+    quota = [episodes // num_envs + (1 if i < episodes % num_envs else 0) for i in range(num_envs)]
     envs = make_vector_env(env_fn, num_envs)
     rng = jax.random.PRNGKey(seed)
     try:
-        actor = Actor(model, envs, seed=seed, obs_fn=obs_fn, mask_fn=mask_fn, search=search,
-                      record=False, max_episode_steps=max_episode_steps)
+        actor = Actor(
+            model,
+            envs,
+            seed=seed,
+            obs_fn=obs_fn,
+            mask_fn=mask_fn,
+            search=search,
+            record=False,
+            max_episode_steps=max_episode_steps,
+        )
         per_env: list[list[float]] = [[] for _ in range(num_envs)]
         while any(len(r) < q for r, q in zip(per_env, quota)):
             rng, key = jax.random.split(rng)

@@ -39,8 +39,9 @@ def _structure(tree: Any) -> str:
     return str(jax.tree_util.tree_structure(tree))
 
 
-def save_checkpoint(path: str | os.PathLike, params: Any, opt_state: Any, config: dict,
-                    counters: dict) -> Path:
+def save_checkpoint(
+    path: str | os.PathLike, params: Any, opt_state: Any, config: dict, counters: dict
+) -> Path:
     """Write atomically; config and counters must be JSON-serialisable."""
     path = Path(path)
     arrays = _param_paths(params)
@@ -48,11 +49,16 @@ def save_checkpoint(path: str | os.PathLike, params: Any, opt_state: Any, config
     for i, leaf in enumerate(opt_leaves):
         arrays[f"o/{i}"] = np.asarray(leaf)
     try:
-        meta = json.dumps({
-            "format_version": FORMAT_VERSION, "config": config, "counters": counters,
-            "opt_structure": _structure(opt_state), "num_opt_leaves": len(opt_leaves),
-            "shapes": {k: [list(v.shape), v.dtype.str] for k, v in arrays.items()},
-        })
+        meta = json.dumps(
+            {
+                "format_version": FORMAT_VERSION,
+                "config": config,
+                "counters": counters,
+                "opt_structure": _structure(opt_state),
+                "num_opt_leaves": len(opt_leaves),
+                "shapes": {k: [list(v.shape), v.dtype.str] for k, v in arrays.items()},
+            }
+        )
     except TypeError as e:
         raise CheckpointError(f"config/counters are not JSON-serialisable: {e}") from e
     arrays[_META] = np.array(meta)
@@ -87,8 +93,10 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         raise CheckpointError(f"checkpoint {path} has unreadable metadata: {e}") from e
     version = meta.get("format_version")
     if version != FORMAT_VERSION:
-        raise CheckpointError(f"checkpoint {path} has format version {version!r}; "
-                              f"this lab reads version {FORMAT_VERSION}")
+        raise CheckpointError(
+            f"checkpoint {path} has format version {version!r}; "
+            f"this lab reads version {FORMAT_VERSION}"
+        )
     for k, (shape, dtype) in meta.get("shapes", {}).items():
         a = arrays.get(k)
         if a is None or list(a.shape) != shape or a.dtype.str != dtype:
@@ -101,13 +109,16 @@ def _check_like(path: Path, what: str, got: Any, template: Any) -> Any:
         raise CheckpointError(f"checkpoint {path}: {what} structure does not match the model")
     for g, t in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(template)):
         if np.shape(g) != np.shape(t):
-            raise CheckpointError(f"checkpoint {path}: {what} shape {np.shape(g)} does not "
-                                  f"match the model's {np.shape(t)}")
+            raise CheckpointError(
+                f"checkpoint {path}: {what} shape {np.shape(g)} does not "
+                f"match the model's {np.shape(t)}"
+            )
     return got
 
 
-def load_checkpoint(path: str | os.PathLike, params_template: Any = None,
-                    opt_state_template: Any = None) -> Checkpoint:
+def load_checkpoint(
+    path: str | os.PathLike, params_template: Any = None, opt_state_template: Any = None
+) -> Checkpoint:
     """Read a checkpoint; raises CheckpointError, never returns a partial result.
 
     params come back as a haiku dict. opt_state is rebuilt on `opt_state_template`'s structure
@@ -129,8 +140,10 @@ def load_checkpoint(path: str | os.PathLike, params_template: Any = None,
     opt_state: Any = opt_leaves
     if opt_state_template is not None:
         if meta.get("opt_structure") != _structure(opt_state_template):
-            raise CheckpointError(f"checkpoint {path}: optimiser state does not match "
-                                  "the optimiser (different optimiser or model)")
+            raise CheckpointError(
+                f"checkpoint {path}: optimiser state does not match "
+                "the optimiser (different optimiser or model)"
+            )
         treedef = jax.tree_util.tree_structure(opt_state_template)
         opt_state = jax.tree_util.tree_unflatten(treedef, opt_leaves)
         _check_like(path, "optimiser state", opt_state, opt_state_template)

@@ -18,8 +18,13 @@ class TrainControl:
         self._running = threading.Event()
         self._running.set()
         self._stopped = threading.Event()
-        self._status: dict[str, Any] = {"state": "idle", "progress": 0.0, "env_steps": 0,
-                                        "updates": 0, "metrics": {}}
+        self._status: dict[str, Any] = {
+            "state": "idle",
+            "progress": 0.0,
+            "env_steps": 0,
+            "updates": 0,
+            "metrics": {},
+        }
 
     def pause(self) -> None:
         self._running.clear()

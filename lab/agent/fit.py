@@ -44,8 +44,13 @@ class _Counters:
         self.best_score = float(d.get("best_score", -np.inf))
 
     def as_dict(self) -> dict:
-        return {"env_steps": self.env_steps, "updates": self.updates, "episodes": self.episodes,
-                "evals": self.evals, "best_score": self.best_score}
+        return {
+            "env_steps": self.env_steps,
+            "updates": self.updates,
+            "episodes": self.episodes,
+            "evals": self.evals,
+            "best_score": self.best_score,
+        }
 
 
 def _scalars(metrics: dict) -> dict:
@@ -81,13 +86,17 @@ def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> t
         return state, _Counters()
     ckpt = load_checkpoint(resume, state.params, state.opt_state)
     counters = _Counters(ckpt.counters)
-    state = TrainState(jax.device_put(ckpt.params), jax.device_put(ckpt.opt_state),
-                       jax.numpy.asarray(counters.updates, jax.numpy.int32))
+    state = TrainState(
+        jax.device_put(ckpt.params),
+        jax.device_put(ckpt.opt_state),
+        jax.numpy.asarray(counters.updates, jax.numpy.int32),
+    )
     return state, counters
 
 
-def _learn(learner: Learner, state: TrainState, buffer: ReplayBuffer, n: int,
-           cfg: TrainConfig) -> tuple[TrainState, dict]:
+def _learn(
+    learner: Learner, state: TrainState, buffer: ReplayBuffer, n: int, cfg: TrainConfig
+) -> tuple[TrainState, dict]:
     metrics: dict = {}
     value_fn = (lambda o: learner.model.value(state.params, o)) if cfg.reanalyse_fraction else None
     for _ in range(n):
@@ -133,12 +142,26 @@ def fit(
     log = _Log(out / "metrics.jsonl" if out else None, on_metrics, control)
     state, c = _init_state(learner, env_fn, obs_fn, cfg, resume)
     meta = config_to_dict(model.config, model.search, cfg)
-    buffer = ReplayBuffer(model.config.num_actions, cfg.unroll_steps, cfg.td_steps,
-                          model.config.discount, cfg.buffer_capacity, cfg.priority_alpha,
-                          cfg.priority_beta, seed=cfg.seed + c.env_steps)
+    buffer = ReplayBuffer(
+        model.config.num_actions,
+        cfg.unroll_steps,
+        cfg.td_steps,
+        model.config.discount,
+        cfg.buffer_capacity,
+        cfg.priority_alpha,
+        cfg.priority_beta,
+        seed=cfg.seed + c.env_steps,
+    )
     envs = make_vector_env(env_fn, cfg.num_envs, cfg.async_envs)
-    actor = Actor(model, envs, seed=cfg.seed + c.env_steps, obs_fn=obs_fn,
-                  targets_fn=targets_fn, mask_fn=mask_fn, max_episode_steps=max_episode_steps)
+    actor = Actor(
+        model,
+        envs,
+        seed=cfg.seed + c.env_steps,
+        obs_fn=obs_fn,
+        targets_fn=targets_fn,
+        mask_fn=mask_fn,
+        max_episode_steps=max_episode_steps,
+    )
     rng = jax.random.PRNGKey(cfg.seed + 1 + c.env_steps)
     start_steps, start_updates = c.env_steps, c.updates
     next_log, next_eval = c.env_steps + cfg.log_every, c.env_steps + cfg.eval_every
@@ -147,14 +170,20 @@ def fit(
     solved = None
     train_returns: list[float] = []
     metrics: dict = {}
-    bar = tqdm(total=cfg.max_env_steps, initial=c.env_steps, disable=not progress,
-               desc="fit", unit="step")
+    bar = tqdm(
+        total=cfg.max_env_steps, initial=c.env_steps, disable=not progress, desc="fit", unit="step"
+    )
     control.report(state="running", env_steps=c.env_steps, updates=c.updates)
 
     def save(name: str) -> None:
         if out is not None:
-            save_checkpoint(out / name, jax.device_get(state.params),
-                            jax.device_get(state.opt_state), meta, c.as_dict())
+            save_checkpoint(
+                out / name,
+                jax.device_get(state.params),
+                jax.device_get(state.opt_state),
+                meta,
+                c.as_dict(),
+            )
 
     try:
         while c.env_steps < cfg.max_env_steps:
@@ -186,23 +215,38 @@ def fit(
             if c.env_steps >= next_log:
                 next_log += cfg.log_every
                 recent = train_returns[-20:]
-                rec = {"env_steps": c.env_steps, "updates": c.updates,
-                       "time_s": time.perf_counter() - t0, "temperature": temperature,
-                       "train_return": float(np.mean(recent)) if recent else None,
-                       **_scalars(metrics)}
+                rec = {
+                    "env_steps": c.env_steps,
+                    "updates": c.updates,
+                    "time_s": time.perf_counter() - t0,
+                    "temperature": temperature,
+                    "train_return": float(np.mean(recent)) if recent else None,
+                    **_scalars(metrics),
+                }
                 log.write(rec)
                 bar.set_postfix(ret=rec["train_return"], best=c.best_score)
             if c.env_steps >= next_eval:
                 next_eval += cfg.eval_every
-                returns = evaluate(model, state.params, eval_env_fn or env_fn,
-                                   cfg.eval_episodes, seed=10**6 + 1000 * cfg.seed + c.evals,
-                                   obs_fn=obs_fn, mask_fn=mask_fn,
-                                   max_episode_steps=max_episode_steps)
+                returns = evaluate(
+                    model,
+                    state.params,
+                    eval_env_fn or env_fn,
+                    cfg.eval_episodes,
+                    seed=10**6 + 1000 * cfg.seed + c.evals,
+                    obs_fn=obs_fn,
+                    mask_fn=mask_fn,
+                    max_episode_steps=max_episode_steps,
+                )
                 c.evals += 1
                 score = float(np.mean(returns))
-                rec = {"env_steps": c.env_steps, "updates": c.updates,
-                       "time_s": time.perf_counter() - t0, "eval_mean": score,
-                       "eval_std": float(np.std(returns)), "eval_min": float(np.min(returns))}
+                rec = {
+                    "env_steps": c.env_steps,
+                    "updates": c.updates,
+                    "time_s": time.perf_counter() - t0,
+                    "eval_mean": score,
+                    "eval_std": float(np.std(returns)),
+                    "eval_min": float(np.min(returns)),
+                }
                 history.append(rec)
                 log.write(rec)
                 if score > c.best_score:
@@ -220,5 +264,6 @@ def fit(
         envs.close()
         final = "stopped" if control.stopped else "finished"
         control.report(state=final, env_steps=c.env_steps, updates=c.updates)
-    return FitResult(state, c.env_steps, c.updates, c.best_score, solved, history,
-                     time.perf_counter() - t0)
+    return FitResult(
+        state, c.env_steps, c.updates, c.best_score, solved, history, time.perf_counter() - t0
+    )

@@ -15,11 +15,16 @@ from lab.agent.types import Batch, LossFn, TrainConfig, TrainState
 def make_optimizer(cfg: TrainConfig) -> optax.GradientTransformation:
     """Global-norm clipping, then Adam(W) on a linear warm-up + cosine decay schedule."""
     schedule = optax.warmup_cosine_decay_schedule(
-        init_value=0.0, peak_value=cfg.learning_rate, warmup_steps=max(cfg.warmup_steps, 1),
+        init_value=0.0,
+        peak_value=cfg.learning_rate,
+        warmup_steps=max(cfg.warmup_steps, 1),
         decay_steps=max(cfg.decay_steps, cfg.warmup_steps + 1),
-        end_value=cfg.learning_rate * cfg.end_lr_fraction)
-    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm),
-                       optax.adamw(schedule, weight_decay=cfg.adamw_decay))
+        end_value=cfg.learning_rate * cfg.end_lr_fraction,
+    )
+    return optax.chain(
+        optax.clip_by_global_norm(cfg.max_grad_norm),
+        optax.adamw(schedule, weight_decay=cfg.adamw_decay),
+    )
 
 
 class Learner:
@@ -29,8 +34,13 @@ class Learner:
     scalar metrics and optionally "priorities" [B] (returned by `update` for the replay).
     """
 
-    def __init__(self, model: Any, cfg: TrainConfig, loss_fn: LossFn | None = None,
-                 optimizer: optax.GradientTransformation | None = None):
+    def __init__(
+        self,
+        model: Any,
+        cfg: TrainConfig,
+        loss_fn: LossFn | None = None,
+        optimizer: optax.GradientTransformation | None = None,
+    ):
         self.model = model
         self.config = cfg
         self.loss_fn = loss_fn or make_muzero_loss(model, cfg)
@@ -52,5 +62,7 @@ class Learner:
         params = optax.apply_updates(state.params, updates)
         metrics = dict(aux)
         metrics.setdefault("loss", loss)
-        metrics["grad_norm"] = jnp.sqrt(sum(jnp.sum(jnp.square(g)) for g in jax.tree_util.tree_leaves(grads)))
+        metrics["grad_norm"] = jnp.sqrt(
+            sum(jnp.sum(jnp.square(g)) for g in jax.tree_util.tree_leaves(grads))
+        )
         return TrainState(params, opt_state, state.step + 1), metrics

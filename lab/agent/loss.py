@@ -1,8 +1,8 @@
 """The MuZero loss, split into reusable parts so a custom loss adds terms without copying.
 
-    un = model.unroll(params, batch)                 # Unrolled, [B, K+1, ...]
-    terms = muzero_loss_terms(model, un, batch, cfg)  # per-sample [B] terms
-    loss = weighted_mean(terms.total, batch) + cfg.weight_decay * l2_penalty(params)
+un = model.unroll(params, batch)                 # Unrolled, [B, K+1, ...]
+terms = muzero_loss_terms(model, un, batch, cfg)  # per-sample [B] terms
+loss = weighted_mean(terms.total, batch) + cfg.weight_decay * l2_penalty(params)
 """
 
 from __future__ import annotations
@@ -44,8 +44,7 @@ def muzero_loss_terms(model: Any, un: Unrolled, batch: Batch, cfg: TrainConfig) 
     k1 = un.value_logits.shape[1]
     scale = step_scale(k1)  # [K+1]
     value_t = support.scalar_to_support(jnp.asarray(batch.values, jnp.float32), mc.value_support)
-    reward_t = support.scalar_to_support(jnp.asarray(batch.rewards, jnp.float32),
-                                         mc.reward_support)
+    reward_t = support.scalar_to_support(jnp.asarray(batch.rewards, jnp.float32), mc.reward_support)
     v = cross_entropy(jax.lax.stop_gradient(value_t), un.value_logits)  # [B, K+1]
     r = cross_entropy(jax.lax.stop_gradient(reward_t), un.reward_logits)  # [B, K]
     logits = jnp.where(batch.legal, un.policy_logits, -1e9)  # invalid actions never predicted
@@ -56,8 +55,9 @@ def muzero_loss_terms(model: Any, un: Unrolled, batch: Batch, cfg: TrainConfig) 
     total = cfg.value_weight * v + cfg.reward_weight * r + cfg.policy_weight * p
     value_pred = support.logits_to_scalar(un.value_logits, mc.value_support)  # [B, K+1]
     priorities = jnp.abs(value_pred[:, 0] - batch.values[:, 0])
-    return LossTerms(v, r, p, total, jax.lax.stop_gradient(value_pred),
-                     jax.lax.stop_gradient(priorities))
+    return LossTerms(
+        v, r, p, total, jax.lax.stop_gradient(value_pred), jax.lax.stop_gradient(priorities)
+    )
 
 
 def l2_penalty(params: Params) -> jax.Array:

@@ -12,7 +12,15 @@ import mctx
 
 from lab.agent import networks, support
 from lab.agent.search import run_search
-from lab.agent.types import AgentError, Batch, ModelConfig, Params, PlanOutput, SearchConfig, Unrolled
+from lab.agent.types import (
+    AgentError,
+    Batch,
+    ModelConfig,
+    Params,
+    PlanOutput,
+    SearchConfig,
+    Unrolled,
+)
 
 Factory = Callable[[], Callable[..., Any]]
 """A zero-argument callable returning a haiku module (or closure over modules). It is called
@@ -128,29 +136,38 @@ class MuZeroModel:
         value = support.logits_to_scalar(value_logits, self.config.value_support)
         return Inference(h, policy_logits, value, value_logits, jnp.zeros_like(value), None)
 
-    def recurrent_inference(self, params: Params, hidden: jax.Array, action: jax.Array) -> Inference:
+    def recurrent_inference(
+        self, params: Params, hidden: jax.Array, action: jax.Array
+    ) -> Inference:
         nxt, reward_logits = self.dynamics(params, hidden, action)
         # Predict from the NEW hidden state (muax issue #10 read the parent's).
         policy_logits, value_logits = self.predict(params, nxt)
         cfg = self.config
-        return Inference(nxt, policy_logits,
-                         support.logits_to_scalar(value_logits, cfg.value_support), value_logits,
-                         support.logits_to_scalar(reward_logits, cfg.reward_support), reward_logits)
+        return Inference(
+            nxt,
+            policy_logits,
+            support.logits_to_scalar(value_logits, cfg.value_support),
+            value_logits,
+            support.logits_to_scalar(reward_logits, cfg.reward_support),
+            reward_logits,
+        )
 
     def _value(self, params: Params, obs: Any) -> jax.Array:
         return self.initial_inference(params, obs).value  # [B]
 
     def root_fn(self, params: Params, obs: Any) -> mctx.RootFnOutput:
         out = self.initial_inference(params, obs)
-        return mctx.RootFnOutput(prior_logits=out.policy_logits, value=out.value,
-                                 embedding=out.hidden)
+        return mctx.RootFnOutput(
+            prior_logits=out.policy_logits, value=out.value, embedding=out.hidden
+        )
 
     def recurrent_fn(self, params: Params, rng: jax.Array, action: jax.Array, embedding: Any):
         del rng
         out = self.recurrent_inference(params, embedding, action)
         discount = jnp.full_like(out.value, self.config.discount)
-        return mctx.RecurrentFnOutput(reward=out.reward, discount=discount,
-                                      prior_logits=out.policy_logits, value=out.value), out.hidden
+        return mctx.RecurrentFnOutput(
+            reward=out.reward, discount=discount, prior_logits=out.policy_logits, value=out.value
+        ), out.hidden
 
     # --- planning ----------------------------------------------------------------------------
 
@@ -181,13 +198,36 @@ class MuZeroModel:
             dirichlet_fraction = search.dirichlet_fraction
         if invalid_actions is not None:
             invalid_actions = jnp.asarray(invalid_actions, bool)
-        return fn(params, rng, obs, invalid_actions, jnp.float32(temperature),
-                  jnp.float32(dirichlet_fraction))
+        return fn(
+            params,
+            rng,
+            obs,
+            invalid_actions,
+            jnp.float32(temperature),
+            jnp.float32(dirichlet_fraction),
+        )
 
-    def _plan(self, params, rng, obs, invalid_actions, temperature, dirichlet_fraction, *,
-              search: SearchConfig) -> PlanOutput:
-        return run_search(params, rng, self.root_fn(params, obs), self.recurrent_fn, search,
-                          invalid_actions, temperature, dirichlet_fraction)
+    def _plan(
+        self,
+        params,
+        rng,
+        obs,
+        invalid_actions,
+        temperature,
+        dirichlet_fraction,
+        *,
+        search: SearchConfig,
+    ) -> PlanOutput:
+        return run_search(
+            params,
+            rng,
+            self.root_fn(params, obs),
+            self.recurrent_fn,
+            search,
+            invalid_actions,
+            temperature,
+            dirichlet_fraction,
+        )
 
     # --- training ----------------------------------------------------------------------------
 
@@ -212,8 +252,9 @@ class MuZeroModel:
             b, k1 = hidden.shape[:2]
             outs = self.apply_heads(params, _merge(2, hidden))
             extras = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (b, k1) + x.shape[1:]), outs)
-        return Unrolled(hidden, jnp.stack(policies, 1), jnp.stack(values, 1),
-                        jnp.stack(rewards, 1), extras)
+        return Unrolled(
+            hidden, jnp.stack(policies, 1), jnp.stack(values, 1), jnp.stack(rewards, 1), extras
+        )
 
 
 def scale_gradient(x: jax.Array, scale: float) -> jax.Array:

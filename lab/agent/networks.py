@@ -62,10 +62,12 @@ class MLPRepresentation(hk.Module):
 class MLPPrediction(hk.Module):
     def __init__(self, cfg: ModelConfig, name: str = "prediction"):
         super().__init__(name=name)
-        self.policy = hk.nets.MLP([*cfg.hidden_sizes, cfg.num_actions], activation=jax.nn.elu,
-                                  name="policy")
-        self.value = hk.nets.MLP([*cfg.hidden_sizes, 2 * cfg.value_support + 1],
-                                 activation=jax.nn.elu, name="value")
+        self.policy = hk.nets.MLP(
+            [*cfg.hidden_sizes, cfg.num_actions], activation=jax.nn.elu, name="policy"
+        )
+        self.value = hk.nets.MLP(
+            [*cfg.hidden_sizes, 2 * cfg.value_support + 1], activation=jax.nn.elu, name="value"
+        )
 
     def __call__(self, h: jax.Array) -> tuple[jax.Array, jax.Array]:
         return self.policy(h), self.value(h)
@@ -75,10 +77,12 @@ class MLPDynamics(hk.Module):
     def __init__(self, cfg: ModelConfig, name: str = "dynamics"):
         super().__init__(name=name)
         self.num_actions = cfg.num_actions
-        self.next = hk.nets.MLP([*cfg.hidden_sizes, cfg.latent_dim], activation=jax.nn.elu,
-                                name="next")
-        self.reward = hk.nets.MLP([*cfg.hidden_sizes, 2 * cfg.reward_support + 1],
-                                  activation=jax.nn.elu, name="reward")
+        self.next = hk.nets.MLP(
+            [*cfg.hidden_sizes, cfg.latent_dim], activation=jax.nn.elu, name="next"
+        )
+        self.reward = hk.nets.MLP(
+            [*cfg.hidden_sizes, 2 * cfg.reward_support + 1], activation=jax.nn.elu, name="reward"
+        )
 
     def __call__(self, h: jax.Array, action: jax.Array) -> tuple[jax.Array, jax.Array]:
         x = jnp.concatenate([h, jax.nn.one_hot(action, self.num_actions)], axis=-1)
@@ -99,8 +103,9 @@ class ResBlock(hk.Module):
     def __call__(self, x: jax.Array) -> jax.Array:
         y = x
         for i in range(2):
-            y = hk.LayerNorm(axis=(-3, -2, -1), create_scale=True, create_offset=True,
-                             name=f"ln{i}")(y)
+            y = hk.LayerNorm(
+                axis=(-3, -2, -1), create_scale=True, create_offset=True, name=f"ln{i}"
+            )(y)
             y = hk.Conv2D(self.channels, 3, name=f"conv{i}")(jax.nn.relu(y))
         return x + y
 
@@ -145,8 +150,9 @@ class ConvPrediction(hk.Module):
         for i in range(cfg.pred_blocks):
             x = ResBlock(cfg.channels, name=f"res{i}")(x)
         policy = _conv_head(x, cfg.head_channels, cfg.head_hidden, cfg.num_actions, "policy")
-        value = _conv_head(x, cfg.head_channels, cfg.head_hidden, 2 * cfg.value_support + 1,
-                           "value")
+        value = _conv_head(
+            x, cfg.head_channels, cfg.head_hidden, 2 * cfg.value_support + 1, "value"
+        )
         return policy, value
 
 
@@ -165,8 +171,9 @@ class ConvDynamics(hk.Module):
         x = h + jax.nn.relu(x)
         for i in range(cfg.dyn_blocks):
             x = ResBlock(cfg.channels, name=f"res{i}")(x)
-        reward = _conv_head(x, cfg.head_channels, cfg.head_hidden, 2 * cfg.reward_support + 1,
-                            "reward")
+        reward = _conv_head(
+            x, cfg.head_channels, cfg.head_hidden, 2 * cfg.reward_support + 1, "reward"
+        )
         return x, reward
 
 

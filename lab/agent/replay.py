@@ -39,8 +39,9 @@ def n_step_returns(rewards: np.ndarray, discount: float, n: int, horizon: int):
     return ret, boot, discount ** m.astype(np.float64)
 
 
-def n_step_targets(rewards: np.ndarray, values: np.ndarray, discount: float, n: int,
-                   horizon: int | None = None) -> np.ndarray:
+def n_step_targets(
+    rewards: np.ndarray, values: np.ndarray, discount: float, n: int, horizon: int | None = None
+) -> np.ndarray:
     """z [H] (default H = T+1) from rewards [T] and values [T+1]."""
     horizon = len(rewards) + 1 if horizon is None else horizon
     ret, boot, disc = n_step_returns(np.asarray(rewards, np.float64), discount, n, horizon)
@@ -86,8 +87,17 @@ class ReplayBuffer:
     the oldest episodes go first. Priorities are (|v - z| + eps)^alpha per window start.
     """
 
-    def __init__(self, num_actions: int, unroll_steps: int, td_steps: int, discount: float,
-                 capacity: int = 100_000, alpha: float = 1.0, beta: float = 1.0, seed: int = 0):
+    def __init__(
+        self,
+        num_actions: int,
+        unroll_steps: int,
+        td_steps: int,
+        discount: float,
+        capacity: int = 100_000,
+        alpha: float = 1.0,
+        beta: float = 1.0,
+        seed: int = 0,
+    ):
         self.num_actions = num_actions
         self.k = unroll_steps
         self.n = td_steps
@@ -113,14 +123,17 @@ class ReplayBuffer:
         if t < 1:
             raise AgentError("an episode needs at least one decision")
         if ep.values.shape != (t + 1,) or ep.policies.shape != (t, a):
-            raise AgentError(f"episode arrays mismatch: T={t}, values {ep.values.shape}, "
-                             f"policies {ep.policies.shape}, expected [T+1] and [T, {a}]")
+            raise AgentError(
+                f"episode arrays mismatch: T={t}, values {ep.values.shape}, "
+                f"policies {ep.policies.shape}, expected [T+1] and [T, {a}]"
+            )
         if ep.terminated:
             ep.values = ep.values.copy()
             ep.values[t] = 0.0
         pad_actions = self._rng.integers(0, a, size=k)
-        ret, boot, disc = n_step_returns(ep.rewards.astype(np.float64), self.discount, self.n,
-                                         t + k + 1)
+        ret, boot, disc = n_step_returns(
+            ep.rewards.astype(np.float64), self.discount, self.n, t + k + 1
+        )
         uniform = np.full((k + 1, a), 1.0 / a, np.float32)
         legal = ep.legal if ep.legal is not None else np.ones((t, a), bool)
         extras = {name: _edge_pad(np.asarray(x), t + k + 1) for name, x in ep.extras.items()}
@@ -130,10 +143,14 @@ class ReplayBuffer:
             episode=ep,
             actions=np.concatenate([ep.actions.astype(np.int32), pad_actions.astype(np.int32)]),
             rewards=np.concatenate([ep.rewards.astype(np.float32), np.zeros(k, np.float32)]),
-            ret=ret, boot=boot, disc=disc,
+            ret=ret,
+            boot=boot,
+            disc=disc,
             policies=np.concatenate([ep.policies.astype(np.float32), uniform]),
             legal=np.concatenate([legal.astype(bool), np.ones((k + 1, a), bool)]),
-            extras=extras, priorities=prio.astype(np.float64))
+            extras=extras,
+            priorities=prio.astype(np.float64),
+        )
         uid = self._next_id
         self._next_id += 1
         self._store[uid] = stored
@@ -143,8 +160,12 @@ class ReplayBuffer:
             self.num_steps -= old.episode.length
         return uid
 
-    def sample(self, batch_size: int, value_fn: Callable[[Any], Any] | None = None,
-               reanalyse_fraction: float = 0.0) -> Batch:
+    def sample(
+        self,
+        batch_size: int,
+        value_fn: Callable[[Any], Any] | None = None,
+        reanalyse_fraction: float = 0.0,
+    ) -> Batch:
         """A prioritised batch of windows.
 
         value_fn: obs pytree [R*(K+1), ...] -> values [R*(K+1)] with recent params; when given,
@@ -168,31 +189,44 @@ class ReplayBuffer:
         n_re = int(round(reanalyse_fraction * batch_size)) if value_fn is not None else 0
         if n_re:
             values[:n_re] = self._reanalyse(chosen[:n_re], starts[:n_re], value_fn)
-        obs = [jax.tree_util.tree_map(lambda x, t=int(t): x[t], s.episode.obs)
-               for s, t in zip(chosen, starts)]
+        obs = [
+            jax.tree_util.tree_map(lambda x, t=int(t): x[t], s.episode.obs)
+            for s, t in zip(chosen, starts)
+        ]
         names = sorted(chosen[0].extras)
         return Batch(
             obs=jax.tree_util.tree_map(lambda *xs: np.stack(xs), *obs),
-            actions=np.stack([s.actions[t:t + self.k] for s, t in zip(chosen, starts)]),
-            rewards=np.stack([s.rewards[t:t + self.k] for s, t in zip(chosen, starts)]),
+            actions=np.stack([s.actions[t : t + self.k] for s, t in zip(chosen, starts)]),
+            rewards=np.stack([s.rewards[t : t + self.k] for s, t in zip(chosen, starts)]),
             values=np.stack(values),
-            policies=np.stack([s.policies[t:t + k1] for s, t in zip(chosen, starts)]),
-            step_mask=np.stack([(np.arange(t, t + k1) < s.episode.length).astype(np.float32)
-                                for s, t in zip(chosen, starts)]),
-            state_mask=np.stack([(np.arange(t, t + k1) <= s.episode.length).astype(np.float32)
-                                 for s, t in zip(chosen, starts)]),
-            legal=np.stack([s.legal[t:t + k1] for s, t in zip(chosen, starts)]),
-            extras={n: np.stack([s.extras[n][t:t + k1] for s, t in zip(chosen, starts)])
-                    for n in names},
+            policies=np.stack([s.policies[t : t + k1] for s, t in zip(chosen, starts)]),
+            step_mask=np.stack(
+                [
+                    (np.arange(t, t + k1) < s.episode.length).astype(np.float32)
+                    for s, t in zip(chosen, starts)
+                ]
+            ),
+            state_mask=np.stack(
+                [
+                    (np.arange(t, t + k1) <= s.episode.length).astype(np.float32)
+                    for s, t in zip(chosen, starts)
+                ]
+            ),
+            legal=np.stack([s.legal[t : t + k1] for s, t in zip(chosen, starts)]),
+            extras={
+                n: np.stack([s.extras[n][t : t + k1] for s, t in zip(chosen, starts)])
+                for n in names
+            },
             weights=importance_weights(probs[picks], len(flat), self.beta),
             index=np.stack([np.array(uids)[ep_idx], starts], axis=1).astype(np.int64),
         )
 
     def _reanalyse(self, chosen, starts, value_fn) -> list[np.ndarray]:
         k1 = self.k + 1
-        idx = [np.minimum(s.boot[t:t + k1], s.episode.length) for s, t in zip(chosen, starts)]
-        obs = [jax.tree_util.tree_map(lambda x, i=i: x[i], s.episode.obs)
-               for s, i in zip(chosen, idx)]
+        idx = [np.minimum(s.boot[t : t + k1], s.episode.length) for s, t in zip(chosen, starts)]
+        obs = [
+            jax.tree_util.tree_map(lambda x, i=i: x[i], s.episode.obs) for s, i in zip(chosen, idx)
+        ]
         stacked = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *obs)
         fresh = np.asarray(value_fn(stacked), np.float64).reshape(len(chosen), k1)
         out = []

@@ -78,8 +78,9 @@ def node_embedding(tree: Any, node: int, batch_index: int = 0) -> Any:
     return jax.tree_util.tree_map(lambda e: e[batch_index, node][None], tree.embeddings)
 
 
-def decode_node(model: Any, params: Any, tree: Any, node: int, head_name: str,
-                batch_index: int = 0) -> Any:
+def decode_node(
+    model: Any, params: Any, tree: Any, node: int, head_name: str, batch_index: int = 0
+) -> Any:
     """Apply the extra head `head_name` of `model` to one node's hidden state (no batch axis)."""
     out = model.apply_head(params, head_name, node_embedding(tree, node, batch_index))
     return jax.tree_util.tree_map(lambda x: np.asarray(x[0]), out)

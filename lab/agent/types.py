@@ -102,7 +102,9 @@ class TrainConfig:
     buffer_capacity: int = 100_000  # steps
     priority_alpha: float = 1.0
     priority_beta: float = 1.0
-    reanalyse_fraction: float = 0.0  # share of sampled windows whose bootstrap values are recomputed
+    reanalyse_fraction: float = (
+        0.0  # share of sampled windows whose bootstrap values are recomputed
+    )
     num_envs: int = 8
     async_envs: bool = False
     replay_ratio: float = 0.25  # gradient updates per environment step
@@ -129,8 +131,9 @@ class TrainConfig:
         return float(t)
 
 
-def config_to_dict(model: ModelConfig, search: SearchConfig, train: TrainConfig | None = None
-                   ) -> dict:
+def config_to_dict(
+    model: ModelConfig, search: SearchConfig, train: TrainConfig | None = None
+) -> dict:
     """JSON-ready {"model", "search", "train"} (stored in checkpoints)."""
     out = {"model": dataclasses.asdict(model), "search": dataclasses.asdict(search)}
     if train is not None:
@@ -147,8 +150,11 @@ def config_from_dict(d: dict) -> tuple[ModelConfig, SearchConfig, TrainConfig | 
     try:
         model = ModelConfig(**{k: _tuplify(v) for k, v in d["model"].items()})
         search = SearchConfig(**d.get("search", {}))
-        train = TrainConfig(**{k: _tuplify(v) for k, v in d["train"].items()}) if d.get(
-            "train") else None
+        train = (
+            TrainConfig(**{k: _tuplify(v) for k, v in d["train"].items()})
+            if d.get("train")
+            else None
+        )
     except (KeyError, TypeError) as e:
         raise AgentError(f"bad agent config: {e}") from e
     return model, search, train

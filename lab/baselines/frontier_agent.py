@@ -47,8 +47,13 @@ class FrontierAgent:
 
     name = "frontier"
 
-    def __init__(self, goals: int = 10, min_region: int = 30, seed: int | None = 0,
-                 min_distance: int = MIN_TARGET_CELLS):
+    def __init__(
+        self,
+        goals: int = 10,
+        min_region: int = 30,
+        seed: int | None = 0,
+        min_distance: int = MIN_TARGET_CELLS,
+    ):
         self.goals = int(goals)
         self.min_distance = float(min_distance)
         self.min_region = int(min_region)
@@ -67,7 +72,7 @@ class FrontierAgent:
     def _learn(self, info: dict) -> None:
         if self._last is None:
             return
-        target, action, cov = self._last
+        target, _, cov = self._last
         failed = info.get("end_reason") in ("blocked", "unreachable", "stuck")
         if failed or info["coverage_m2"] < cov + _MIN_GAIN_M2:
             self._blacklist.append(target)
@@ -95,8 +100,10 @@ class FrontierAgent:
         if self._blacklist and n:
             bl = np.zeros((H, W), bool)
             for r, c in self._blacklist:
-                bl[max(r - _BLACKLIST_CELLS, 0):r + _BLACKLIST_CELLS + 1,
-                   max(c - _BLACKLIST_CELLS, 0):c + _BLACKLIST_CELLS + 1] = True
+                bl[
+                    max(r - _BLACKLIST_CELLS, 0) : r + _BLACKLIST_CELLS + 1,
+                    max(c - _BLACKLIST_CELLS, 0) : c + _BLACKLIST_CELLS + 1,
+                ] = True
             labels = np.where(bl, 0, labels)
         target = None
         if n:

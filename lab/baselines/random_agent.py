@@ -24,8 +24,10 @@ class RandomAgent:
     def act(self, obs: dict, info: dict) -> Decision:
         valid = np.asarray(info.get("valid_goals", np.ones(self.goals**2, bool)), bool)
         if valid.shape != (self.goals**2,):
-            raise ValueError(f"valid_goals has shape {valid.shape}, expected ({self.goals**2},) "
-                             f"for a {self.goals}x{self.goals} goal grid")
+            raise ValueError(
+                f"valid_goals has shape {valid.shape}, expected ({self.goals**2},) "
+                f"for a {self.goals}x{self.goals} goal grid"
+            )
         choices = np.flatnonzero(valid) if valid.any() else np.arange(self.goals**2)
         action = int(self.rng.choice(choices))
         weights = np.zeros(self.goals**2, np.float32)

@@ -14,15 +14,21 @@ import numpy as np
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", default=None, help="scene (default: the bundled default scene)")
-    parser.add_argument("--agent", default="frontier", choices=("random", "frontier"),
-                        help="agent driving the env (its own time is not counted)")
+    parser.add_argument(
+        "--agent",
+        default="frontier",
+        choices=("random", "frontier"),
+        help="agent driving the env (its own time is not counted)",
+    )
     parser.add_argument("--episodes", type=int, default=2, help="episodes per frame size")
     parser.add_argument("--steps", type=int, default=1000, help="low-level steps per episode")
     parser.add_argument("--sizes", type=int, nargs="+", default=[128, 256])
     parser.add_argument("--all-cores", action="store_true", help="do not pin to one core")
-    parser.add_argument("--mesh-scene", default="mesh-loft",
-                        help="an imported-mesh scene whose embree render time is also measured "
-                             "('' to skip)")
+    parser.add_argument(
+        "--mesh-scene",
+        default="mesh-loft",
+        help="an imported-mesh scene whose embree render time is also measured ('' to skip)",
+    )
 
 
 def _pin_one_core() -> int | None:
@@ -114,6 +120,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     out["load_average"] = [round(v, 2) for v in os.getloadavg()]
     out["cpu_count"] = os.cpu_count()
     out["machine"] = platform.processor() or platform.machine()
-    out["note"] = ("env.step time only (the agent's own time is excluded); steps include "
-                   "depth rendering, mapping and planning every step and RGB once per decision")
+    out["note"] = (
+        "env.step time only (the agent's own time is excluded); steps include "
+        "depth rendering, mapping and planning every step and RGB once per decision"
+    )
     return out

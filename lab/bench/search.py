@@ -19,30 +19,64 @@ from lab.agent import ModelConfig, MuZeroModel, SearchConfig
 
 MODELS = {
     # The benchmarks/cartpole.py network.
-    "cartpole_mlp": (ModelConfig(num_actions=2, latent_dim=64, hidden_sizes=(64,),
-                                 value_support=20, reward_support=5), (4,)),
+    "cartpole_mlp": (
+        ModelConfig(
+            num_actions=2, latent_dim=64, hidden_sizes=(64,), value_support=20, reward_support=5
+        ),
+        (4,),
+    ),
     # NTS-sized: hidden state 16x16x64, dynamics of 8 residual blocks, 10x10 goal cells.
-    "nts_resnet": (ModelConfig(num_actions=100, backbone="resnet", channels=64, repr_blocks=2,
-                               dyn_blocks=8, pred_blocks=1, head_channels=8, head_hidden=64,
-                               action_channels=8, value_support=20, reward_support=10),
-                   (16, 16, 4)),
+    "nts_resnet": (
+        ModelConfig(
+            num_actions=100,
+            backbone="resnet",
+            channels=64,
+            repr_blocks=2,
+            dyn_blocks=8,
+            pred_blocks=1,
+            head_channels=8,
+            head_hidden=64,
+            action_channels=8,
+            value_support=20,
+            reward_support=10,
+        ),
+        (16, 16, 4),
+    ),
     # For comparison: a quarter of the channels and half the dynamics blocks.
-    "nts_lite": (ModelConfig(num_actions=100, backbone="resnet", channels=32, repr_blocks=1,
-                             dyn_blocks=4, pred_blocks=1, head_channels=8, head_hidden=64,
-                             action_channels=8, value_support=20, reward_support=10),
-                 (16, 16, 4)),
+    "nts_lite": (
+        ModelConfig(
+            num_actions=100,
+            backbone="resnet",
+            channels=32,
+            repr_blocks=1,
+            dyn_blocks=4,
+            pred_blocks=1,
+            head_channels=8,
+            head_hidden=64,
+            action_channels=8,
+            value_support=20,
+            reward_support=10,
+        ),
+        (16, 16, 4),
+    ),
 }
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--models", nargs="+", default=["cartpole_mlp", "nts_resnet"],
-                   choices=list(MODELS))
-    p.add_argument("--policies", nargs="+", default=["muzero", "gumbel"],
-                   choices=["muzero", "gumbel"])
+    p.add_argument(
+        "--models", nargs="+", default=["cartpole_mlp", "nts_resnet"], choices=list(MODELS)
+    )
+    p.add_argument(
+        "--policies", nargs="+", default=["muzero", "gumbel"], choices=["muzero", "gumbel"]
+    )
     p.add_argument("--batches", nargs="+", type=int, default=[1, 16])
     p.add_argument("--simulations", type=int, default=30)
-    p.add_argument("--budget-s", type=float, default=4.0,
-                   help="time spent measuring each row (3 to 50 repeats)")
+    p.add_argument(
+        "--budget-s",
+        type=float,
+        default=4.0,
+        help="time spent measuring each row (3 to 50 repeats)",
+    )
 
 
 def _time(fn: Callable[[], Any], budget_s: float) -> list[float]:
@@ -86,15 +120,19 @@ def run(args: argparse.Namespace) -> dict:
             for policy in args.policies:
                 search = SearchConfig(policy=policy, num_simulations=args.simulations)
                 rng = jax.random.PRNGKey(1)
-                ms = _time(lambda: model.plan(params, rng, obs, search=search).action,
-                           args.budget_s)
-                results.append({
-                    "model": name, "policy": policy, "batch": batch,
-                    "simulations": args.simulations,
-                    "ms_p50": round(float(np.percentile(ms, 50)), 3),
-                    "ms_p90": round(float(np.percentile(ms, 90)), 3),
-                    "net_ms_p50": round(float(np.percentile(net_ms, 50)), 3),
-                    "repeats": len(ms),
-                })
-    return {"backend": jax.default_backend(), "device": str(jax.devices()[0]),
-            "results": results}
+                ms = _time(
+                    lambda: model.plan(params, rng, obs, search=search).action, args.budget_s
+                )
+                results.append(
+                    {
+                        "model": name,
+                        "policy": policy,
+                        "batch": batch,
+                        "simulations": args.simulations,
+                        "ms_p50": round(float(np.percentile(ms, 50)), 3),
+                        "ms_p90": round(float(np.percentile(ms, 90)), 3),
+                        "net_ms_p50": round(float(np.percentile(net_ms, 50)), 3),
+                        "repeats": len(ms),
+                    }
+                )
+    return {"backend": jax.default_backend(), "device": str(jax.devices()[0]), "results": results}

@@ -55,5 +55,13 @@ ENV_ID = "lab/Exploration-v0"
 if ENV_ID not in gym.registry:
     gym.register(id=ENV_ID, entry_point="lab.env.exploration:ExplorationEnv")
 
-__all__ = ["ENV_ID", "Decision", "EnvError", "ExplorationAgent", "ExplorationEnv", "MODES",
-           "SPLIT_NAMES", "make_vector_env"]
+__all__ = [
+    "ENV_ID",
+    "MODES",
+    "SPLIT_NAMES",
+    "Decision",
+    "EnvError",
+    "ExplorationAgent",
+    "ExplorationEnv",
+    "make_vector_env",
+]

@@ -6,7 +6,6 @@ the scene choice and the seeding (``super().reset(seed=...)`` and ``self.np_rand
 
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
@@ -56,15 +55,28 @@ class ExplorationEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, scenes: str | Scene | Sequence[str | Scene] = "train", goals: int = 10,
-                 frame_size: int = 128, map_size: int = 240, mode: str = "goal",
-                 noise: bool | NoiseModel = False, max_steps: int = 1000, local_steps: int = 25,
-                 render_mode: str | None = None, render_rgb_every_step: bool = False,
-                 vector_info: bool = False):
+    def __init__(
+        self,
+        scenes: str | Scene | Sequence[str | Scene] = "train",
+        goals: int = 10,
+        frame_size: int = 128,
+        map_size: int = 240,
+        mode: str = "goal",
+        noise: bool | NoiseModel = False,
+        max_steps: int = 1000,
+        local_steps: int = 25,
+        render_mode: str | None = None,
+        render_rgb_every_step: bool = False,
+        vector_info: bool = False,
+    ):
         super().__init__()
-        for name, v, lo in (("goals", goals, 1), ("frame_size", frame_size, 8),
-                            ("map_size", map_size, 8), ("max_steps", max_steps, 1),
-                            ("local_steps", local_steps, 1)):
+        for name, v, lo in (
+            ("goals", goals, 1),
+            ("frame_size", frame_size, 8),
+            ("map_size", map_size, 8),
+            ("max_steps", max_steps, 1),
+            ("local_steps", local_steps, 1),
+        ):
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
                 raise EnvError(f"{name} must be an integer >= {lo}, got {v!r}")
         if frame_size % 2:
@@ -77,7 +89,9 @@ class ExplorationEnv(gym.Env):
         self.frame_size = int(frame_size)
         self.map_size = int(map_size)
         self.mode = mode
-        self.noise_model = noise if isinstance(noise, NoiseModel) else (NoiseModel() if noise else None)
+        self.noise_model = (
+            noise if isinstance(noise, NoiseModel) else (NoiseModel() if noise else None)
+        )
         self.max_steps = int(max_steps)
         self.local_steps = int(local_steps)
         self.render_mode = render_mode
@@ -88,13 +102,17 @@ class ExplorationEnv(gym.Env):
 
         s, m = self.frame_size, self.map_size
         self.action_space = spaces.Discrete(self.goals * self.goals if mode == "goal" else 3)
-        self.observation_space = spaces.Dict({
-            "rgb": spaces.Box(0, 255, (s, s, 3), np.uint8),
-            "depth": spaces.Box(0.0, MAX_DEPTH, (s, s, 1), np.float32),
-            "pose": spaces.Box(np.array([-_POSE_LIMIT, -_POSE_LIMIT, -np.pi], np.float32),
-                               np.array([_POSE_LIMIT, _POSE_LIMIT, np.pi], np.float32)),
-            "map": spaces.Box(0, 1, (3, m, m), np.uint8),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, (s, s, 3), np.uint8),
+                "depth": spaces.Box(0.0, MAX_DEPTH, (s, s, 1), np.float32),
+                "pose": spaces.Box(
+                    np.array([-_POSE_LIMIT, -_POSE_LIMIT, -np.pi], np.float32),
+                    np.array([_POSE_LIMIT, _POSE_LIMIT, np.pi], np.float32),
+                ),
+                "map": spaces.Box(0, 1, (3, m, m), np.uint8),
+            }
+        )
         self.scene: Scene | None = None
         self.sim: Simulator | None = None
         self.frame: MapFrame | None = None
@@ -109,11 +127,16 @@ class ExplorationEnv(gym.Env):
             if scenes in SPLIT_NAMES:
                 return ("split", scenes)
             return ("fixed", scenes)
-        if isinstance(scenes, Sequence) and len(scenes) > 0 and all(
-                isinstance(s, (str, Scene)) for s in scenes):
+        if (
+            isinstance(scenes, Sequence)
+            and len(scenes) > 0
+            and all(isinstance(s, (str, Scene)) for s in scenes)
+        ):
             return ("list", list(scenes))
-        raise EnvError(f"scenes must be a split name {SPLIT_NAMES}, a scene, a scene name or a "
-                       f"non-empty list of them, got {scenes!r}")
+        raise EnvError(
+            f"scenes must be a split name {SPLIT_NAMES}, a scene, a scene name or a "
+            f"non-empty list of them, got {scenes!r}"
+        )
 
     def _load(self, ref: str | Scene) -> Scene:
         if isinstance(ref, Scene):
@@ -148,17 +171,26 @@ class ExplorationEnv(gym.Env):
         options = dict(options or {})
         unknown = set(options) - {"scene", "start_pose"}
         if unknown:
-            raise EnvError(f"unknown reset options {sorted(unknown)}; expected 'scene', 'start_pose'")
-        scene = self._load(options["scene"]) if options.get("scene") is not None else self._draw_scene()
+            raise EnvError(
+                f"unknown reset options {sorted(unknown)}; expected 'scene', 'start_pose'"
+            )
+        scene = (
+            self._load(options["scene"]) if options.get("scene") is not None else self._draw_scene()
+        )
         if options.get("start_pose") is not None:
             sp = np.asarray(options["start_pose"], np.float64)
             if sp.shape != (3,) or not np.all(np.isfinite(sp)):
                 raise EnvError(f"start_pose must be (x, y, heading), got {options['start_pose']!r}")
             start = tuple(float(v) for v in sp)
         else:
-            start = tuple(float(v) for v in scene.start_poses[int(self.np_random.integers(len(scene.start_poses)))])
+            start = tuple(
+                float(v)
+                for v in scene.start_poses[int(self.np_random.integers(len(scene.start_poses)))]
+            )
         noise_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
-        sim = Simulator(scene, self.frame_size, self.noise_model, noise_rng, self.render_rgb_every_step)
+        sim = Simulator(
+            scene, self.frame_size, self.noise_model, noise_rng, self.render_rgb_every_step
+        )
         try:
             sim.reset(start)
         except ValueError as e:
@@ -168,8 +200,9 @@ class ExplorationEnv(gym.Env):
         self._done = False
         self._last_nav: NavResult | None = None
         p = np.asarray([sim.true_pose], np.float32)
-        return self._obs(), self._info(path=p, goal_cell=-1, goal_xy=None,
-                                       planned=np.zeros((0, 2), np.float32), reason="reset")
+        return self._obs(), self._info(
+            path=p, goal_cell=-1, goal_xy=None, planned=np.zeros((0, 2), np.float32), reason="reset"
+        )
 
     def step(self, action):
         if self.mode == "motion":
@@ -187,24 +220,39 @@ class ExplorationEnv(gym.Env):
         """
         self._check_running()
         if not self._valid_int(action) or not 0 <= int(action) < self.goals * self.goals:
-            raise EnvError(f"goal action must be an integer in [0, {self.goals * self.goals}), "
-                           f"got {action!r}")
+            raise EnvError(
+                f"goal action must be an integer in [0, {self.goals * self.goals}), got {action!r}"
+            )
         a = int(action)
         sim = self.sim
+        if obstacle_map is not None:
+            obstacle_map = np.asarray(obstacle_map)
+            if obstacle_map.shape != self.scene.shape:
+                raise EnvError(
+                    f"obstacle_map has shape {obstacle_map.shape}, expected the scene "
+                    f"grid's {self.scene.shape} (see frame.to_grid)"
+                )
+            obstacle_map = obstacle_map.astype(bool)
         before = sim.coverage_m2
         target = self.frame.cell_center(a)
-        try:
-            nav = sim.navigate(target, self.frame.region(a), self.local_steps, self.max_steps,
-                               obstacle_map=obstacle_map)
-        except ValueError as e:
-            raise EnvError(str(e)) from None
+        nav = sim.navigate(
+            target,
+            self.frame.region(a),
+            self.local_steps,
+            self.max_steps,
+            obstacle_map=obstacle_map,
+        )
         self._last_nav = nav
         reward = REWARD_SCALE * (sim.coverage_m2 - before)
         truncated = sim.steps >= self.max_steps
         self._done = truncated
-        sim.last_rgb = sim.rgb()
-        info = self._info(path=nav.path, goal_cell=a, goal_xy=nav.goal_xy,
-                          planned=nav.planned_path, reason=nav.reason)
+        info = self._info(
+            path=nav.path,
+            goal_cell=a,
+            goal_xy=nav.goal_xy,
+            planned=nav.planned_path,
+            reason=nav.reason,
+        )
         if nav.frames is not None:
             info["frames"] = list(nav.frames) if self.vector_info else nav.frames
         return self._obs(), float(reward), False, bool(truncated), info
@@ -213,7 +261,9 @@ class ExplorationEnv(gym.Env):
         """One low-level motion (0 left, 1 right, 2 forward); usable in goal mode too."""
         self._check_running()
         if not self._valid_int(action) or int(action) not in (0, 1, 2):
-            raise EnvError(f"motion action must be 0 (left), 1 (right) or 2 (forward), got {action!r}")
+            raise EnvError(
+                f"motion action must be 0 (left), 1 (right) or 2 (forward), got {action!r}"
+            )
         sim = self.sim
         before = sim.coverage_m2
         p0 = sim.true_pose
@@ -221,8 +271,13 @@ class ExplorationEnv(gym.Env):
         reward = REWARD_SCALE * (sim.coverage_m2 - before)
         truncated = sim.steps >= self.max_steps
         self._done = truncated
-        info = self._info(path=np.asarray([p0, sim.true_pose], np.float32), goal_cell=-1,
-                          goal_xy=None, planned=np.zeros((0, 2), np.float32), reason="motion")
+        info = self._info(
+            path=np.asarray([p0, sim.true_pose], np.float32),
+            goal_cell=-1,
+            goal_xy=None,
+            planned=np.zeros((0, 2), np.float32),
+            reason="motion",
+        )
         return self._obs(), float(reward), False, bool(truncated), info
 
     def render(self):
@@ -267,8 +322,9 @@ class ExplorationEnv(gym.Env):
 
     def _obs(self) -> dict[str, np.ndarray]:
         sim = self.sim
-        maps = self.frame.resample([sim.mapper.obstacle, sim.mapper.explored, sim.visited],
-                                   self.map_size)
+        maps = self.frame.resample(
+            [sim.mapper.obstacle, sim.mapper.explored, sim.visited], self.map_size
+        )
         return {
             "rgb": sim.rgb(),
             "depth": sim.depth()[:, :, None].astype(np.float32),

@@ -11,11 +11,20 @@ from pathlib import Path
 def add_parser(sub: "argparse._SubParsersAction") -> None:
     p = sub.add_parser("eval", help="evaluate an agent's coverage (JSON, coverage-curve plot)")
     p.add_argument("--agent", default="frontier", choices=("random", "frontier", "nts"))
-    p.add_argument("--scenes", nargs="+", default=["val"], metavar="SCENE",
-                   help="split names (train/val/test), bundled or user scene names, or files "
-                        "that `lab scenes import` accepts (default: val)")
-    p.add_argument("--episodes", type=int, default=5,
-                   help="episodes per scene; for a split, that many of its scenes (default 5)")
+    p.add_argument(
+        "--scenes",
+        nargs="+",
+        default=["val"],
+        metavar="SCENE",
+        help="split names (train/val/test), bundled or user scene names, or files "
+        "that `lab scenes import` accepts (default: val)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=5,
+        help="episodes per scene; for a split, that many of its scenes (default 5)",
+    )
     p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
     p.add_argument("--goals", type=int, default=None, help="G of the G x G goal grid (default 10)")
     p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
@@ -42,16 +51,26 @@ def run(args: argparse.Namespace) -> int:
     def progress(done: int, total: int) -> None:
         print(f"\r{args.agent}: episode {done}/{total}", end="", file=sys.stderr, flush=True)
 
-    result = evaluate(agent, args.scenes, episodes=args.episodes, seed=args.seed,
-                      max_steps=args.max_steps, env_kwargs={"noise": bool(args.noise)},
-                      progress=progress)
+    result = evaluate(
+        agent,
+        args.scenes,
+        episodes=args.episodes,
+        seed=args.seed,
+        max_steps=args.max_steps,
+        env_kwargs={"noise": bool(args.noise)},
+        progress=progress,
+    )
     print(file=sys.stderr)
     for e in result["episodes"]:
-        print(f"{e['scene']:>20s} seed {e['seed']:4d}: {e['coverage_m2']:7.2f} m^2  "
-              f"{e['coverage_ratio']:.3f}")
-    print(f"{result['agent']}: mean coverage {result['mean_coverage_ratio']:.3f} "
-          f"(std {result['std_coverage_ratio']:.3f}), {result['mean_coverage_m2']:.2f} m^2 "
-          f"(std {result['std_coverage_m2']:.2f}) over {len(result['episodes'])} episodes")
+        print(
+            f"{e['scene']:>20s} seed {e['seed']:4d}: {e['coverage_m2']:7.2f} m^2  "
+            f"{e['coverage_ratio']:.3f}"
+        )
+    print(
+        f"{result['agent']}: mean coverage {result['mean_coverage_ratio']:.3f} "
+        f"(std {result['std_coverage_ratio']:.3f}), {result['mean_coverage_m2']:.2f} m^2 "
+        f"(std {result['std_coverage_m2']:.2f}) over {len(result['episodes'])} episodes"
+    )
     text = json.dumps(result, indent=2)
     if args.json_path:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)

@@ -12,8 +12,7 @@ from lab.env.exploration import SPLIT_NAMES, ExplorationEnv
 from lab.scenes.scene import Scene
 
 
-def expand_scenes(scenes: str | Scene | Sequence[str | Scene], episodes: int
-                  ) -> list[str | Scene]:
+def expand_scenes(scenes: str | Scene | Sequence[str | Scene], episodes: int) -> list[str | Scene]:
     """One scene reference per episode.
 
     A split name stands for its first `episodes` scenes (one episode each); any other name,
@@ -38,10 +37,10 @@ def _scene(ref: str | Scene) -> Scene:
     if isinstance(ref, Scene):
         return ref
     for split in SPLIT_NAMES:
-        if ref.startswith(split + "-") and ref[len(split) + 1:].isdigit():
+        if ref.startswith(split + "-") and ref[len(split) + 1 :].isdigit():
             from lab.scenes import split_scene
 
-            return split_scene(split, int(ref[len(split) + 1:]))
+            return split_scene(split, int(ref[len(split) + 1 :]))
     from lab.scenes import load_scene
 
     return load_scene(ref)
@@ -73,9 +72,15 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
     }
 
 
-def evaluate(agent, scenes: str | Scene | Sequence[str | Scene] = "val", episodes: int = 1,
-             seed: int = 0, max_steps: int = 1000, env_kwargs: dict | None = None,
-             progress=None) -> dict[str, Any]:
+def evaluate(
+    agent,
+    scenes: str | Scene | Sequence[str | Scene] = "val",
+    episodes: int = 1,
+    seed: int = 0,
+    max_steps: int = 1000,
+    env_kwargs: dict | None = None,
+    progress=None,
+) -> dict[str, Any]:
     """Evaluate `agent` and return the JSON of `lab eval`.
 
     Args:
@@ -107,7 +112,9 @@ def evaluate(agent, scenes: str | Scene | Sequence[str | Scene] = "val", episode
     ratios = np.array([r["coverage_ratio"] for r in records])
     m2 = np.array([r["coverage_m2"] for r in records])
     n_curve = min(len(r["curve"]) for r in records)
-    curves = np.array([r["curve"][:n_curve] for r in records], np.float64).reshape(len(records), n_curve)
+    curves = np.array([r["curve"][:n_curve] for r in records], np.float64).reshape(
+        len(records), n_curve
+    )
     areas = np.array([r["explorable_m2"] for r in records])[:, None]
     return {
         "agent": getattr(agent, "name", type(agent).__name__),

@@ -35,8 +35,13 @@ def plot_curves(results: dict[str, Any] | list[dict[str, Any]], path: str | Path
             ax.plot(steps, r, color=color, alpha=0.25, lw=0.8)
         mean, std = ratio.mean(0), ratio.std(0)
         ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.15)
-        ax.plot(steps, mean, color=color, lw=2.2,
-                label=f"{res['agent']} (mean {res['mean_coverage_ratio']:.3f}, n={len(eps)})")
+        ax.plot(
+            steps,
+            mean,
+            color=color,
+            lw=2.2,
+            label=f"{res['agent']} (mean {res['mean_coverage_ratio']:.3f}, n={len(eps)})",
+        )
     ax.set_xlabel("low-level steps")
     ax.set_ylabel("coverage ratio")
     ax.set_ylim(0, 1.02)

@@ -79,6 +79,9 @@ class LabApp:
         gui = self.server.gui
         snap = self.session.snapshot()
         gui.configure_theme(control_width="large", show_share_button=False)
+        # Docked on both sides, the 3D view is the free space between the panels.
+        gui.main_panel.dock_right()
+        gui.main_panel.set_width(400)
         # What the robot sees and believes, docked left so it stays in view beside the 3D scene.
         views = gui.add_panel()
         views.dock_left()

@@ -40,8 +40,9 @@ class Camera:
         self._depth = np.zeros((self.size, self.size), np.float32)
         self._rgb = np.zeros((self.size, self.size, 3), np.uint8)
 
-    def render(self, pose: tuple[float, float, float], rgb: bool = True
-               ) -> tuple[np.ndarray | None, np.ndarray]:
+    def render(
+        self, pose: tuple[float, float, float], rgb: bool = True
+    ) -> tuple[np.ndarray | None, np.ndarray]:
         """Render from (x, y, heading).
 
         Returns:
@@ -52,9 +53,22 @@ class Camera:
         if self._mesh is not None:
             return self._mesh.render(x, y, th, self.size, rgb)
         s = self.scene
-        raycast_heightfield(self._heights, self._colors, s.origin[0], s.origin[1], s.resolution,
-                            x, y, th, CAMERA_HEIGHT, float(s.wall_height), self.size, rgb,
-                            self._depth, self._rgb)
+        raycast_heightfield(
+            self._heights,
+            self._colors,
+            s.origin[0],
+            s.origin[1],
+            s.resolution,
+            x,
+            y,
+            th,
+            CAMERA_HEIGHT,
+            float(s.wall_height),
+            self.size,
+            rgb,
+            self._depth,
+            self._rgb,
+        )
         return (self._rgb.copy() if rgb else None), self._depth.copy()
 
     def render_depth_columns(self, pose: tuple[float, float, float], step: int) -> np.ndarray:
@@ -68,9 +82,23 @@ class Camera:
             return self.render(pose, rgb=False)[1]
         x, y, th = (float(v) for v in pose)
         s = self.scene
-        raycast_heightfield(self._heights, self._colors, s.origin[0], s.origin[1], s.resolution,
-                            x, y, th, CAMERA_HEIGHT, float(s.wall_height), self.size, False,
-                            self._depth, self._rgb, step)
+        raycast_heightfield(
+            self._heights,
+            self._colors,
+            s.origin[0],
+            s.origin[1],
+            s.resolution,
+            x,
+            y,
+            th,
+            CAMERA_HEIGHT,
+            float(s.wall_height),
+            self.size,
+            False,
+            self._depth,
+            self._rgb,
+            step,
+        )
         return self._depth
 
 
@@ -82,7 +110,9 @@ class _MeshRenderer:
 
         mesh = scene.mesh
         if isinstance(mesh, trimesh.Scene):
-            mesh = mesh.to_geometry() if hasattr(mesh, "to_geometry") else mesh.dump(concatenate=True)
+            mesh = (
+                mesh.to_geometry() if hasattr(mesh, "to_geometry") else mesh.dump(concatenate=True)
+            )
         self.mesh = mesh
         try:
             from trimesh.ray.ray_pyembree import RayMeshIntersector
@@ -120,8 +150,9 @@ class _MeshRenderer:
         origin = np.array([x, y, CAMERA_HEIGHT])
         origins = np.broadcast_to(origin, dirs.shape)
         unit = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
-        tri, ray_idx, locs = self.ray.intersects_id(origins, unit, multiple_hits=False,
-                                                    return_locations=True)
+        tri, ray_idx, locs = self.ray.intersects_id(
+            origins, unit, multiple_hits=False, return_locations=True
+        )
         depth = np.full(size * size, MAX_DEPTH, np.float32)
         z = (locs - origin) @ fwd
         depth[ray_idx] = np.minimum(z, MAX_DEPTH)

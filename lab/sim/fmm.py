@@ -23,8 +23,7 @@ _FLOAT_MAX = sys.float_info.max
 STEP_CELLS = 5  # ANS's short-term-goal radius (25 cm)
 
 
-def fmm_distance(traversible: np.ndarray, goal: tuple[int, int], narrow: float = 0.0
-                 ) -> np.ndarray:
+def fmm_distance(traversible: np.ndarray, goal: tuple[int, int], narrow: float = 0.0) -> np.ndarray:
     """Geodesic distance in cells from `goal` over traversible cells (scikit-fmm, order 2).
 
     With ``narrow > 0`` the march stops at distance `narrow` (the rest is BIG). It accepts cells
@@ -45,8 +44,9 @@ def fmm_distance(traversible: np.ndarray, goal: tuple[int, int], narrow: float =
         # array (checked equal in the tests); skips the per-call masked-array overhead.
         flag = np.where(traversible, 0, _MASK).astype(np.int64)
         flag[goal] = 0
-        d = _cFastMarcher(phi, _DX, flag, None, np.zeros(phi.shape, np.int64), 0, 0, 2,
-                          float(narrow), 0)
+        d = _cFastMarcher(
+            phi, _DX, flag, None, np.zeros(phi.shape, np.int64), 0, 0, 2, float(narrow), 0
+        )
         d[d == _FLOAT_MAX] = BIG
         d[flag == _MASK] = BIG
         return d
@@ -56,8 +56,9 @@ def fmm_distance(traversible: np.ndarray, goal: tuple[int, int], narrow: float =
     return np.ascontiguousarray(ma.filled(d, BIG), np.float64)
 
 
-def fmm_distance_reference(traversible: np.ndarray, goal: tuple[int, int],
-                           narrow: float = 0.0) -> np.ndarray:
+def fmm_distance_reference(
+    traversible: np.ndarray, goal: tuple[int, int], narrow: float = 0.0
+) -> np.ndarray:
     """`fmm_distance` through the public `skfmm.distance` API (for tests)."""
     phi = np.ones(traversible.shape, np.float64)
     phi[goal] = 0.0
@@ -99,8 +100,9 @@ def _patch_scores(dist, traversible, r, c, step, sub, trav):
     return r0, c0
 
 
-def short_term_goal(dist: np.ndarray, traversible: np.ndarray, r: float, c: float,
-                    step: int = STEP_CELLS) -> tuple[float, float, bool]:
+def short_term_goal(
+    dist: np.ndarray, traversible: np.ndarray, r: float, c: float, step: int = STEP_CELLS
+) -> tuple[float, float, bool]:
     """The cell within `step` cells that most reduces the distance per unit of local path.
 
     ANS's `FMMPlanner.get_short_term_goal`: the decrease of the goal distance over the patch,

@@ -23,8 +23,9 @@ def frontier_cells(obstacle: np.ndarray, explored: np.ndarray) -> np.ndarray:
     return free & near_unknown
 
 
-def frontier_regions(obstacle: np.ndarray, explored: np.ndarray, min_cells: int = 8
-                     ) -> tuple[np.ndarray, int]:
+def frontier_regions(
+    obstacle: np.ndarray, explored: np.ndarray, min_cells: int = 8
+) -> tuple[np.ndarray, int]:
     """Frontier cells grouped into 8-connected regions, regions under `min_cells` dropped.
 
     Returns:

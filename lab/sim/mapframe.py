@@ -63,8 +63,16 @@ class MapFrame:
         n = max(h, w)
         pad_r, pad_c = (n - h) // 2, (n - w) // 2
         res = scene.resolution
-        return MapFrame(scene.origin[0] - pad_c * res, scene.origin[1] - pad_r * res, n * res,
-                        n, pad_r, pad_c, res, int(goals))
+        return MapFrame(
+            scene.origin[0] - pad_c * res,
+            scene.origin[1] - pad_r * res,
+            n * res,
+            n,
+            pad_r,
+            pad_c,
+            res,
+            int(goals),
+        )
 
     def as_tuple(self) -> tuple[float, float, float]:
         return (self.x0, self.y0, self.side)
@@ -75,8 +83,9 @@ class MapFrame:
     def check_action(self, action) -> int:
         a = int(action)
         if a != action or not 0 <= a < self.goals * self.goals:
-            raise ValueError(f"goal action must be an integer in [0, {self.goals * self.goals}), "
-                             f"got {action!r}")
+            raise ValueError(
+                f"goal action must be an integer in [0, {self.goals * self.goals}), got {action!r}"
+            )
         return a
 
     def cell_center(self, action: int) -> tuple[float, float]:
@@ -103,7 +112,7 @@ class MapFrame:
         """``[H, W] bool`` scene-grid mask -> ``[G*G] bool``: does each goal cell hold a True."""
         sq = np.zeros((self.n, self.n), bool)
         h, w = mask.shape
-        sq[self.pad_r:self.pad_r + h, self.pad_c:self.pad_c + w] = mask
+        sq[self.pad_r : self.pad_r + h, self.pad_c : self.pad_c + w] = mask
         starts = np.array([self._bounds(g)[0] for g in range(self.goals)])
         red = np.logical_or.reduceat(np.logical_or.reduceat(sq, starts, axis=0), starts, axis=1)
         return red.ravel()
@@ -112,7 +121,9 @@ class MapFrame:
         """Scene-grid bool maps -> ``[len(maps), m, m] uint8`` over the frame (max-pooled)."""
         out = np.zeros((len(maps), m, m), np.uint8)
         for k, src in enumerate(maps):
-            _pool_max(np.ascontiguousarray(src, np.bool_), self.pad_r, self.pad_c, self.n, m, out[k])
+            _pool_max(
+                np.ascontiguousarray(src, np.bool_), self.pad_r, self.pad_c, self.n, m, out[k]
+            )
         return out
 
     def to_grid(self, maps: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

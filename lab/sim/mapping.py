@@ -28,9 +28,17 @@ _NUDGE = 1e-5
 @numba.njit(cache=True, nogil=True)
 def integrate_depth(
     depth,  # [S, S] float32 z-depth, metres
-    x, y, heading,  # sensor pose
-    ox, oy, res,
-    cam_h, band_lo, band_hi, vision_range, du,
+    x,
+    y,
+    heading,  # sensor pose
+    ox,
+    oy,
+    res,
+    cam_h,
+    band_lo,
+    band_hi,
+    vision_range,
+    du,
     obstacle,  # [H, W] bool, updated in place
     explored,  # [H, W] bool, updated in place
     explorable,  # [H, W] bool, counts newly explored explorable cells
@@ -86,8 +94,13 @@ class Mapper:
       obstacle, explored: ``[H, W] bool``.
     """
 
-    def __init__(self, shape: tuple[int, int], origin: tuple[float, float], res: float,
-                 explorable: np.ndarray):
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        origin: tuple[float, float],
+        res: float,
+        explorable: np.ndarray,
+    ):
         self.origin = (float(origin[0]), float(origin[1]))
         self.res = float(res)
         self.obstacle = np.zeros(shape, bool)
@@ -106,8 +119,22 @@ class Mapper:
         if len(self._scratch) < points:  # one slot per point: never overflows
             self._scratch = np.zeros((points, 2), np.int64)
         n_obs, n_cov = integrate_depth(
-            depth, pose[0], pose[1], pose[2], self.origin[0], self.origin[1], self.res,
-            CAMERA_HEIGHT, OBSTACLE_BAND[0], OBSTACLE_BAND[1], VISION_RANGE_M, DU_SCALE,
-            self.obstacle, self.explored, self.explorable, self._scratch)
+            depth,
+            pose[0],
+            pose[1],
+            pose[2],
+            self.origin[0],
+            self.origin[1],
+            self.res,
+            CAMERA_HEIGHT,
+            OBSTACLE_BAND[0],
+            OBSTACLE_BAND[1],
+            VISION_RANGE_M,
+            DU_SCALE,
+            self.obstacle,
+            self.explored,
+            self.explorable,
+            self._scratch,
+        )
         self.covered_cells += n_cov
         return self._scratch[:n_obs].copy()

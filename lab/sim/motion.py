@@ -83,9 +83,14 @@ def commanded_delta(action: int) -> tuple[float, float, float]:
     raise ValueError(f"motion action must be 0 (left), 1 (right) or 2 (forward), got {action!r}")
 
 
-def apply_motion(solid: np.ndarray, origin: tuple[float, float], res: float,
-                 pose: tuple[float, float, float], delta: tuple[float, float, float],
-                 radius: float) -> tuple[float, float, float]:
+def apply_motion(
+    solid: np.ndarray,
+    origin: tuple[float, float],
+    res: float,
+    pose: tuple[float, float, float],
+    delta: tuple[float, float, float],
+    radius: float,
+) -> tuple[float, float, float]:
     """Apply a robot-frame displacement (forward, left, turn) with collision.
 
     The turn happens in place first (a disk turning in place never collides), then the

@@ -38,13 +38,17 @@ class NoiseModel:
         """Robot-frame (forward, left, turn) actually executed for a commanded action."""
         commanded_delta(action)  # validates
         if action == FORWARD:
-            return (rng.normal(self.forward_mean, self.forward_std),
-                    rng.normal(0.0, self.forward_side_std),
-                    rng.normal(0.0, self.forward_turn_std))
+            return (
+                rng.normal(self.forward_mean, self.forward_std),
+                rng.normal(0.0, self.forward_side_std),
+                rng.normal(0.0, self.forward_turn_std),
+            )
         sign = 1.0 if action == TURN_LEFT else -1.0
-        return (rng.normal(0.0, self.turn_fwd_std),
-                rng.normal(0.0, self.turn_side_std),
-                sign * rng.normal(self.turn_mean, self.turn_std))
+        return (
+            rng.normal(0.0, self.turn_fwd_std),
+            rng.normal(0.0, self.turn_side_std),
+            sign * rng.normal(self.turn_mean, self.turn_std),
+        )
 
     def sensor(self, action: int, rng: np.random.Generator) -> tuple[float, float, float]:
         """Robot-frame (forward, left, turn) error the pose sensor adds to the true motion."""
@@ -55,8 +59,9 @@ class NoiseModel:
         return rng.normal(0.0, s), rng.normal(0.0, s), rng.normal(0.0, st)
 
 
-def relative_motion(p0: tuple[float, float, float], p1: tuple[float, float, float]
-                    ) -> tuple[float, float, float]:
+def relative_motion(
+    p0: tuple[float, float, float], p1: tuple[float, float, float]
+) -> tuple[float, float, float]:
     """(forward, left, turn) of pose p1 seen from pose p0."""
     dx, dy = p1[0] - p0[0], p1[1] - p0[1]
     c, s = math.cos(p0[2]), math.sin(p0[2])
@@ -64,8 +69,9 @@ def relative_motion(p0: tuple[float, float, float], p1: tuple[float, float, floa
     return c * dx + s * dy, -s * dx + c * dy, turn
 
 
-def compose(p: tuple[float, float, float], d: tuple[float, float, float]
-            ) -> tuple[float, float, float]:
+def compose(
+    p: tuple[float, float, float], d: tuple[float, float, float]
+) -> tuple[float, float, float]:
     """Pose p moved by a robot-frame (forward, left, turn) displacement (no collision)."""
     c, s = math.cos(p[2]), math.sin(p[2])
     th = (p[2] + d[2] + math.pi) % (2 * math.pi) - math.pi

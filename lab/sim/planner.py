@@ -3,8 +3,9 @@
 Traversible = NOT dilate(obstacle, robot footprint) AND NOT collision, OR visited: the cells the
 robot's centre passed through (it fitted there; this includes the robot's own cell, which ANS's
 start patch is for). The footprint is the exact configuration-space dilation for the 0.1 m disk
-(see `footprint_offsets`), not ANS's one-cell disk, so that a planned path is drivable. The goal distance is scikit-fmm's on the masked grid; each step the
-short-term goal within 5 cells is chosen as ANS does and the 15 deg local policy turns or moves.
+(see `footprint_offsets`), not ANS's one-cell disk, so that a planned path is drivable. The goal
+distance is scikit-fmm's on the masked grid; each step the short-term goal within 5 cells is
+chosen as ANS does and the 15 deg local policy turns or moves.
 
 Why caching the distance field is exact (the decision equals replanning from scratch every
 step). Fast marching accepts cells in increasing distance and computes each one from
@@ -132,8 +133,9 @@ def _min_near(dist, cells, n, radius):
     return m
 
 
-def nearest_in(mask: np.ndarray, target: tuple[float, float],
-               region: tuple[int, int, int, int] | None = None) -> tuple[int, int] | None:
+def nearest_in(
+    mask: np.ndarray, target: tuple[float, float], region: tuple[int, int, int, int] | None = None
+) -> tuple[int, int] | None:
     """The True cell of `mask` whose centre is nearest to `target` (fractional row, col).
 
     Args:
@@ -146,7 +148,7 @@ def nearest_in(mask: np.ndarray, target: tuple[float, float],
     r0 = c0 = 0
     if region is not None:
         r0, c0 = max(region[0], 0), max(region[2], 0)
-        mask = mask[r0:max(region[1], 0), c0:max(region[3], 0)]
+        mask = mask[r0 : max(region[1], 0), c0 : max(region[3], 0)]
     rows, cols = np.nonzero(mask)
     if len(rows) == 0:
         return None
@@ -252,8 +254,13 @@ class Planner:
       recomputes: number of FMM computations so far (for the benchmark).
     """
 
-    def __init__(self, shape: tuple[int, int], origin: tuple[float, float], res: float,
-                 radius: float = ROBOT_RADIUS):
+    def __init__(
+        self,
+        shape: tuple[int, int],
+        origin: tuple[float, float],
+        res: float,
+        radius: float = ROBOT_RADIUS,
+    ):
         self.shape = (int(shape[0]), int(shape[1]))
         self.origin = (float(origin[0]), float(origin[1]))
         self.res = float(res)
@@ -288,20 +295,47 @@ class Planner:
 
     def add_obstacles(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` newly seen as obstacle (dilated by the robot footprint)."""
-        self._apply(_block(np.asarray(cells, np.int64).reshape(-1, 2), self.offsets, self._count,
-                           self.collision, self.forced, self.traversible, False, self._changed),
-                    blocked=True)
+        self._apply(
+            _block(
+                np.asarray(cells, np.int64).reshape(-1, 2),
+                self.offsets,
+                self._count,
+                self.collision,
+                self.forced,
+                self.traversible,
+                False,
+                self._changed,
+            ),
+            blocked=True,
+        )
 
     def add_collisions(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` marked by a collision (not dilated, as ANS)."""
-        self._apply(_block(np.asarray(cells, np.int64).reshape(-1, 2), self.offsets, self._count,
-                           self.collision, self.forced, self.traversible, True, self._changed),
-                    blocked=True)
+        self._apply(
+            _block(
+                np.asarray(cells, np.int64).reshape(-1, 2),
+                self.offsets,
+                self._count,
+                self.collision,
+                self.forced,
+                self.traversible,
+                True,
+                self._changed,
+            ),
+            blocked=True,
+        )
 
     def add_visited(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` the robot's centre passed through become traversible."""
-        self._apply(_force(np.asarray(cells, np.int64).reshape(-1, 2), self.forced,
-                           self.traversible, self._changed), blocked=False)
+        self._apply(
+            _force(
+                np.asarray(cells, np.int64).reshape(-1, 2),
+                self.forced,
+                self.traversible,
+                self._changed,
+            ),
+            blocked=False,
+        )
 
     def _apply(self, n: int, blocked: bool) -> None:
         if n:
@@ -336,9 +370,17 @@ class Planner:
         if self._stamp_id >= 2**31 - 1:
             self._stamp[:] = 0
             self._stamp_id = 1
-        hit = _dependence_hits(self.dist, self._pending, self._stamp, self._stamp_id,
-                               ri - STEP_CELLS, ci - STEP_CELLS, 2 * STEP_CELLS + 1,
-                               float(self.dist[ri, ci]), self._stack)
+        hit = _dependence_hits(
+            self.dist,
+            self._pending,
+            self._stamp,
+            self._stamp_id,
+            ri - STEP_CELLS,
+            ci - STEP_CELLS,
+            2 * STEP_CELLS + 1,
+            float(self.dist[ri, ci]),
+            self._stack,
+        )
         return not hit
 
     # -- goals ---------------------------------------------------------------------------
@@ -353,9 +395,14 @@ class Planner:
             return np.zeros(self.shape, bool)
         return labels == lab
 
-    def nearest_reachable(self, target: tuple[float, float], r: float, c: float,
-                          region: tuple[int, int, int, int] | None = None,
-                          component: np.ndarray | None = None) -> tuple[int, int] | None:
+    def nearest_reachable(
+        self,
+        target: tuple[float, float],
+        r: float,
+        c: float,
+        region: tuple[int, int, int, int] | None = None,
+        component: np.ndarray | None = None,
+    ) -> tuple[int, int] | None:
         """The reachable cell nearest to `target` (row, col), preferring cells in `region`.
 
         Args:

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 MAX_DEPTH = 10.0  # metres; the sensor clips here, as Habitat's does
 CEILING_RGB = (232, 230, 224)
@@ -33,9 +32,14 @@ CEILING_RGB = (232, 230, 224)
 def raycast_heightfield(
     heights,  # [H, W] float32 metres
     colors,  # [H, W, 3] uint8
-    ox, oy, res,  # grid origin (m) and metres per cell
-    x, y, heading,  # camera pose in the scene frame
-    cam_h, ceil_h,  # camera and ceiling height (m)
+    ox,
+    oy,
+    res,  # grid origin (m) and metres per cell
+    x,
+    y,
+    heading,  # camera pose in the scene frame
+    cam_h,
+    ceil_h,  # camera and ceiling height (m)
     size,  # square frame side in pixels
     want_rgb,  # also write colours
     depth_out,  # [S, S] float32, written

@@ -74,8 +74,14 @@ class Simulator:
       visited: ``[H, W] bool`` cells the sensor pose passed through.
     """
 
-    def __init__(self, scene: Scene, frame_size: int = 128, noise: NoiseModel | None = None,
-                 rng: np.random.Generator | None = None, render_rgb_every_step: bool = False):
+    def __init__(
+        self,
+        scene: Scene,
+        frame_size: int = 128,
+        noise: NoiseModel | None = None,
+        rng: np.random.Generator | None = None,
+        render_rgb_every_step: bool = False,
+    ):
         self.scene = scene
         self.camera = Camera(scene, frame_size)
         self.noise = noise
@@ -94,9 +100,11 @@ class Simulator:
         if not all(math.isfinite(v) for v in (x, y, th)):
             raise ValueError(f"start pose {start_pose!r} is not finite")
         if not disk_clear(self.solid, ox, oy, self.res, x, y, ROBOT_RADIUS):
-            raise ValueError(f"start pose ({x:.3f}, {y:.3f}) puts the robot (radius "
-                             f"{ROBOT_RADIUS} m) into an obstacle or outside scene "
-                             f"{self.scene.name!r}")
+            raise ValueError(
+                f"start pose ({x:.3f}, {y:.3f}) puts the robot (radius "
+                f"{ROBOT_RADIUS} m) into an obstacle or outside scene "
+                f"{self.scene.name!r}"
+            )
         th = (th + math.pi) % (2 * math.pi) - math.pi
         shape = self.scene.shape
         self.true_pose = (x, y, th)
@@ -104,7 +112,9 @@ class Simulator:
         self.steps = 0
         self.mapper = Mapper(shape, self.scene.origin, self.res, self.explorable)
         # coverage uses the true pose (as ANS); without noise it is the robot's own map
-        self.truth = Mapper(shape, self.scene.origin, self.res, self.explorable) if self.noise else None
+        self.truth = (
+            Mapper(shape, self.scene.origin, self.res, self.explorable) if self.noise else None
+        )
         self.planner = Planner(shape, self.scene.origin, self.res)
         self._decision_planner: Planner | None = None  # planning on a given map (one decision)
         self.visited = np.zeros(shape, bool)
@@ -175,8 +185,9 @@ class Simulator:
 
     def _cells_on_segment(self, p0, p1) -> np.ndarray:
         ox, oy = self.scene.origin
-        return _segment_cells(p0[0], p0[1], p1[0], p1[1], ox, oy, self.res,
-                              self.scene.shape[0], self.scene.shape[1])
+        return _segment_cells(
+            p0[0], p0[1], p1[0], p1[1], ox, oy, self.res, self.scene.shape[0], self.scene.shape[1]
+        )
 
     def _mark_visited(self, p0, p1) -> None:
         cells = self._cells_on_segment(p0, p1)
@@ -244,31 +255,43 @@ class Simulator:
         robot's collisions and visited cells (e.g. to plan on a predicted map)."""
         m = np.asarray(obstacle_map, bool)
         if m.shape != self.scene.shape:
-            raise ValueError(f"obstacle map has shape {m.shape}, expected the scene grid's "
-                             f"{self.scene.shape}")
+            raise ValueError(
+                f"obstacle map has shape {m.shape}, expected the scene grid's {self.scene.shape}"
+            )
         p = Planner(self.scene.shape, self.scene.origin, self.res)
         p.add_obstacles(np.argwhere(m | self.mapper.obstacle))
         p.add_collisions(np.argwhere(self.planner.collision))
         p.add_visited(np.argwhere(self.visited))
         return p
 
-    def navigate(self, target_xy: tuple[float, float], region: tuple[int, int, int, int] | None,
-                 max_steps: int, episode_steps: int, obstacle_map: np.ndarray | None = None
-                 ) -> NavResult:
+    def navigate(
+        self,
+        target_xy: tuple[float, float],
+        region: tuple[int, int, int, int] | None,
+        max_steps: int,
+        episode_steps: int,
+        obstacle_map: np.ndarray | None = None,
+    ) -> NavResult:
         """Drive towards `target_xy`; see `_navigate`. With `obstacle_map` (``[H, W] bool`` on
         the scene grid) this decision plans on that map plus everything seen meanwhile."""
         if obstacle_map is None:
             return self._navigate(self.planner, target_xy, region, max_steps, episode_steps)
         self._decision_planner = self.planner_for(obstacle_map)
         try:
-            return self._navigate(self._decision_planner, target_xy, region, max_steps,
-                                  episode_steps)
+            return self._navigate(
+                self._decision_planner, target_xy, region, max_steps, episode_steps
+            )
         finally:
             self._decision_planner = None
 
-    def _navigate(self, planner: Planner, target_xy: tuple[float, float],
-                  region: tuple[int, int, int, int] | None, max_steps: int,
-                  episode_steps: int) -> NavResult:
+    def _navigate(
+        self,
+        planner: Planner,
+        target_xy: tuple[float, float],
+        region: tuple[int, int, int, int] | None,
+        max_steps: int,
+        episode_steps: int,
+    ) -> NavResult:
         """Drive towards `target_xy` with the FMM planner for up to `max_steps` steps.
 
         The goal is snapped to the reachable cell of the robot's map nearest to `target_xy`,
@@ -331,7 +354,9 @@ class Simulator:
             path.append(self.true_pose)
             if self.render_rgb_every_step:
                 frames.append(self.last_rgb)
-            consecutive = consecutive + 1 if collided else (0 if plan.action == FORWARD else consecutive)
+            consecutive = (
+                consecutive + 1 if collided else (0 if plan.action == FORWARD else consecutive)
+            )
             if consecutive >= STUCK_COLLISIONS or since_progress >= NO_PROGRESS_STEPS:
                 reason = "stuck"
                 break

@@ -1,15 +1,26 @@
 """The actor's hooks: obs_fn, targets_fn (extra per-step targets) and mask_fn (valid actions)."""
 
 import gymnasium as gym
+import haiku as hk
 import jax
 import jax.numpy as jnp
-import haiku as hk
 import numpy as np
 import pytest
 
-from lab.agent import (Actor, Learner, ModelConfig, MuZeroModel, ReplayBuffer, SearchConfig,
-                       TrainConfig, fit, l2_penalty, make_vector_env, muzero_loss_terms,
-                       weighted_mean)
+from lab.agent import (
+    Actor,
+    Learner,
+    ModelConfig,
+    MuZeroModel,
+    ReplayBuffer,
+    SearchConfig,
+    TrainConfig,
+    fit,
+    l2_penalty,
+    make_vector_env,
+    muzero_loss_terms,
+    weighted_mean,
+)
 
 
 class Corridor(gym.Env):
@@ -38,16 +49,26 @@ class Corridor(gym.Env):
 
 
 def _model():
-    return MuZeroModel(ModelConfig(num_actions=3, latent_dim=8, hidden_sizes=(8,),
-                                   value_support=3, reward_support=2, discount=0.9),
-                       SearchConfig(num_simulations=4),
-                       heads={"pos": lambda: hk.Linear(1, name="pos")})
+    return MuZeroModel(
+        ModelConfig(
+            num_actions=3,
+            latent_dim=8,
+            hidden_sizes=(8,),
+            value_support=3,
+            reward_support=2,
+            discount=0.9,
+        ),
+        SearchConfig(num_simulations=4),
+        heads={"pos": lambda: hk.Linear(1, name="pos")},
+    )
 
 
 def _hooks():
-    return dict(obs_fn=lambda o: {"x": o["x"] / 5.0},
-                targets_fn=lambda info: {"pos": np.array([info["pos"]], np.float32)},
-                mask_fn=lambda info: info["valid"])
+    return dict(
+        obs_fn=lambda o: {"x": o["x"] / 5.0},
+        targets_fn=lambda info: {"pos": np.array([info["pos"]], np.float32)},
+        mask_fn=lambda info: info["valid"],
+    )
 
 
 @pytest.mark.slow
@@ -60,7 +81,6 @@ def test_actor_records_targets_masks_and_bootstraps():
     while len(episodes) < 6:
         rng, key = jax.random.split(rng)
         episodes += actor.step(params, key)
-    seen_seeds = set()
     for ep in episodes:
         t = ep.length
         pos = ep.extras["pos"][:, 0]
@@ -68,13 +88,12 @@ def test_actor_records_targets_masks_and_bootstraps():
         np.testing.assert_allclose(ep.obs["x"][:, 0] * 5.0, pos)  # targets aligned with obs
         assert ep.legal.shape == (t, 3) and not ep.legal[:, 2].any()
         np.testing.assert_array_equal(ep.legal[:, 0], pos[:-1] > 0)
-        assert not ep.legal[np.arange(t), ep.actions].size or ep.legal[np.arange(t), ep.actions].all()
+        assert ep.legal[np.arange(t), ep.actions].all()  # the search respected the masks
         assert ep.terminated != ep.truncated
         if ep.terminated:
             assert ep.values[-1] == 0.0
         else:
             assert t == 7
-        seen_seeds.add(tuple(pos[:1]))
     envs.close()
     buf = ReplayBuffer(3, 2, 2, 0.9)
     for ep in episodes:
@@ -86,9 +105,18 @@ def test_actor_records_targets_masks_and_bootstraps():
 @pytest.mark.slow
 def test_fit_with_hooks_and_custom_loss():
     model = _model()
-    cfg = TrainConfig(unroll_steps=2, td_steps=2, batch_size=8, num_envs=2, replay_ratio=0.5,
-                      warmup_env_steps=10, max_env_steps=80, eval_every=80, eval_episodes=2,
-                      log_every=20)
+    cfg = TrainConfig(
+        unroll_steps=2,
+        td_steps=2,
+        batch_size=8,
+        num_envs=2,
+        replay_ratio=0.5,
+        warmup_env_steps=10,
+        max_env_steps=80,
+        eval_every=80,
+        eval_episodes=2,
+        log_every=20,
+    )
 
     def loss_fn(params, b):
         un = model.unroll(params, b)
@@ -98,7 +126,14 @@ def test_fit_with_hooks_and_custom_loss():
         return loss, {"pos_loss": jnp.mean(err), "priorities": terms.priorities}
 
     records = []
-    r = fit(model, Corridor, cfg, learner=Learner(model, cfg, loss_fn), progress=False,
-            on_metrics=records.append, **_hooks())
+    r = fit(
+        model,
+        Corridor,
+        cfg,
+        learner=Learner(model, cfg, loss_fn),
+        progress=False,
+        on_metrics=records.append,
+        **_hooks(),
+    )
     assert r.env_steps == 80 and r.updates > 0 and len(r.history) == 1
     assert any("pos_loss" in rec for rec in records)

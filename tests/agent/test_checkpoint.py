@@ -6,10 +6,16 @@ import zipfile
 import jax
 import numpy as np
 import pytest
-
 from agent_helpers import fixed_batch, tiny_config
-from lab.agent import (CheckpointError, Learner, MuZeroModel, TrainConfig, load_checkpoint,
-                       save_checkpoint)
+
+from lab.agent import (
+    CheckpointError,
+    Learner,
+    MuZeroModel,
+    TrainConfig,
+    load_checkpoint,
+    save_checkpoint,
+)
 
 
 @pytest.fixture(scope="module")
@@ -28,15 +34,22 @@ def _leaves(tree):
 
 def test_round_trip(tmp_path, trained):
     learner, state = trained
-    path = save_checkpoint(tmp_path / "a.npz", state.params, state.opt_state,
-                           {"model": {"num_actions": 3}}, {"env_steps": 42})
+    path = save_checkpoint(
+        tmp_path / "a.npz",
+        state.params,
+        state.opt_state,
+        {"model": {"num_actions": 3}},
+        {"env_steps": 42},
+    )
     ck = load_checkpoint(path, state.params, state.opt_state)
     assert ck.config == {"model": {"num_actions": 3}} and ck.counters == {"env_steps": 42}
-    for a, b in zip(_leaves(ck.params) + _leaves(ck.opt_state),
-                    _leaves(state.params) + _leaves(state.opt_state)):
+    for a, b in zip(
+        _leaves(ck.params) + _leaves(ck.opt_state), _leaves(state.params) + _leaves(state.opt_state)
+    ):
         np.testing.assert_array_equal(a, b)
     assert jax.tree_util.tree_structure(ck.opt_state) == jax.tree_util.tree_structure(
-        state.opt_state)
+        state.opt_state
+    )
     assert not list(tmp_path.glob("*.tmp"))
     # Loading without templates still gives haiku params.
     assert set(load_checkpoint(path).params) == set(state.params)
@@ -68,8 +81,9 @@ def _corrupt(kind, path, state, tmp_path):
     return path
 
 
-@pytest.mark.parametrize("kind", ["missing", "truncated", "garbage", "wrong_version",
-                                  "mismatched", "no_meta"])
+@pytest.mark.parametrize(
+    "kind", ["missing", "truncated", "garbage", "wrong_version", "mismatched", "no_meta"]
+)
 def test_bad_files_raise_and_leave_state(kind, tmp_path, trained):
     _, state = trained
     before = _leaves(state.params)

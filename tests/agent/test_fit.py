@@ -5,11 +5,18 @@ import threading
 import time
 
 import gymnasium as gym
-import numpy as np
 import pytest
 
-from lab.agent import (Learner, ModelConfig, MuZeroModel, SearchConfig, TrainConfig, TrainControl, fit,
-                       load_checkpoint)
+from lab.agent import (
+    Learner,
+    ModelConfig,
+    MuZeroModel,
+    SearchConfig,
+    TrainConfig,
+    TrainControl,
+    fit,
+    load_checkpoint,
+)
 
 
 def _cartpole():
@@ -17,16 +24,28 @@ def _cartpole():
 
 
 def _small(**kw) -> TrainConfig:
-    base = dict(unroll_steps=2, td_steps=3, batch_size=8, num_envs=2, replay_ratio=0.5,
-                warmup_env_steps=20, max_env_steps=10**6, eval_every=10**9, log_every=20)
+    base = dict(
+        unroll_steps=2,
+        td_steps=3,
+        batch_size=8,
+        num_envs=2,
+        replay_ratio=0.5,
+        warmup_env_steps=20,
+        max_env_steps=10**6,
+        eval_every=10**9,
+        log_every=20,
+    )
     base.update(kw)
     return TrainConfig(**base)
 
 
 def _model() -> MuZeroModel:
-    return MuZeroModel(ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,),
-                                   value_support=5, reward_support=2),
-                       SearchConfig(num_simulations=4))
+    return MuZeroModel(
+        ModelConfig(
+            num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=5, reward_support=2
+        ),
+        SearchConfig(num_simulations=4),
+    )
 
 
 def _wait(pred, timeout=60.0):
@@ -45,9 +64,20 @@ def test_pause_resume_stop_from_another_thread(tmp_path):
     result = {}
     model = _model()
     learner = Learner(model, _small())  # shared with the resumed run: no second compile
-    thread = threading.Thread(target=lambda: result.update(r=fit(
-        model, _cartpole, _small(), learner=learner, control=control, out_dir=tmp_path,
-        progress=False, on_params=lambda p: seen_params.append(1))))
+    thread = threading.Thread(
+        target=lambda: result.update(
+            r=fit(
+                model,
+                _cartpole,
+                _small(),
+                learner=learner,
+                control=control,
+                out_dir=tmp_path,
+                progress=False,
+                on_params=lambda p: seen_params.append(1),
+            )
+        )
+    )
     thread.start()
     assert _wait(lambda: control.status()["updates"] > 2)
     control.pause()
@@ -72,21 +102,48 @@ def test_pause_resume_stop_from_another_thread(tmp_path):
     assert ck.counters["env_steps"] == r.env_steps and ck.config["train"]["num_envs"] == 2
 
     # Resume from the checkpoint: counters continue.
-    r2 = fit(model, _cartpole, _small(max_env_steps=r.env_steps + 40), learner=learner,
-             progress=False, resume=tmp_path / "last.npz")
+    r2 = fit(
+        model,
+        _cartpole,
+        _small(max_env_steps=r.env_steps + 40),
+        learner=learner,
+        progress=False,
+        resume=tmp_path / "last.npz",
+    )
     assert r2.env_steps >= r.env_steps + 40 and r2.updates > r.updates
 
 
 @pytest.mark.slow
 def test_cartpole_beats_random_quickly():
-    model = MuZeroModel(ModelConfig(num_actions=2, latent_dim=32, hidden_sizes=(32,),
-                                    value_support=10, reward_support=3, discount=0.997),
-                        SearchConfig(num_simulations=16))
-    cfg = TrainConfig(unroll_steps=5, td_steps=50, batch_size=64, num_envs=8, replay_ratio=1.0,
-                      value_weight=0.5, reanalyse_fraction=0.5, warmup_env_steps=400,
-                      max_env_steps=2400, eval_every=2400, eval_episodes=8,
-                      learning_rate=3e-3, warmup_steps=100, decay_steps=2400, seed=0,
-                      temperature_schedule=((0.0, 1.0),))
+    model = MuZeroModel(
+        ModelConfig(
+            num_actions=2,
+            latent_dim=32,
+            hidden_sizes=(32,),
+            value_support=10,
+            reward_support=3,
+            discount=0.997,
+        ),
+        SearchConfig(num_simulations=16),
+    )
+    cfg = TrainConfig(
+        unroll_steps=5,
+        td_steps=50,
+        batch_size=64,
+        num_envs=8,
+        replay_ratio=1.0,
+        value_weight=0.5,
+        reanalyse_fraction=0.5,
+        warmup_env_steps=400,
+        max_env_steps=2400,
+        eval_every=2400,
+        eval_episodes=8,
+        learning_rate=3e-3,
+        warmup_steps=100,
+        decay_steps=2400,
+        seed=0,
+        temperature_schedule=((0.0, 1.0),),
+    )
     r = fit(model, _cartpole, cfg, progress=False)
     random_mean = 22.0
     assert r.best_score > 3 * random_mean, r.history

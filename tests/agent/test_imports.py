@@ -5,8 +5,16 @@ from pathlib import Path
 
 import lab.agent
 
-FORBIDDEN = ("lab.scenes", "lab.sim", "lab.env", "lab.nts", "lab.session", "lab.server",
-             "lab.baselines", "lab.evaluation")
+FORBIDDEN = (
+    "lab.scenes",
+    "lab.sim",
+    "lab.env",
+    "lab.nts",
+    "lab.session",
+    "lab.server",
+    "lab.baselines",
+    "lab.evaluation",
+)
 
 
 def test_agent_imports_nothing_downstream():

@@ -4,10 +4,16 @@ import haiku as hk
 import jax
 import jax.numpy as jnp
 import numpy as np
-
 from agent_helpers import fixed_batch, tiny_config
-from lab.agent import (Learner, MuZeroModel, l2_penalty, muzero_loss_terms, scale_gradient,
-                       weighted_mean)
+
+from lab.agent import (
+    Learner,
+    MuZeroModel,
+    l2_penalty,
+    muzero_loss_terms,
+    scale_gradient,
+    weighted_mean,
+)
 
 
 def test_scale_gradient():
@@ -56,5 +62,6 @@ def test_custom_loss_with_extra_head_and_targets(tiny_train):
         state, m = learner.update(state, batch)
         first = first if first is not None else float(m["pose_loss"])
     assert "pose" in {k.split("/")[0].removeprefix("head_") for k in state.params} or any(
-        "pose" in k for k in state.params)
+        "pose" in k for k in state.params
+    )
     assert float(m["pose_loss"]) < 0.7 * first

@@ -6,20 +6,34 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lab.agent import (AgentError, ModelConfig, MuZeroModel, SearchConfig, decode_node,
-                       tree_view)
+from lab.agent import AgentError, ModelConfig, MuZeroModel, SearchConfig, decode_node, tree_view
 
 
-@pytest.mark.parametrize("backbone,obs,hidden_shape", [
-    ("mlp", {"a": jnp.ones((2, 3)), "b": jnp.ones((2, 2, 2))}, (2, 8)),
-    ("resnet", jnp.ones((2, 8, 8, 3), jnp.uint8), (2, 8, 8, 8)),
-    ("efficientzero", {"rgb": jnp.ones((2, 16, 16, 3))}, (2, 4, 4, 8)),
-])
+@pytest.mark.parametrize(
+    "backbone,obs,hidden_shape",
+    [
+        ("mlp", {"a": jnp.ones((2, 3)), "b": jnp.ones((2, 2, 2))}, (2, 8)),
+        ("resnet", jnp.ones((2, 8, 8, 3), jnp.uint8), (2, 8, 8, 8)),
+        ("efficientzero", {"rgb": jnp.ones((2, 16, 16, 3))}, (2, 4, 4, 8)),
+    ],
+)
 def test_backbones_shapes_and_scaling(backbone, obs, hidden_shape):
-    cfg = ModelConfig(num_actions=5, backbone=backbone, latent_dim=8, hidden_sizes=(8,),
-                      channels=8, repr_blocks=1, dyn_blocks=1, pred_blocks=1, head_channels=2,
-                      head_hidden=8, action_channels=2, image_key="rgb" if isinstance(obs, dict) and backbone != "mlp" else None,
-                      value_support=4, reward_support=2)
+    cfg = ModelConfig(
+        num_actions=5,
+        backbone=backbone,
+        latent_dim=8,
+        hidden_sizes=(8,),
+        channels=8,
+        repr_blocks=1,
+        dyn_blocks=1,
+        pred_blocks=1,
+        head_channels=2,
+        head_hidden=8,
+        action_channels=2,
+        image_key="rgb" if isinstance(obs, dict) and backbone != "mlp" else None,
+        value_support=4,
+        reward_support=2,
+    )
     model = MuZeroModel(cfg)
     params = model.init(jax.random.PRNGKey(0), obs)
     out = model.initial_inference(params, obs)
@@ -47,10 +61,17 @@ def test_bad_configs():
 
 
 def test_tree_view_consistency_and_decode_node():
-    cfg = ModelConfig(num_actions=3, latent_dim=8, hidden_sizes=(8,), value_support=4,
-                      reward_support=2, discount=0.9)
-    model = MuZeroModel(cfg, SearchConfig(num_simulations=12),
-                        heads={"pose": lambda: hk.Linear(3, name="pose")})
+    cfg = ModelConfig(
+        num_actions=3,
+        latent_dim=8,
+        hidden_sizes=(8,),
+        value_support=4,
+        reward_support=2,
+        discount=0.9,
+    )
+    model = MuZeroModel(
+        cfg, SearchConfig(num_simulations=12), heads={"pose": lambda: hk.Linear(3, name="pose")}
+    )
     obs = jnp.ones((2, 4))
     params = model.init(jax.random.PRNGKey(0), obs)
     out = model.plan(params, jax.random.PRNGKey(1), obs)
@@ -67,13 +88,16 @@ def test_tree_view_consistency_and_decode_node():
         if node:
             p = view.parent[node]
             assert 0 <= p < node and view.depth[node] == view.depth[p] + 1
-            np.testing.assert_allclose(view.q[node],
-                                       view.reward[node] + 0.9 * view.value[node], rtol=1e-5)
+            np.testing.assert_allclose(
+                view.q[node], view.reward[node] + 0.9 * view.value[node], rtol=1e-5
+            )
     np.testing.assert_allclose(view.visits[1:].sum() >= 12, True)
     np.testing.assert_allclose(
-        np.bincount(view.action[view.parent == 0], weights=view.visits[view.parent == 0],
-                    minlength=3),
-        np.asarray(out.tree.children_visits[1, 0]))
+        np.bincount(
+            view.action[view.parent == 0], weights=view.visits[view.parent == 0], minlength=3
+        ),
+        np.asarray(out.tree.children_visits[1, 0]),
+    )
     node = int(view.children(0)[0])
     pose = decode_node(model, params, out.tree, node, "pose", batch_index=1)
     expect = model.apply_head(params, "pose", out.tree.embeddings[1, node][None])[0]

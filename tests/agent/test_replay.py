@@ -1,9 +1,8 @@
 import numpy as np
 import pytest
+from agent_helpers import random_episode
 
 from lab.agent import AgentError, Episode, ReplayBuffer, importance_weights, n_step_targets
-
-from agent_helpers import random_episode
 
 
 def test_n_step_targets_by_hand_termination():
@@ -23,12 +22,16 @@ def test_n_step_targets_by_hand_truncation_bootstraps():
 
 
 def _episode(terminated: bool) -> Episode:
-    return Episode(obs=np.arange(4, dtype=np.float32)[:, None], actions=np.array([0, 1, 0]),
-                   rewards=np.array([1.0, 2.0, 3.0], np.float32),
-                   policies=np.full((3, 2), 0.5, np.float32),
-                   values=np.array([10.0, 20.0, 30.0, 40.0], np.float32),
-                   extras={"t": np.arange(4, dtype=np.float32)[:, None] * np.ones((4, 2))},
-                   terminated=terminated, truncated=not terminated)
+    return Episode(
+        obs=np.arange(4, dtype=np.float32)[:, None],
+        actions=np.array([0, 1, 0]),
+        rewards=np.array([1.0, 2.0, 3.0], np.float32),
+        policies=np.full((3, 2), 0.5, np.float32),
+        values=np.array([10.0, 20.0, 30.0, 40.0], np.float32),
+        extras={"t": np.arange(4, dtype=np.float32)[:, None] * np.ones((4, 2))},
+        terminated=terminated,
+        truncated=not terminated,
+    )
 
 
 @pytest.mark.parametrize("terminated", [True, False])
@@ -67,9 +70,14 @@ def test_priorities_and_importance_weights():
     w = importance_weights(probs, total=4, beta=1.0)
     np.testing.assert_allclose(w, [0.5, 1.0, 1.0])  # (N P)^-1 / max
     buf = ReplayBuffer(2, unroll_steps=1, td_steps=1, discount=1.0, alpha=1.0, seed=0)
-    ep = Episode(obs=np.zeros((3, 1), np.float32), actions=np.array([0, 0]),
-                 rewards=np.array([1.0, 1.0], np.float32), policies=np.full((2, 2), 0.5),
-                 values=np.array([2.0, 1.0, 0.0], np.float32), terminated=True)
+    ep = Episode(
+        obs=np.zeros((3, 1), np.float32),
+        actions=np.array([0, 0]),
+        rewards=np.array([1.0, 1.0], np.float32),
+        policies=np.full((2, 2), 0.5),
+        values=np.array([2.0, 1.0, 0.0], np.float32),
+        terminated=True,
+    )
     uid = buf.add(ep)
     # z = [1 + 1, 1 + 0]; |v - z| = [0, 0]: priorities only the epsilon.
     buf.update_priorities(np.array([[uid, 0], [uid, 1]]), np.array([3.0, 1.0]))
@@ -84,8 +92,9 @@ def test_priorities_and_importance_weights():
 def test_reanalysis_recomputes_bootstrap_values():
     buf = ReplayBuffer(2, unroll_steps=1, td_steps=1, discount=0.5, seed=0)
     buf.add(_episode(terminated=True))
-    batch = buf.sample(16, value_fn=lambda obs: np.full(obs.shape[0], 100.0),
-                       reanalyse_fraction=1.0)
+    batch = buf.sample(
+        16, value_fn=lambda obs: np.full(obs.shape[0], 100.0), reanalyse_fraction=1.0
+    )
     for b, t in enumerate(batch.index[:, 1]):
         z = [1 + 50, 2 + 50, 3 + 0, 0]  # the terminal bootstrap stays 0
         np.testing.assert_allclose(batch.values[b], [z[t], z[t + 1]])

@@ -16,17 +16,25 @@ def _bandit_recurrent_fn(params, rng, action, embedding):
     del params, rng
     b = action.shape[0]
     reward = ARMS[action]
-    return mctx.RecurrentFnOutput(reward=reward, discount=jnp.zeros(b), prior_logits=jnp.zeros((b, 4)),
-                                  value=jnp.zeros(b)), embedding
+    return mctx.RecurrentFnOutput(
+        reward=reward, discount=jnp.zeros(b), prior_logits=jnp.zeros((b, 4)), value=jnp.zeros(b)
+    ), embedding
 
 
 @pytest.mark.parametrize("policy", ["muzero", "gumbel"])
 def test_bandit_best_arm(policy):
-    root = mctx.RootFnOutput(prior_logits=jnp.zeros((2, 4)), value=jnp.zeros(2),
-                             embedding=jnp.zeros((2, 1)))
-    out = run_search(None, jax.random.PRNGKey(0), root, _bandit_recurrent_fn,
-                     SearchConfig(policy=policy, num_simulations=32), temperature=0.0,
-                     dirichlet_fraction=0.0)
+    root = mctx.RootFnOutput(
+        prior_logits=jnp.zeros((2, 4)), value=jnp.zeros(2), embedding=jnp.zeros((2, 1))
+    )
+    out = run_search(
+        None,
+        jax.random.PRNGKey(0),
+        root,
+        _bandit_recurrent_fn,
+        SearchConfig(policy=policy, num_simulations=32),
+        temperature=0.0,
+        dirichlet_fraction=0.0,
+    )
     np.testing.assert_array_equal(np.asarray(out.action), [1, 1])
     assert int(np.argmax(out.weights[0])) == 1
 
@@ -43,7 +51,9 @@ class _OneHotDynamics(hk.Module):
     """dynamics: the next hidden state is one_hot(action); reward 0."""
 
     def __call__(self, h, action):
-        return jax.nn.one_hot(action, 4), jnp.log(scalar_to_support(jnp.zeros(h.shape[0]), 3) + 1e-9)
+        return jax.nn.one_hot(action, 4), jnp.log(
+            scalar_to_support(jnp.zeros(h.shape[0]), 3) + 1e-9
+        )
 
 
 class _Zeros(hk.Module):
@@ -53,9 +63,13 @@ class _Zeros(hk.Module):
 
 def _state_bandit(policy: str) -> MuZeroModel:
     cfg = ModelConfig(num_actions=4, value_support=5, reward_support=3, discount=1.0)
-    return MuZeroModel(cfg, SearchConfig(policy=policy, num_simulations=16),
-                       representation=_Zeros, prediction=_ValueFromState,
-                       dynamics=_OneHotDynamics)
+    return MuZeroModel(
+        cfg,
+        SearchConfig(policy=policy, num_simulations=16),
+        representation=_Zeros,
+        prediction=_ValueFromState,
+        dynamics=_OneHotDynamics,
+    )
 
 
 @pytest.mark.parametrize("policy", ["muzero", "gumbel"])
@@ -88,14 +102,18 @@ def test_recurrent_inference_uses_next_state(tiny_model):
 
 @pytest.mark.parametrize("policy", ["muzero", "gumbel"])
 def test_invalid_actions_never_chosen(policy):
-    root = mctx.RootFnOutput(prior_logits=jnp.zeros((3, 4)), value=jnp.zeros(3),
-                             embedding=jnp.zeros((3, 1)))
+    root = mctx.RootFnOutput(
+        prior_logits=jnp.zeros((3, 4)), value=jnp.zeros(3), embedding=jnp.zeros((3, 1))
+    )
     invalid = np.zeros((3, 4), bool)
     invalid[:, 1] = True  # the best arm is forbidden
     invalid[2, 3] = True
     search = SearchConfig(policy=policy, num_simulations=32)
-    fn = jax.jit(lambda rng, t, d: run_search(None, rng, root, _bandit_recurrent_fn, search,
-                                              jnp.asarray(invalid), t, d))
+    fn = jax.jit(
+        lambda rng, t, d: run_search(
+            None, rng, root, _bandit_recurrent_fn, search, jnp.asarray(invalid), t, d
+        )
+    )
     for seed in range(3):
         out = fn(jax.random.PRNGKey(seed), 1.0, 0.25)
         assert not invalid[np.arange(3), np.asarray(out.action)].any()

@@ -3,12 +3,20 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lab.agent import from_two_hot, h_inverse, h_transform, logits_to_scalar, scalar_to_support, two_hot
+from lab.agent import (
+    from_two_hot,
+    h_inverse,
+    h_transform,
+    logits_to_scalar,
+    scalar_to_support,
+    two_hot,
+)
 
 
 def test_h_transform_known_values():
-    np.testing.assert_allclose(h_transform(jnp.array([0.0, 3.0, -8.0])),
-                               [0.0, 1.0 + 0.003, -2.0 - 0.008], rtol=1e-6)
+    np.testing.assert_allclose(
+        h_transform(jnp.array([0.0, 3.0, -8.0])), [0.0, 1.0 + 0.003, -2.0 - 0.008], rtol=1e-6
+    )
 
 
 @settings(max_examples=50, deadline=None)

@@ -16,10 +16,26 @@ from lab.scenes import SMALL_SCENE, load_scene
 
 SMALL = dict(frame_size=32, map_size=48, max_steps=60, local_steps=6)
 
-INFO_KEYS = {"pose", "sensor_pose", "coverage_m2", "coverage_ratio", "steps", "curve", "path",
-             "goal_cell", "goal_xy", "planned_path", "gt_obstacle", "gt_explorable",
-             "map_obstacle", "map_explored", "map_visited", "valid_goals", "scene_name",
-             "map_frame"}
+INFO_KEYS = {
+    "pose",
+    "sensor_pose",
+    "coverage_m2",
+    "coverage_ratio",
+    "steps",
+    "curve",
+    "path",
+    "goal_cell",
+    "goal_xy",
+    "planned_path",
+    "gt_obstacle",
+    "gt_explorable",
+    "map_obstacle",
+    "map_explored",
+    "map_visited",
+    "valid_goals",
+    "scene_name",
+    "map_frame",
+}
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +81,9 @@ def test_reward_is_new_coverage(scene):
     env = ExplorationEnv(scenes=scene, **SMALL)
     _, info = env.reset(seed=0)
     before = info["coverage_m2"]
-    _, reward, _, _, info = env.step(0 if info["valid_goals"][0] else int(np.argmax(info["valid_goals"])))
+    _, reward, _, _, info = env.step(
+        0 if info["valid_goals"][0] else int(np.argmax(info["valid_goals"]))
+    )
     assert reward == pytest.approx(0.02 * (info["coverage_m2"] - before))
     assert info["coverage_ratio"] == pytest.approx(info["coverage_m2"] / scene.explorable_m2)
 

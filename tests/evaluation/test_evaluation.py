@@ -12,8 +12,14 @@ from lab.scenes import SMALL_SCENE
 
 
 def test_evaluate_json_shape():
-    res = evaluate(make_agent("random", goals=4), [SMALL_SCENE], episodes=2, seed=5, max_steps=60,
-                   env_kwargs={"frame_size": 32, "map_size": 32})
+    res = evaluate(
+        make_agent("random", goals=4),
+        [SMALL_SCENE],
+        episodes=2,
+        seed=5,
+        max_steps=60,
+        env_kwargs={"frame_size": 32, "map_size": 32},
+    )
     assert res["agent"] == "random" and len(res["episodes"]) == 2
     for k, e in enumerate(res["episodes"]):
         assert {"scene", "seed", "coverage_m2", "coverage_ratio", "curve"} <= set(e)
@@ -39,8 +45,23 @@ def test_unknown_agent():
 
 def test_cli_writes_json_and_plot(tmp_path, capsys):
     out, png = tmp_path / "eval.json", tmp_path / "curves.png"
-    rc = main(["eval", "--agent", "frontier", "--scenes", SMALL_SCENE, "--episodes", "1",
-               "--max-steps", "50", "--json", str(out), "--plot", str(png)])
+    rc = main(
+        [
+            "eval",
+            "--agent",
+            "frontier",
+            "--scenes",
+            SMALL_SCENE,
+            "--episodes",
+            "1",
+            "--max-steps",
+            "50",
+            "--json",
+            str(out),
+            "--plot",
+            str(png),
+        ]
+    )
     assert rc == 0
     data = json.loads(out.read_text())
     assert data["agent"] == "frontier" and len(data["episodes"]) == 1
@@ -49,8 +70,19 @@ def test_cli_writes_json_and_plot(tmp_path, capsys):
 
 
 def test_cli_bad_scene_is_one_line(tmp_path, capsys):
-    rc = main(["eval", "--agent", "random", "--scenes", str(tmp_path / "nope.png"),
-               "--episodes", "1", "--json", str(tmp_path / "x.json")])
+    rc = main(
+        [
+            "eval",
+            "--agent",
+            "random",
+            "--scenes",
+            str(tmp_path / "nope.png"),
+            "--episodes",
+            "1",
+            "--json",
+            str(tmp_path / "x.json"),
+        ]
+    )
     assert rc == 2
     err = capsys.readouterr().err
     assert err.startswith("lab eval: error:") and "Traceback" not in err

@@ -12,7 +12,7 @@ def box_room(inner_cells: int = 80, wall: int = 2, wall_height: float = 2.5):
     """A square room: `inner_cells` free cells a side inside `wall`-thick walls, origin (0, 0)."""
     n = inner_cells + 2 * wall
     grid = np.full((n, n), OBSTACLE, np.uint8)
-    grid[wall:wall + inner_cells, wall:wall + inner_cells] = FREE
+    grid[wall : wall + inner_cells, wall : wall + inner_cells] = FREE
     return finalize_scene("box", "test:box", grid, wall_height=wall_height)
 
 
@@ -30,8 +30,7 @@ def two_rooms(door: bool = True):
     heights[44:60, 100:106] = 1.9
     heights[(grid == OBSTACLE) & (heights == 0)] = 2.5
     starts = [(1.5, 1.5, 0.0)]
-    return finalize_scene("two-rooms", "test:two-rooms", grid, heights=heights,
-                          start_poses=starts)
+    return finalize_scene("two-rooms", "test:two-rooms", grid, heights=heights, start_poses=starts)
 
 
 @pytest.fixture(scope="session")

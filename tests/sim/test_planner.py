@@ -77,7 +77,8 @@ def test_cached_decisions_equal_fresh_replanning(rooms, monkeypatch, which):
             assert replan == out.replan
             if not replan:
                 assert out.stg == pytest.approx(
-                    (self.origin[0] + sc * self.res, self.origin[1] + sr * self.res))
+                    (self.origin[0] + sc * self.res, self.origin[1] + sr * self.res)
+                )
         checked.append(out)
         return out
 
