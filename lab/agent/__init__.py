@@ -41,9 +41,15 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
   Acting:  Actor(model, vector_env, seed, obs_fn, targets_fn, mask_fn).step(params, rng,
            temperature) -> [Episode]; evaluate(model, params, env_fn, episodes, ...) -> returns;
            make_vector_env(env_fn, n)
-  Loop:    fit(model, env_fn, TrainConfig, loss_fn=None, obs_fn=None, targets_fn=None,
-               mask_fn=None, control=None, on_metrics=None, on_params=None, out_dir=None,
-               resume=None, progress=True) -> FitResult
+  Loop:    fit(model, env_fn, TrainConfig, loss_fn=None, learner=None, eval_env_fn=None,
+               obs_fn=None, targets_fn=None, mask_fn=None, control=None, on_metrics=None,
+               on_params=None, out_dir=None, resume=None, progress=True,
+               max_episode_steps=None) -> FitResult(state, env_steps, updates, best_score,
+               solved_env_steps, history, wall_time)
+           hooks take ONE env's obs / info (no batch axis): obs_fn(obs) -> pytree,
+           targets_fn(info) -> {name: array} (stored per observation, T+1 per episode),
+           mask_fn(info) -> bool [A] valid actions; out_dir gets best.npz, last.npz and
+           metrics.jsonl
            TrainControl(): pause(), resume(), stop(), paused, stopped, wait_if_paused(),
            status() -> dict
   Checkpoints: save_checkpoint(path, params, opt_state, config, counters);
