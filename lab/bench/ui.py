@@ -1,10 +1,11 @@
 """Time of Session.step() plus pushing its updates to a live lab page, idle and while training.
 
-Per decision: ``env_ms`` (the env's own up-to-25 low-level steps), ``act_ms`` (the agent's
-search), ``push_ms`` (LabApp.refresh with every image and figure forced, i.e. the full
-server-side update path of a real ViserServer), ``total_ms`` = step + push and
-``overhead_ms`` = total - env. Targets: idle overhead <= 150 ms (p50); total while training
-<= 2x idle total (p50).
+Decisions are taken ``--interval`` seconds apart (like the page's Run), so a running trainer
+works in the gaps and each timed step meets it wherever it is. Per decision: ``env_ms``
+(the env's own up-to-25 low-level steps), ``act_ms`` (the agent's search), ``push_ms``
+(LabApp.refresh with every image and figure forced, i.e. the full server-side update path
+of a real ViserServer), ``total_ms`` = step + push and ``overhead_ms`` = total - env.
+Targets: idle overhead <= 150 ms (p50); total while training <= 2x idle total (p50).
 """
 
 from __future__ import annotations
@@ -20,22 +21,40 @@ TARGET_TRAIN_RATIO = 2.0
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scene", default=None, help="scene (default: the default bundled scene)")
-    p.add_argument("--decisions", type=int, default=20, help="decisions timed per phase (default 20)")
+    p.add_argument(
+        "--decisions", type=int, default=20, help="decisions timed per phase (default 20)"
+    )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: shipped, else frontier)")
+    p.add_argument(
+        "--checkpoint", default=None, help="NTS checkpoint (default: shipped, else frontier)"
+    )
     p.add_argument("--train-config", default="small", help="config trained during the second phase")
-    p.add_argument("--warmup-s", type=float, default=300.0, help="longest wait for the trainer's first update")
+    p.add_argument(
+        "--warmup-s", type=float, default=300.0, help="longest wait for the trainer's first update"
+    )
     p.add_argument("--no-train", action="store_true", help="skip the phase with training running")
+    p.add_argument(
+        "--interval",
+        type=float,
+        default=0.25,
+        help="seconds between decisions, as the page's Run at 4/s (the trainer works in the gaps)",
+    )
 
 
 def _stats(rows: list[dict], key: str) -> dict:
     v = np.array([r[key] for r in rows], np.float64)
-    return {"p50": round(float(np.median(v)), 2), "mean": round(float(v.mean()), 2), "p90": round(float(np.percentile(v, 90)), 2)}
+    return {
+        "p50": round(float(np.median(v)), 2),
+        "mean": round(float(v.mean()), 2),
+        "p90": round(float(np.percentile(v, 90)), 2),
+        "max": round(float(v.max()), 2),
+    }
 
 
-def _phase(session, app, n: int) -> list[dict]:
+def _phase(session, app, n: int, interval: float) -> list[dict]:
     rows = []
     for _ in range(n):
+        time.sleep(interval)
         if session.summary()["done"]:
             session.reset()
         t0 = time.perf_counter()
@@ -58,7 +77,10 @@ def _phase(session, app, n: int) -> list[dict]:
 
 
 def _summary(rows: list[dict]) -> dict:
-    return {k: _stats(rows, k) for k in ("total_ms", "env_ms", "act_ms", "push_ms", "overhead_ms", "step_ms")}
+    return {
+        k: _stats(rows, k)
+        for k in ("total_ms", "env_ms", "act_ms", "push_ms", "overhead_ms", "step_ms")
+    }
 
 
 def _agent(args: argparse.Namespace):
@@ -96,13 +118,14 @@ def run(args: argparse.Namespace) -> dict:
     try:
         session.step()  # warm-up (JIT compile of the agent's search, first renders)
         app.refresh(images=True)
-        idle = _phase(session, app, args.decisions)
+        idle = _phase(session, app, args.decisions, args.interval)
         result = {
             "scene": session.scene.name,
             "agent": session.agent_name,
             "agent_weights": weights,
             "xla_single_thread": single_thread,
             "decisions": args.decisions,
+            "interval_s": args.interval,
             "idle": _summary(idle),
             "target_overhead_ms": TARGET_OVERHEAD_MS,
             "idle_overhead_ok": _stats(idle, "overhead_ms")["p50"] <= TARGET_OVERHEAD_MS,
@@ -121,8 +144,10 @@ def run(args: argparse.Namespace) -> dict:
                         break
                     time.sleep(0.5)
                 st = session.train.status()
-                warm = st["param_rounds"] > 0  # updates are running, not just the first episode's acting
-                training = _phase(session, app, args.decisions)
+                warm = (
+                    st["param_rounds"] > 0
+                )  # updates are running, not just the first episode's acting
+                training = _phase(session, app, args.decisions, args.interval)
                 st_after = session.train.status()
                 try:
                     session.train.stop()

@@ -58,14 +58,34 @@ class NTSAgent:
         self._tree = None
         self._frame = None
         self._map_size = None
-        self.slam_log: list[dict] = []  # per decision: map IoU and pose error vs the truth
+        self.slam_log: list[dict] = []  # this episode, per decision: map IoU, pose error
+        self.slam_episodes: list[dict] = []  # per finished episode: the means of slam_log
 
     # -- ExplorationAgent ----------------------------------------------------------------------
     def reset(self, obs: dict, info: dict, seed: int | None = None) -> None:
         if seed is not None:
             self._key = jax.random.PRNGKey(int(seed))
         self._tree = None
+        self._close_slam_episode()
+
+    def _close_slam_episode(self) -> None:
+        if self.slam_log:
+            keys = self.slam_log[0].keys()
+            self.slam_episodes.append({k: float(np.mean([r[k] for r in self.slam_log])) for k in keys})
         self.slam_log = []
+
+    def slam_summary(self) -> dict:
+        """Mean and std over episodes (so far, the current one included) of the per-episode
+        mean map IoU and pose error (m) of the root decoding against the truth."""
+        self._close_slam_episode()
+        if not self.slam_episodes:
+            return {}
+        out = {"episodes": len(self.slam_episodes)}
+        for k in self.slam_episodes[0]:
+            vals = [e[k] for e in self.slam_episodes]
+            out[f"mean_{k}"] = float(np.mean(vals))
+            out[f"std_{k}"] = float(np.std(vals))
+        return out
 
     def act(self, obs: dict, info: dict) -> Decision:
         cfg = self.cfg

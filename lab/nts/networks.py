@@ -196,7 +196,7 @@ class SlamHead(hk.Module):
         cfg = self.cfg
         x, feats = hidden, []
         for c in cfg.slam_channels:
-            x = jax.nn.elu(hk.Conv2DTranspose(c, K3, stride=2)(x))
+            x = jax.nn.relu(hk.Conv2DTranspose(c, K3, stride=2)(x))
             feats.append(x)
         map_logits = hk.Conv2D(2, K3, name="map_out")(x)  # [B, R, R, 2]
         # Pose estimator on the decoded map (pooled to R/2) and the R/2 deconv features:

@@ -14,6 +14,7 @@ format of the shipped checkpoints).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -40,6 +41,7 @@ from lab.nts.targets import SlamTargets
 
 MAX_UPDATES_PER_DECISION = 4  # catch-up pace once the first episode is in the replay
 LOG_EVERY_UPDATES = 20
+DECISIONS_PER_EPISODE = 45  # typical on the train split (decisions end early at the goal)
 
 
 def _temperature(progress: float) -> float:
@@ -143,7 +145,7 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     control = control or TrainControl()
     model = build_model(cfg)
-    est_updates = int(cfg.replay_ratio * cfg.episodes * 60) + 1
+    est_updates = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
     tcfg = train_config(cfg, total_updates=est_updates)
     learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
     state = learner.init_from_params(init_params(model, cfg, cfg.seed))
@@ -153,7 +155,8 @@ def train(
     if resume:
         last = out / "last.npz"
         saved_cfg, params, opt_state, saved = load_nts(last, opt_state_template=state.opt_state)
-        if saved_cfg != cfg:
+        # the budget (episodes, minutes) may grow on resume; everything else must match
+        if dataclasses.replace(saved_cfg, episodes=cfg.episodes, max_minutes=cfg.max_minutes) != cfg:
             raise CheckpointError(f"{last} was trained with another config ({saved_cfg.name}, "
                                   f"G={saved_cfg.goals}); resume with the same settings")
         state = TrainState(jax.device_put(params), jax.device_put(opt_state),

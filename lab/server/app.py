@@ -11,7 +11,8 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import viser
@@ -87,7 +88,11 @@ class LabApp:
         views.dock_left()
         views.set_width(380)
         with views.add_tab("Camera & maps"):
-            self.camera_img = gui.add_image(render.camera_panel(snap["rgb"], snap["depth"]), label="first-person RGB | depth (near = bright)", format="jpeg")
+            self.camera_img = gui.add_image(
+                render.camera_panel(snap["rgb"], snap["depth"]),
+                label="first-person RGB | depth (near = bright)",
+                format="jpeg",
+            )
             self.maps_img = gui.add_image(self._maps_panel(snap), label="maps", format="png")
         self.views_panel = views
         tabs = gui.add_tab_group()
@@ -99,14 +104,23 @@ class LabApp:
                 if snap["scene"] not in names:
                     names.append(snap["scene"])
                 self.scene_dd = gui.add_dropdown("Scene", names, initial_value=snap["scene"])
-                self.seed_num = gui.add_number("Seed", initial_value=int(snap["seed"]), min=0, step=1)
-                self.reset_btn = gui.add_button("Reset", hint="new episode in the chosen scene and seed")
-                self.step_btn = gui.add_button("Step", hint="one decision: search, then drive up to 25 steps")
+                self.seed_num = gui.add_number(
+                    "Seed", initial_value=int(snap["seed"]), min=0, step=1
+                )
+                self.reset_btn = gui.add_button(
+                    "Reset", hint="new episode in the chosen scene and seed"
+                )
+                self.step_btn = gui.add_button(
+                    "Step", hint="one decision: search, then drive up to 25 steps"
+                )
                 self.run_btn = gui.add_button("Run")
                 self.pause_btn = gui.add_button("Pause", disabled=True)
-                self.speed = gui.add_slider("Speed (decisions/s)", min=0.5, max=10.0, step=0.5, initial_value=2.0)
+                self.speed = gui.add_slider(
+                    "Speed (decisions/s)", min=0.5, max=10.0, step=0.5, initial_value=2.0
+                )
                 self.upload = gui.add_upload_button(
-                    "Upload scene", hint="floor plan (PNG/JPG), ROS map (zip of YAML + image), mesh (OBJ/GLB/PLY/STL)"
+                    "Upload scene",
+                    hint="floor plan (PNG/JPG), ROS map (zip of YAML + image), mesh (OBJ/GLB/PLY/STL)",
                 )
                 gui.add_markdown("*Click a goal cell on the floor to send the robot there.*")
             with gui.add_folder("Teleop"):
@@ -116,7 +130,9 @@ class LabApp:
             self._cov_fig = self._coverage_fig(snap)
             self.coverage_plot = gui.add_plotly(self._cov_fig, aspect=1.8)
             with gui.add_folder("Display"):
-                self.overlay_dd = gui.add_dropdown("Floor overlay", OVERLAYS, initial_value=self.layer.overlay)
+                self.overlay_dd = gui.add_dropdown(
+                    "Floor overlay", OVERLAYS, initial_value=self.layer.overlay
+                )
                 self.heat_cb = gui.add_checkbox("Goal heatmap", initial_value=True)
                 self.mesh_cb = gui.add_checkbox("Scene mesh", initial_value=True)
         with tabs.add_tab("Tree"):
@@ -124,9 +140,13 @@ class LabApp:
             self.tree_plot = gui.add_plotly(self._tree_fig, aspect=1.3)
             self.node_dd = gui.add_dropdown("Node", [NO_NODE])
             self.node_md = gui.add_markdown("Choose a node to see the map and pose it imagines.")
-            self.imagined_img = gui.add_image(np.full((8, 8, 3), 255, np.uint8), label="imagined map", format="png")
+            self.imagined_img = gui.add_image(
+                np.full((8, 8, 3), 255, np.uint8), label="imagined map", format="png"
+            )
         with tabs.add_tab("Train"):
-            self.config_dd = gui.add_dropdown("Config", list(train_configs), initial_value=train_configs[0])
+            self.config_dd = gui.add_dropdown(
+                "Config", list(train_configs), initial_value=train_configs[0]
+            )
             self.train_start = gui.add_button("Start training")
             self.train_pause = gui.add_button("Pause training", disabled=True)
             self.train_resume = gui.add_button("Resume training", disabled=True)
@@ -145,7 +165,14 @@ class LabApp:
             gui.add_markdown(HELP_MARKDOWN)
 
         g = self._guard
-        self.reset_btn.on_click(g("Reset", lambda e: self.session.reset(scene=self.scene_dd.value, seed=int(self.seed_num.value))))
+        self.reset_btn.on_click(
+            g(
+                "Reset",
+                lambda e: self.session.reset(
+                    scene=self.scene_dd.value, seed=int(self.seed_num.value)
+                ),
+            )
+        )
         self.step_btn.on_click(g("Step", lambda e: self.session.step()))
         self.run_btn.on_click(g("Run", lambda e: self.session.run(speed=self.speed.value)))
         self.pause_btn.on_click(g("Pause", lambda e: self.session.pause()))
@@ -154,11 +181,19 @@ class LabApp:
         self.tele_fwd.on_click(g("Teleop", lambda e: self.session.teleop("forward")))
         self.tele_left.on_click(g("Teleop", lambda e: self.session.teleop("left")))
         self.tele_right.on_click(g("Teleop", lambda e: self.session.teleop("right")))
-        self.overlay_dd.on_update(g("Overlay", lambda e: self.layer.set_overlay(self.overlay_dd.value)))
-        self.heat_cb.on_update(g("Heatmap", lambda e: setattr(self.layer.heatmap, "visible", self.heat_cb.value)))
-        self.mesh_cb.on_update(g("Mesh", lambda e: setattr(self.layer.mesh, "visible", self.mesh_cb.value)))
+        self.overlay_dd.on_update(
+            g("Overlay", lambda e: self.layer.set_overlay(self.overlay_dd.value))
+        )
+        self.heat_cb.on_update(
+            g("Heatmap", lambda e: setattr(self.layer.heatmap, "visible", self.heat_cb.value))
+        )
+        self.mesh_cb.on_update(
+            g("Mesh", lambda e: setattr(self.layer.mesh, "visible", self.mesh_cb.value))
+        )
         self.node_dd.on_update(g("Tree node", self._on_node))
-        self.train_start.on_click(g("Training", lambda e: self.session.train.start(self.config_dd.value)))
+        self.train_start.on_click(
+            g("Training", lambda e: self.session.train.start(self.config_dd.value))
+        )
         self.train_pause.on_click(g("Training", lambda e: self.session.train.pause()))
         self.train_resume.on_click(g("Training", lambda e: self.session.train.resume()))
         self.train_stop.on_click(g("Training", self._on_train_stop))
@@ -175,7 +210,12 @@ class LabApp:
                 self.notify(getattr(event, "client", None), f"{title} refused", str(e), error=True)
             except Exception as e:  # the page must keep working whatever a callback hits
                 log.exception("%s failed", title)
-                self.notify(getattr(event, "client", None), f"{title} failed", f"{type(e).__name__}: {e}", error=True)
+                self.notify(
+                    getattr(event, "client", None),
+                    f"{title} failed",
+                    f"{type(e).__name__}: {e}",
+                    error=True,
+                )
 
         return wrapped
 
@@ -184,7 +224,12 @@ class LabApp:
         targets = [client] if client is not None else list(self.server.get_clients().values())
         for c in targets:
             try:
-                c.add_notification(title, body, color="red" if error else "green", auto_close_seconds=None if error else 6.0)
+                c.add_notification(
+                    title,
+                    body,
+                    color="red" if error else "green",
+                    auto_close_seconds=None if error else 6.0,
+                )
             except Exception:
                 log.exception("notification failed")
 
@@ -209,11 +254,20 @@ class LabApp:
         """Import an uploaded scene, add it to the dropdown and start exploring it."""
         limit = self.session.max_upload_bytes
         if len(content) > limit:
-            raise SessionError(f"{name!r} is {len(content) / 2**20:.1f} MB, over the {limit / 2**20:.0f} MB limit")
+            raise SessionError(
+                f"{name!r} is {len(content) / 2**20:.1f} MB, over the {limit / 2**20:.0f} MB limit"
+            )
         row = self.session.import_scene(name, content)
+        if row["status"] == "waiting":  # a ROS map YAML: its image comes next
+            self.notify(client, "ROS map YAML received", row["message"])
+            return row
         self._sync_scene_options(select=row["name"])
         self.session.reset(scene=row["name"], seed=int(self.seed_num.value))
-        self.notify(client, "Scene imported", f"{row['name']}: {row['explorable_m2']:.1f} m² explorable; now exploring it")
+        self.notify(
+            client,
+            "Scene imported",
+            f"{row['name']}: {row['explorable_m2']:.1f} m² explorable; now exploring it",
+        )
         return row
 
     def _on_node(self, event: Any) -> None:
@@ -235,13 +289,17 @@ class LabApp:
                 f"**{render.node_label(tree, node, snap['goals'])}**  \n"
                 f"imagined pose: x={x:.2f} m, y={y:.2f} m, heading={np.degrees(h):.0f}°"
             )
-            self.tree_plot.figure = render.tree_figure(tree, snap["goals"], selected=node, fig=self._tree_fig)
+            self.tree_plot.figure = render.tree_figure(
+                tree, snap["goals"], selected=node, fig=self._tree_fig
+            )
 
     def _on_train_stop(self, event: Any) -> None:
         # Stopping may wait for the trainer's next pause point: do not block the click handler.
         if not self.session.train.active:
             raise SessionError("training is not running")
-        threading.Thread(target=self._stop_training, args=(getattr(event, "client", None),), daemon=True).start()
+        threading.Thread(
+            target=self._stop_training, args=(getattr(event, "client", None),), daemon=True
+        ).start()
 
     def _stop_training(self, client: Any) -> None:
         try:
@@ -255,7 +313,11 @@ class LabApp:
 
     def _on_load(self, event: Any) -> None:
         self.session.load(self.ckpt_text.value)
-        self.notify(getattr(event, "client", None), "Checkpoint loaded", f"acting with {self.ckpt_text.value}")
+        self.notify(
+            getattr(event, "client", None),
+            "Checkpoint loaded",
+            f"acting with {self.ckpt_text.value}",
+        )
 
     def _on_session(self, kind: str) -> None:
         if self._closed:
@@ -317,7 +379,11 @@ class LabApp:
         from lab.scenes import scene_mesh
 
         scene = self.session.scene
-        if self.layer._scene_key is None or self.layer._scene_key[0] != scene.name or self.layer.frame != snap["map_frame"]:
+        if (
+            self.layer._scene_key is None
+            or self.layer._scene_key[0] != scene.name
+            or self.layer.frame != snap["map_frame"]
+        ):
             self.layer.set_scene(scene.name, scene_mesh(scene), snap["map_frame"], snap["goals"])
             self.layer.heatmap.visible = self.heat_cb.value
             self.layer.mesh.visible = self.mesh_cb.value
@@ -327,7 +393,8 @@ class LabApp:
         goal = snap["goal_cell"]
         parts = [
             f"**{snap['scene']}** seed {snap['seed']} · agent **{snap['agent']}**",
-            f"decision {snap['decisions']} · step {snap['steps']}/1000" + (" · **episode over**" if snap["done"] else ""),
+            f"decision {snap['decisions']} · step {snap['steps']}/1000"
+            + (" · **episode over**" if snap["done"] else ""),
         ]
         if goal is not None:
             who = "hand-picked" if snap["hand_picked"] else "agent's choice"
@@ -378,36 +445,59 @@ class LabApp:
         self.maps_img.image = self._maps_panel(snap, (truth, sensor, pred))
         self.layer.update_images(snap, truth, sensor, pred)
         self.coverage_plot.figure = self._coverage_fig(snap)
-        self.tree_plot.figure = render.tree_figure(snap["tree"], snap["goals"], selected=self._selected, fig=self._tree_fig)
+        self.tree_plot.figure = render.tree_figure(
+            snap["tree"], snap["goals"], selected=self._selected, fig=self._tree_fig
+        )
 
     def _map_images(self, snap: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Truth, sensor and predicted maps as display images of the map frame (top = high y)."""
         frame, m = snap["map_frame"], snap["obs_map"].shape[-1]
-        rs = lambda g: render.resample_to_frame(g, snap["scene_origin"], snap["resolution"], frame, m)  # noqa: E731
-        truth = render.truth_map_rgb(rs(snap["gt_obstacle"]), rs(snap["gt_explorable"]), rs(snap["map_explored"]))
+        rs = lambda g: render.resample_to_frame(
+            g, snap["scene_origin"], snap["resolution"], frame, m
+        )
+        truth = render.truth_map_rgb(
+            rs(snap["gt_obstacle"]), rs(snap["gt_explorable"]), rs(snap["map_explored"])
+        )
         obs = snap["obs_map"]
         sensor = render.sensor_map_rgb(obs[0], obs[1], obs[2])
-        pred = None if snap["predicted_map"] is None else render.predicted_map_rgb(snap["predicted_map"])
+        pred = (
+            None
+            if snap["predicted_map"] is None
+            else render.predicted_map_rgb(snap["predicted_map"])
+        )
         truth = render.draw_pose(render.to_display(truth), snap["pose"], frame)
         sensor = render.draw_pose(render.to_display(sensor), snap["sensor_pose"], frame)
         if pred is not None:
-            pose = snap["predicted_pose"] if snap["predicted_pose"] is not None else snap["sensor_pose"]
+            pose = (
+                snap["predicted_pose"]
+                if snap["predicted_pose"] is not None
+                else snap["sensor_pose"]
+            )
             pred = render.draw_pose(render.to_display(pred), pose, frame, color=(31, 111, 235))
         return truth, sensor, pred
 
     def _maps_panel(self, snap: dict, images: tuple | None = None) -> np.ndarray:
         truth, sensor, pred = images if images is not None else self._map_images(snap)
-        top = render.side_by_side([render.caption(truth, "ground truth"), render.caption(sensor, "sensor map")])
+        top = render.side_by_side(
+            [render.caption(truth, "ground truth"), render.caption(sensor, "sensor map")]
+        )
         if pred is None:
             pred = render.placeholder(sensor.shape[:2], "no SLAM head (baseline agent)")
         blank = np.full_like(sensor, 255)
-        bottom = render.side_by_side([render.caption(pred, "predicted (SLAM head)"), render.caption(blank, "")])
+        bottom = render.side_by_side(
+            [render.caption(pred, "predicted (SLAM head)"), render.caption(blank, "")]
+        )
         return np.concatenate([top, np.full((6, top.shape[1], 3), 255, np.uint8), bottom], axis=0)
 
     def _coverage_fig(self, snap: dict) -> Any:
         curve = snap["curve"]
         steps = 25 * np.arange(1, curve.shape[0] + 1)
-        return render.curve_figure({"coverage": (steps, curve)}, _coverage_text(snap), "m²", fig=getattr(self, "_cov_fig", None))
+        return render.curve_figure(
+            {"coverage": (steps, curve)},
+            _coverage_text(snap),
+            "m²",
+            fig=getattr(self, "_cov_fig", None),
+        )
 
     # -- training panel ------------------------------------------------------------------------
     def refresh_training(self, force: bool = False) -> None:
@@ -415,7 +505,9 @@ class LabApp:
         now = time.monotonic()
         if not force and now - self._last_train < self._image_period:
             if self._train_timer is None or not self._train_timer.is_alive():
-                self._train_timer = threading.Timer(self._image_period, self.refresh_training, kwargs={"force": True})
+                self._train_timer = threading.Timer(
+                    self._image_period, self.refresh_training, kwargs={"force": True}
+                )
                 self._train_timer.daemon = True
                 self._train_timer.start()
             return
@@ -436,7 +528,9 @@ class LabApp:
             self.train_bar.animated = state == "running"
             lines = [f"Training: **{state}**" + (f" ({st['config']})" if st["config"] else "")]
             if st["updates"] or st["env_steps"]:
-                lines.append(f"{st['updates']} updates · {st['env_steps']} env steps · {st['elapsed_s']:.0f} s")
+                lines.append(
+                    f"{st['updates']} updates · {st['env_steps']} env steps · {st['elapsed_s']:.0f} s"
+                )
             shown = {k: v for k, v in st["metrics"].items() if isinstance(v, float)}
             if shown:
                 lines.append(" · ".join(f"{k} {v:.4g}" for k, v in list(shown.items())[:6]))
@@ -445,7 +539,9 @@ class LabApp:
             self.train_md.content = "  \n".join(lines)
             history = st["history"]
             if history:
-                self.loss_plot.figure = render.curve_figure(_series(history, "loss"), "loss", "loss", fig=self._loss_fig)
+                self.loss_plot.figure = render.curve_figure(
+                    _series(history, "loss"), "loss", "loss", fig=self._loss_fig
+                )
                 self.train_cov_plot.figure = render.curve_figure(
                     _series(history, "coverage"), "training coverage", "", fig=self._train_cov_fig
                 )
@@ -486,7 +582,9 @@ def _series(history: list[dict], word: str) -> dict[str, tuple[np.ndarray, np.nd
         for i, rec in enumerate(history):
             v = rec.get(k)
             if isinstance(v, (int, float)) and np.isfinite(v):
-                xs.append(rec.get("updates", i) if isinstance(rec.get("updates"), (int, float)) else i)
+                xs.append(
+                    rec.get("updates", i) if isinstance(rec.get("updates"), (int, float)) else i
+                )
                 ys.append(v)
         out[k] = (np.asarray(xs), np.asarray(ys))
     return out

@@ -11,13 +11,29 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="start the lab in the browser (viser)")
-    p.add_argument("--scene", default=None, help="scene name or file (default: the default bundled scene)")
-    p.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1, this machine only)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080; a busy port moves to the next free one)")
+    p.add_argument(
+        "--scene", default=None, help="scene name or file (default: the default bundled scene)"
+    )
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="interface to bind (default 127.0.0.1, this machine only)",
+    )
+    p.add_argument(
+        "--port",
+        type=int,
+        default=8080,
+        help="port (default 8080; a busy port moves to the next free one)",
+    )
     p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
     p.add_argument("--goals", type=int, default=10, help="goal grid size G (G x G cells)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode")
-    p.add_argument("--max-upload-mb", type=float, default=50.0, help="largest accepted upload in MB (default 50)")
+    p.add_argument(
+        "--max-upload-mb",
+        type=float,
+        default=50.0,
+        help="largest accepted upload in MB (default 50)",
+    )
     p.set_defaults(func=serve)
 
 
@@ -47,8 +63,21 @@ def serve(args: argparse.Namespace) -> int:
     )
     if session.agent_note:
         print(f"lab serve: {session.agent_note}", file=sys.stderr)
-    lab = start(session, host=args.host, port=args.port, train_configs=_train_configs())
-    print(f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, agent {session.agent_name}; Ctrl+C to stop)", flush=True)
+    from lab.paths import lab_home
+
+    ckpt_dir = lab_home() / "checkpoints"
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    lab = start(
+        session,
+        host=args.host,
+        port=args.port,
+        train_configs=_train_configs(),
+        checkpoint_path=str(ckpt_dir / "lab-agent.ckpt"),
+    )
+    print(
+        f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, agent {session.agent_name}; Ctrl+C to stop)",
+        flush=True,
+    )
     try:
         while True:
             time.sleep(3600)
@@ -62,7 +91,7 @@ def serve(args: argparse.Namespace) -> int:
 
 def _train_configs() -> tuple[str, ...]:
     try:
-        import lab.nts as nts
+        from lab import nts
     except ImportError:
         return ("small",)
     names = getattr(nts, "PRESETS", None) or getattr(nts, "CONFIGS", None)

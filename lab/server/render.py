@@ -20,7 +20,11 @@ ROBOT_RGB = (230, 60, 50)
 
 
 def resample_to_frame(
-    grid: np.ndarray, origin: tuple[float, float], resolution: float, frame: tuple[float, float, float], size: int
+    grid: np.ndarray,
+    origin: tuple[float, float],
+    resolution: float,
+    frame: tuple[float, float, float],
+    size: int,
 ) -> np.ndarray:
     """Nearest-neighbour resample of a scene grid ``[H, W]`` into the map frame ``[size, size]``.
 
@@ -41,7 +45,9 @@ def resample_to_frame(
     return out
 
 
-def sensor_map_rgb(obstacle: np.ndarray, explored: np.ndarray, visited: np.ndarray | None = None) -> np.ndarray:
+def sensor_map_rgb(
+    obstacle: np.ndarray, explored: np.ndarray, visited: np.ndarray | None = None
+) -> np.ndarray:
     """The robot's own map: unknown / free / obstacle (+ visited cells). ``[H, W] -> [H, W, 3] uint8``."""
     img = np.empty(obstacle.shape + (3,), np.uint8)
     img[:] = UNKNOWN_RGB
@@ -52,7 +58,9 @@ def sensor_map_rgb(obstacle: np.ndarray, explored: np.ndarray, visited: np.ndarr
     return img
 
 
-def truth_map_rgb(obstacle: np.ndarray, explorable: np.ndarray, explored: np.ndarray | None = None) -> np.ndarray:
+def truth_map_rgb(
+    obstacle: np.ndarray, explorable: np.ndarray, explored: np.ndarray | None = None
+) -> np.ndarray:
     """Ground truth: explorable floor, obstacles, and (if given) the explored part brighter."""
     img = np.empty(obstacle.shape + (3,), np.uint8)
     img[:] = UNKNOWN_RGB
@@ -85,7 +93,9 @@ def to_display(img: np.ndarray, min_size: int = 240) -> np.ndarray:
     return img
 
 
-def draw_pose(img: np.ndarray, pose: np.ndarray, frame: tuple[float, float, float], color=ROBOT_RGB) -> np.ndarray:
+def draw_pose(
+    img: np.ndarray, pose: np.ndarray, frame: tuple[float, float, float], color=ROBOT_RGB
+) -> np.ndarray:
     """Draw a robot marker (dot + heading tick) on a display image of the map frame."""
     x0, y0, side = frame
     n = img.shape[0]
@@ -137,11 +147,16 @@ def depth_rgb(depth: np.ndarray, max_m: float = 10.0) -> np.ndarray:
 
 def camera_panel(rgb: np.ndarray, depth: np.ndarray, size: int = 256) -> np.ndarray:
     """The first-person RGB frame and its depth side by side, each ``size`` pixels square."""
-    frames = [cv2.resize(img, (size, size), interpolation=cv2.INTER_NEAREST) for img in (rgb, depth_rgb(depth))]
+    frames = [
+        cv2.resize(img, (size, size), interpolation=cv2.INTER_NEAREST)
+        for img in (rgb, depth_rgb(depth))
+    ]
     return side_by_side(frames)
 
 
-def heatmap_rgba(weights: np.ndarray | None, goals: int, valid: np.ndarray | None = None, cell_px: int = 16) -> np.ndarray:
+def heatmap_rgba(
+    weights: np.ndarray | None, goals: int, valid: np.ndarray | None = None, cell_px: int = 16
+) -> np.ndarray:
     """Root visit distribution ``[G*G]`` -> a translucent floor texture ``[G*k, G*k, 4]`` (top = high y).
 
     Unreachable goal cells are hatched grey; cells the search never visited stay clear.
@@ -237,7 +252,14 @@ def tree_layout(tree: dict[str, np.ndarray], max_nodes: int = 120) -> dict[str, 
     place(0, 0)
     nodes = np.array([i for i in ids if i in x], np.int64)
     index = {int(i): k for k, i in enumerate(nodes)}
-    edges = np.array([[index[int(parent[i])], index[int(i)]] for i in nodes if i != 0 and int(parent[i]) in index], np.int64).reshape(-1, 2)
+    edges = np.array(
+        [
+            [index[int(parent[i])], index[int(i)]]
+            for i in nodes
+            if i != 0 and int(parent[i]) in index
+        ],
+        np.int64,
+    ).reshape(-1, 2)
     return {
         "nodes": nodes,
         "x": np.array([x[int(i)] for i in nodes]),
@@ -260,7 +282,9 @@ def node_label(tree: dict[str, np.ndarray], i: int, goals: int) -> str:
     return " ".join(p for p in parts if p)
 
 
-def tree_figure(tree: dict[str, np.ndarray] | None, goals: int, selected: int | None = None, fig: Any = None) -> Any:
+def tree_figure(
+    tree: dict[str, np.ndarray] | None, goals: int, selected: int | None = None, fig: Any = None
+) -> Any:
     """A plotly figure of the search tree: marker size ~ visits, colour = Q.
 
     With ``fig`` (a figure this function made before) its traces are updated in place, which
@@ -271,9 +295,23 @@ def tree_figure(tree: dict[str, np.ndarray] | None, goals: int, selected: int | 
     if fig is None:
         fig = go.Figure(
             data=[
-                go.Scatter(x=[], y=[], mode="lines", line=dict(color="#b0b4bc", width=1), hoverinfo="skip"),
-                go.Scatter(x=[], y=[], mode="markers", marker=dict(colorscale="RdYlGn", line=dict(width=1, color="#333")), hoverinfo="text"),
-                go.Scatter(x=[], y=[], mode="markers", marker=dict(color="rgba(0,0,0,0)", line=dict(width=3, color="#1f6feb")), hoverinfo="skip"),
+                go.Scatter(
+                    x=[], y=[], mode="lines", line=dict(color="#b0b4bc", width=1), hoverinfo="skip"
+                ),
+                go.Scatter(
+                    x=[],
+                    y=[],
+                    mode="markers",
+                    marker=dict(colorscale="RdYlGn", line=dict(width=1, color="#333")),
+                    hoverinfo="text",
+                ),
+                go.Scatter(
+                    x=[],
+                    y=[],
+                    mode="markers",
+                    marker=dict(color="rgba(0,0,0,0)", line=dict(width=3, color="#1f6feb")),
+                    hoverinfo="skip",
+                ),
             ]
         )
         fig.update_layout(
@@ -299,7 +337,9 @@ def tree_figure(tree: dict[str, np.ndarray] | None, goals: int, selected: int | 
         for a, b in edges:
             ex += [float(x[a]), float(x[b]), None]
             ey += [float(y[a]), float(y[b]), None]
-        visits = tree["visits"][nodes].astype(np.float64) if "visits" in tree else np.ones(nodes.size)
+        visits = (
+            tree["visits"][nodes].astype(np.float64) if "visits" in tree else np.ones(nodes.size)
+        )
         q = tree["q"][nodes] if "q" in tree else tree.get("value", np.zeros_like(visits))[nodes]
         size = 6 + 22 * np.sqrt(visits / max(visits.max(), 1.0))
         edges_t.x, edges_t.y = ex, ey
@@ -317,7 +357,11 @@ def tree_figure(tree: dict[str, np.ndarray] | None, goals: int, selected: int | 
 
 
 def curve_figure(
-    series: dict[str, tuple[np.ndarray, np.ndarray]], title: str, y_title: str, height: int = 220, fig: Any = None
+    series: dict[str, tuple[np.ndarray, np.ndarray]],
+    title: str,
+    y_title: str,
+    height: int = 220,
+    fig: Any = None,
 ) -> Any:
     """Line plot of named (x, y) series; with ``fig`` (made here before) updated in place."""
     import plotly.graph_objects as go

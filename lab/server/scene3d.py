@@ -34,20 +34,46 @@ class SceneLayer:
         self.goals = 0
         server.scene.set_up_direction("+z")
         sc = server.scene
-        self.robot = sc.add_icosphere("/agent/robot", radius=0.15, color=(230, 60, 50), position=(0, 0, 0.15))
+        self.robot = sc.add_icosphere(
+            "/agent/robot", radius=0.15, color=(230, 60, 50), position=(0, 0, 0.15)
+        )
+        # A marker above the wall tops, so the robot can be found from any viewpoint.
+        self.pin = sc.add_icosphere(
+            "/agent/pin", radius=0.22, color=(230, 60, 50), position=(0, 0, 3.0)
+        )
         self.frustum = sc.add_camera_frustum(
-            "/agent/frustum", fov=np.pi / 2, aspect=1.0, scale=0.45, color=(230, 60, 50), thickness=0.02
+            "/agent/frustum",
+            fov=np.pi / 2,
+            aspect=1.0,
+            scale=0.45,
+            color=(230, 60, 50),
+            thickness=0.02,
         )
         empty = np.zeros((1, 2, 3), np.float32)
-        self.trajectory = sc.add_line_segments("/agent/trajectory", empty, (66, 140, 244), thickness=0.04)
+        self.trajectory = sc.add_line_segments(
+            "/agent/trajectory", empty, (66, 140, 244), thickness=0.04
+        )
         self.path = sc.add_line_segments("/agent/path", empty, (250, 160, 20), thickness=0.05)
-        self.goal = sc.add_icosphere("/agent/goal", radius=0.18, color=(250, 160, 20), position=(0, 0, 0.2), visible=False)
+        self.goal = sc.add_icosphere(
+            "/agent/goal", radius=0.18, color=(250, 160, 20), position=(0, 0, 0.2), visible=False
+        )
         self.choice = sc.add_icosphere(
-            "/agent/choice", radius=0.14, color=(150, 60, 220), position=(0, 0, 0.2), visible=False, opacity=0.7
+            "/agent/choice",
+            radius=0.14,
+            color=(150, 60, 220),
+            position=(0, 0, 0.2),
+            visible=False,
+            opacity=0.7,
         )
         self.imagined = sc.add_camera_frustum(
-            "/mcts/imagined_pose", fov=np.pi / 2, aspect=1.0, scale=0.35, color=(31, 111, 235), visible=False
+            "/mcts/imagined_pose",
+            fov=np.pi / 2,
+            aspect=1.0,
+            scale=0.35,
+            color=(31, 111, 235),
+            visible=False,
         )
+        self.pin_height = 3.0
         self.mesh = None
         self.grid = None
         self.heatmap = None
@@ -55,19 +81,27 @@ class SceneLayer:
         self.overlay = "ground truth"
 
     # -- per scene ---------------------------------------------------------------------------
-    def set_scene(self, scene_name: str, mesh, frame: tuple[float, float, float], goals: int) -> bool:
+    def set_scene(
+        self, scene_name: str, mesh, frame: tuple[float, float, float], goals: int
+    ) -> bool:
         """(Re)build the scene-dependent nodes when the scene or its map frame changed."""
         key = (scene_name, tuple(round(v, 6) for v in frame), goals)
         if key == self._scene_key:
             return False
         self._scene_key = key
         self.frame, self.goals = frame, goals
+        self.pin_height = (
+            float(getattr(mesh, "bounds", np.array([[0, 0, 0], [0, 0, 2.5]]))[1][2]) + 0.4
+        )
         sc = self.server.scene
         x0, y0, side = frame
         center = (x0 + side / 2, y0 + side / 2)
         self.mesh = sc.add_mesh_trimesh("/scene/mesh", mesh)
         self.grid = sc.add_line_segments(
-            "/goals/grid", render.grid_segments(frame, goals, Z_GRID), (120, 120, 130), thickness=0.02
+            "/goals/grid",
+            render.grid_segments(frame, goals, Z_GRID),
+            (120, 120, 130),
+            thickness=0.02,
         )
         self.heatmap = sc.add_image(
             "/goals/heatmap",
@@ -80,7 +114,12 @@ class SceneLayer:
             receive_shadow=False,
         )
         blank = np.zeros((8, 8, 3), np.uint8)
-        for name, node in (("ground truth", "/maps/truth"), ("sensor map", "/maps/sensor"), ("predicted map", "/maps/predicted"), ("imagined", "/maps/imagined")):
+        for name, node in (
+            ("ground truth", "/maps/truth"),
+            ("sensor map", "/maps/sensor"),
+            ("predicted map", "/maps/predicted"),
+            ("imagined", "/maps/imagined"),
+        ):
             self.overlays[name] = sc.add_image(
                 node,
                 blank,
@@ -111,6 +150,7 @@ class SceneLayer:
         """Cheap updates: poses, paths, goal markers."""
         x, y, h = snap["pose"]
         self.robot.position = (x, y, 0.15)
+        self.pin.position = (x, y, self.pin_height)
         self.frustum.position = (x, y, self.camera_height)
         self.frustum.wxyz = _camera_wxyz(h)
         self.trajectory.points = render.polyline_segments(snap["trajectory"], Z_PATH)
@@ -131,9 +171,13 @@ class SceneLayer:
         else:
             self.choice.visible = False
 
-    def update_images(self, snap: dict, truth_img: np.ndarray, sensor_img: np.ndarray, pred_img: np.ndarray | None) -> None:
+    def update_images(
+        self, snap: dict, truth_img: np.ndarray, sensor_img: np.ndarray, pred_img: np.ndarray | None
+    ) -> None:
         """Texture updates (callers throttle these)."""
-        self.heatmap.image = render.heatmap_rgba(snap["weights"], snap["goals"], snap.get("valid_goals"))
+        self.heatmap.image = render.heatmap_rgba(
+            snap["weights"], snap["goals"], snap.get("valid_goals")
+        )
         self.overlays["ground truth"].image = truth_img
         self.overlays["sensor map"].image = sensor_img
         if pred_img is not None:

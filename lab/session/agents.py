@@ -18,14 +18,20 @@ def default_agent(goals: int, checkpoint: str | Path | None = None) -> tuple[Any
         from lab.nts import make_agent
     except ImportError as e:
         if checkpoint is not None:
-            raise SessionError(f"cannot load checkpoint {str(checkpoint)!r}: lab.nts is not available ({e})") from e
+            raise SessionError(
+                f"cannot load checkpoint {str(checkpoint)!r}: lab.nts is not available ({e})"
+            ) from e
         return _frontier(goals), f"NTS agent not available ({e}); acting with the frontier baseline"
     try:
-        return make_agent(checkpoint=None if checkpoint is None else str(checkpoint), goals=goals), ""
+        return make_agent(
+            checkpoint=None if checkpoint is None else str(checkpoint), goals=goals
+        ), ""
     except Exception as e:  # CheckpointError, FileNotFoundError, a goals/checkpoint mismatch
         if checkpoint is not None:
             raise SessionError(f"cannot load checkpoint {str(checkpoint)!r}: {e}") from e
-        return _frontier(goals), f"no usable shipped NTS checkpoint ({e}); acting with the frontier baseline"
+        return _frontier(
+            goals
+        ), f"no usable shipped NTS checkpoint ({e}); acting with the frontier baseline"
 
 
 def nts_agent_from_checkpoint(path: str | Path, goals: int) -> Any:

@@ -10,17 +10,20 @@ listeners (the server) are told after the lock is released.
 from __future__ import annotations
 
 import logging
+import posixpath
 import re
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from lab.session.agents import default_agent, nts_agent_from_checkpoint
 from lab.session.errors import SessionError
 from lab.session.training import Training
+from lab.session.uploads import is_yaml, ros_map_image, zip_ros_map
 from lab.session.views import as_path, as_pose, tree_arrays
 
 log = logging.getLogger(__name__)
@@ -70,12 +73,19 @@ class Session:
         self._train_dir = None if train_dir is None else Path(train_dir)
         self._listeners: list[Listener] = []
         self._uploaded: dict[str, Any] = {}  # name -> Scene, selectable even if not saved
+        self._pending_yaml: tuple[str, bytes, str] | None = (
+            None  # a ROS map YAML awaiting its image
+        )
         if agent is None:
             agent, note = default_agent(self.goals, checkpoint)
         else:
             note = ""
         self._agent = agent
         self.agent_note = note
+        # Render the frames the agent was trained on (e.g. 256 px for the paper config).
+        frame_size = getattr(getattr(agent, "cfg", None), "frame_size", None)
+        if frame_size is not None:
+            self._env_kwargs.setdefault("frame_size", int(frame_size))
         self._pending_params: Any = None
         self._version = 0
         self._closed = False
@@ -84,7 +94,9 @@ class Session:
         self._run_stop = threading.Event()
         self._speed = 2.0
         self._run_error: str | None = None
-        self.train = Training(self._receive_params, lambda: self._notify("train"), self._default_train_dir, self.goals)
+        self.train = Training(
+            self._receive_params, lambda: self._notify("train"), self._default_train_dir, self.goals
+        )
         self._episode: _Episode | None = None
         from lab.scenes import DEFAULT_SCENE
 
@@ -164,7 +176,9 @@ class Session:
             except SessionError:
                 raise
             except Exception as e:
-                raise SessionError(f"cannot start an episode in scene {scene_obj.name!r}: {e}") from e
+                raise SessionError(
+                    f"cannot start an episode in scene {scene_obj.name!r}: {e}"
+                ) from e
             self._agent.reset(obs, info, seed=seed)
             old = self._episode
             self._episode = _Episode(env=env, scene=scene_obj, seed=seed, obs=obs, info=info)
@@ -198,13 +212,21 @@ class Session:
                 t1 = time.perf_counter()
                 agent_action = int(decision.action)
                 if not 0 <= agent_action < self.goals**2:
-                    raise SessionError(f"agent {self.agent_name!r} chose goal {agent_action}, outside [0, {self.goals**2})")
+                    raise SessionError(
+                        f"agent {self.agent_name!r} chose goal {agent_action}, outside [0, {self.goals**2})"
+                    )
                 action = agent_action if goal is None else goal
                 obs, reward, terminated, truncated, info = ep.env.step(action)
                 t2 = time.perf_counter()
             ep.advance(obs, info, reward, terminated or truncated, path=info.get("path"))
             ep.decisions += 1
-            ep.last = _Last(decision=decision, agent_action=agent_action, action=action, hand_picked=goal is not None, reward=float(reward))
+            ep.last = _Last(
+                decision=decision,
+                agent_action=agent_action,
+                action=action,
+                hand_picked=goal is not None,
+                reward=float(reward),
+            )
             self._version += 1
             result = {
                 "action": action,
@@ -249,7 +271,9 @@ class Session:
             if speed is not None:
                 speed = _as_float(speed, "speed")
                 if not 0 < speed <= MAX_SPEED:
-                    raise SessionError(f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}")
+                    raise SessionError(
+                        f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}"
+                    )
                 self._speed = speed
             if self._episode.done:
                 raise SessionError("the episode is over: reset to start another")
@@ -264,7 +288,9 @@ class Session:
     def set_speed(self, speed: float) -> None:
         speed = _as_float(speed, "speed")
         if not 0 < speed <= MAX_SPEED:
-            raise SessionError(f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}")
+            raise SessionError(
+                f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}"
+            )
         self._speed = speed
 
     def pause(self, timeout: float = 30.0) -> None:
@@ -370,14 +396,30 @@ class Session:
                 "agent_action": None if last is None else last.agent_action,
                 "hand_picked": False if last is None else last.hand_picked,
                 "reward": None if last is None else last.reward,
-                "value": None if decision is None or decision.value is None else float(decision.value),
-                "weights": None if decision is None or decision.weights is None else np.asarray(decision.weights, np.float64).copy(),
-                "valid_goals": None if info.get("valid_goals") is None else np.asarray(info["valid_goals"], bool).copy(),
+                "value": None
+                if decision is None or decision.value is None
+                else float(decision.value),
+                "weights": None
+                if decision is None or decision.weights is None
+                else np.asarray(decision.weights, np.float64).copy(),
+                "valid_goals": None
+                if info.get("valid_goals") is None
+                else np.asarray(info["valid_goals"], bool).copy(),
                 "tree": None if decision is None else tree_arrays(decision.tree),
-                "predicted_map": None if extras.get("predicted_map") is None else np.array(extras["predicted_map"], np.float32),
-                "predicted_pose": None if extras.get("predicted_pose") is None else as_pose(extras["predicted_pose"]),
+                "predicted_map": None
+                if extras.get("predicted_map") is None
+                else np.array(extras["predicted_map"], np.float32),
+                "predicted_pose": None
+                if extras.get("predicted_pose") is None
+                else as_pose(extras["predicted_pose"]),
             }
-            for name in ("gt_obstacle", "gt_explorable", "map_obstacle", "map_explored", "map_visited"):
+            for name in (
+                "gt_obstacle",
+                "gt_explorable",
+                "map_obstacle",
+                "map_explored",
+                "map_visited",
+            ):
                 snap[name] = np.array(info[name], bool)
         train = self.train.status()
         train.pop("history", None)
@@ -391,7 +433,9 @@ class Session:
             last = ep.last
             tree = None if last is None else last.decision.tree
             if tree is None:
-                raise SessionError("no search tree yet: take a step with an agent that searches (NTS)")
+                raise SessionError(
+                    "no search tree yet: take a step with an agent that searches (NTS)"
+                )
             decode = getattr(self._agent, "decode", None)
             if decode is None:
                 raise SessionError(f"agent {self.agent_name!r} cannot decode tree nodes")
@@ -441,10 +485,10 @@ class Session:
                 raise SessionError(f"folder {str(path.parent)!r} does not exist")
             self._apply_pending_params()
             try:
-                save(str(path))
+                written = save(str(path))
             except Exception as e:
                 raise SessionError(f"cannot save checkpoint to {str(path)!r}: {e}") from e
-            return path
+            return Path(written) if isinstance(written, (str, Path)) else path
 
     def load(self, path: str | Path) -> dict:
         """Act with the parameters in ``path``; the agent is unchanged if the file is bad.
@@ -524,12 +568,17 @@ class Session:
             known = {r["name"] for r in rows}
             for name, scene in self._uploaded.items():
                 if name not in known:
-                    rows.append({"name": name, "source": scene.source, "explorable_m2": scene.explorable_m2})
+                    rows.append(
+                        {"name": name, "source": scene.source, "explorable_m2": scene.explorable_m2}
+                    )
             return rows
 
     def import_scene(self, filename: str, data: bytes) -> dict:
         """Import an uploaded file (floor plan, ROS map zip, mesh); it is then selectable by name.
 
+        A ROS map may also come as two uploads: its YAML first (kept, nothing imported yet),
+        then the image the YAML names. Returns ``{"status": "imported", "name", "source",
+        "explorable_m2"}`` or ``{"status": "waiting", "needs": image, "message"}``.
         Refused (SessionError, nothing stored) when too large, of an unsafe or unsupported
         name, or not a valid scene. Content is only parsed as data, never executed.
         """
@@ -543,19 +592,47 @@ class Session:
         if len(data) == 0:
             raise SessionError(f"upload {filename!r} is empty")
         safe = sanitize_filename(filename)
+        if is_yaml(safe):
+            image = ros_map_image(safe, data)
+            with self._lock:
+                self._pending_yaml = (safe, data, image)
+            return {
+                "status": "waiting",
+                "needs": posixpath.basename(image),
+                "message": f"ROS map {safe} received: now upload its image {posixpath.basename(image)}",
+            }
         from lab.scenes import SceneError, import_scene_bytes
 
         with self._lock:
-            stem = safe.rsplit(".", 1)[0] if "." in safe else safe
+            pending = self._pending_yaml
+            paired = (
+                pending is not None and sanitize_filename(posixpath.basename(pending[2])) == safe
+            )
+            if paired:
+                yaml_name, yaml_data, image_path = pending
+                import_name, import_data = (
+                    yaml_name.rsplit(".", 1)[0] + ".zip",
+                    zip_ros_map(yaml_name, yaml_data, image_path, data),
+                )
+            else:
+                import_name, import_data = safe, data
+            stem = import_name.rsplit(".", 1)[0] if "." in import_name else import_name
             name = _unique_name(stem, {r["name"] for r in self.list_scenes()})
             try:
-                scene = import_scene_bytes(safe, data, name=name)
+                scene = import_scene_bytes(import_name, import_data, name=name)
             except SceneError as e:
                 raise SessionError(f"upload {safe!r} rejected: {e}") from e
             except Exception as e:  # a parser bug on hostile input is still a refused upload
                 raise SessionError(f"upload {safe!r} rejected: {type(e).__name__}: {e}") from e
+            if paired:
+                self._pending_yaml = None
             self._uploaded[scene.name] = scene
-            row = {"name": scene.name, "source": scene.source, "explorable_m2": float(scene.explorable_m2)}
+            row = {
+                "status": "imported",
+                "name": scene.name,
+                "source": scene.source,
+                "explorable_m2": float(scene.explorable_m2),
+            }
         self._notify("scenes")
         return row
 
@@ -606,7 +683,7 @@ class Session:
             if self._episode is not None:
                 _close_quietly(self._episode.env)
 
-    def __enter__(self) -> "Session":
+    def __enter__(self) -> Session:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -616,7 +693,7 @@ class Session:
 class _Last:
     """The last decision: what the agent chose, what was done, and the reward."""
 
-    __slots__ = ("decision", "agent_action", "action", "hand_picked", "reward")
+    __slots__ = ("action", "agent_action", "decision", "hand_picked", "reward")
 
     def __init__(self, decision, agent_action: int, action: int, hand_picked: bool, reward: float):
         self.decision = decision
@@ -705,7 +782,9 @@ def _as_motion(action: Any) -> int:
     if isinstance(action, str):
         key = action.strip().lower()
         if key not in MOTIONS:
-            raise SessionError(f"unknown motion {action!r}: use left/right/forward (a/d/w) or 0/1/2")
+            raise SessionError(
+                f"unknown motion {action!r}: use left/right/forward (a/d/w) or 0/1/2"
+            )
         return MOTIONS[key]
     motion = _as_int(action, "motion")
     if motion not in (0, 1, 2):

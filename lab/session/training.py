@@ -12,8 +12,9 @@ import contextlib
 import os
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from lab.session.errors import SessionError
 
@@ -97,7 +98,12 @@ class Training:
         return self._thread is not None and self._thread.is_alive()
 
     def start(
-        self, config: str | dict = "small", *, out_dir: str | Path | None = None, resume: bool = False, **train_kwargs: Any
+        self,
+        config: str | dict = "small",
+        *,
+        out_dir: str | Path | None = None,
+        resume: bool = False,
+        **train_kwargs: Any,
     ) -> dict:
         """Start training in the background; returns `status()`.
 
@@ -109,12 +115,16 @@ class Training:
             if self.active:
                 raise SessionError("training is already running: stop it before starting another")
             if not isinstance(config, (str, dict)):
-                raise SessionError(f"training config must be a name or a dict, not {type(config).__name__}")
+                raise SessionError(
+                    f"training config must be a name or a dict, not {type(config).__name__}"
+                )
             try:
-                import lab.nts as nts
+                from lab import nts
                 from lab.agent import TrainControl
             except ImportError as e:
-                raise SessionError(f"training needs the NTS agent (lab.nts), which is not available: {e}") from e
+                raise SessionError(
+                    f"training needs the NTS agent (lab.nts), which is not available: {e}"
+                ) from e
             cfg = _resolve_config(nts, config, self._goals)
             out = Path(out_dir) if out_dir is not None else self._default_out_dir()
             control = _yielding_control(TrainControl, self._yield)
@@ -129,7 +139,10 @@ class Training:
             self._started_at = time.time()
             self._ended_at = None
             self._thread = threading.Thread(
-                target=self._run, args=(nts, cfg, out, control, resume, train_kwargs), name="lab-train", daemon=True
+                target=self._run,
+                args=(nts, cfg, out, control, resume, train_kwargs),
+                name="lab-train",
+                daemon=True,
             )
             self._thread.start()
         self._on_event()
@@ -164,7 +177,9 @@ class Training:
                 control.resume()  # a paused trainer must wake up to see the stop
         thread.join(timeout)
         if thread.is_alive():
-            raise SessionError(f"training did not stop within {timeout:.0f} s; it will stop at its next pause point")
+            raise SessionError(
+                f"training did not stop within {timeout:.0f} s; it will stop at its next pause point"
+            )
         return self.status()
 
     def status(self) -> dict:
@@ -183,7 +198,9 @@ class Training:
             return {
                 "state": self._state,
                 "error": self._error,
-                "config": self._config if isinstance(self._config, (str, type(None))) else dict(self._config),
+                "config": self._config
+                if isinstance(self._config, (str, type(None)))
+                else dict(self._config),
                 "config_name": None if self._cfg is None else getattr(self._cfg, "name", None),
                 "out_dir": None if self._out_dir is None else str(self._out_dir),
                 "trainer_state": control_status.get("state"),
@@ -245,7 +262,9 @@ def _resolve_config(nts, config, goals: int):
     except Exception as e:
         raise SessionError(f"bad training config {config!r}: {e}") from e
     if cfg.goals != goals:
-        raise SessionError(f"training config has G={cfg.goals} goal cells but the session uses G={goals}")
+        raise SessionError(
+            f"training config has G={cfg.goals} goal cells but the session uses G={goals}"
+        )
     return cfg
 
 

@@ -110,7 +110,11 @@ def test_click_on_a_map_cell_sends_the_robot_there(served, page, tmp_path):
     snap = session.snapshot()
     valid = np.flatnonzero(snap["valid_goals"])
     # a reachable cell at least 1.5 m away, so the robot visibly drives there
-    cells = [int(k) for k in valid if np.hypot(*(np.array(session.cell_center(int(k))) - snap["pose"][:2])) > 1.5]
+    cells = [
+        int(k)
+        for k in valid
+        if np.hypot(*(np.array(session.cell_center(int(k))) - snap["pose"][:2])) > 1.5
+    ]
     goal = cells[len(cells) // 2]
     cx, cy = session.cell_center(goal)
     client = next(iter(served.server.get_clients().values()))
@@ -122,7 +126,6 @@ def test_click_on_a_map_cell_sends_the_robot_there(served, page, tmp_path):
     handle_click = served.app.handle_click
     served.app.handle_click = lambda o, d: clicked.append(handle_click(o, d)) or clicked[-1]
     try:
-        n0 = snap["decisions"]
         canvas = page.locator("canvas").first.bounding_box()
         page.mouse.click(canvas["x"] + canvas["width"] / 2, canvas["y"] + canvas["height"] / 2)
         wait_for(lambda: clicked, 30, "the click's step")
@@ -131,9 +134,13 @@ def test_click_on_a_map_cell_sends_the_robot_there(served, page, tmp_path):
     after = session.snapshot()
     assert clicked and after["hand_picked"] and after["goal_cell"] == clicked[0]
     g = session.goals
-    assert abs(clicked[0] // g - goal // g) <= 1 and abs(clicked[0] % g - goal % g) <= 1  # the cell under the cursor
+    assert (
+        abs(clicked[0] // g - goal // g) <= 1 and abs(clicked[0] % g - goal % g) <= 1
+    )  # the cell under the cursor
     hx, hy = session.cell_center(clicked[0])
-    assert np.hypot(hx - after["pose"][0], hy - after["pose"][1]) < np.hypot(hx - snap["pose"][0], hy - snap["pose"][1])
+    assert np.hypot(hx - after["pose"][0], hy - after["pose"][1]) < np.hypot(
+        hx - snap["pose"][0], hy - snap["pose"][1]
+    )
     page.screenshot(path=str(tmp_path / "after_click.png"))
 
 
@@ -149,11 +156,15 @@ def _floor_plan() -> bytes:
 def test_uploads_broken_then_good(served, page, tmp_path):
     session = served.session
     upload = page.locator("input[type=file]").first
-    upload.set_input_files(files=[{"name": "broken.png", "mimeType": "image/png", "buffer": b"\x89PNG\r\n broken"}])
+    upload.set_input_files(
+        files=[{"name": "broken.png", "mimeType": "image/png", "buffer": b"\x89PNG\r\n broken"}]
+    )
     page.get_by_text("Upload refused").first.wait_for(timeout=30_000)
     page.screenshot(path=str(tmp_path / "upload_error.png"))
     assert session.scene.name != "broken"
-    upload.set_input_files(files=[{"name": "student room.png", "mimeType": "image/png", "buffer": _floor_plan()}])
+    upload.set_input_files(
+        files=[{"name": "student room.png", "mimeType": "image/png", "buffer": _floor_plan()}]
+    )
     wait_for(lambda: session.scene.name == "student_room", 60, "the uploaded scene")
     page.get_by_text("Scene imported").first.wait_for(timeout=30_000)
     page.get_by_text("student_room", exact=False).first.wait_for(timeout=30_000)
@@ -176,15 +187,15 @@ def test_mid_episode_screenshot(served, browser, tmp_path):
         wait_for(lambda: coverage_text(pg) == expected, 30, "the new client's coverage text")
         snap = session.snapshot()
         x0, y0, side = snap["map_frame"]
-        new_client = next(c for k, c in served.server.get_clients().items() if k not in clients_before)
-        new_client.camera.position = (x0 + side / 2, y0 - 0.1 * side, 1.2 * side)
-        new_client.camera.look_at = (x0 + side / 2, y0 + 0.5 * side, 0.0)
-        for close in pg.locator("[class*='Notification'] button").all():
-            try:  # the "software WebGL" notice would cover part of the picture
-                close.click(timeout=2_000)
-            except Exception:
-                pass
+        new_client = next(
+            c for k, c in served.server.get_clients().items() if k not in clients_before
+        )
+        new_client.camera.position = (x0 + side / 2, y0 - 0.05 * side, 1.15 * side)
+        new_client.camera.look_at = (x0 + side / 2, y0 + 0.48 * side, 0.0)
         time.sleep(4.0)  # throttled images arrive, textures paint
+        # the headless browser's "software WebGL" notice would cover part of the picture
+        pg.add_style_tag(content="#webgl-software-rendering { display: none !important; }")
+        time.sleep(0.5)
         out = tmp_path / "lab.png"
         pg.screenshot(path=str(out))
         assert out.stat().st_size > 20_000

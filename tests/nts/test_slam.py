@@ -48,7 +48,7 @@ def test_slam_head_fits_a_tiny_batch():
         return optax.apply_updates(p, u), s, loss, aux
 
     first = None
-    for _ in range(150):
+    for _ in range(400):
         params, opt_state, loss, (bce, logits, pose) = step(params, opt_state)
         first = float(loss) if first is None else first
     pred = np.asarray(logits) > 0

@@ -75,8 +75,10 @@ def test_serve_warns_once_when_bound_beyond_loopback(tmp_path):
 
 def test_serve_unknown_scene_is_one_line_error(tmp_path):
     proc = _serve(tmp_path, "--scene", "no-such-scene")
-    out, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2
     lines = [line for line in err.strip().splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("lab serve: error:") and "no-such-scene" in lines[0]
+    assert (
+        len(lines) == 1 and lines[0].startswith("lab serve: error:") and "no-such-scene" in lines[0]
+    )
     assert "Traceback" not in err

@@ -17,7 +17,8 @@ def imported_modules(path: Path) -> set[str]:
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module)
+            # `from lab import nts` imports lab.nts
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
     return names
 
 
@@ -34,7 +35,15 @@ def test_only_the_server_and_cli_import_lab_server():
 
 
 def test_session_depends_only_on_lower_layers():
-    allowed = ("lab.session", "lab.scenes", "lab.env", "lab.baselines", "lab.nts", "lab.agent", "lab.paths")
+    allowed = (
+        "lab.session",
+        "lab.scenes",
+        "lab.env",
+        "lab.baselines",
+        "lab.nts",
+        "lab.agent",
+        "lab.paths",
+    )
     for path in (ROOT / "session").rglob("*.py"):
         for m in imported_modules(path):
             if m.startswith("lab"):

@@ -24,7 +24,9 @@ def lab():
     session = Session(agent=FrontierAgent(10), goals=10, seed=1)
     served = start(session, host="127.0.0.1", port=0, image_hz=20.0)
     served.notes = []
-    served.app.notify = lambda client, title, body, error=False: served.notes.append((title, body, error))
+    served.app.notify = lambda client, title, body, error=False: served.notes.append(
+        (title, body, error)
+    )
     yield served
     session.close()
     served.stop()
@@ -53,7 +55,10 @@ def test_step_updates_shared_handles(lab):
     np.testing.assert_allclose(app.layer.robot.position[:2], snap["pose"][:2], atol=1e-5)
     np.testing.assert_allclose(app.layer.frustum.position[:2], snap["pose"][:2], atol=1e-5)
     assert app.layer.trajectory.points.shape[0] == snap["trajectory"].shape[0] - 1 > traj0 - 1
-    assert app.coverage_md.content == f"Coverage: {snap['coverage_m2']:.1f} m² ({100 * snap['coverage_ratio']:.1f} %)"
+    assert (
+        app.coverage_md.content
+        == f"Coverage: {snap['coverage_m2']:.1f} m² ({100 * snap['coverage_ratio']:.1f} %)"
+    )
     assert app.layer.goal.visible
     np.testing.assert_allclose(app.layer.goal.position[:2], snap["goal_xy"], atol=1e-5)
     assert "decision 1" in app.status_md.content
@@ -69,7 +74,6 @@ def test_step_updates_shared_handles(lab):
 def test_click_on_the_floor_sends_the_robot_there(lab):
     app, session = lab.app, lab.session
     snap = session.snapshot()
-    x0, y0, side = snap["map_frame"]
     valid = np.flatnonzero(snap["valid_goals"])
     goal = int(valid[len(valid) // 2])
     cx, cy = session.cell_center(goal)
@@ -111,6 +115,7 @@ def test_uploads_refused_and_accepted(lab):
     img = np.full((80, 120), 255, np.uint8)
     cv2.rectangle(img, (0, 0), (119, 79), 0, 3)
     ok, buf = cv2.imencode(".png", img)
+    assert ok
     row = app.handle_upload("room.png", buf.tobytes())
     assert session.scene.name == row["name"] == "room"
     assert "room" in app.scene_dd.options and app.scene_dd.value == "room"

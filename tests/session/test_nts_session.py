@@ -38,7 +38,9 @@ def nts_session(tmp_path_factory):
     from lab.scenes import SMALL_SCENE
 
     agent = nts.make_agent(config=TINY, goals=10)
-    s = Session(SMALL_SCENE, agent=agent, goals=10, seed=0, train_dir=tmp_path_factory.mktemp("runs"))
+    s = Session(
+        SMALL_SCENE, agent=agent, goals=10, seed=0, train_dir=tmp_path_factory.mktemp("runs")
+    )
     s.step()  # compiles the search
     yield s
     s.close()
@@ -67,7 +69,9 @@ def test_hand_picked_goal_still_searches(nts_session):
     out = s.step(goal=goal)
     snap = s.snapshot()
     assert out["hand_picked"] and snap["goal_cell"] == goal
-    assert snap["tree"] is not None and snap["weights"] is not None  # the agent's own search was kept
+    assert (
+        snap["tree"] is not None and snap["weights"] is not None
+    )  # the agent's own search was kept
 
 
 def test_decode_every_node(nts_session, same_snapshot):
@@ -76,7 +80,9 @@ def test_decode_every_node(nts_session, same_snapshot):
     n = snap["tree"]["parent"].shape[0]
     m = snap["obs_map"].shape[-1]
     root = s.decode(0)
-    np.testing.assert_allclose(root["map"], snap["predicted_map"], atol=1e-5)  # root = what the page shows
+    np.testing.assert_allclose(
+        root["map"], snap["predicted_map"], atol=1e-5
+    )  # root = what the page shows
     for node in range(n):
         out = s.decode(node)
         assert out["map"].shape == (2, m, m) and out["pose"].shape == (3,)
@@ -139,16 +145,24 @@ def test_train_start_pause_resume_stop_while_acting(nts_session, tmp_path):
         s.train.start(TINY, out_dir=tmp_path / "run", scenes=[SMALL_SCENE])
         with pytest.raises(SessionError, match="already running"):
             s.train.start(TINY)
-        wait_for(lambda: received or s.train.status()["state"] == "failed", 240, "the first trained parameters")
+        wait_for(
+            lambda: received or s.train.status()["state"] == "failed",
+            240,
+            "the first trained parameters",
+        )
         st = s.train.status()
         assert st["state"] == "running", st["error"]
         assert st["history"], "metrics records arrive"
         # the session keeps acting, now with the trained parameters
         s.step()
-        leaf = lambda p: np.asarray(next(iter(next(iter(p.values())).values())))  # noqa: E731
+        leaf = lambda p: np.asarray(next(iter(next(iter(p.values())).values())))
         assert any(np.array_equal(leaf(s.agent.params), leaf(p)) for p in received)
         s.train.pause()
-        wait_for(lambda: s.train.status()["trainer_state"] == "paused", 60, "the trainer to reach its pause point")
+        wait_for(
+            lambda: s.train.status()["trainer_state"] == "paused",
+            60,
+            "the trainer to reach its pause point",
+        )
         n = len(received)
         s.step()  # acting while training is paused
         time.sleep(1.0)

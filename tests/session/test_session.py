@@ -35,6 +35,12 @@ def plain(value) -> bool:
     return False
 
 
+def test_lab_session_is_the_session():
+    import lab
+
+    assert lab.Session is Session
+
+
 def test_snapshot_is_plain_data_with_documented_shapes(frontier_session):
     snap = frontier_session.snapshot()
     assert plain(snap)
@@ -42,7 +48,9 @@ def test_snapshot_is_plain_data_with_documented_shapes(frontier_session):
     assert snap["obs_map"].shape == (3, m, m)
     assert snap["pose"].shape == snap["sensor_pose"].shape == (3,)
     assert snap["trajectory"].shape == (1, 3)
-    assert snap["gt_obstacle"].shape == snap["map_explored"].shape == frontier_session.scene.grid.shape
+    assert (
+        snap["gt_obstacle"].shape == snap["map_explored"].shape == frontier_session.scene.grid.shape
+    )
     assert snap["rgb"].dtype == np.uint8 and snap["rgb"].ndim == 3
     assert snap["depth"].ndim == 2
     assert snap["decisions"] == 0 and snap["goal_cell"] is None and snap["tree"] is None
@@ -77,7 +85,9 @@ def _far_valid_goal(snap: dict, avoid: int) -> int:
         if k == avoid:
             continue
         r, c = divmod(int(k), g)
-        d = np.hypot(x0 + (c + 0.5) * cell - snap["pose"][0], y0 + (r + 0.5) * cell - snap["pose"][1])
+        d = np.hypot(
+            x0 + (c + 0.5) * cell - snap["pose"][0], y0 + (r + 0.5) * cell - snap["pose"][1]
+        )
         if 1.0 < d < 4.0 and d > best_d:
             best, best_d = int(k), d
     assert best is not None
@@ -167,7 +177,7 @@ def test_concurrent_callers_are_serialised(frontier_session):
 def test_import_floor_plan_then_select_it(frontier_session, lab_home):
     s = frontier_session
     row = s.import_scene("../../My Room!.png", floor_plan_png())
-    assert row["name"] == "my_room"
+    assert row["status"] == "imported" and row["name"] == "my_room"
     assert 2.0 < row["explorable_m2"] < 24.0
     assert row["name"] in [r["name"] for r in s.list_scenes()]
     s.reset(scene=row["name"], seed=0)
@@ -175,7 +185,26 @@ def test_import_floor_plan_then_select_it(frontier_session, lab_home):
     s.step()
     # the same file again gets a fresh name instead of an error
     assert s.import_scene("My Room!.png", floor_plan_png())["name"] == "my_room-2"
-    assert sorted(p.name for p in (lab_home / "scenes").iterdir()) == ["my_room-2.npz", "my_room.npz"]
+    assert sorted(p.name for p in (lab_home / "scenes").iterdir()) == [
+        "my_room-2.npz",
+        "my_room.npz",
+    ]
+
+
+def test_ros_map_as_yaml_then_image(frontier_session):
+    from pathlib import Path
+
+    data = Path(__file__).parent.parent / "data"
+    s = frontier_session
+    before = s.list_scenes()
+    waiting = s.import_scene("lse_arena.yaml", (data / "lse_arena.yaml").read_bytes())
+    assert waiting["status"] == "waiting" and waiting["needs"] == "lse_arena.pgm"
+    assert s.list_scenes() == before  # nothing imported yet
+    row = s.import_scene("lse_arena.pgm", (data / "lse_arena.pgm").read_bytes())
+    assert row["status"] == "imported" and row["name"] == "lse_arena"
+    assert row["source"].startswith("rosmap") and row["explorable_m2"] > 2
+    s.reset(scene="lse_arena")
+    s.step()
 
 
 BAD_CALLS = [
@@ -190,6 +219,8 @@ BAD_CALLS = [
     ("bad speed", lambda s: s.run(speed=0)),
     ("broken upload", lambda s: s.import_scene("plan.png", b"\x89PNG not really")),
     ("unsupported upload", lambda s: s.import_scene("evil.pkl", b"cos\nsystem\n(S'echo hi'\ntR.")),
+    ("yaml that is no ROS map", lambda s: s.import_scene("map.yaml", b"just: [a, list]")),
+    ("yaml image outside", lambda s: s.import_scene("map.yaml", b"image: ../../etc/passwd")),
     ("empty upload", lambda s: s.import_scene("plan.png", b"")),
     ("nameless upload", lambda s: s.import_scene("", floor_plan_png())),
     ("missing checkpoint", lambda s: s.load("/nonexistent/ckpt.npz")),
@@ -199,7 +230,9 @@ BAD_CALLS = [
 
 
 @pytest.mark.parametrize("name,call", BAD_CALLS, ids=[b[0] for b in BAD_CALLS])
-def test_bad_input_is_refused_and_changes_nothing(frontier_session, name, call, lab_home, same_snapshot):
+def test_bad_input_is_refused_and_changes_nothing(
+    frontier_session, name, call, lab_home, same_snapshot
+):
     s = frontier_session
     s.step()
     before = s.snapshot()

@@ -1,0 +1,70 @@
+"""`lab.nts.train` end to end on short episodes: files, resume, stop; and the `lab train` CLI."""
+
+from __future__ import annotations
+
+import json
+import threading
+
+import pytest
+
+from lab.agent import TrainControl
+from lab.cli import main
+from lab.nts import make_agent, train
+
+from nts_helpers import TINY
+
+QUICK = {**TINY, "warmup_decisions": 0, "replay_ratio": 1.0, "warmup_updates": 1}
+
+
+@pytest.mark.slow
+def test_train_writes_everything_and_resumes(tmp_path):
+    seen = []
+    out = tmp_path / "run"
+    summary = train(QUICK, out, episodes=2, max_steps=60, on_metrics=seen.append)
+    assert summary["episodes"] == 2 and summary["updates"] >= 1 and not summary["stopped"]
+    for name in ("metrics.jsonl", "curve.png", "last.npz", "agent.ckpt", "config.json"):
+        assert (out / name).is_file(), name
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    episodes = [r for r in records if r["kind"] == "episode"]
+    assert [r["episode"] for r in episodes] == [1, 2]
+    assert 0.0 < episodes[-1]["coverage_ratio"] <= 1.0
+    for key in ("loss", "value_loss", "reward_loss", "policy_loss", "map_loss", "pose_loss",
+                "map_iou", "pose_error_m"):
+        assert key in episodes[-1], key
+    assert seen == records
+    # the params-only checkpoint is a working agent
+    agent = make_agent(checkpoint=out / "agent.ckpt", goals=10)
+    assert agent.cfg.unroll_steps == 2
+    # resume continues the counters
+    more = train(QUICK, out, episodes=3, max_steps=60, resume=True)
+    assert more["episodes"] == 3 and more["updates"] >= summary["updates"]  # replay restarts empty
+    lines = (out / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(x)["episode"] for x in lines if '"kind": "episode"' in x] == [1, 2, 3]
+
+
+@pytest.mark.slow
+def test_stop_from_another_thread(tmp_path):
+    control = TrainControl()
+    result = {}
+
+    def on_metrics(record):
+        if record["kind"] == "episode":
+            control.stop()
+
+    t = threading.Thread(target=lambda: result.update(
+        train(QUICK, tmp_path / "run", episodes=5, max_steps=40, control=control,
+              on_metrics=on_metrics)))
+    t.start()
+    t.join(timeout=300)
+    assert not t.is_alive()
+    assert result["stopped"] and result["episodes"] == 1
+    assert control.status()["state"] == "stopped"
+
+
+def test_cli_rejects_bad_arguments(tmp_path, capsys):
+    assert main(["train", "--out", str(tmp_path / "none"), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "no checkpoint" in err and "Traceback" not in err
+    assert main(["train", "--episodes", "0", "--out", str(tmp_path / "x")]) == 2
+    with pytest.raises(SystemExit):
+        main(["train", "--goals", "7"])
