@@ -95,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--nts4", default=None, help="NTS-4 checkpoint (default: the shipped one)")
     p.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "nts_eval.json")
     p.add_argument("--table", type=Path, default=ROOT / "benchmarks" / "eval_table.md")
+    p.add_argument("--merge", nargs="*", type=Path, default=[],
+                   help="earlier JSON outputs (same scenes and seeds) whose rows join the table")
     args = p.parse_args(argv)
 
     from lab.evaluation import evaluate
@@ -117,10 +119,23 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[{suite}] {name}: {result['mean_coverage_ratio']:.3f} "
                   f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
         out["suites"][suite] = {"rows": rows, "results": raw}
+    for path in args.merge:  # e.g. the baselines, run once while NTS trained
+        earlier = json.loads(path.read_text())
+        if earlier.get("seed") != args.seed:
+            raise SystemExit(f"{path} used seed {earlier.get('seed')}, not {args.seed}")
+        out.setdefault("merged_commands", []).append(earlier["command"])
+        for suite, data in earlier["suites"].items():
+            mine = out["suites"].setdefault(suite, {"rows": [], "results": {}})
+            for row in data["rows"]:
+                if row["agent"] not in mine["results"]:
+                    mine["rows"].append(row)
+                    mine["results"][row["agent"]] = data["results"][row["agent"]]
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     md = ["## NTS evaluation", "",
           f"Command: `.venv/bin/python {out['command']}` (same scenes and seeds for every agent).", ""]
+    for cmd in out.get("merged_commands", []):
+        md += [f"Rows merged from: `.venv/bin/python {cmd}`", ""]
     for suite in out["suites"]:
         md.append(table(out["suites"][suite]["rows"], suite))
     args.table.write_text("\n".join(md))

@@ -26,7 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "--checkpoint", default=None, help="NTS checkpoint (default: shipped, else frontier)"
+        "--checkpoint",
+        default=None,
+        help="NTS checkpoint (default: the shipped one, else an untrained --train-config agent)",
     )
     p.add_argument("--train-config", default="small", help="config trained during the second phase")
     p.add_argument(
@@ -144,9 +146,14 @@ def run(args: argparse.Namespace) -> dict:
                         break
                     time.sleep(0.5)
                 st = session.train.status()
-                warm = (
-                    st["param_rounds"] > 0
-                )  # updates are running, not just the first episode's acting
+                # warm: updates are running, not just the first episode's acting
+                warm = st["param_rounds"] > 0
+                # Untimed: takes in the first trained parameters (an agent switch and its
+                # compile if the acting agent is of another config).
+                if session.summary()["done"]:
+                    session.reset()
+                session.step()
+                app.refresh(images=True)
                 training = _phase(session, app, args.decisions, args.interval)
                 st_after = session.train.status()
                 try:

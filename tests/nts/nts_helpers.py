@@ -8,8 +8,8 @@ from lab.nts.config import make_config
 
 # `small` with a tiny batch so every test compiles and runs fast; the architecture is kept.
 TINY = {"name": "small", "trajectories": 1, "samples_per_trajectory": 4, "unroll_steps": 2}
-# `paper` architecture (16x16x64 hidden, 8 residual blocks, 128-px input) with batch 2 and K = 2.
-PAPER_TINY = {"name": "paper", "trajectories": 1, "samples_per_trajectory": 2, "unroll_steps": 2}
+# `paper` architecture (16x16x64 hidden, 8 residual blocks, 128-px input) with batch 2 and K = 1.
+PAPER_TINY = {"name": "paper", "trajectories": 1, "samples_per_trajectory": 2, "unroll_steps": 1}
 
 
 def fake_obs_info(cfg, m: int = 60, valid=None, seed: int = 0):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lab.agent import CheckpointError, TreeView
-from lab.nts import make_agent
+from lab.nts import NTSAgent, make_agent
 from lab.nts.config import ConfigError
 
 from nts_helpers import TINY, fake_obs_info
@@ -61,8 +61,8 @@ def test_decode_every_node_of_the_tree(agent):
             agent.decode(bad)
 
 
-def test_decode_before_any_search():
-    fresh = make_agent(config=TINY, goals=4)
+def test_decode_before_any_search(agent):
+    fresh = NTSAgent(agent.cfg, agent.params)
     with pytest.raises(ValueError, match="no search tree"):
         fresh.decode(0)
 
@@ -73,14 +73,14 @@ def test_wrong_goal_count_is_rejected(agent):
         agent.act(obs, info)
 
 
-def test_predicted_planner_map_gives_the_planner_a_grid():
-    a = make_agent(config=TINY, goals=10, planner_map="predicted")
+def test_predicted_planner_map_gives_the_planner_a_grid(agent):
+    a = NTSAgent(agent.cfg, agent.params, planner_map="predicted")
     obs, info = fake_obs_info(a.cfg)
     d = a.act(obs, info)
     grid = d.extras["planner_obstacle"]
     assert grid.shape == info["gt_obstacle"].shape and grid.dtype == bool
     with pytest.raises(ConfigError):
-        make_agent(config=TINY, planner_map="imagined")
+        NTSAgent(agent.cfg, agent.params, planner_map="imagined")
 
 
 def test_save_load_round_trip_and_set_params(agent, tmp_path):

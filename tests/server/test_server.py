@@ -138,3 +138,26 @@ def test_overlay_switch(lab):
     assert not app.layer.overlays["ground truth"].visible
     app.overlay_dd.value = "none"
     assert not any(h.visible for h in app.layer.overlays.values())
+
+
+def test_images_are_throttled_then_flushed(lab):
+    from lab.server.render import camera_panel
+
+    app, session = lab.app, lab.session
+    app._image_period = 0.8  # the page's throttle, slowed down so the test can see it
+    app.refresh(images=True)
+    session.step()  # its images are not due yet: fast parts now, images by a timer
+    snap = session.snapshot()
+    expected = camera_panel(snap["rgb"], snap["depth"])
+    np.testing.assert_allclose(app.layer.robot.position[:2], snap["pose"][:2], atol=1e-5)
+    assert not np.array_equal(app.camera_img.image, expected)
+    assert wait_for(lambda: np.array_equal(app.camera_img.image, expected), 5.0)
+
+
+def test_training_panel_shows_state(lab):
+    app = lab.app
+    app.refresh_training(force=True)
+    assert app.train_md.content.startswith("Training: **idle**")
+    assert not app.train_start.disabled and app.train_pause.disabled and app.train_stop.disabled
+    app.train_pause.value = True  # refused: nothing is running
+    assert lab.notes[-1][0] == "Training refused" and "not running" in lab.notes[-1][1]

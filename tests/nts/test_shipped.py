@@ -1,0 +1,33 @@
+"""The shipped NTS agents load and run an episode end to end (short) in the real env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lab.evaluation import evaluate
+from lab.nts import make_agent, shipped_checkpoint
+
+
+def test_shipped_checkpoints_are_small():
+    total = 0
+    for goals in (10, 4):
+        path = shipped_checkpoint(goals)
+        assert path.is_file(), f"missing shipped checkpoint {path}"
+        size = path.stat().st_size
+        assert size <= 20 * 2**20, f"{path} is {size / 2**20:.1f} MB"
+        total += size
+    assert total <= 20 * 2**20
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("goals", [10, 4])
+def test_shipped_agent_runs_an_episode(goals):
+    agent = make_agent(goals=goals)  # the shipped checkpoint
+    assert agent.goals == goals and agent.name == f"nts-{goals}"
+    result = evaluate(agent, "val", episodes=1, seed=3, max_steps=75)
+    ep = result["episodes"][0]
+    assert ep["steps"] == 75 and ep["decisions"] >= 3
+    assert 0.0 < ep["coverage_ratio"] <= 1.0
+    summary = agent.slam_summary()
+    assert 0.0 <= summary["mean_map_iou"] <= 1.0 and np.isfinite(summary["mean_pose_error_m"])
