@@ -34,6 +34,8 @@ def _agents(names: list[str], nts10: str | None, nts4: str | None):
             yield name, make_nts(checkpoint=nts10, goals=10)
         elif name == "nts10-predicted":
             yield name, make_nts(checkpoint=nts10, goals=10, planner_map="predicted")
+        elif name == "nts10-nostale":
+            yield name, make_nts(checkpoint=nts10, goals=10, stale_window=0)
         elif name == "nts4":
             yield name, make_nts(checkpoint=nts4, goals=4)
         else:

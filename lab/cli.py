@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import sys
 
 # (subcommand, module that defines `add_parser(subparsers)`); imported lazily so that
@@ -21,24 +22,33 @@ class CLIError(Exception):
     """A user-facing error: printed as one line, exit status 2."""
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The full parser; given `argv`, only the named subcommand's module is imported (so that
+    `lab scenes list` does not import JAX just to build `lab bench search`'s options)."""
     parser = argparse.ArgumentParser(prog="lab", description="NTS Lab: MCTS-based RL for active SLAM.")
     sub = parser.add_subparsers(dest="command", required=True)
+    wanted = argv[0] if argv and argv[0] in dict(_COMMANDS) else None
     for name, module in _COMMANDS:
+        if wanted is not None and name != wanted:
+            continue
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as e:
             if e.name and e.name.startswith("lab"):
                 continue  # that part of the lab is not built yet
             raise
-        mod.add_parser(sub)
+        if "argv" in inspect.signature(mod.add_parser).parameters:
+            mod.add_parser(sub, argv=argv[1:] if wanted else None)
+        else:
+            mod.add_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     from lab.scenes import SceneError
 
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

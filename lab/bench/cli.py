@@ -15,10 +15,14 @@ _BENCHES = {
 }
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, argv: list[str] | None = None) -> None:
+    """Given `argv` (what follows `bench`), only the named benchmark's module is imported."""
     p = sub.add_parser("bench", help="performance benchmarks (JSON out)")
     bsub = p.add_subparsers(dest="bench", required=True)
+    wanted = argv[0] if argv and argv[0] in _BENCHES else None
     for name, module in _BENCHES.items():
+        if wanted is not None and name != wanted:
+            continue
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as e:

@@ -4,10 +4,14 @@ Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpo
 `lab.env` (the exploration task). Public API:
 
   make_agent(checkpoint=None, goals=10, planner_map="sensor"|"predicted", temperature=0.0,
-             seed=0, config=None) -> NTSAgent        # None: static/checkpoints/nts{G}.ckpt
+             seed=0, config=None, stale_window=4) -> NTSAgent  # None: static/checkpoints/nts{G}.ckpt
+      (stale_window: goal cells of the last N decisions that grew the robot's explored map by
+       < 0.25 m^2 are masked at the root, with the unreachable ones; 0 turns it off)
   NTSAgent.act(obs, info) -> Decision(action, weights [G*G], value, tree: TreeView,
-      extras={"predicted_map": [2, M, M], "predicted_pose": [3], "map_iou", "pose_error_m",
-              "planner_obstacle": [H, W] bool (planner_map="predicted" only)})
+      extras={"predicted_map": [2, M, M], "predicted_pose": [3], "stale_goals": [k] int,
+              "map_iou", "map_iou_obstacle", "map_iou_explored", "pose_error_m" (vs the truth,
+              for reports), "planner_obstacle": [H, W] bool (planner_map="predicted" only)})
+  NTSAgent.slam_summary() -> mean/std over episodes of map IoU and pose error (m)
   NTSAgent.decode(node) -> {"map": [2, M, M], "pose": [3]};  set_params(params);
       save(path); load(path)  (CheckpointError, agent unchanged on failure)
   train(config="small"|"paper"|dict, out_dir, control=None, on_metrics=None, on_params=None,

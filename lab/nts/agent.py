@@ -40,7 +40,8 @@ class NTSAgent:
     """
 
     def __init__(self, cfg: NTSConfig, params: Any, planner_map: str = "sensor",
-                 temperature: float = 0.0, seed: int = 0):
+                 temperature: float = 0.0, seed: int = 0, stale_window: int = 4,
+                 stale_gain_m2: float = 0.25):
         if planner_map not in PLANNER_MAPS:
             raise ConfigError(f"planner_map must be one of {PLANNER_MAPS}, got {planner_map!r}")
         check_params(params, cfg)
@@ -49,6 +50,14 @@ class NTSAgent:
         self.name = f"nts-{cfg.goals}"
         self.planner_map = planner_map
         self.temperature = float(temperature)
+        # Goal cells chosen in the last `stale_window` decisions that added less than
+        # `stale_gain_m2` to the robot's own explored map are masked at the root too (0: off):
+        # a greedy search on a weak model otherwise oscillates between two spent goals.
+        self.stale_window = int(stale_window)
+        self.stale_gain_m2 = float(stale_gain_m2)
+        self._recent: list[tuple[int, bool]] = []  # (action, gained) of the last decisions
+        self._last_action: int | None = None
+        self._last_explored: float | None = None
         self.env_kwargs = {"frame_size": cfg.frame_size}  # what lab.evaluation builds the env with
         self._model = build_model(cfg)
         self._params = jax.device_put(params)
@@ -66,6 +75,7 @@ class NTSAgent:
         if seed is not None:
             self._key = jax.random.PRNGKey(int(seed))
         self._tree = None
+        self._recent, self._last_action, self._last_explored = [], None, None
         self._close_slam_episode()
 
     def _close_slam_episode(self) -> None:
@@ -96,6 +106,9 @@ class NTSAgent:
                              f"has G={cfg.goals} ({cfg.num_actions} goal cells)")
         if not valid.any():  # nothing known reachable: let the search choose among all
             valid = np.ones_like(valid)
+        stale = self._stale_goals(obs, info)
+        if (valid & ~stale).any():
+            valid = valid & ~stale
         self._key, key = jax.random.split(self._key)
         out = self._model.plan(self._params, key, x, ~valid[None], temperature=self.temperature)
         self._tree = out.tree
@@ -103,7 +116,9 @@ class NTSAgent:
         self._map_size = int(np.asarray(obs["map"]).shape[-1])
         decoded = self.decode(0)
         action = int(np.asarray(out.action)[0])
-        extras: dict[str, Any] = {"predicted_map": decoded["map"], "predicted_pose": decoded["pose"]}
+        self._last_action = action
+        extras: dict[str, Any] = {"predicted_map": decoded["map"], "predicted_pose": decoded["pose"],
+                                  "stale_goals": np.flatnonzero(stale).astype(np.int64)}
         extras.update(self._slam_metrics(decoded, info))
         if self.planner_map == "predicted" and "grid_origin" in info:
             extras["planner_obstacle"] = self._grid_obstacles(decoded["map"][0], info)
@@ -114,6 +129,23 @@ class NTSAgent:
             tree=tree_view(out.tree, 0),
             extras=extras,
         )
+
+    def _stale_goals(self, obs: dict, info: dict) -> np.ndarray:
+        """``[A] bool``: recent goals whose decision barely grew the robot's explored map."""
+        stale = np.zeros(self.cfg.num_actions, bool)
+        if self.stale_window <= 0:
+            return stale
+        obs_map = np.asarray(obs["map"])
+        cell_m2 = (float(info["map_frame"][2]) / obs_map.shape[-1]) ** 2
+        explored = float(np.count_nonzero(obs_map[1])) * cell_m2
+        if self._last_action is not None and self._last_explored is not None:
+            gained = explored - self._last_explored >= self.stale_gain_m2
+            self._recent = (self._recent + [(self._last_action, gained)])[-self.stale_window:]
+        self._last_explored = explored
+        for a, gained in self._recent:
+            if not gained:
+                stale[a] = True
+        return stale
 
     # -- decoding ------------------------------------------------------------------------------
     def decode(self, node: int) -> dict:
@@ -197,7 +229,7 @@ class NTSAgent:
 
 def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10,
                planner_map: str = "sensor", temperature: float = 0.0, seed: int = 0,
-               config: str | dict | None = None) -> NTSAgent:
+               config: str | dict | None = None, stale_window: int = 4) -> NTSAgent:
     """An NTS agent from ``checkpoint`` (None: the shipped ``static/checkpoints/nts{G}.ckpt``).
 
     ``goals``: G; with an explicit checkpoint it must match the file's G (None: the file's).
@@ -208,9 +240,9 @@ def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10,
     if config is not None and checkpoint is None:
         cfg = make_config(config, goals=goals or 10)
         return NTSAgent(cfg, init_params(build_model(cfg), cfg, seed), planner_map,
-                        temperature, seed)
+                        temperature, seed, stale_window)
     path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint(goals or 10)
     cfg, params, _, _ = load_nts(path)
     if checkpoint is not None and goals is not None and cfg.goals != goals:
         raise CheckpointError(f"checkpoint {path} is for G={cfg.goals} goal cells, not {goals}")
-    return NTSAgent(cfg, params, planner_map, temperature, seed)
+    return NTSAgent(cfg, params, planner_map, temperature, seed, stale_window)

@@ -83,14 +83,14 @@ class NTSConfig:
     # training
     trajectories: int = 4
     samples_per_trajectory: int = 4
-    learning_rate: float = 3e-3
+    learning_rate: float = 1e-3
     warmup_updates: int = 50
     max_grad_norm: float = 5.0
-    replay_ratio: float = 1.5
+    replay_ratio: float = 0.5
     warmup_decisions: int = 40
     reward_scale: float = 10.0
     episodes: int = 30
-    max_minutes: float = 35.0
+    max_minutes: float = 40.0
     seed: int = 0
 
     @property

@@ -6,7 +6,7 @@ import zipfile
 import jax
 import numpy as np
 import pytest
-from agent_helpers import fixed_batch, tiny_config
+from .agent_helpers import fixed_batch, tiny_config
 
 from lab.agent import (
     CheckpointError,

@@ -4,7 +4,7 @@ import haiku as hk
 import jax
 import jax.numpy as jnp
 import numpy as np
-from agent_helpers import fixed_batch, tiny_config
+from .agent_helpers import fixed_batch, tiny_config
 
 from lab.agent import (
     Learner,

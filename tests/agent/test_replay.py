@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from agent_helpers import random_episode
+from .agent_helpers import random_episode
 
 from lab.agent import AgentError, Episode, ReplayBuffer, importance_weights, n_step_targets
 

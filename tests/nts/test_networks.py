@@ -50,14 +50,18 @@ def test_paper_config_matches_table_ii():
 
 def test_model_hidden_state_is_scaled_and_heads_decode(tiny_cfg):
     model = build_model(tiny_cfg)
-    params = model.init(jax.random.PRNGKey(0), example_obs(tiny_cfg))
     obs = np.random.default_rng(0).integers(0, 255, example_obs(tiny_cfg, 3).shape, dtype=np.uint8)
-    inf = model.initial_inference(params, obs)
-    hid = np.asarray(inf.hidden)
-    assert hid.min() >= 0.0 and hid.max() <= 1.0 + 1e-6
-    nxt = model.recurrent_inference(params, inf.hidden, jnp.array([0, 5, 99]))
-    assert np.asarray(nxt.hidden).max() <= 1.0 + 1e-6
-    map_logits, pose = model.apply_head(params, SLAM, inf.hidden)
+
+    @jax.jit
+    def forward(obs):
+        params = model.init(jax.random.PRNGKey(0), obs)
+        inf = model.initial_inference(params, obs)
+        nxt = model.recurrent_inference(params, inf.hidden, jnp.array([0, 5, 99]))
+        return inf.hidden, nxt.hidden, model.apply_head(params, SLAM, inf.hidden)
+
+    hid, nxt, (map_logits, pose) = forward(obs)
+    assert float(hid.min()) >= 0.0 and float(hid.max()) <= 1.0 + 1e-6
+    assert float(nxt.max()) <= 1.0 + 1e-6 and float(nxt.min()) >= 0.0
     assert map_logits.shape == (3, tiny_cfg.map_size, tiny_cfg.map_size, 2)
     assert pose.shape == (3, 4)
 
@@ -102,5 +106,6 @@ def test_rgb_only_input_has_three_channels():
     cfg = make_config("small", inputs="rgb")
     assert cfg.input_channels == 3
     model = build_model(cfg)
-    params = model.init(jax.random.PRNGKey(0), example_obs(cfg))
+    params = jax.eval_shape(model.init, jax.random.PRNGKey(0), example_obs(cfg))
     assert not any("map_tower" in k for k in params)
+    assert any("rgb_tower" in k for k in params)
