@@ -21,8 +21,12 @@ def make_vector_env(
     env_fn: Callable[[], gym.Env], num_envs: int, asynchronous: bool = False
 ) -> gym.vector.VectorEnv:
     """A vector env with autoreset disabled: the actor resets finished envs with fresh seeds."""
-    cls = gym.vector.AsyncVectorEnv if asynchronous else gym.vector.SyncVectorEnv
-    return cls([env_fn] * num_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+    fns = [env_fn] * num_envs
+    mode = gym.vector.AutoresetMode.DISABLED
+    if asynchronous:
+        # "spawn": forking a process whose JAX threads are running can deadlock.
+        return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="spawn")
+    return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
 
 
 def _split(tree: Any, i: int) -> Any:

@@ -378,4 +378,5 @@ def make_vector_env(num_envs: int, mode: str = "sync", **env_kwargs) -> gym.vect
     fns = [lambda: ExplorationEnv(**kwargs) for _ in range(num_envs)]
     if mode == "sync":
         return gym.vector.SyncVectorEnv(fns)
-    return gym.vector.AsyncVectorEnv(fns)
+    # "spawn": forking a process that has JAX/numba threads running can deadlock.
+    return gym.vector.AsyncVectorEnv(fns, context="spawn")

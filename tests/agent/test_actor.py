@@ -137,3 +137,28 @@ def test_fit_with_hooks_and_custom_loss():
     )
     assert r.env_steps == 80 and r.updates > 0 and len(r.history) == 1
     assert any("pos_loss" in rec for rec in records)
+
+
+def _cartpole_episodes(asynchronous: bool) -> list:
+    model = MuZeroModel(
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
+        SearchConfig(num_simulations=4),
+    )
+    params = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
+    envs = make_vector_env(lambda: gym.make("CartPole-v1", max_episode_steps=30), 2, asynchronous)
+    actor = Actor(model, envs, seed=5)
+    episodes, rng = [], jax.random.PRNGKey(1)
+    while len(episodes) < 3:
+        rng, key = jax.random.split(rng)
+        episodes += actor.step(params, key)
+    envs.close()
+    return episodes[:3]
+
+
+@pytest.mark.slow
+def test_async_vector_envs_act_like_sync_ones():
+    sync, asyn = _cartpole_episodes(False), _cartpole_episodes(True)
+    for a, b in zip(sync, asyn):
+        np.testing.assert_array_equal(a.actions, b.actions)
+        np.testing.assert_allclose(a.obs, b.obs)
+        assert (a.terminated, a.truncated) == (b.terminated, b.truncated)
