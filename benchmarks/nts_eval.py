@@ -19,8 +19,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 ROS_MAP = ROOT / "tests" / "data" / "lse_arena.yaml"
 
@@ -60,6 +58,8 @@ def _row(name: str, result: dict, slam: dict) -> dict:
         "cov_ratio_250": _at(result["mean_curve_ratio"], 250),
         "cov_ratio_500": _at(result["mean_curve_ratio"], 500),
         "map_iou": slam.get("mean_map_iou"),
+        "map_iou_obstacle": slam.get("mean_map_iou_obstacle"),
+        "map_iou_explored": slam.get("mean_map_iou_explored"),
         "map_iou_std": slam.get("std_map_iou"),
         "pose_error_m": slam.get("mean_pose_error_m"),
         "pose_error_std": slam.get("std_pose_error_m"),
@@ -72,17 +72,18 @@ def _fmt(v, digits=3):
 
 
 def table(rows: list[dict], title: str) -> str:
-    lines = [f"### {title}", "",
-             "| agent | episodes | coverage ratio @1000 (mean ± std) | m² @1000 (mean ± std) "
-             "| ratio @250 | ratio @500 | map IoU | pose error (m) |",
-             "|---|---|---|---|---|---|---|---|"]
+    header = ("| agent | episodes | coverage ratio @1000 (mean ± std) | m² @1000 (mean ± std) "
+              "| ratio @250 | ratio @500 | map IoU (mean of the two) | IoU obstacle / explored "
+              "| pose error (m) |")
+    lines = [f"### {title}", "", header, "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         iou = "-" if r["map_iou"] is None else f"{r['map_iou']:.3f} ± {r['map_iou_std']:.3f}"
         pe = "-" if r["pose_error_m"] is None else f"{r['pose_error_m']:.2f} ± {r['pose_error_std']:.2f}"
         lines.append(
             f"| {r['agent']} | {r['episodes']} | {r['cov_ratio_mean']:.3f} ± {r['cov_ratio_std']:.3f} "
             f"| {r['cov_m2_mean']:.2f} ± {r['cov_m2_std']:.2f} | {_fmt(r['cov_ratio_250'])} "
-            f"| {_fmt(r['cov_ratio_500'])} | {iou} | {pe} |")
+            f"| {_fmt(r['cov_ratio_500'])} | {iou} "
+            f"| {_fmt(r.get('map_iou_obstacle'))} / {_fmt(r.get('map_iou_explored'))} | {pe} |")
     return "\n".join(lines) + "\n"
 
 
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--ros-episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--agents", nargs="+",
+    p.add_argument("--agents", nargs="*",
                    default=["nts10", "nts10-predicted", "nts4", "frontier", "random"])
     p.add_argument("--nts10", default=None, help="NTS-10 checkpoint (default: the shipped one)")
     p.add_argument("--nts4", default=None, help="NTS-4 checkpoint (default: the shipped one)")
@@ -130,8 +131,9 @@ def main(argv: list[str] | None = None) -> int:
             mine = out["suites"].setdefault(suite, {"rows": [], "results": {}})
             for row in data["rows"]:
                 if row["agent"] not in mine["results"]:
-                    mine["rows"].append(row)
-                    mine["results"][row["agent"]] = data["results"][row["agent"]]
+                    res = data["results"][row["agent"]]
+                    mine["rows"].append(_row(row["agent"], res, res.get("slam", {})))
+                    mine["results"][row["agent"]] = res
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     md = ["## NTS evaluation", "",

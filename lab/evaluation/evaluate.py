@@ -54,7 +54,14 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
     decisions = 0
     while True:
         decision = agent.act(obs, info)
-        obs, _, terminated, truncated, info = env.step(decision.action)
+        # An agent may hand the planner its own obstacle map for this decision (NTS with
+        # planner_map="predicted": the SLAM head's map, the paper's choice).
+        obstacle_map = (decision.extras or {}).get("planner_obstacle")
+        if obstacle_map is None:
+            obs, _, terminated, truncated, info = env.step(decision.action)
+        else:
+            obs, _, terminated, truncated, info = env.step_goal(decision.action,
+                                                                obstacle_map=obstacle_map)
         decisions += 1
         if terminated or truncated:
             break

@@ -105,7 +105,7 @@ class NTSConfig:
     def input_channels(self) -> int:
         return 3 if self.inputs == "rgb" else 3 + MAP_PLANES
 
-    def validate(self) -> "NTSConfig":
+    def validate(self) -> NTSConfig:
         """Raise ConfigError naming the first bad setting; return self."""
         checks = [
             (self.goals in (4, 10) or 2 <= self.goals <= 16, "goals must be in [2, 16]"),
@@ -170,7 +170,7 @@ PRESETS: dict[str, NTSConfig] = {
 }
 
 
-def make_config(config: "str | dict | NTSConfig | None" = None, **overrides: Any) -> NTSConfig:
+def make_config(config: str | dict | NTSConfig | None = None, **overrides: Any) -> NTSConfig:
     """A validated config from a preset name, a dict (``{"name": preset, ...overrides}``) or
     an NTSConfig, with keyword overrides (None values ignored)."""
     if config is None:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-from lab.agent import MuZeroModel
-from lab.agent import ModelConfig, SearchConfig, TrainConfig
+from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig
 from lab.nts.config import NTSConfig
 from lab.nts.networks import Dynamics, Prediction, Representation, SlamHead
 

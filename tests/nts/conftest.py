@@ -9,7 +9,8 @@ import jax
 import pytest
 
 from lab.nts.config import make_config
-from nts_helpers import TINY
+
+from .nts_helpers import TINY
 
 # Several tests build identical learners/searches: with the cache their XLA programs
 # compile once (compile time dominates these tests on a 2-core CPU).

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+
 from lab.agent import Batch
-from lab.nts.config import make_config
 
 # `small` with a tiny batch so every test compiles and runs fast; the architecture is kept.
 TINY = {"name": "small", "trajectories": 1, "samples_per_trajectory": 4, "unroll_steps": 2}

@@ -9,7 +9,7 @@ from lab.agent import CheckpointError, TreeView
 from lab.nts import NTSAgent, make_agent
 from lab.nts.config import ConfigError
 
-from nts_helpers import TINY, fake_obs_info
+from .nts_helpers import TINY, fake_obs_info
 
 
 @pytest.fixture(scope="module")
@@ -117,3 +117,14 @@ def test_corrupt_checkpoint_gives_a_clear_error_and_keeps_the_agent(agent, tmp_p
     assert agent.params is before
     with pytest.raises(CheckpointError):
         make_agent(checkpoint=bad, goals=10)
+
+
+@pytest.mark.slow
+def test_paper_config_acts():
+    a = make_agent(config="paper", goals=10)
+    assert a.cfg.num_simulations == 30 and a.cfg.policy == "muzero"
+    obs, info = fake_obs_info(a.cfg)
+    assert obs["rgb"].shape == (256, 256, 3)
+    d = a.act(obs, info)
+    assert 0 <= d.action < 100 and d.tree.num_nodes == 31
+    assert d.extras["predicted_map"].shape == (2, 60, 60)

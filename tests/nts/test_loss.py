@@ -8,11 +8,10 @@ import pytest
 
 from lab.agent import Learner
 from lab.nts.config import make_config
-from lab.nts.loss import nts_loss, slam_terms
+from lab.nts.loss import make_nts_loss, nts_loss, slam_terms
 from lab.nts.model import build_model, init_params, train_config
-from lab.nts.loss import make_nts_loss
 
-from nts_helpers import PAPER_TINY, TINY, fixed_batch
+from .nts_helpers import PAPER_TINY, TINY, fixed_batch
 
 TERMS = ("loss", "value_loss", "reward_loss", "policy_loss", "map_loss", "pose_loss", "l2",
          "map_iou", "map_iou_obstacle", "map_iou_explored", "pose_error_m")

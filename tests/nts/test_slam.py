@@ -9,10 +9,10 @@ import numpy as np
 import optax
 import pytest
 
+from lab.nts.config import make_config
 from lab.nts.networks import SlamHead
 
-from nts_helpers import TINY
-from lab.nts.config import make_config
+from .nts_helpers import TINY
 
 
 @pytest.mark.slow
@@ -49,7 +49,7 @@ def test_slam_head_fits_a_tiny_batch():
 
     first = None
     for _ in range(400):
-        params, opt_state, loss, (bce, logits, pose) = step(params, opt_state)
+        params, opt_state, loss, (_, logits, pose) = step(params, opt_state)
         first = float(loss) if first is None else first
     pred = np.asarray(logits) > 0
     truth = maps > 0.5

@@ -18,7 +18,7 @@ from lab.nts.targets import (
     resample,
 )
 
-from nts_helpers import fake_obs_info
+from .nts_helpers import fake_obs_info
 
 
 def test_resample_by_hand():
@@ -68,7 +68,7 @@ def test_iou():
 
 def test_slam_targets_from_info():
     cfg = make_config("small")
-    obs, info = fake_obs_info(cfg)
+    _, info = fake_obs_info(cfg)
     m8, pose = SlamTargets(cfg.map_size)(info, info["grid_origin"], info["resolution"])
     assert m8.shape == (64, 64, 2) and m8.dtype == np.uint8
     # explored rows/cols 20..80 of 120 fine cells -> 1/6..2/3 of the frame

@@ -11,7 +11,7 @@ from lab.agent import TrainControl
 from lab.cli import main
 from lab.nts import make_agent, train
 
-from nts_helpers import TINY
+from .nts_helpers import TINY
 
 QUICK = {**TINY, "warmup_decisions": 0, "replay_ratio": 1.0, "warmup_updates": 1}
 
