@@ -14,6 +14,7 @@ from typing import Any
 INPUTS = ("rgb+map", "rgb")
 ACTION_ENCODINGS = ("spatial", "scalar")
 POLICIES = ("gumbel", "muzero")
+POSE_LOSSES = ("l2", "huber_m")
 PLANNER_MAPS = ("sensor", "predicted")
 
 
@@ -43,6 +44,11 @@ class NTSConfig:
       value_support, reward_support: the categorical supports are ``[-S, S]`` after h(x).
     Search: policy, num_simulations, max_considered (gumbel), temperature.
     Loss: unroll_steps (K), td_steps (n), discount, weights, l2.
+      obstacle_pos_weight: weight of the positive (obstacle) class in the obstacle channel's
+        BCE; obstacles are a few percent of the map, so 1.0 (plain BCE) learns "no obstacle".
+      pose_loss: ``"l2"`` (squared error on the map-frame-normalised x, y, sin, cos) or
+        ``"huber_m"`` (Huber with ``pose_huber_m`` metres on the position error in metres,
+        plus the squared sin/cos error), whose gradient does not vanish with the frame side.
     Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
       decision), warmup_decisions, reward_scale (env reward multiplier for the supports).
     """
@@ -79,6 +85,9 @@ class NTSConfig:
     policy_weight: float = 1.0
     map_weight: float = 1.0
     pose_weight: float = 1.0
+    obstacle_pos_weight: float = 3.0
+    pose_loss: str = "huber_m"
+    pose_huber_m: float = 1.0
     l2: float = 1e-4
     # training
     trajectories: int = 4
@@ -113,6 +122,9 @@ class NTSConfig:
             (self.action_encoding in ACTION_ENCODINGS,
              f"action_encoding must be one of {ACTION_ENCODINGS}"),
             (self.policy in POLICIES, f"policy must be one of {POLICIES}"),
+            (self.pose_loss in POSE_LOSSES, f"pose_loss must be one of {POSE_LOSSES}"),
+            (self.obstacle_pos_weight > 0.0, "obstacle_pos_weight must be > 0"),
+            (self.pose_huber_m > 0.0, "pose_huber_m must be > 0"),
             (self.planner_map in PLANNER_MAPS, f"planner_map must be one of {PLANNER_MAPS}"),
             (self.input_size % self.hidden_size == 0, "input_size must be a multiple of hidden_size"),
             (self.input_size // self.hidden_size == 2 ** len(self.repr_channels),
