@@ -295,35 +295,19 @@ class Planner:
 
     def add_obstacles(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` newly seen as obstacle (dilated by the robot footprint)."""
-        self._apply(
-            _block(
-                np.asarray(cells, np.int64).reshape(-1, 2),
-                self.offsets,
-                self._count,
-                self.collision,
-                self.forced,
-                self.traversible,
-                False,
-                self._changed,
-            ),
-            blocked=True,
-        )
+        self._block(cells, collision=False)
 
     def add_collisions(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` marked by a collision (not dilated, as ANS)."""
-        self._apply(
-            _block(
-                np.asarray(cells, np.int64).reshape(-1, 2),
-                self.offsets,
-                self._count,
-                self.collision,
-                self.forced,
-                self.traversible,
-                True,
-                self._changed,
-            ),
-            blocked=True,
+        self._block(cells, collision=True)
+
+    def _block(self, cells: np.ndarray, collision: bool) -> None:
+        cells = np.asarray(cells, np.int64).reshape(-1, 2)
+        n = _block(
+            cells, self.offsets, self._count, self.collision, self.forced, self.traversible,
+            collision, self._changed,
         )
+        self._apply(n, blocked=True)
 
     def add_visited(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` the robot's centre passed through become traversible."""
