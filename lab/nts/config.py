@@ -49,6 +49,12 @@ class NTSConfig:
       pose_loss: ``"l2"`` (squared error on the map-frame-normalised x, y, sin, cos) or
         ``"huber_m"`` (Huber with ``pose_huber_m`` metres on the position error in metres,
         plus the squared sin/cos error), whose gradient does not vanish with the frame side.
+      The defaults (1.0, "l2") are what trained the shipped NTS-10. Single 30-episode `small`
+      runs, val (benchmarks/nts_eval.py): defaults 0.911 coverage, pose error 3.50 m;
+      obstacle_pos_weight=3: 0.918, obstacle IoU still 0.014; =10: 0.927, obstacle IoU 0.087
+      (shipped: 0.943, 0.014), pose error 3.77 m; obstacle_pos_weight=3 with
+      "huber_m": pose error 0.34 m (pose_weight=1) / 2.52 m (0.25) but coverage 0.49 / 0.78
+      and no map learnt, so none of them is the default.
     Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
       decision), warmup_decisions, reward_scale (env reward multiplier for the supports).
     """
@@ -85,8 +91,8 @@ class NTSConfig:
     policy_weight: float = 1.0
     map_weight: float = 1.0
     pose_weight: float = 1.0
-    obstacle_pos_weight: float = 3.0
-    pose_loss: str = "huber_m"
+    obstacle_pos_weight: float = 1.0
+    pose_loss: str = "l2"
     pose_huber_m: float = 1.0
     l2: float = 1e-4
     # training

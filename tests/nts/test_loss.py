@@ -52,6 +52,27 @@ def test_slam_terms_by_hand(tiny_cfg):
     assert float(m["map_iou_explored"]) == pytest.approx(0.0)
 
 
+def test_huber_pose_loss_in_metres_and_obstacle_weight(tiny_cfg):
+    """huber_m: 0.8 m error -> 0.5 * 0.8^2, 3 m -> 3 - 0.5 (linear past 1 m); obstacle_pos_weight
+    scales only the obstacle channel's positive term."""
+    batch = fixed_batch(tiny_cfg)
+    target = np.asarray(batch.extras["map"], np.float32) / 255.0
+    good = np.where(target > 0.5, 20.0, -20.0).astype(np.float32)
+    pose = np.asarray(batch.extras["pose"]).copy()
+    pose[..., 0] += 0.1  # 0.8 m on the 8 m side
+    _, pose_l, _ = slam_terms(good, pose, batch, pose_kind="huber_m", pose_huber_m=1.0)
+    np.testing.assert_allclose(np.asarray(pose_l), 0.32, rtol=1e-4)
+    pose[..., 0] += 0.275  # 3 m
+    _, pose_l, _ = slam_terms(good, pose, batch, pose_kind="huber_m", pose_huber_m=1.0)
+    np.testing.assert_allclose(np.asarray(pose_l), 2.5, rtol=1e-4)
+    zero = np.zeros_like(good)  # p = 0.5 everywhere: BCE log 2 per cell per channel
+    map1, _, _ = slam_terms(zero, pose, batch)
+    map3, _, _ = slam_terms(zero, pose, batch, obstacle_pos_weight=3.0)
+    frac = np.mean(target[..., 0], axis=(-2, -1))  # [B, K+1] mean obstacle target
+    np.testing.assert_allclose(np.asarray(map3 - map1), 2.0 * np.log(2.0) * frac, rtol=1e-4,
+                               atol=1e-6)
+
+
 def test_masked_steps_do_not_count(tiny_cfg):
     cfg = tiny_cfg
     model = build_model(cfg)

@@ -10,6 +10,7 @@ import optax
 import pytest
 
 from lab.nts.config import make_config
+from lab.nts.loss import weighted_bce
 from lab.nts.networks import SlamHead
 
 from .nts_helpers import TINY
@@ -38,7 +39,8 @@ def test_slam_head_fits_a_tiny_batch():
 
     def loss_fn(p):
         logits, pose = net.apply(p, hidden)
-        bce = jnp.mean(optax.sigmoid_binary_cross_entropy(logits, maps))
+        pos_w = jnp.asarray([3.0, 1.0])  # obstacle_pos_weight=3: walls are ~2% of the map
+        bce = jnp.mean(weighted_bce(logits, maps, pos_w))
         return bce + jnp.mean(jnp.sum((pose - poses) ** 2, -1)), (bce, logits, pose)
 
     @jax.jit
@@ -48,12 +50,14 @@ def test_slam_head_fits_a_tiny_batch():
         return optax.apply_updates(p, u), s, loss, aux
 
     first = None
-    for _ in range(400):
+    for _ in range(600):
         params, opt_state, loss, (_, logits, pose) = step(params, opt_state)
         first = float(loss) if first is None else first
     pred = np.asarray(logits) > 0
     truth = maps > 0.5
     iou_explored = (pred[..., 1] & truth[..., 1]).sum() / (pred[..., 1] | truth[..., 1]).sum()
+    iou_obstacle = (pred[..., 0] & truth[..., 0]).sum() / (pred[..., 0] | truth[..., 0]).sum()
     assert float(loss) < 0.2 * first
     assert iou_explored > 0.8
+    assert iou_obstacle > 0.5, iou_obstacle  # one-cell walls: ~2% of the map
     assert float(np.max(np.abs(np.asarray(pose) - poses))) < 0.1
