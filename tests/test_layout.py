@@ -38,8 +38,7 @@ def _lab_imports(path: Path) -> set[str]:
 @pytest.mark.parametrize("package", sorted(FORBIDDEN))
 def test_imports_point_one_way(package):
     pkg_dir = LAB / package
-    if not pkg_dir.is_dir():
-        pytest.skip(f"lab/{package} does not exist")
+    assert pkg_dir.is_dir(), f"lab/{package} is missing"
     bad = []
     for path in sorted(pkg_dir.rglob("*.py")):
         wrong = _lab_imports(path) & FORBIDDEN[package]
