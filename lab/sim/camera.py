@@ -49,26 +49,10 @@ class Camera:
           (``[S, S, 3] uint8`` or None when ``rgb`` is False, ``[S, S] float32`` z-depth in
           metres, clipped to 10 m). Both are fresh arrays.
         """
-        x, y, th = (float(v) for v in pose)
         if self._mesh is not None:
+            x, y, th = (float(v) for v in pose)
             return self._mesh.render(x, y, th, self.size, rgb)
-        s = self.scene
-        raycast_heightfield(
-            self._heights,
-            self._colors,
-            s.origin[0],
-            s.origin[1],
-            s.resolution,
-            x,
-            y,
-            th,
-            CAMERA_HEIGHT,
-            float(s.wall_height),
-            self.size,
-            rgb,
-            self._depth,
-            self._rgb,
-        )
+        self._cast(pose, rgb, 1)
         return (self._rgb.copy() if rgb else None), self._depth.copy()
 
     def render_depth_columns(self, pose: tuple[float, float, float], step: int) -> np.ndarray:
@@ -80,26 +64,18 @@ class Camera:
         """
         if self._mesh is not None:
             return self.render(pose, rgb=False)[1]
+        self._cast(pose, False, step)
+        return self._depth
+
+    def _cast(self, pose: tuple[float, float, float], rgb: bool, step: int) -> None:
+        """Heightfield ray casting into the camera's own buffers (every `step`-th column)."""
         x, y, th = (float(v) for v in pose)
         s = self.scene
         raycast_heightfield(
-            self._heights,
-            self._colors,
-            s.origin[0],
-            s.origin[1],
-            s.resolution,
-            x,
-            y,
-            th,
-            CAMERA_HEIGHT,
-            float(s.wall_height),
-            self.size,
-            False,
-            self._depth,
-            self._rgb,
-            step,
+            self._heights, self._colors, s.origin[0], s.origin[1], s.resolution,
+            x, y, th, CAMERA_HEIGHT, float(s.wall_height), self.size, rgb,
+            self._depth, self._rgb, step,
         )
-        return self._depth
 
 
 class _MeshRenderer:
