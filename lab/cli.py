@@ -7,6 +7,8 @@ import importlib
 import inspect
 import sys
 
+from lab.cli_errors import CLIError
+
 # (subcommand, module that defines `add_parser(subparsers)`); imported lazily so that
 # `lab scenes list` does not pay for JAX.
 _COMMANDS = [
@@ -16,10 +18,6 @@ _COMMANDS = [
     ("serve", "lab.server.cli"),
     ("bench", "lab.bench.cli"),
 ]
-
-
-class CLIError(Exception):
-    """A user-facing error: printed as one line, exit status 2."""
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from lab.cli_errors import CLIError
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -30,7 +32,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lab.agent import CheckpointError
-    from lab.cli import CLIError
     from lab.nts.config import ConfigError
     from lab.nts.trainer import train
     from lab.paths import lab_home

@@ -6,6 +6,8 @@ import argparse
 import sys
 import time
 
+from lab.cli_errors import CLIError
+
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
@@ -38,7 +40,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def serve(args: argparse.Namespace) -> int:
-    from lab.cli import CLIError
     from lab.session.xla import prefer_single_threaded_xla
 
     prefer_single_threaded_xla()  # before anything starts JAX: training must not starve acting
