@@ -27,7 +27,7 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
                dirichlet_fraction=None, search=None) -> PlanOutput    # jitted
     model.unroll(params, batch) -> Unrolled;  model.apply_head(params, name, hidden)
     model.value(params, obs) -> [B]                 # jitted
-  Trees:   tree_view(tree, batch_index=0) -> TreeView;
+  Trees:   tree_view(tree, batch_index=0) -> TreeView; tree_depth(tree, batch_index=0) -> int;
            decode_node(model, params, tree, node, head_name, batch_index=0)
   Supports: h_transform, h_inverse, two_hot, from_two_hot, scalar_to_support, logits_to_scalar
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
@@ -95,7 +95,7 @@ from lab.agent.support import (
     scalar_to_support,
     two_hot,
 )
-from lab.agent.tree import TreeView, decode_node, node_embedding, tree_view
+from lab.agent.tree import TreeView, decode_node, node_embedding, tree_depth, tree_view
 from lab.agent.types import (
     AgentError,
     Batch,
@@ -161,6 +161,7 @@ __all__ = [
     "scalar_to_support",
     "scale_gradient",
     "split_info",
+    "tree_depth",
     "tree_view",
     "two_hot",
     "weighted_mean",

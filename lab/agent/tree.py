@@ -59,7 +59,6 @@ def tree_view(tree: Any, batch_index: int = 0) -> TreeView:
     q = values.copy()
     prior = np.ones(n)
     reward = np.zeros(n)
-    depth = np.zeros(n, np.int64)
     parents[0], actions[0] = -1, -1
     for node in range(1, n):  # mctx creates children after their parents
         p, a = parents[node], actions[node]
@@ -69,8 +68,37 @@ def tree_view(tree: Any, batch_index: int = 0) -> TreeView:
         reward[node] = child_r[p, a]
         q[node] = child_r[p, a] + child_d[p, a] * child_v[p, a]
         prior[node] = probs[p, a]
-        depth[node] = depth[p] + 1
+    depth = node_depths(parents)
     return TreeView(parents, actions, visits, values, q, prior, reward, depth)
+
+
+def node_depths(parents: np.ndarray) -> np.ndarray:
+    """Depth of every node of one tree from its parent indices. ``parents [N] int -> [N] int``.
+
+    The root (node 0) and never-created nodes (parent -1) get depth 0. mctx creates every
+    node after its parent, so one pass in index order suffices.
+    """
+    parents = np.asarray(parents, np.int64)
+    depth = np.zeros(parents.shape[0], np.int64)
+    for node in range(1, parents.shape[0]):
+        p = parents[node]
+        if 0 <= p < node:
+            depth[node] = depth[p] + 1
+    return depth
+
+
+def tree_depth(tree: Any, batch_index: int = 0) -> int:
+    """The deepest created node of one mctx search tree (root 0, root children 1, ...).
+
+    `tree`: `PlanOutput.tree` (an mctx.Tree with batch axis B); nodes never created by the
+    search (``node_visits == 0``, possible with max_depth) do not count.
+    """
+    parents = np.asarray(tree.parents[batch_index])  # [N]
+    visits = np.asarray(tree.node_visits[batch_index])  # [N]
+    depth = node_depths(parents)
+    created = visits > 0
+    created[0] = True
+    return int(depth[created].max())
 
 
 def node_embedding(tree: Any, node: int, batch_index: int = 0) -> Any:
