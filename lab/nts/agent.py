@@ -2,7 +2,8 @@
 
 Each `act` preprocesses the observation (`lab.nts.preprocess`), masks the goal cells the
 robot cannot reach (``info["valid_goals"]``) at the root, searches, and returns a `Decision`
-whose extras carry the SLAM head's decoding of the root: the predicted map ``[2, M, M]``
+whose extras carry the tree's depth (``tree_depth``, `lab.agent.tree_depth`) and
+``simulations``, and the SLAM head's decoding of the root: the predicted map ``[2, M, M]``
 (obstacle, explored probabilities over the env's square map frame, the frame of
 ``obs["map"]``) and pose ``[3]`` (x, y, heading in the scene frame). `decode(node)` does the
 same for any node of the last search tree. With ``planner_map="predicted"`` the extras also
@@ -18,7 +19,7 @@ import cv2
 import jax
 import numpy as np
 
-from lab.agent import CheckpointError, tree_view
+from lab.agent import CheckpointError, tree_depth, tree_view
 from lab.env.agent import Decision
 from lab.nts.checkpoints import check_params, load_nts, save_nts, shipped_checkpoint
 from lab.nts.config import PLANNER_MAPS, ConfigError, NTSConfig, make_config
@@ -110,7 +111,10 @@ class NTSAgent:
         if (valid & ~stale).any():
             valid = valid & ~stale
         self._key, key = jax.random.split(self._key)
-        out = self._model.plan(self._params, key, x, ~valid[None], temperature=self.temperature)
+        # greedy acting (evaluation) gets no Dirichlet root noise (muzero search; gumbel has none)
+        noise = 0.0 if self.temperature == 0.0 else None
+        out = self._model.plan(self._params, key, x, ~valid[None], temperature=self.temperature,
+                               dirichlet_fraction=noise)
         self._tree = out.tree
         self._frame = tuple(float(v) for v in info["map_frame"])
         self._map_size = int(np.asarray(obs["map"]).shape[-1])
@@ -118,7 +122,9 @@ class NTSAgent:
         action = int(np.asarray(out.action)[0])
         self._last_action = action
         extras: dict[str, Any] = {"predicted_map": decoded["map"], "predicted_pose": decoded["pose"],
-                                  "stale_goals": np.flatnonzero(stale).astype(np.int64)}
+                                  "stale_goals": np.flatnonzero(stale).astype(np.int64),
+                                  "tree_depth": tree_depth(out.tree, 0),
+                                  "simulations": int(cfg.num_simulations)}
         extras.update(self._slam_metrics(decoded, info))
         if self.planner_map == "predicted" and "grid_origin" in info:
             extras["planner_obstacle"] = self._grid_obstacles(decoded["map"][0], info)
