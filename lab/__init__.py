@@ -1,6 +1,17 @@
-"""NTS Lab: MCTS-based reinforcement learning for active SLAM."""
+"""NTS Lab: MCTS-based reinforcement learning for active SLAM.
+
+``import lab`` registers ``lab/Exploration-v0`` with Gymnasium, by a string entry point: the
+environment module (simulator, scenes, OpenCV) loads only when ``gym.make`` builds one.
+"""
+
+import gymnasium as _gym
 
 __version__ = "0.1.0"
+
+ENV_ID = "lab/Exploration-v0"
+
+if ENV_ID not in _gym.registry:
+    _gym.register(id=ENV_ID, entry_point="lab.env.exploration:ExplorationEnv")
 
 
 def __getattr__(name):
@@ -12,4 +23,4 @@ def __getattr__(name):
     raise AttributeError(f"module 'lab' has no attribute {name!r}")
 
 
-__all__ = ["Session", "__version__"]
+__all__ = ["ENV_ID", "Session", "__version__"]
