@@ -74,10 +74,26 @@ def test_low_table_top_and_tall_shelf(rooms):
     assert depth[v_top_edge - 2, c] > 1.2
 
 
-def test_depth_clipped_to_ten_metres(box):
-    long = dataclasses.replace(box)  # same geometry; a pixel just under the horizon is far
-    _, depth = Camera(long, 256).render((0.2, 2.1, 0.0), rgb=False)
-    assert depth.max() <= 10.0 and depth.min() > 0.0
+def test_depth_clipped_to_ten_metres():
+    from lab.sim.raycast import MAX_DEPTH
+    from tests.sim.conftest import box_room
+
+    assert MAX_DEPTH == 10.0
+    hall = box_room(inner_cells=320)  # 16 m x 16 m: the far wall is 15.5 m away
+    size, x = 128, 0.6
+    _, depth = Camera(hall, size).render((x, 8.1, 0.0), rgb=False)
+    f, c = size / 2, size // 2
+    rows = np.arange(size)
+    yc = (size / 2 - rows - 0.5) / f
+    with np.errstate(divide="ignore"):
+        # unclipped z-depth down the centre column: floor or ceiling, else the far wall
+        plane = np.where(yc < 0, CAMERA_HEIGHT / -yc, (2.5 - CAMERA_HEIGHT) / yc)
+    true = np.minimum(plane, 16.1 - x)
+    far, near = true > 10.0 + 1e-3, true < 10.0 - 1e-3
+    assert far.sum() >= 4 and near.sum() >= 4  # the frame holds both kinds of ray
+    assert np.all(depth[far, c] == np.float32(MAX_DEPTH))
+    np.testing.assert_allclose(depth[near, c], true[near], atol=1e-4)
+    assert depth.max() == np.float32(MAX_DEPTH) and depth.min() > 0.0
 
 
 def test_mesh_renderer_matches_heightfield(rooms):
