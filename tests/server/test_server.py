@@ -7,6 +7,7 @@ import time
 import cv2
 import numpy as np
 import pytest
+import viser.transforms as vtf
 
 from lab.session import Session, SessionError
 
@@ -94,11 +95,18 @@ def test_buttons_drive_the_session_and_errors_notify(lab):
     assert session.summary()["decisions"] == 1
     steps = session.summary()["steps"]
     heading = session.snapshot()["pose"][2]
+    wxyz_before = np.array(app.layer.frustum.wxyz)
     app.tele_left.value = True
     snap = session.snapshot()
     assert snap["steps"] == steps + 1
     assert (snap["pose"][2] - heading) % (2 * np.pi) == pytest.approx(np.radians(10), abs=1e-3)
-    np.testing.assert_allclose(app.layer.frustum.wxyz, lab.app.layer.frustum.wxyz)
+    # the frustum turned with the robot: it looks level along the new heading, image down = -z
+    rot = vtf.SO3(np.array(app.layer.frustum.wxyz))
+    h = snap["pose"][2]
+    forward, down = rot.apply(np.array([0.0, 0.0, 1.0])), rot.apply(np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(forward, [np.cos(h), np.sin(h), 0.0], atol=1e-5)
+    np.testing.assert_allclose(down, [0.0, 0.0, -1.0], atol=1e-5)
+    assert not np.allclose(app.layer.frustum.wxyz, wxyz_before, atol=1e-3)
     # a refused request becomes an error notification and the page keeps working
     app.ckpt_text.value = "/nonexistent/x.npz"
     app.load_btn.value = True
