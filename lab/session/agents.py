@@ -1,11 +1,79 @@
-"""Which agent a session acts with: the shipped NTS agent, else the frontier baseline."""
+"""Which agent a session acts with, and what a session may ask of it.
+
+Every agent is an `ExplorationAgent` (``name``, ``reset``, ``act``). Some can do more; each
+extra ability is a small runtime-checkable Protocol, so the session asks "is it a
+`Decoding` agent?" instead of probing attributes by name.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from lab.session.errors import SessionError
+
+
+@runtime_checkable
+class SessionAgent(Protocol):
+    """The minimum: `lab.env.ExplorationAgent`."""
+
+    name: str
+
+    def reset(self, obs: dict, info: dict, seed: int | None = None) -> None: ...
+
+    def act(self, obs: dict, info: dict) -> Any: ...
+
+
+@runtime_checkable
+class Decoding(Protocol):
+    """An agent whose last search tree's nodes decode into an imagined map and pose."""
+
+    def decode(self, node: int) -> dict: ...
+
+
+@runtime_checkable
+class Checkpointed(Protocol):
+    """An agent that saves and loads its parameters (one file, its own format)."""
+
+    def save(self, path: str | Path) -> Any: ...
+
+    def load(self, path: str | Path) -> None: ...
+
+
+@runtime_checkable
+class Trainable(Protocol):
+    """An agent that accepts freshly trained parameters of its config ``cfg``."""
+
+    cfg: Any
+
+    def set_params(self, params: Any) -> None: ...
+
+
+def check_agent(agent: Any) -> SessionAgent:
+    """``agent`` if it implements `SessionAgent`, else SessionError."""
+    if not isinstance(agent, SessionAgent):
+        raise SessionError(
+            f"{type(agent).__name__} is not an exploration agent (it needs name, reset and act)"
+        )
+    return agent
+
+
+def agent_name(agent: SessionAgent) -> str:
+    return str(agent.name)
+
+
+def frame_size(agent: SessionAgent) -> int | None:
+    """The camera frame size a trained agent expects (None: any)."""
+    if isinstance(agent, Trainable):
+        size = getattr(agent.cfg, "frame_size", None)  # a config may predate frame_size
+        return None if size is None else int(size)
+    return None
+
+
+def planner_obstacle(decision: Any) -> Any:
+    """The obstacle map an agent hands the planner for this decision, or None."""
+    extras = decision.extras or {}
+    return extras.get("planner_obstacle")
 
 
 def default_agent(goals: int, checkpoint: str | Path | None = None) -> tuple[Any, str]:
@@ -34,7 +102,7 @@ def default_agent(goals: int, checkpoint: str | Path | None = None) -> tuple[Any
         ), f"no usable shipped NTS checkpoint ({e}); acting with the frontier baseline"
 
 
-def nts_agent_from_checkpoint(path: str | Path, goals: int) -> Any:
+def nts_agent_from_checkpoint(path: str | Path, goals: int | None) -> Any:
     """A fresh NTS agent from a checkpoint file; SessionError on any failure."""
     try:
         from lab.nts import make_agent

@@ -10,8 +10,6 @@ listeners (the server) are told after the lock is released.
 from __future__ import annotations
 
 import logging
-import posixpath
-import re
 import threading
 import time
 from collections.abc import Callable
@@ -20,19 +18,35 @@ from typing import Any
 
 import numpy as np
 
-from lab.session.agents import default_agent, nts_agent_from_checkpoint
+from lab.session.agents import (
+    Checkpointed,
+    Decoding,
+    Trainable,
+    agent_name,
+    check_agent,
+    default_agent,
+    frame_size,
+    nts_agent_from_checkpoint,
+)
+from lab.session.episode import Episode, take_decision
 from lab.session.errors import SessionError
 from lab.session.training import Training
-from lab.session.uploads import is_yaml, ros_map_image, zip_ros_map
-from lab.session.views import as_path, as_pose, tree_arrays
+from lab.session.uploads import DEFAULT_MAX_UPLOAD_BYTES, Uploads, sanitize_filename
+from lab.session.validators import (
+    MAX_SPEED,
+    MOTION_NAMES,
+    as_goal,
+    as_goals,
+    as_motion,
+    as_node,
+    as_seed,
+    as_speed,
+)
+from lab.session.views import as_pose, episode_view
+
+__all__ = ["DEFAULT_MAX_UPLOAD_BYTES", "MAX_SPEED", "MOTION_NAMES", "Session", "sanitize_filename"]
 
 log = logging.getLogger(__name__)
-
-DEFAULT_MAX_UPLOAD_BYTES = 50 * 1024 * 1024
-MOTIONS = {"left": 0, "right": 1, "forward": 2, "a": 0, "d": 1, "w": 2}
-MOTION_NAMES = ("left", "right", "forward")
-MAX_SPEED = 20.0  # decisions per second of the run loop
-_SAFE_NAME = re.compile(r"[^A-Za-z0-9_.-]+")
 
 Listener = Callable[[str], None]
 
@@ -64,28 +78,22 @@ class Session:
         max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
         train_dir: str | Path | None = None,
     ):
-        if int(goals) < 1:
-            raise SessionError(f"goals must be >= 1, got {goals}")
         self._lock = threading.RLock()
-        self.goals = int(goals)
-        self.max_upload_bytes = int(max_upload_bytes)
+        self.goals = as_goals(goals)
         self._env_kwargs = dict(env_kwargs or {})
         self._train_dir = None if train_dir is None else Path(train_dir)
         self._listeners: list[Listener] = []
-        self._uploaded: dict[str, Any] = {}  # name -> Scene, selectable even if not saved
-        self._pending_yaml: tuple[str, bytes, str] | None = (
-            None  # a ROS map YAML awaiting its image
-        )
+        self.uploads = Uploads(max_upload_bytes)
         if agent is None:
             agent, note = default_agent(self.goals, checkpoint)
         else:
             note = ""
-        self._agent = agent
+        self._agent = check_agent(agent)
         self.agent_note = note
         # Render the frames the agent was trained on (e.g. 256 px for the paper config).
-        frame_size = getattr(getattr(agent, "cfg", None), "frame_size", None)
-        if frame_size is not None:
-            self._env_kwargs.setdefault("frame_size", int(frame_size))
+        size = frame_size(agent)
+        if size is not None:
+            self._env_kwargs.setdefault("frame_size", size)
         self._pending_params: Any = None
         self._version = 0
         self._closed = False
@@ -97,7 +105,7 @@ class Session:
         self.train = Training(
             self._receive_params, lambda: self._notify("train"), self._default_train_dir, self.goals
         )
-        self._episode: _Episode | None = None
+        self._episode: Episode | None = None
         from lab.scenes import DEFAULT_SCENE
 
         self.reset(scene=DEFAULT_SCENE if scene is None else scene, seed=seed)
@@ -134,6 +142,24 @@ class Session:
         return self._agent
 
     @property
+    def max_upload_bytes(self) -> int:
+        return self.uploads.max_bytes
+
+    @max_upload_bytes.setter
+    def max_upload_bytes(self, value: int) -> None:
+        self.uploads.max_bytes = int(value)
+
+    @property
+    def max_steps(self) -> int:
+        """Low-level steps per episode (the env's ``max_steps``)."""
+        return int(self._episode.env.unwrapped.max_steps)
+
+    @property
+    def local_steps(self) -> int:
+        """Low-level steps per decision at most (the env's ``local_steps``; the curve's spacing)."""
+        return int(self._episode.env.unwrapped.local_steps)
+
+    @property
     def scene(self) -> Any:
         """The `Scene` of the current episode."""
         return self._episode.scene
@@ -164,11 +190,7 @@ class Session:
                 scene_obj = ep.scene
             else:
                 scene_obj = self._resolve_scene(scene)
-            if seed is None:
-                seed = 0 if ep is None else ep.seed + 1
-            seed = _as_int(seed, "seed")
-            if seed < 0:
-                raise SessionError(f"seed must be >= 0, got {seed}")
+            seed = as_seed((0 if ep is None else ep.seed + 1) if seed is None else seed)
             # A fresh env per episode: if building it fails, the old episode is untouched.
             try:
                 env = self._make_env(scene_obj)
@@ -181,11 +203,11 @@ class Session:
                 ) from e
             self._agent.reset(obs, info, seed=seed)
             old = self._episode
-            self._episode = _Episode(env=env, scene=scene_obj, seed=seed, obs=obs, info=info)
+            self._episode = Episode(env=env, scene=scene_obj, seed=seed, obs=obs, info=info)
             self._run_error = None
             self._version += 1
             if old is not None:
-                _close_quietly(old.env)
+                old.close()
             summary = self.summary()
         self._notify("reset")
         return summary
@@ -204,41 +226,11 @@ class Session:
             if ep.done:
                 raise SessionError("the episode is over: reset to start another")
             if goal is not None:
-                goal = self._check_goal(goal)
+                goal = as_goal(goal, self.goals)
             self._apply_pending_params()
             with self.train.yield_to_actor():
-                t0 = time.perf_counter()
-                decision = self._agent.act(ep.obs, ep.info)
-                t1 = time.perf_counter()
-                agent_action = int(decision.action)
-                if not 0 <= agent_action < self.goals**2:
-                    raise SessionError(
-                        f"agent {self.agent_name!r} chose goal {agent_action}, outside [0, {self.goals**2})"
-                    )
-                action = agent_action if goal is None else goal
-                obs, reward, terminated, truncated, info = ep.env.step(action)
-                t2 = time.perf_counter()
-            ep.advance(obs, info, reward, terminated or truncated, path=info.get("path"))
-            ep.decisions += 1
-            ep.last = _Last(
-                decision=decision,
-                agent_action=agent_action,
-                action=action,
-                hand_picked=goal is not None,
-                reward=float(reward),
-            )
+                result = take_decision(ep, self._agent, self.goals, goal)
             self._version += 1
-            result = {
-                "action": action,
-                "agent_action": agent_action,
-                "hand_picked": goal is not None,
-                "reward": float(reward),
-                "coverage_m2": float(info.get("coverage_m2", 0.0)),
-                "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
-                "done": ep.done,
-                "act_ms": 1e3 * (t1 - t0),
-                "env_ms": 1e3 * (t2 - t1),
-            }
         self._notify("step")
         return result
 
@@ -249,9 +241,9 @@ class Session:
             ep = self._episode
             if ep.done:
                 raise SessionError("the episode is over: reset to start another")
-            motion = _as_motion(action)
+            motion = as_motion(action)
             obs, reward, terminated, truncated, info = ep.env.unwrapped.step_motion(motion)
-            ep.advance(obs, info, reward, terminated or truncated, path=info.get("path"))
+            ep.advance(obs, info, reward, terminated or truncated)
             self._version += 1
             result = {
                 "motion": MOTION_NAMES[motion],
@@ -269,12 +261,7 @@ class Session:
         with self._lock:
             self._check_open()
             if speed is not None:
-                speed = _as_float(speed, "speed")
-                if not 0 < speed <= MAX_SPEED:
-                    raise SessionError(
-                        f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}"
-                    )
-                self._speed = speed
+                self._speed = as_speed(speed)
             if self._episode.done:
                 raise SessionError("the episode is over: reset to start another")
             if self.running:
@@ -286,12 +273,7 @@ class Session:
         self._notify("run")
 
     def set_speed(self, speed: float) -> None:
-        speed = _as_float(speed, "speed")
-        if not 0 < speed <= MAX_SPEED:
-            raise SessionError(
-                f"speed must be in (0, {MAX_SPEED:g}] decisions per second, got {speed:g}"
-            )
-        self._speed = speed
+        self._speed = as_speed(speed)
 
     def pause(self, timeout: float = 30.0) -> None:
         """Stop the run loop (waits for the decision in progress); no-op when not running."""
@@ -326,7 +308,7 @@ class Session:
     # -- views -----------------------------------------------------------------------------
     @property
     def agent_name(self) -> str:
-        return str(getattr(self._agent, "name", type(self._agent).__name__))
+        return agent_name(self._agent)
 
     def summary(self) -> dict:
         """Small plain dict: scene, seed, steps, coverage, agent, running."""
@@ -369,58 +351,7 @@ class Session:
           train: `Training.status()` without its history.
         """
         with self._lock:
-            ep = self._episode
-            obs, info, last = ep.obs, ep.info, ep.last
-            decision = last.decision if last else None
-            extras = dict(decision.extras) if decision is not None and decision.extras else {}
-            goal_xy = info.get("goal_xy")
-            depth = np.asarray(obs["depth"], np.float32)
-            snap = {
-                **self.summary(),
-                "goals": self.goals,
-                "scene_origin": tuple(float(v) for v in ep.scene.origin),
-                "resolution": float(ep.scene.resolution),
-                "explorable_m2": float(ep.scene.explorable_m2),
-                "pose": as_pose(info["pose"]),
-                "sensor_pose": as_pose(info.get("sensor_pose", obs["pose"])),
-                "trajectory": np.concatenate(ep.trajectory, axis=0),
-                "rgb": np.array(obs["rgb"], np.uint8),
-                "depth": depth.reshape(depth.shape[0], depth.shape[1]),
-                "obs_map": np.array(obs["map"], np.uint8),
-                "map_frame": tuple(float(v) for v in info["map_frame"]),
-                "curve": np.asarray(info.get("curve", []), np.float64).copy(),
-                "goal_cell": _goal_cell(info.get("goal_cell")),
-                "goal_xy": _finite_xy(goal_xy),
-                "planned_path": as_path(info.get("planned_path"), 2),
-                "last_path": as_path(info.get("path"), 3),
-                "agent_action": None if last is None else last.agent_action,
-                "hand_picked": False if last is None else last.hand_picked,
-                "reward": None if last is None else last.reward,
-                "value": None
-                if decision is None or decision.value is None
-                else float(decision.value),
-                "weights": None
-                if decision is None or decision.weights is None
-                else np.asarray(decision.weights, np.float64).copy(),
-                "valid_goals": None
-                if info.get("valid_goals") is None
-                else np.asarray(info["valid_goals"], bool).copy(),
-                "tree": None if decision is None else tree_arrays(decision.tree),
-                "predicted_map": None
-                if extras.get("predicted_map") is None
-                else np.array(extras["predicted_map"], np.float32),
-                "predicted_pose": None
-                if extras.get("predicted_pose") is None
-                else as_pose(extras["predicted_pose"]),
-            }
-            for name in (
-                "gt_obstacle",
-                "gt_explorable",
-                "map_obstacle",
-                "map_explored",
-                "map_visited",
-            ):
-                snap[name] = np.array(info[name], bool)
+            snap = {**self.summary(), **episode_view(self._episode, self.goals)}
         train = self.train.status()
         train.pop("history", None)
         snap["train"] = train
@@ -436,14 +367,10 @@ class Session:
                 raise SessionError(
                     "no search tree yet: take a step with an agent that searches (NTS)"
                 )
-            decode = getattr(self._agent, "decode", None)
-            if decode is None:
+            if not isinstance(self._agent, Decoding):
                 raise SessionError(f"agent {self.agent_name!r} cannot decode tree nodes")
-            n = int(np.asarray(tree.parent).shape[0])
-            node = _as_int(node, "node")
-            if not 0 <= node < n:
-                raise SessionError(f"node {node} is outside the last tree (0..{n - 1})")
-            out = decode(node)
+            node = as_node(node, int(np.asarray(tree.parent).shape[0]))
+            out = self._agent.decode(node)
             return {
                 "node": node,
                 "map": np.array(out["map"], np.float32),
@@ -465,7 +392,7 @@ class Session:
 
     def cell_center(self, cell: int) -> tuple[float, float]:
         with self._lock:
-            cell = self._check_goal(cell)
+            cell = as_goal(cell, self.goals)
             x0, y0, side = (float(v) for v in self._episode.info["map_frame"])
             size = side / self.goals
             row, col = divmod(cell, self.goals)
@@ -475,8 +402,7 @@ class Session:
     def save(self, path: str | Path) -> Path:
         """Write the acting agent's parameters to ``path`` (atomic, by the agent's own format)."""
         with self._lock:
-            save = getattr(self._agent, "save", None)
-            if save is None:
+            if not isinstance(self._agent, Checkpointed):
                 raise SessionError(f"agent {self.agent_name!r} has no parameters to save")
             path = Path(path)
             if path.is_dir():
@@ -485,7 +411,7 @@ class Session:
                 raise SessionError(f"folder {str(path.parent)!r} does not exist")
             self._apply_pending_params()
             try:
-                written = save(str(path))
+                written = self._agent.save(str(path))
             except Exception as e:
                 raise SessionError(f"cannot save checkpoint to {str(path)!r}: {e}") from e
             return Path(written) if isinstance(written, (str, Path)) else path
@@ -503,10 +429,9 @@ class Session:
             path = Path(path)
             if not path.is_file():
                 raise SessionError(f"checkpoint {str(path)!r} does not exist")
-            load = getattr(self._agent, "load", None)
-            if load is not None:
+            if isinstance(self._agent, Checkpointed):
                 try:
-                    load(str(path))
+                    self._agent.load(str(path))
                 except Exception as e:
                     raise SessionError(f"cannot load checkpoint {str(path)!r}: {e}") from e
             else:
@@ -530,10 +455,9 @@ class Session:
         if pending is None:
             return
         params, config = pending
-        set_params = getattr(self._agent, "set_params", None)
-        if set_params is not None and getattr(self._agent, "cfg", config) == config:
+        if isinstance(self._agent, Trainable) and self._agent.cfg == config:
             try:
-                set_params(params)
+                self._agent.set_params(params)
                 return
             except Exception as e:  # shapes that do not fit: build an agent of the trained config
                 log.info("trained parameters do not fit the acting agent (%s); switching agent", e)
@@ -563,15 +487,8 @@ class Session:
         """Bundled and user scenes (and this session's uploads): name, source, explorable_m2."""
         from lab.scenes import list_scenes
 
-        with self._lock:
-            rows = [dict(r) for r in list_scenes()]
-            known = {r["name"] for r in rows}
-            for name, scene in self._uploaded.items():
-                if name not in known:
-                    rows.append(
-                        {"name": name, "source": scene.source, "explorable_m2": scene.explorable_m2}
-                    )
-            return rows
+        rows = [dict(r) for r in list_scenes()]
+        return rows + self.uploads.rows({r["name"] for r in rows})
 
     def import_scene(self, filename: str, data: bytes) -> dict:
         """Import an uploaded file (floor plan, ROS map zip, mesh); it is then selectable by name.
@@ -582,58 +499,9 @@ class Session:
         Refused (SessionError, nothing stored) when too large, of an unsafe or unsupported
         name, or not a valid scene. Content is only parsed as data, never executed.
         """
-        if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise SessionError(f"upload data must be bytes, not {type(data).__name__}")
-        data = bytes(data)
-        if len(data) > self.max_upload_bytes:
-            raise SessionError(
-                f"upload {filename!r} is {len(data) / 2**20:.1f} MB, over the {self.max_upload_bytes / 2**20:.0f} MB limit"
-            )
-        if len(data) == 0:
-            raise SessionError(f"upload {filename!r} is empty")
-        safe = sanitize_filename(filename)
-        if is_yaml(safe):
-            image = ros_map_image(safe, data)
-            with self._lock:
-                self._pending_yaml = (safe, data, image)
-            return {
-                "status": "waiting",
-                "needs": posixpath.basename(image),
-                "message": f"ROS map {safe} received: now upload its image {posixpath.basename(image)}",
-            }
-        from lab.scenes import SceneError, import_scene_bytes
-
-        with self._lock:
-            pending = self._pending_yaml
-            paired = (
-                pending is not None and sanitize_filename(posixpath.basename(pending[2])) == safe
-            )
-            if paired:
-                yaml_name, yaml_data, image_path = pending
-                import_name, import_data = (
-                    yaml_name.rsplit(".", 1)[0] + ".zip",
-                    zip_ros_map(yaml_name, yaml_data, image_path, data),
-                )
-            else:
-                import_name, import_data = safe, data
-            stem = import_name.rsplit(".", 1)[0] if "." in import_name else import_name
-            name = _unique_name(stem, {r["name"] for r in self.list_scenes()})
-            try:
-                scene = import_scene_bytes(import_name, import_data, name=name)
-            except SceneError as e:
-                raise SessionError(f"upload {safe!r} rejected: {e}") from e
-            except Exception as e:  # a parser bug on hostile input is still a refused upload
-                raise SessionError(f"upload {safe!r} rejected: {type(e).__name__}: {e}") from e
-            if paired:
-                self._pending_yaml = None
-            self._uploaded[scene.name] = scene
-            row = {
-                "status": "imported",
-                "name": scene.name,
-                "source": scene.source,
-                "explorable_m2": float(scene.explorable_m2),
-            }
-        self._notify("scenes")
+        row = self.uploads.add(filename, data, lambda: {r["name"] for r in self.list_scenes()})
+        if row["status"] == "imported":
+            self._notify("scenes")
         return row
 
     def _resolve_scene(self, ref: Any):
@@ -643,8 +511,9 @@ class Session:
             return ref
         if not isinstance(ref, (str, Path)):
             raise SessionError(f"scene must be a name, a path or a Scene, not {type(ref).__name__}")
-        if isinstance(ref, str) and ref in self._uploaded:
-            return self._uploaded[ref]
+        uploaded = self.uploads.get(ref) if isinstance(ref, str) else None
+        if uploaded is not None:
+            return uploaded
         try:
             return load_scene(ref)
         except SceneError as e:
@@ -658,12 +527,6 @@ class Session:
         return ExplorationEnv(scenes=scene, goals=self.goals, **self._env_kwargs)
 
     # -- misc ------------------------------------------------------------------------------
-    def _check_goal(self, goal: Any) -> int:
-        goal = _as_int(goal, "goal")
-        if not 0 <= goal < self.goals**2:
-            raise SessionError(f"goal cell {goal} is out of range [0, {self.goals**2})")
-        return goal
-
     def _check_open(self) -> None:
         if self._closed:
             raise SessionError("the session is closed")
@@ -681,133 +544,10 @@ class Session:
                 return
             self._closed = True
             if self._episode is not None:
-                _close_quietly(self._episode.env)
+                self._episode.close()
 
     def __enter__(self) -> Session:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-class _Last:
-    """The last decision: what the agent chose, what was done, and the reward."""
-
-    __slots__ = ("action", "agent_action", "decision", "hand_picked", "reward")
-
-    def __init__(self, decision, agent_action: int, action: int, hand_picked: bool, reward: float):
-        self.decision = decision
-        self.agent_action = agent_action
-        self.action = action
-        self.hand_picked = hand_picked
-        self.reward = reward
-
-
-class _Episode:
-    """Mutable state of the current episode (only touched under the session lock)."""
-
-    def __init__(self, env, scene, seed: int, obs: dict, info: dict):
-        self.env = env
-        self.scene = scene
-        self.seed = seed
-        self.obs = obs
-        self.info = info
-        self.done = False
-        self.decisions = 0
-        self.last: _Last | None = None
-        self.trajectory: list[np.ndarray] = [as_pose(info["pose"])[None]]  # [n, 3] pieces
-
-    def advance(self, obs: dict, info: dict, reward: float, done: bool, path: Any) -> None:
-        self.obs, self.info = obs, info
-        self.done = bool(done)
-        poses = as_path(path, 3)[1:]  # the env's path starts with the pose we already have
-        if poses.shape[0] == 0:
-            poses = as_pose(info["pose"])[None]
-        self.trajectory.append(poses)
-
-
-def sanitize_filename(filename: Any) -> str:
-    """An uploaded file name -> a safe base name (no folders, no odd characters, <= 64 chars)."""
-    if not isinstance(filename, str) or not filename.strip():
-        raise SessionError("an upload needs a file name")
-    base = re.split(r"[\\/]", filename.strip())[-1]
-    if "." in base:
-        stem, ext = base.rsplit(".", 1)
-        ext = _SAFE_NAME.sub("", ext).lower()[:8]
-    else:
-        stem, ext = base, ""
-    stem = _SAFE_NAME.sub("_", stem).strip("._-")[:56] or "upload"
-    return f"{stem}.{ext}" if ext else stem
-
-
-def _unique_name(stem: str, taken: set[str]) -> str:
-    """The scenes package's safe form of ``stem``, numbered if a scene already has that name."""
-    from lab.scenes import SceneError, safe_name
-
-    try:
-        stem = safe_name(stem)
-    except SceneError:
-        stem = "upload"
-    if stem not in taken:
-        return stem
-    i = 2
-    while f"{stem}-{i}" in taken:
-        i += 1
-    return f"{stem}-{i}"
-
-
-def _as_int(value: Any, what: str) -> int:
-    if isinstance(value, bool):
-        raise SessionError(f"{what} must be an integer, got {value!r}")
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)) and float(value).is_integer():
-        return int(value)
-    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
-        return int(value.strip())
-    raise SessionError(f"{what} must be an integer, got {value!r}")
-
-
-def _as_float(value: Any, what: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise SessionError(f"{what} must be a number, got {value!r}") from None
-    if not np.isfinite(out):
-        raise SessionError(f"{what} must be finite, got {value!r}")
-    return out
-
-
-def _as_motion(action: Any) -> int:
-    if isinstance(action, str):
-        key = action.strip().lower()
-        if key not in MOTIONS:
-            raise SessionError(
-                f"unknown motion {action!r}: use left/right/forward (a/d/w) or 0/1/2"
-            )
-        return MOTIONS[key]
-    motion = _as_int(action, "motion")
-    if motion not in (0, 1, 2):
-        raise SessionError(f"motion must be 0 (left), 1 (right) or 2 (forward), got {motion}")
-    return motion
-
-
-def _goal_cell(value: Any) -> int | None:
-    """The env reports -1 (or None) when the last step was not a goal step."""
-    if value is None or int(value) < 0:
-        return None
-    return int(value)
-
-
-def _finite_xy(value: Any) -> np.ndarray | None:
-    if value is None:
-        return None
-    xy = np.asarray(value, np.float64).reshape(-1)[:2].copy()
-    return xy if xy.shape == (2,) and np.all(np.isfinite(xy)) else None
-
-
-def _close_quietly(env) -> None:
-    try:
-        env.close()
-    except Exception:
-        pass

@@ -1,24 +1,74 @@
-"""Pairing a ROS map uploaded as two files (its YAML, then its image) into one zip import.
+"""Scene uploads: size and name checks, ROS maps in two files, and this session's imports.
 
-Only data is read: the YAML with `yaml.safe_load`, the image not at all (the scenes
-importer parses both later).
+A ROS map may arrive as its YAML first, then the image the YAML names; the pair becomes one
+zip import. Only data is read: the YAML with `yaml.safe_load`, the image not at all (the
+scenes importer parses both later). Nothing uploaded is unpickled or run.
 """
 
 from __future__ import annotations
 
 import io
 import posixpath
+import re
+import threading
 import zipfile
+from typing import Any
 
 import yaml
 
 from lab.session.errors import SessionError
 
+DEFAULT_MAX_UPLOAD_BYTES = 50 * 1024 * 1024
 YAML_SUFFIXES = (".yaml", ".yml")
+_SAFE_NAME = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
 def is_yaml(filename: str) -> bool:
     return filename.lower().endswith(YAML_SUFFIXES)
+
+
+def sanitize_filename(filename: Any) -> str:
+    """An uploaded file name -> a safe base name (no folders, no odd characters, <= 64 chars)."""
+    if not isinstance(filename, str) or not filename.strip():
+        raise SessionError("an upload needs a file name")
+    base = re.split(r"[\\/]", filename.strip())[-1]
+    if "." in base:
+        stem, ext = base.rsplit(".", 1)
+        ext = _SAFE_NAME.sub("", ext).lower()[:8]
+    else:
+        stem, ext = base, ""
+    stem = _SAFE_NAME.sub("_", stem).strip("._-")[:56] or "upload"
+    return f"{stem}.{ext}" if ext else stem
+
+
+def unique_name(stem: str, taken: set[str]) -> str:
+    """The scenes package's safe form of ``stem``, numbered if a scene already has that name."""
+    from lab.scenes import SceneError, safe_name
+
+    try:
+        stem = safe_name(stem)
+    except SceneError:
+        stem = "upload"
+    if stem not in taken:
+        return stem
+    i = 2
+    while f"{stem}-{i}" in taken:
+        i += 1
+    return f"{stem}-{i}"
+
+
+def check_upload(filename: Any, data: Any, max_bytes: int) -> tuple[str, bytes]:
+    """-> (safe file name, bytes); SessionError if not bytes, empty or over ``max_bytes``."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise SessionError(f"upload data must be bytes, not {type(data).__name__}")
+    data = bytes(data)
+    if len(data) > max_bytes:
+        raise SessionError(
+            f"upload {filename!r} is {len(data) / 2**20:.1f} MB, over the {max_bytes / 2**20:.0f} MB limit"
+        )
+    if len(data) == 0:
+        raise SessionError(f"upload {filename!r} is empty")
+    return sanitize_filename(filename), data
 
 
 def ros_map_image(filename: str, data: bytes) -> str:
@@ -46,3 +96,75 @@ def zip_ros_map(yaml_name: str, yaml_data: bytes, image_path: str, image_data: b
         zf.writestr(yaml_name, yaml_data)
         zf.writestr(image_path, image_data)
     return buf.getvalue()
+
+
+class Uploads:
+    """The scenes uploaded into one session (selectable by name even if not saved) and a ROS
+    map YAML awaiting its image. Thread-safe; a refused upload stores nothing."""
+
+    def __init__(self, max_bytes: int = DEFAULT_MAX_UPLOAD_BYTES):
+        self.max_bytes = int(max_bytes)
+        self._lock = threading.RLock()
+        self._scenes: dict[str, Any] = {}
+        self._pending_yaml: tuple[str, bytes, str] | None = None
+
+    def get(self, name: str) -> Any | None:
+        with self._lock:
+            return self._scenes.get(name)
+
+    def rows(self, known: set[str]) -> list[dict]:
+        """Rows (name, source, explorable_m2) of the uploads whose names are not in ``known``."""
+        with self._lock:
+            return [
+                {"name": n, "source": s.source, "explorable_m2": s.explorable_m2}
+                for n, s in self._scenes.items()
+                if n not in known
+            ]
+
+    def add(self, filename: Any, data: Any, taken: Any) -> dict:
+        """Import one upload. ``taken()`` -> the scene names in use (asked under the lock).
+
+        Returns ``{"status": "imported", "name", "source", "explorable_m2"}`` or
+        ``{"status": "waiting", "needs": image, "message"}`` (a ROS map YAML).
+        """
+        safe, data = check_upload(filename, data, self.max_bytes)
+        if is_yaml(safe):
+            image = ros_map_image(safe, data)
+            with self._lock:
+                self._pending_yaml = (safe, data, image)
+            needs = posixpath.basename(image)
+            return {
+                "status": "waiting",
+                "needs": needs,
+                "message": f"ROS map {safe} received: now upload its image {needs}",
+            }
+        from lab.scenes import SceneError, import_scene_bytes
+
+        with self._lock:
+            pending = self._pending_yaml
+            paired = (
+                pending is not None and sanitize_filename(posixpath.basename(pending[2])) == safe
+            )
+            if paired:
+                yaml_name, yaml_data, image_path = pending
+                import_name = yaml_name.rsplit(".", 1)[0] + ".zip"
+                import_data = zip_ros_map(yaml_name, yaml_data, image_path, data)
+            else:
+                import_name, import_data = safe, data
+            stem = import_name.rsplit(".", 1)[0] if "." in import_name else import_name
+            name = unique_name(stem, set(taken()))
+            try:
+                scene = import_scene_bytes(import_name, import_data, name=name)
+            except SceneError as e:
+                raise SessionError(f"upload {safe!r} rejected: {e}") from e
+            except Exception as e:  # a parser bug on hostile input is still a refused upload
+                raise SessionError(f"upload {safe!r} rejected: {type(e).__name__}: {e}") from e
+            if paired:
+                self._pending_yaml = None
+            self._scenes[scene.name] = scene
+            return {
+                "status": "imported",
+                "name": scene.name,
+                "source": scene.source,
+                "explorable_m2": float(scene.explorable_m2),
+            }

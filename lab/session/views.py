@@ -1,4 +1,8 @@
-"""Pure converters from agent and env outputs to the plain arrays a snapshot carries."""
+"""Pure converters from agent and env outputs to the plain arrays a snapshot carries.
+
+`episode_view` is the episode part of `Session.snapshot()`: it reads an `Episode` and copies
+everything out, so a view can never change (or be changed by) the live episode.
+"""
 
 from __future__ import annotations
 
@@ -69,3 +73,84 @@ def as_path(value: Any, width: int) -> np.ndarray:
     if arr.size == 0:
         return np.zeros((0, width))
     return arr.reshape(-1, arr.shape[-1])[:, :width].copy()
+
+
+MAP_NAMES = ("gt_obstacle", "gt_explorable", "map_obstacle", "map_explored", "map_visited")
+
+
+def episode_view(ep: Any, goals: int) -> dict:
+    """An `lab.session.episode.Episode` -> the episode's keys of `Session.snapshot()` (copies).
+
+    Keys (M = map cells of the square map frame, H x W = the scene grid, G = goals):
+      scene, seed, decisions, steps, done, coverage_m2, coverage_ratio, goals,
+      scene_origin (x, y), resolution, explorable_m2, pose [3], sensor_pose [3],
+      trajectory [T, 3], rgb [S, S, 3] uint8, depth [S, S] float32, obs_map [3, M, M] uint8,
+      map_frame (x0, y0, side_m), curve [n], goal_cell, goal_xy [2] or None,
+      planned_path [n, 2], last_path [n, 3], agent_action, hand_picked, reward, value,
+      weights [G*G] or None, valid_goals [G*G] bool or None, tree (dict of [N]) or None,
+      predicted_map [2, M, M] float32 or None, predicted_pose [3] or None,
+      and the [H, W] bool maps of `MAP_NAMES`.
+    """
+    obs, info, last = ep.obs, ep.info, ep.last
+    decision = last.decision if last else None
+    extras = dict(decision.extras) if decision is not None and decision.extras else {}
+    depth = np.asarray(obs["depth"], np.float32)
+    view = {
+        "scene": ep.scene.name,
+        "seed": ep.seed,
+        "decisions": ep.decisions,
+        "steps": int(info.get("steps", 0)),
+        "done": ep.done,
+        "coverage_m2": float(info.get("coverage_m2", 0.0)),
+        "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
+        "goals": goals,
+        "scene_origin": tuple(float(v) for v in ep.scene.origin),
+        "resolution": float(ep.scene.resolution),
+        "explorable_m2": float(ep.scene.explorable_m2),
+        "pose": as_pose(info["pose"]),
+        "sensor_pose": as_pose(info.get("sensor_pose", obs["pose"])),
+        "trajectory": np.concatenate(ep.trajectory, axis=0),
+        "rgb": np.array(obs["rgb"], np.uint8),
+        "depth": depth.reshape(depth.shape[0], depth.shape[1]).copy(),
+        "obs_map": np.array(obs["map"], np.uint8),
+        "map_frame": tuple(float(v) for v in info["map_frame"]),
+        "curve": np.asarray(info.get("curve", []), np.float64).copy(),
+        "goal_cell": goal_cell(info.get("goal_cell")),
+        "goal_xy": finite_xy(info.get("goal_xy")),
+        "planned_path": as_path(info.get("planned_path"), 2),
+        "last_path": as_path(info.get("path"), 3),
+        "agent_action": None if last is None else last.agent_action,
+        "hand_picked": False if last is None else last.hand_picked,
+        "reward": None if last is None else last.reward,
+        "value": None if decision is None or decision.value is None else float(decision.value),
+        "weights": None
+        if decision is None or decision.weights is None
+        else np.asarray(decision.weights, np.float64).copy(),
+        "valid_goals": None
+        if info.get("valid_goals") is None
+        else np.asarray(info["valid_goals"], bool).copy(),
+        "tree": None if decision is None else tree_arrays(decision.tree),
+        "predicted_map": None
+        if extras.get("predicted_map") is None
+        else np.array(extras["predicted_map"], np.float32),
+        "predicted_pose": None
+        if extras.get("predicted_pose") is None
+        else as_pose(extras["predicted_pose"]),
+    }
+    for name in MAP_NAMES:
+        view[name] = np.array(info[name], bool)
+    return view
+
+
+def goal_cell(value: Any) -> int | None:
+    """The env reports -1 (or None) when the last step was not a goal step."""
+    if value is None or int(value) < 0:
+        return None
+    return int(value)
+
+
+def finite_xy(value: Any) -> np.ndarray | None:
+    if value is None:
+        return None
+    xy = np.asarray(value, np.float64).reshape(-1)[:2].copy()
+    return xy if xy.shape == (2,) and np.all(np.isfinite(xy)) else None
