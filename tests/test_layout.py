@@ -89,7 +89,11 @@ def test_detector_sees_every_spelling_of_an_import(tmp_path):
     assert _lab_imports(p) == {"server", "__version__", "session"}
     # relative imports resolve against the file's own package
     p.write_text("from .. import server\nfrom ..session import Session\nfrom . import config\n")
-    assert _lab_modules(p, package=["lab", "nts"]) == {"lab.server", "lab.session", "lab.nts.config"}
+    assert _lab_modules(p, package=["lab", "nts"]) == {
+        "lab.server",
+        "lab.session",
+        "lab.nts.config",
+    }
     assert _package_of(LAB / "nts" / "cli.py") == ["lab", "nts"]
 
 

@@ -21,5 +21,7 @@ assert load_env_creator(spec.entry_point) is ExplorationEnv
 
 def test_import_lab_registers_the_env_by_a_string_entry_point():
     # a fresh interpreter: this one has long since imported the heavy modules
-    done = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE], check=False, capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 0, done.stderr[-2000:]

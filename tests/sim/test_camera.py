@@ -68,7 +68,7 @@ def test_low_table_top_and_tall_shelf(rooms):
     assert rgb.shape == (128, 128, 3) and rgb.dtype == np.uint8
     c = 64
     # the near face of the table is at y = 1.0, 1.2 m away; its top is at 0.75 m
-    v_top_edge = int(math.ceil(64 - 0.5 - 64 * (0.75 - CAMERA_HEIGHT) / 1.2))
+    v_top_edge = math.ceil(64 - 0.5 - 64 * (0.75 - CAMERA_HEIGHT) / 1.2)
     assert depth[v_top_edge + 2, c] == pytest.approx(1.2, abs=2e-3)
     # just above that edge the rays pass over the table top and land on it farther away
     assert depth[v_top_edge - 2, c] > 1.2
