@@ -12,7 +12,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from lab.agent import support
 from lab.agent.types import Batch, LossFn, Params, TrainConfig, Unrolled
 
 
@@ -43,8 +42,8 @@ def muzero_loss_terms(model: Any, un: Unrolled, batch: Batch, cfg: TrainConfig) 
     mc = model.config
     k1 = un.value_logits.shape[1]
     scale = step_scale(k1)  # [K+1]
-    value_t = support.scalar_to_support(jnp.asarray(batch.values, jnp.float32), mc.value_support)
-    reward_t = support.scalar_to_support(jnp.asarray(batch.rewards, jnp.float32), mc.reward_support)
+    value_t = model.to_support(jnp.asarray(batch.values, jnp.float32), mc.value_support)
+    reward_t = model.to_support(jnp.asarray(batch.rewards, jnp.float32), mc.reward_support)
     v = cross_entropy(jax.lax.stop_gradient(value_t), un.value_logits)  # [B, K+1]
     r = cross_entropy(jax.lax.stop_gradient(reward_t), un.reward_logits)  # [B, K]
     logits = jnp.where(batch.legal, un.policy_logits, -1e9)  # invalid actions never predicted
@@ -53,7 +52,7 @@ def muzero_loss_terms(model: Any, un: Unrolled, batch: Batch, cfg: TrainConfig) 
     r = jnp.sum(r * scale[1:], axis=1)
     p = jnp.sum(p * scale, axis=1)
     total = cfg.value_weight * v + cfg.reward_weight * r + cfg.policy_weight * p
-    value_pred = support.logits_to_scalar(un.value_logits, mc.value_support)  # [B, K+1]
+    value_pred = model.to_scalar(un.value_logits, mc.value_support)  # [B, K+1]
     priorities = jnp.abs(value_pred[:, 0] - batch.values[:, 0])
     return LossTerms(
         v, r, p, total, jax.lax.stop_gradient(value_pred), jax.lax.stop_gradient(priorities)

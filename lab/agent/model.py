@@ -133,7 +133,7 @@ class MuZeroModel:
     def initial_inference(self, params: Params, obs: Any) -> Inference:
         h = self.represent(params, obs)
         policy_logits, value_logits = self.predict(params, h)
-        value = support.logits_to_scalar(value_logits, self.config.value_support)
+        value = self.to_scalar(value_logits, self.config.value_support)
         return Inference(h, policy_logits, value, value_logits, jnp.zeros_like(value), None)
 
     def recurrent_inference(
@@ -146,11 +146,23 @@ class MuZeroModel:
         return Inference(
             nxt,
             policy_logits,
-            support.logits_to_scalar(value_logits, cfg.value_support),
+            self.to_scalar(value_logits, cfg.value_support),
             value_logits,
-            support.logits_to_scalar(reward_logits, cfg.reward_support),
+            self.to_scalar(reward_logits, cfg.reward_support),
             reward_logits,
         )
+
+    def to_scalar(self, logits: jax.Array, support_size: int) -> jax.Array:
+        """Support logits [..., 2S+1] -> raw scalars [...] under the config's transform."""
+        cfg = self.config
+        return support.logits_to_scalar(
+            logits, support_size, cfg.value_transform, cfg.support_bound
+        )
+
+    def to_support(self, x: jax.Array, support_size: int) -> jax.Array:
+        """Raw scalars [...] -> two-hot targets [..., 2S+1] under the config's transform."""
+        cfg = self.config
+        return support.scalar_to_support(x, support_size, cfg.value_transform, cfg.support_bound)
 
     def _value(self, params: Params, obs: Any) -> jax.Array:
         return self.initial_inference(params, obs).value  # [B]

@@ -1,4 +1,16 @@
-"""Categorical supports: the h(x) value transform and two-hot encoding (MuZero appendix F)."""
+"""Categorical supports for values and rewards: a squashing transform, then two-hot bins.
+
+Two transforms (`ModelConfig.value_transform`):
+  "symlog" (default): y = sign(x) log(1 + |x|) (DreamerV3), bins evenly spaced on
+      [-bound, bound] in y. A fixed bound of 12 covers |x| up to e^12 - 1 = 1.6e5, so returns
+      of any scale a discrete Gymnasium task produces fit without tuning, and the resolution is
+      relative (a bin is ~20% of |x| wherever |x| > 1), so small and large returns are learned
+      alike.
+  "h": h(x) = sign(x) (sqrt(|x| + 1) - 1) + eps x (MuZero appendix F) on the integer bins
+      [-S, S] (the bound is ignored); |x| beyond ~S^2 is clipped.
+Either way a scalar becomes a two-hot distribution over 2S+1 bins, and logits decode to
+transform^-1(E[bin]).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +18,7 @@ import jax
 import jax.numpy as jnp
 
 EPS = 1e-3
+TRANSFORMS = ("symlog", "h")
 
 
 def h_transform(x: jax.Array, eps: float = EPS) -> jax.Array:
@@ -19,29 +32,62 @@ def h_inverse(y: jax.Array, eps: float = EPS) -> jax.Array:
     return jnp.sign(y) * (root**2 - 1.0)
 
 
-def two_hot(x: jax.Array, support_size: int) -> jax.Array:
-    """Encode scalars on the integer support [-S, S]; [...] -> [..., 2S+1]."""
-    x = jnp.clip(x, -support_size, support_size)
-    low = jnp.floor(x)
-    frac = x - low
-    idx = (low + support_size).astype(jnp.int32)
+def symlog(x: jax.Array) -> jax.Array:
+    """sign(x) log(1 + |x|)."""
+    return jnp.sign(x) * jnp.log1p(jnp.abs(x))
+
+
+def symexp(y: jax.Array) -> jax.Array:
+    """The exact inverse of `symlog`: sign(y) (e^|y| - 1)."""
+    return jnp.sign(y) * jnp.expm1(jnp.abs(y))
+
+
+def two_hot(x: jax.Array, support_size: int, bound: float | None = None) -> jax.Array:
+    """Encode scalars on 2S+1 evenly spaced bins over [-bound, bound] (default bound = S, i.e.
+    the integers -S..S); values outside are clipped. [...] -> [..., 2S+1]."""
+    bound = float(support_size if bound is None else bound)
+    # Position in bin units [0, 2S]: for the default bound this is x + S exactly.
+    pos = (jnp.clip(x, -bound, bound) + bound) * (support_size / bound)
+    low = jnp.floor(pos)
+    frac = pos - low
+    idx = low.astype(jnp.int32)
     n = 2 * support_size + 1
     lower = jax.nn.one_hot(idx, n) * (1.0 - frac)[..., None]
     upper = jax.nn.one_hot(jnp.minimum(idx + 1, n - 1), n) * frac[..., None]
     return lower + upper
 
 
-def from_two_hot(probs: jax.Array, support_size: int) -> jax.Array:
-    """Expected value of a distribution on [-S, S]; [..., 2S+1] -> [...]."""
-    support = jnp.arange(-support_size, support_size + 1, dtype=probs.dtype)
-    return jnp.sum(probs * support, axis=-1)
+def from_two_hot(probs: jax.Array, support_size: int, bound: float | None = None) -> jax.Array:
+    """Expected bin value of a distribution over `two_hot`'s bins; [..., 2S+1] -> [...]."""
+    bound = float(support_size if bound is None else bound)
+    bins = jnp.linspace(-bound, bound, 2 * support_size + 1, dtype=probs.dtype)
+    return jnp.sum(probs * bins, axis=-1)
 
 
-def scalar_to_support(x: jax.Array, support_size: int) -> jax.Array:
-    """Target distribution for a raw scalar: two_hot(h(x)); [...] -> [..., 2S+1]."""
-    return two_hot(h_transform(x), support_size)
+def _check(transform: str) -> None:
+    if transform not in TRANSFORMS:
+        raise ValueError(f"unknown support transform {transform!r} (symlog, h)")
 
 
-def logits_to_scalar(logits: jax.Array, support_size: int) -> jax.Array:
-    """Raw scalar predicted by support logits: h^-1(E[softmax]); [..., 2S+1] -> [...]."""
-    return h_inverse(from_two_hot(jax.nn.softmax(logits, axis=-1), support_size))
+def scalar_to_support(
+    x: jax.Array, support_size: int, transform: str = "h", bound: float | None = None
+) -> jax.Array:
+    """Target distribution for a raw scalar: two_hot(transform(x)); [...] -> [..., 2S+1].
+
+    transform "h" uses the integer bins (bound ignored); "symlog" the bins on [-bound, bound].
+    """
+    _check(transform)
+    if transform == "h":
+        return two_hot(h_transform(x), support_size)
+    return two_hot(symlog(x), support_size, bound)
+
+
+def logits_to_scalar(
+    logits: jax.Array, support_size: int, transform: str = "h", bound: float | None = None
+) -> jax.Array:
+    """Raw scalar predicted by support logits: transform^-1(E[softmax]); [..., 2S+1] -> [...]."""
+    _check(transform)
+    probs = jax.nn.softmax(logits, axis=-1)
+    if transform == "h":
+        return h_inverse(from_two_hot(probs, support_size))
+    return symexp(from_two_hot(probs, support_size, bound))

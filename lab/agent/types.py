@@ -44,11 +44,20 @@ class ModelConfig:
     head_hidden: int = 64
     action_channels: int = 8  # conv: channels of the broadcast action embedding
     image_key: str | None = None  # conv: which leaf of a dict observation is the image
-    value_support: int = 20
-    reward_support: int = 5
-    discount: float = 0.997
+    # Supports (lab.agent.support): 2S+1 two-hot bins after a squashing transform. "symlog"
+    # bins span [-support_bound, support_bound] (|x| up to e^12 - 1 = 1.6e5), so no task's
+    # return scale needs tuning; "h" is MuZero's h(x) on the integers [-S, S].
+    value_transform: str = "symlog"
+    support_bound: float = 12.0
+    value_support: int = 60
+    reward_support: int = 60
+    discount: float = 0.99  # horizon ~100 steps: suits classic control's 200-500-step caps
 
     def __post_init__(self) -> None:
+        if self.value_transform not in ("symlog", "h"):
+            raise AgentError(f"unknown value_transform {self.value_transform!r} (symlog, h)")
+        if self.value_support < 1 or self.reward_support < 1 or not self.support_bound > 0:
+            raise AgentError("value_support, reward_support and support_bound must be > 0")
         if self.num_actions < 1:
             raise AgentError(f"num_actions must be >= 1, got {self.num_actions}")
         if self.backbone not in ("mlp", "resnet", "efficientzero"):
@@ -148,7 +157,9 @@ def _tuplify(x: Any) -> Any:
 def config_from_dict(d: dict) -> tuple[ModelConfig, SearchConfig, TrainConfig | None]:
     """Inverse of `config_to_dict`; raises AgentError on unknown or missing fields."""
     try:
-        model = ModelConfig(**{k: _tuplify(v) for k, v in d["model"].items()})
+        fields = {k: _tuplify(v) for k, v in d["model"].items()}
+        fields.setdefault("value_transform", "h")  # checkpoints older than the field used h(x)
+        model = ModelConfig(**fields)
         search = SearchConfig(**d.get("search", {}))
         train = (
             TrainConfig(**{k: _tuplify(v) for k, v in d["train"].items()})

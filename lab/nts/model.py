@@ -17,6 +17,7 @@ def model_config(cfg: NTSConfig) -> ModelConfig:
         num_actions=cfg.num_actions,
         backbone="resnet",  # ignored: every network is NTS's own
         channels=cfg.hidden_channels,
+        value_transform="h",  # NTS's supports (and shipped checkpoints) are MuZero's h(x)
         value_support=cfg.value_support,
         reward_support=cfg.reward_support,
         discount=cfg.discount,

@@ -62,7 +62,9 @@ class _Zeros(hk.Module):
 
 
 def _state_bandit(policy: str) -> MuZeroModel:
-    cfg = ModelConfig(num_actions=4, value_support=5, reward_support=3, discount=1.0)
+    cfg = ModelConfig(
+        num_actions=4, value_transform="h", value_support=5, reward_support=3, discount=1.0
+    )
     return MuZeroModel(
         cfg,
         SearchConfig(policy=policy, num_simulations=16),
