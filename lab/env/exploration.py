@@ -209,7 +209,8 @@ class ExplorationEnv(gym.Env):
             return self.step_motion(action)
         return self.step_goal(action)
 
-    def step_goal(self, action, obstacle_map: np.ndarray | None = None):
+    def step_goal(self, action, obstacle_map: np.ndarray | None = None,
+                  sensor_pose: np.ndarray | None = None):
         """One goal decision (usable in motion mode too).
 
         Args:
@@ -217,6 +218,9 @@ class ExplorationEnv(gym.Env):
           obstacle_map: optional ``[H, W] bool`` obstacle map on the scene grid to plan this
             decision on (e.g. a predicted map, see `frame.to_grid`) instead of the robot's
             sensor map; obstacles seen during the decision are added to it.
+          sensor_pose: optional (x, y, heading): the agent's corrected estimate of its pose
+            (a pose estimator's output); the odometry, hence the robot's own map and plan,
+            continue from it instead of the drifting sensor pose.
         """
         self._check_running()
         if not self._valid_int(action) or not 0 <= int(action) < self.goals * self.goals:
@@ -233,6 +237,12 @@ class ExplorationEnv(gym.Env):
                     f"grid's {self.scene.shape} (see frame.to_grid)"
                 )
             obstacle_map = obstacle_map.astype(bool)
+        if sensor_pose is not None:
+            sp = np.asarray(sensor_pose, np.float64)
+            if sp.shape != (3,) or not np.all(np.isfinite(sp)) or np.any(np.abs(sp[:2]) > _POSE_LIMIT):
+                raise EnvError(f"sensor_pose must be a finite (x, y, heading), got {sensor_pose!r}")
+            th = (float(sp[2]) + np.pi) % (2 * np.pi) - np.pi
+            sim.sensor_pose = (float(sp[0]), float(sp[1]), th)
         before = sim.coverage_m2
         target = self.frame.cell_center(a)
         nav = sim.navigate(
@@ -359,6 +369,7 @@ class ExplorationEnv(gym.Env):
             "resolution": float(self.scene.resolution),
             "end_reason": reason,
             "collisions": int(sim.collisions),
+            "pose_noise": self.noise_model is not None,
         }
         if self.vector_info:
             for key in ("curve", "path", "planned_path", "goal_xy"):

@@ -36,7 +36,7 @@ def add_parser(sub: "argparse._SubParsersAction") -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lab.evaluation.evaluate import evaluate
+    from lab.evaluation.evaluate import EPISODE_KEYS, evaluate
     from lab.evaluation.plot import plot_curves
     from lab.evaluation.registry import make_agent
 
@@ -71,6 +71,9 @@ def run(args: argparse.Namespace) -> int:
         f"(std {result['std_coverage_ratio']:.3f}), {result['mean_coverage_m2']:.2f} m^2 "
         f"(std {result['std_coverage_m2']:.2f}) over {len(result['episodes'])} episodes"
     )
+    extra = [f"{key} {result[f'mean_{key}']:.3f}" for key in EPISODE_KEYS if f"mean_{key}" in result]
+    if extra:
+        print(f"{result['agent']}: mean " + ", ".join(extra))
     text = json.dumps(result, indent=2)
     if args.json_path:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,15 @@
-"""Run an agent for whole episodes and summarise coverage as `lab eval` reports it."""
+"""Run an agent for whole episodes and summarise coverage as `lab eval` reports it.
+
+Per episode and as means over episodes (``mean_<key>``, ``std_<key>``):
+  auc_ratio (every agent): the coverage ratio averaged over the episode's curve (one point
+    every CURVE_EVERY steps), so an agent that covers early scores higher;
+  sensor_pose_error_m (every agent, with pose noise): the robot's own pose error (m) at each
+    decision, averaged over the episode;
+  obstacle_iou, explored_iou, pose_error_m (agents with a SLAM head, e.g. NTS): the metrics
+    of the decision's root decoding (`lab.nts.slam_metrics`), averaged over the decisions;
+  tree_depth, simulations (agents that search): the median over decisions of each tree's
+    deepest created node, and the tree's simulations.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +21,31 @@ import numpy as np
 
 from lab.env.exploration import SPLIT_NAMES, ExplorationEnv
 from lab.scenes.scene import Scene
+
+# per-decision metrics an agent may put in `Decision.extras` (averaged per episode)
+SLAM_KEYS = ("obstacle_iou", "explored_iou", "pose_error_m")
+# episode metrics summarised as mean/std over the episodes that have them
+EPISODE_KEYS = ("auc_ratio", "sensor_pose_error_m", *SLAM_KEYS, "tree_depth", "simulations")
+
+
+def auc_ratio(curve: Sequence[float], explorable_m2: float, final_ratio: float) -> float:
+    """Mean coverage ratio over an episode's curve (m^2 samples); ``final_ratio`` when the
+    episode was too short to sample it."""
+    if explorable_m2 <= 0:
+        raise ValueError(f"explorable_m2 must be > 0, got {explorable_m2}")
+    if len(curve) == 0:
+        return float(final_ratio)
+    return float(np.mean(np.asarray(curve, np.float64)) / explorable_m2)
+
+
+def _tree_stats(tree) -> tuple[int, int] | None:
+    """(deepest created node, simulations) of a `TreeView`, or None without a tree."""
+    depth = getattr(tree, "depth", None)
+    if depth is None:
+        return None
+    created = np.asarray(tree.visits) > 0
+    created[0] = True
+    return int(np.asarray(depth)[created].max()), int(len(depth) - 1)
 
 
 def expand_scenes(scenes: str | Scene | Sequence[str | Scene], episodes: int) -> list[str | Scene]:
@@ -52,20 +88,34 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
     agent.reset(obs, info, seed=seed)
     t0 = time.perf_counter()
     decisions = 0
+    per_decision: dict[str, list[float]] = {}
+    trees: list[tuple[int, int]] = []
     while True:
         decision = agent.act(obs, info)
+        extras = decision.extras or {}
+        for key in SLAM_KEYS:
+            if key in extras:
+                per_decision.setdefault(key, []).append(float(extras[key]))
+        if info.get("pose_noise"):
+            err = np.hypot(*(np.asarray(info["sensor_pose"][:2]) - np.asarray(info["pose"][:2])))
+            per_decision.setdefault("sensor_pose_error_m", []).append(float(err))
+        stats = _tree_stats(decision.tree)
+        if stats is not None:
+            trees.append(stats)
         # An agent may hand the planner its own obstacle map for this decision (NTS with
-        # planner_map="predicted": the SLAM head's map, the paper's choice).
-        obstacle_map = (decision.extras or {}).get("planner_obstacle")
-        if obstacle_map is None:
+        # planner_map="predicted": the SLAM head's map, the paper's choice) and its corrected
+        # pose (NTS under pose noise: the SLAM head's pose, as ANS's pose estimator).
+        obstacle_map = extras.get("planner_obstacle")
+        corrected = extras.get("corrected_pose")
+        if obstacle_map is None and corrected is None:
             obs, _, terminated, truncated, info = env.step(decision.action)
         else:
-            obs, _, terminated, truncated, info = env.step_goal(decision.action,
-                                                                obstacle_map=obstacle_map)
+            obs, _, terminated, truncated, info = env.step_goal(
+                decision.action, obstacle_map=obstacle_map, sensor_pose=corrected)
         decisions += 1
         if terminated or truncated:
             break
-    return {
+    record = {
         "scene": scene.name,
         "seed": int(seed),
         "coverage_m2": round(float(info["coverage_m2"]), 4),
@@ -76,7 +126,15 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
         "decisions": decisions,
         "collisions": int(info["collisions"]),
         "wall_s": round(time.perf_counter() - t0, 3),
+        "auc_ratio": round(auc_ratio(info["curve"], scene.explorable_m2,
+                                     info["coverage_ratio"]), 5),
     }
+    for key, vals in per_decision.items():
+        record[key] = round(float(np.mean(vals)), 5)
+    if trees:
+        record["tree_depth"] = float(np.median([d for d, _ in trees]))
+        record["simulations"] = int(np.median([n for _, n in trees]))
+    return record
 
 
 def evaluate(
@@ -101,8 +159,10 @@ def evaluate(
       progress: optional callable(done, total).
     Returns:
       ``{"agent", "goals", "max_steps", "episodes": [{"scene", "seed", "coverage_m2",
-      "coverage_ratio", "curve", ...}], "mean_coverage_ratio", "std_coverage_ratio",
-      "mean_coverage_m2", "std_coverage_m2", "mean_curve_m2", "mean_curve_ratio"}``.
+      "coverage_ratio", "curve", "auc_ratio", ...}], "mean_coverage_ratio",
+      "std_coverage_ratio", "mean_coverage_m2", "std_coverage_m2", "mean_curve_m2",
+      "mean_curve_ratio"}`` plus ``mean_<key>``/``std_<key>`` of every `EPISODE_KEYS` entry
+      the episodes have (see the module docstring).
     """
     refs = expand_scenes(scenes, episodes)
     goals = int(getattr(agent, "goals", 10))
@@ -123,7 +183,7 @@ def evaluate(
         len(records), n_curve
     )
     areas = np.array([r["explorable_m2"] for r in records])[:, None]
-    return {
+    out = {
         "agent": getattr(agent, "name", type(agent).__name__),
         "goals": goals,
         "max_steps": int(max_steps),
@@ -135,3 +195,9 @@ def evaluate(
         "mean_curve_m2": [round(float(v), 4) for v in curves.mean(0)],
         "mean_curve_ratio": [round(float(v), 5) for v in (curves / areas).mean(0)],
     }
+    for key in EPISODE_KEYS:
+        vals = [r[key] for r in records if key in r]
+        if vals:
+            out[f"mean_{key}"] = round(float(np.mean(vals)), 5)
+            out[f"std_{key}"] = round(float(np.std(vals)), 5)
+    return out

@@ -8,6 +8,14 @@ whose extras carry the tree's depth (``tree_depth``, `lab.agent.tree_depth`) and
 ``obs["map"]``) and pose ``[3]`` (x, y, heading in the scene frame). `decode(node)` does the
 same for any node of the last search tree. With ``planner_map="predicted"`` the extras also
 carry ``planner_obstacle``: the predicted obstacles on the scene grid, for the env's planner.
+
+Pose correction (ANS's pose estimator's role): when the env's pose sensor is noisy
+(``info["pose_noise"]``, or always with ``pose_correction="on"``) the extras carry
+``corrected_pose`` = the SLAM head's root pose, and the env (``step_goal(...,
+sensor_pose=...)``, as `lab.evaluation` does) continues its odometry, hence the robot's own
+map, from it. Without noise the sensor pose is exact, and "auto" leaves it alone.
+When the info has the ground truth, the extras also carry the root decoding's metrics
+(`lab.nts.slam_metrics.frame_metrics`) beside the sensor pose's error.
 """
 
 from __future__ import annotations
@@ -25,7 +33,10 @@ from lab.nts.checkpoints import check_params, load_nts, save_nts, shipped_checkp
 from lab.nts.config import PLANNER_MAPS, ConfigError, NTSConfig, make_config
 from lab.nts.model import SLAM, build_model, init_params
 from lab.nts.preprocess import preprocess
-from lab.nts.targets import SlamTargets, decode_pose, iou, pose_error_m
+from lab.nts.slam_metrics import frame_metrics
+from lab.nts.targets import SlamTargets, decode_pose
+
+POSE_CORRECTIONS = ("auto", "on", "off")
 
 
 class NTSAgent:
@@ -38,13 +49,19 @@ class NTSAgent:
         decision carries the SLAM head's obstacle map for the planner, the paper's choice).
       temperature: search temperature (gumbel: noise scale; 0 = greedy, the default).
       seed: base seed of the search keys (re-seeded by `reset(seed=...)`).
+      pose_correction: "auto" (hand the head's pose to the env when ``info["pose_noise"]``),
+        "on" (always) or "off" (never).
     """
 
     def __init__(self, cfg: NTSConfig, params: Any, planner_map: str = "sensor",
                  temperature: float = 0.0, seed: int = 0, stale_window: int = 4,
-                 stale_gain_m2: float = 0.25):
+                 stale_gain_m2: float = 0.25, pose_correction: str = "auto"):
         if planner_map not in PLANNER_MAPS:
             raise ConfigError(f"planner_map must be one of {PLANNER_MAPS}, got {planner_map!r}")
+        if pose_correction not in POSE_CORRECTIONS:
+            raise ConfigError(f"pose_correction must be one of {POSE_CORRECTIONS}, "
+                              f"got {pose_correction!r}")
+        self.pose_correction = pose_correction
         check_params(params, cfg)
         self.cfg = cfg
         self.goals = cfg.goals
@@ -68,7 +85,7 @@ class NTSAgent:
         self._tree = None
         self._frame = None
         self._map_size = None
-        self.slam_log: list[dict] = []  # this episode, per decision: map IoU, pose error
+        self.slam_log: list[dict] = []  # this episode, per decision: `frame_metrics`
         self.slam_episodes: list[dict] = []  # per finished episode: the means of slam_log
 
     # -- ExplorationAgent ----------------------------------------------------------------------
@@ -126,6 +143,9 @@ class NTSAgent:
                                   "tree_depth": tree_depth(out.tree, 0),
                                   "simulations": int(cfg.num_simulations)}
         extras.update(self._slam_metrics(decoded, info))
+        if self.pose_correction == "on" or (self.pose_correction == "auto"
+                                            and bool(info.get("pose_noise", False))):
+            extras["corrected_pose"] = decoded["pose"]
         if self.planner_map == "predicted" and "grid_origin" in info:
             extras["planner_obstacle"] = self._grid_obstacles(decoded["map"][0], info)
         return Decision(
@@ -166,7 +186,7 @@ class NTSAgent:
         if isinstance(node, bool) or int(node) != node or not 0 <= int(node) < n:
             raise ValueError(f"node must be an integer in [0, {n}), got {node!r}")
         hidden = self._tree.embeddings[:, int(node)]  # [1, h, h, c]
-        map_logits, pose = self._decode_fn(self._params, hidden)
+        map_logits, pose, _ = self._decode_fn(self._params, hidden)
         probs = np.asarray(jax.nn.sigmoid(map_logits[0]), np.float32)  # [R, R, 2]
         m = self._map_size
         if probs.shape[0] != m:
@@ -175,20 +195,17 @@ class NTSAgent:
                 "pose": decode_pose(np.asarray(pose[0]), self._frame)}
 
     def _slam_metrics(self, decoded: dict, info: dict) -> dict:
-        """Map IoU and pose error of the root decoding vs the truth (for reports only)."""
+        """`frame_metrics` of the root decoding vs the truth, and the sensor pose's error
+        (for reports only; nothing here feeds the decision)."""
         needed = ("gt_obstacle", "map_explored", "grid_origin", "resolution", "pose")
         if not all(k in info for k in needed):
             return {}
         truth, _ = self._targets(info, info["grid_origin"], info["resolution"])
         r = self.cfg.map_size
         pred = cv2.resize(decoded["map"].transpose(1, 2, 0), (r, r), interpolation=cv2.INTER_AREA)
-        t = truth.astype(np.float32) / 255.0
-        rec = {
-            "map_iou_obstacle": iou(pred[..., 0], t[..., 0]),
-            "map_iou_explored": iou(pred[..., 1], t[..., 1]),
-            "pose_error_m": pose_error_m(decoded["pose"], np.asarray(info["pose"])),
-        }
-        rec["map_iou"] = 0.5 * (rec["map_iou_obstacle"] + rec["map_iou_explored"])
+        sensor = np.asarray(info["sensor_pose"]) if "sensor_pose" in info else None
+        rec = frame_metrics(pred, truth.astype(np.float32) / 255.0, decoded["pose"],
+                            np.asarray(info["pose"]), sensor)
         self.slam_log.append(rec)
         return rec
 
@@ -235,7 +252,8 @@ class NTSAgent:
 
 def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10,
                planner_map: str = "sensor", temperature: float = 0.0, seed: int = 0,
-               config: str | dict | None = None, stale_window: int = 4) -> NTSAgent:
+               config: str | dict | None = None, stale_window: int = 4,
+               pose_correction: str = "auto") -> NTSAgent:
     """An NTS agent from ``checkpoint`` (None: the shipped ``static/checkpoints/nts{G}.ckpt``).
 
     ``goals``: G; with an explicit checkpoint it must match the file's G (None: the file's).
@@ -246,9 +264,10 @@ def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10,
     if config is not None and checkpoint is None:
         cfg = make_config(config, goals=goals or 10)
         return NTSAgent(cfg, init_params(build_model(cfg), cfg, seed), planner_map,
-                        temperature, seed, stale_window)
+                        temperature, seed, stale_window, pose_correction=pose_correction)
     path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint(goals or 10)
     cfg, params, _, _ = load_nts(path)
     if checkpoint is not None and goals is not None and cfg.goals != goals:
         raise CheckpointError(f"checkpoint {path} is for G={cfg.goals} goal cells, not {goals}")
-    return NTSAgent(cfg, params, planner_map, temperature, seed, stale_window)
+    return NTSAgent(cfg, params, planner_map, temperature, seed, stale_window,
+                    pose_correction=pose_correction)

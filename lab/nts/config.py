@@ -14,7 +14,9 @@ from typing import Any
 INPUTS = ("rgb+map", "rgb")
 ACTION_ENCODINGS = ("spatial", "scalar")
 POLICIES = ("gumbel", "muzero")
-POSE_LOSSES = ("l2", "huber_m")
+POSE_LOSSES = ("l2", "huber_m", "heatmap")
+POSE_HEADS = ("linear", "heatmap")
+MAP_LOSSES = ("bce", "dice+bce")
 PLANNER_MAPS = ("sensor", "predicted")
 
 
@@ -55,6 +57,15 @@ class NTSConfig:
       (shipped: 0.943, 0.014), pose error 3.77 m; obstacle_pos_weight=3 with
       "huber_m": pose error 0.34 m (pose_weight=1) / 2.52 m (0.25) but coverage 0.49 / 0.78
       and no map learnt, so none of them is the default.
+      These figures predate the occupancy targets and the settings below.
+      map_loss: ``"dice+bce"`` (default: BCE on both channels + ``dice_weight`` x soft dice
+        on the obstacle channel, which rare walls cannot satisfy by predicting nothing) or
+        ``"bce"`` (the shipped checkpoints' loss).
+      pose_head: ``"heatmap"`` (default: the position is the soft-argmax of a spatial logit
+        map over the map frame, translation-equivariant like the robot's position plane) or
+        ``"linear"`` (linear layers; the shipped checkpoints). ``pose_loss="heatmap"``
+        (needs that head): cross-entropy of the logit map against the true pose's cell plus
+        the squared sin/cos error.
     Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
       decision), warmup_decisions, reward_scale (env reward multiplier for the supports).
     """
@@ -92,8 +103,11 @@ class NTSConfig:
     map_weight: float = 1.0
     pose_weight: float = 1.0
     obstacle_pos_weight: float = 1.0
-    pose_loss: str = "l2"
+    pose_loss: str = "heatmap"
     pose_huber_m: float = 1.0
+    map_loss: str = "dice+bce"
+    dice_weight: float = 1.0
+    pose_head: str = "heatmap"
     l2: float = 1e-4
     # training
     trajectories: int = 4
@@ -131,6 +145,11 @@ class NTSConfig:
             (self.pose_loss in POSE_LOSSES, f"pose_loss must be one of {POSE_LOSSES}"),
             (self.obstacle_pos_weight > 0.0, "obstacle_pos_weight must be > 0"),
             (self.pose_huber_m > 0.0, "pose_huber_m must be > 0"),
+            (self.map_loss in MAP_LOSSES, f"map_loss must be one of {MAP_LOSSES}"),
+            (self.dice_weight >= 0.0, "dice_weight must be >= 0"),
+            (self.pose_head in POSE_HEADS, f"pose_head must be one of {POSE_HEADS}"),
+            (self.pose_loss != "heatmap" or self.pose_head == "heatmap",
+             'pose_loss="heatmap" needs pose_head="heatmap"'),
             (self.planner_map in PLANNER_MAPS, f"planner_map must be one of {PLANNER_MAPS}"),
             (self.input_size % self.hidden_size == 0, "input_size must be a multiple of hidden_size"),
             (self.input_size // self.hidden_size == 2 ** len(self.repr_channels),
@@ -225,6 +244,10 @@ def config_from_dict(d: dict[str, Any]) -> NTSConfig:
     base = PRESETS.get(name, PRESETS["small"])
     fields = {f.name for f in dataclasses.fields(NTSConfig)}
     kept = {k: v for k, v in d.items() if k in fields}
+    # checkpoints from before these settings existed were trained with the linear pose head
+    # and the plain BCE map loss
+    kept.setdefault("pose_head", "linear")
+    kept.setdefault("map_loss", "bce")
     for key in ("repr_channels", "slam_channels"):
         if key in kept:
             kept[key] = tuple(int(c) for c in kept[key])

@@ -1,13 +1,19 @@
 """The NTS loss: lab.agent's MuZero terms + the SLAM head's map and pose terms.
 
-  l = sum_k scale_k [ l_r + l_v + l_p + w_map * BCE(m^k, d_{t+k}) + w_pose * L_pose(l^k, e_{t+k}) ]
+  l = sum_k scale_k [ l_r + l_v + l_p + w_map * L_map(m^k, d_{t+k}) + w_pose * L_pose(l^k, e_{t+k}) ]
       + c ||theta||^2,
-where the obstacle channel's BCE weights its positive class by ``obstacle_pos_weight`` and
-L_pose is ``|l - e|^2`` on the normalised pose (``pose_loss="l2"``) or a Huber loss on the
-position error in metres plus ``|sin/cos error|^2`` (``"huber_m"``).
 with scale_0 = 1 and scale_k = 1/K (lab.agent's `step_scale`), importance-weighted over the
-batch. Extra per-step targets in ``batch.extras``:
-  "map":  [B, K+1, R, R, 2] uint8 (fractions x 255) obstacle-in-explored and explored maps;
+batch.
+  L_map ("bce"): per-cell BCE summed over the two channels, the obstacle channel's positive
+    class weighted by ``obstacle_pos_weight``; ("dice+bce", default) that + ``dice_weight``
+    x soft dice loss of the obstacle channel, which scores the overlap with the few wall
+    cells and so cannot be won by predicting "no obstacle" everywhere.
+  L_pose ("heatmap", default): cross-entropy of the head's position logit map against the
+    true position spread bilinearly over its 4 nearest cell centres (so the soft-argmax of a
+    perfect map is the exact position) + |sin/cos error|^2; ("l2") |l - e|^2 on the
+    normalised pose; ("huber_m") a Huber loss on the position error in metres + |sin/cos|^2.
+Extra per-step targets in ``batch.extras`` (`lab.nts.targets.SlamTargets`):
+  "map":  [B, K+1, R, R, 2] uint8 (0 or 255) occupancy of obstacles-in-explored and explored;
   "pose": [B, K+1, 4] float32 normalised true pose (x, y, sin, cos);
   "side": [B, K+1] float32 map-frame side in metres (for the pose error in metres).
 """
@@ -21,13 +27,7 @@ from lab.agent import Batch, TrainConfig, l2_penalty, muzero_loss_terms, weighte
 from lab.agent.loss import step_scale
 from lab.nts.config import NTSConfig
 from lab.nts.model import SLAM
-
-
-def _iou(pred: jax.Array, target: jax.Array) -> jax.Array:
-    """Batch IoU of two boolean maps [..., R, R]; 1 when both are empty."""
-    inter = jnp.sum(pred & target)
-    union = jnp.sum(pred | target)
-    return jnp.where(union > 0, inter / jnp.maximum(union, 1), 1.0)
+from lab.nts.slam_metrics import batch_metrics
 
 
 def weighted_bce(logits, target, pos_weight):
@@ -37,8 +37,54 @@ def weighted_bce(logits, target, pos_weight):
     return -(pos_weight * target * log_p + (1.0 - target) * log_not_p)
 
 
-def pose_loss(pose, pose_t, side, kind: str = "l2", huber_m: float = 1.0):
-    """Per-step pose loss [...] from pose/pose_t [..., 4] and the frame side [...] in metres."""
+def soft_dice_loss(logits, target, smooth: float = 1.0):
+    """1 - soft dice over the last two axes: logits/target [..., R, R] -> [...].
+
+    ``smooth`` keeps an empty target with an empty prediction at ~0 loss.
+    """
+    p = jax.nn.sigmoid(logits)
+    inter = jnp.sum(p * target, axis=(-2, -1))
+    total = jnp.sum(p, axis=(-2, -1)) + jnp.sum(target, axis=(-2, -1))
+    return 1.0 - (2.0 * inter + smooth) / (total + smooth)
+
+
+def map_loss(map_logits, map_t, kind: str = "dice+bce", obstacle_pos_weight: float = 1.0,
+             dice_weight: float = 1.0):
+    """Per-sample map loss [...] from logits/targets [..., R, R, 2] (targets in [0, 1])."""
+    pos_w = jnp.asarray([obstacle_pos_weight, 1.0], jnp.float32)  # [2]: obstacle, explored
+    bce = jnp.mean(jnp.sum(weighted_bce(map_logits, map_t, pos_w), axis=-1), axis=(-2, -1))
+    if kind == "bce":
+        return bce
+    return bce + dice_weight * soft_dice_loss(map_logits[..., 0], map_t[..., 0])
+
+
+def bilinear_cells(xy, size: int):
+    """Bilinear weights of positions on the R cell centres: xy [..., 2] in [0, 1] ->
+    (wy [..., R], wx [..., R]); each sums to 1 (positions are clamped into the centres)."""
+    u = jnp.clip(xy * size - 0.5, 0.0, size - 1.0)  # [..., 2] in cell-centre units
+    idx = jnp.arange(size, dtype=jnp.float32)
+    w = jnp.maximum(0.0, 1.0 - jnp.abs(u[..., None] - idx))  # [..., 2, R]
+    return w[..., 1, :], w[..., 0, :]
+
+
+def heatmap_ce(pos_logits, pose_t):
+    """Cross-entropy [...] of position logits [..., R, R] against the bilinear true cell."""
+    r = pos_logits.shape[-1]
+    wy, wx = bilinear_cells(pose_t[..., :2], r)
+    target = wy[..., :, None] * wx[..., None, :]  # [..., R, R]
+    flat = pos_logits.reshape(pos_logits.shape[:-2] + (r * r,))
+    log_p = jax.nn.log_softmax(flat, axis=-1).reshape(pos_logits.shape)
+    return -jnp.sum(target * log_p, axis=(-2, -1))
+
+
+def pose_loss(pose, pose_t, side, kind: str = "heatmap", huber_m: float = 1.0, pos_logits=None):
+    """Per-step pose loss [...] from pose/pose_t [..., 4], the frame side [...] in metres and,
+    for ``kind="heatmap"``, the head's position logits [..., R, R]."""
+    heading = jnp.sum(jnp.square(pose[..., 2:] - pose_t[..., 2:]), axis=-1)
+    if kind == "heatmap":
+        if pos_logits is None:
+            raise ValueError('pose_loss "heatmap" needs the heatmap pose head\'s position logits')
+        return heatmap_ce(pos_logits, pose_t) + heading
     if kind == "l2":
         return jnp.sum(jnp.square(pose - pose_t), axis=-1)
     # Huber on the Euclidean position error in metres: gradient ~1 per metre whatever the
@@ -46,38 +92,42 @@ def pose_loss(pose, pose_t, side, kind: str = "l2", huber_m: float = 1.0):
     d = (pose[..., :2] - pose_t[..., :2]) * side[..., None]
     err = jnp.sqrt(jnp.sum(jnp.square(d), axis=-1) + 1e-8)
     pos = jnp.where(err <= huber_m, 0.5 * jnp.square(err), huber_m * (err - 0.5 * huber_m))
-    return pos + jnp.sum(jnp.square(pose[..., 2:] - pose_t[..., 2:]), axis=-1)
+    return pos + heading
 
 
-def slam_terms(map_logits, pose, batch: Batch, obstacle_pos_weight: float = 1.0,
-               pose_kind: str = "l2", pose_huber_m: float = 1.0):
-    """Per-step map BCE and pose loss, [B, K+1] each, plus unweighted metrics."""
+def slam_loss(head_out, map_t, pose_t, side, cfg: NTSConfig):
+    """The SLAM terms per sample, any leading shape [...].
+
+    Args:
+      head_out: the SLAM head's (map logits [..., R, R, 2], pose [..., 4], position logits
+        [..., R, R] or None).
+      map_t: [..., R, R, 2] float targets in [0, 1]; pose_t: [..., 4]; side: [...] metres.
+    Returns:
+      (map loss [...], pose loss [...]), unweighted.
+    """
+    map_logits, pose, pos_logits = head_out
+    map_l = map_loss(map_logits, map_t, cfg.map_loss, cfg.obstacle_pos_weight, cfg.dice_weight)
+    pose_l = pose_loss(pose, pose_t, side, cfg.pose_loss, cfg.pose_huber_m, pos_logits)
+    return map_l, pose_l
+
+
+def slam_terms(head_out, batch: Batch, cfg: NTSConfig):
+    """Per-step map and pose losses, [B, K+1] each, plus the metrics of step 0
+    (`lab.nts.slam_metrics.batch_metrics`: obstacle_iou, explored_iou, pose_error_m)."""
     map_t = jnp.asarray(batch.extras["map"], jnp.float32) / 255.0  # [B, K+1, R, R, 2]
     pose_t = jnp.asarray(batch.extras["pose"], jnp.float32)  # [B, K+1, 4]
     sides = jnp.asarray(batch.extras["side"], jnp.float32)  # [B, K+1]
-    pos_w = jnp.asarray([obstacle_pos_weight, 1.0], jnp.float32)  # [2]: obstacle, explored
-    bce = weighted_bce(map_logits, map_t, pos_w)  # [B, K+1, R, R, 2]
-    map_l = jnp.mean(jnp.sum(bce, axis=-1), axis=(-2, -1))  # [B, K+1]
-    pose_l = pose_loss(pose, pose_t, sides, pose_kind, pose_huber_m)  # [B, K+1]
-    pred0, true0 = map_logits[:, 0] > 0.0, map_t[:, 0] > 0.5  # [B, R, R, 2]
-    side = sides[:, 0]  # [B]
-    err_m = jnp.linalg.norm(pose[:, 0, :2] - pose_t[:, 0, :2], axis=-1) * side  # [B]
-    metrics = {
-        "map_iou_obstacle": _iou(pred0[..., 0], true0[..., 0]),
-        "map_iou_explored": _iou(pred0[..., 1], true0[..., 1]),
-        "pose_error_m": jnp.mean(err_m),
-    }
-    metrics["map_iou"] = 0.5 * (metrics["map_iou_obstacle"] + metrics["map_iou_explored"])
+    map_l, pose_l = slam_loss(head_out, map_t, pose_t, sides, cfg)
+    map_logits, pose = head_out[0], head_out[1]
+    metrics = batch_metrics(map_logits[:, 0], pose[:, 0], map_t[:, 0], pose_t[:, 0], sides[:, 0])
     return map_l, pose_l, metrics
 
 
 def nts_loss(model, params, batch: Batch, cfg: NTSConfig, tcfg: TrainConfig):
-    """(loss, aux): aux has every term, map IoU, pose error (m) and "priorities" [B]."""
+    """(loss, aux): aux has every term, the SLAM metrics and "priorities" [B]."""
     un = model.unroll(params, batch)
     terms = muzero_loss_terms(model, un, batch, tcfg)
-    map_logits, pose = un.extras[SLAM]
-    map_l, pose_l, metrics = slam_terms(map_logits, pose, batch, cfg.obstacle_pos_weight,
-                                        cfg.pose_loss, cfg.pose_huber_m)
+    map_l, pose_l, metrics = slam_terms(un.extras[SLAM], batch, cfg)
     mask = jnp.asarray(batch.state_mask, jnp.float32)  # [B, K+1]
     scale = step_scale(mask.shape[1])  # [K+1]
     map_l = jnp.sum(map_l * mask * scale, axis=1)  # [B]

@@ -5,7 +5,8 @@ A = G*G goal cells, V / W = 2 * value_support / reward_support + 1, R SLAM map s
   Representation: obs [B, S, S, C] in [0, 1]        -> hidden [B, h, h, c] in [0, 1]
   Prediction:     hidden [B, h, h, c]                -> policy logits [B, A], value logits [B, V]
   Dynamics:       hidden [B, h, h, c], action [B]    -> next hidden [B, h, h, c], reward logits [B, W]
-  SlamHead:       hidden [B, h, h, c]                -> map logits [B, R, R, 2], pose [B, 4]
+  SlamHead:       hidden [B, h, h, c]                -> map logits [B, R, R, 2], pose [B, 4],
+                                                        position logits [B, R, R] or None
 All kernels are 3x3 (the paper's choice). `lab.agent.MuZeroModel` min-max scales every
 hidden state these modules return to [0, 1] and halves the gradient entering the dynamics. The map head's two channels are (obstacle,
 explored) over the env's square map frame, row 0 = lowest y, like the env's obs map. The
@@ -180,25 +181,49 @@ class Dynamics(hk.Module):
         return x, reward
 
 
+def soft_argmax(logits: jnp.ndarray) -> jnp.ndarray:
+    """Expected cell centre of a spatial softmax: logits [B, R, R] -> (x, y) [B, 2] in [0, 1].
+
+    Column = x, row = y (row 0 = lowest y), both as fractions of the map frame's side.
+    """
+    b, r = logits.shape[0], logits.shape[1]
+    p = jax.nn.softmax(logits.reshape(b, r * r), axis=-1).reshape(b, r, r)
+    centres = (jnp.arange(r, dtype=p.dtype) + 0.5) / r  # [R]
+    x = jnp.einsum("bij,j->b", p, centres)
+    y = jnp.einsum("bij,i->b", p, centres)
+    return jnp.stack([x, y], axis=-1)
+
+
 class SlamHead(hk.Module):
-    """hidden [B, h, h, c] -> (map logits [B, R, R, 2], pose [B, 4]).
+    """hidden [B, h, h, c] -> (map logits [B, R, R, 2], pose [B, 4], position logits).
 
     Deconvolutions (stride-2 transposed 3x3 convs) up to the map resolution, a 3x3 conv to
-    the two map channels, then the pose estimator: stride-2 convolutions over the decoded
-    map (and deconv features) and linear layers.
+    the two map channels, then the pose estimator:
+      pose_head="heatmap": a logit map [B, R, R] over the map frame from the deconv features;
+        (x, y) is its soft-argmax, so the position is read where the features put the robot
+        (the input's position plane), at any offset, sub-cell by interpolation; the heading
+        (sin, cos) is linear in the grid-mean features (the heading planes are constant);
+      pose_head="linear": stride-2 convolutions over the decoded map (and deconv features)
+        and linear layers (the shipped checkpoints); its position logits are None.
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "slam"):
         super().__init__(name=name)
         self.cfg = cfg
 
-    def __call__(self, hidden: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    def __call__(self, hidden: jnp.ndarray):
         cfg = self.cfg
         x, feats = hidden, []
         for c in cfg.slam_channels:
             x = jax.nn.relu(hk.Conv2DTranspose(c, K3, stride=2)(x))
             feats.append(x)
         map_logits = hk.Conv2D(2, K3, name="map_out")(x)  # [B, R, R, 2]
+        if cfg.pose_head == "heatmap":
+            y = jax.nn.relu(hk.Conv2D(16, K3, name="pos_in")(x))
+            pos_logits = hk.Conv2D(1, K3, name="pos_out")(y)[..., 0]  # [B, R, R]
+            g = jax.nn.relu(hk.Linear(64, name="heading_in")(jnp.mean(hidden, axis=(1, 2))))
+            heading = hk.Linear(2, name="heading_out")(g)  # (sin, cos)
+            return map_logits, jnp.concatenate([soft_argmax(pos_logits), heading], -1), pos_logits
         # Pose estimator on the decoded map (pooled to R/2) and the R/2 deconv features:
         # the same information as at R, at a quarter of the cost.
         b, r = map_logits.shape[0], map_logits.shape[1]
@@ -209,4 +234,4 @@ class SlamHead(hk.Module):
         y = hk.Flatten()(y)
         y = jax.nn.relu(hk.Linear(128)(y))
         pose = hk.Linear(4, name="pose_out")(y)  # (x, y, sin, cos)
-        return map_logits, pose
+        return map_logits, pose, None

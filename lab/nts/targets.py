@@ -1,8 +1,11 @@
 """SLAM-head targets and metrics: ground truth resampled into the square map frame.
 
-Map target ``[R, R, 2]`` (row 0 = lowest y, like the env's obs map), as fractions in [0, 1]:
-  channel 0: true obstacles inside the robot's explored area (what a perfect SLAM would map);
-  channel 1: the robot's explored area.
+Map target ``[R, R, 2]`` (row 0 = lowest y, like the env's obs map), occupancy in {0, 1}:
+  channel 0: a cell is obstacle when ANY true obstacle fine cell inside the robot's explored
+    area lies in it (max-pool: a 5 cm wall marks its 0.19 m cell; the former area fraction
+    left every thin wall under the 0.5 threshold);
+  channel 1: a cell is explored when any of its fine cells is explored (same max-pool, so
+    every obstacle cell of channel 0 is also explored).
 Pose target ``[4]``: (x - x0) / side, (y - y0) / side, sin(heading), cos(heading) of the
 TRUE pose, where (x0, y0, side) is the env's map frame.
 """
@@ -47,10 +50,17 @@ def resample(mask: np.ndarray, index: FrameIndex) -> np.ndarray:
     return np.clip(counts / index.cells_per_target, 0.0, 1.0).reshape(index.size, index.size).astype(np.float32)
 
 
+def occupancy(mask: np.ndarray, index: FrameIndex) -> np.ndarray:
+    """1 where ANY fine cell of ``mask`` ``[H, W] bool`` lies in a target cell -> ``[R, R] float32``."""
+    hit = np.zeros(index.size * index.size, bool)
+    hit[index.flat[mask[index.keep]]] = True
+    return hit.reshape(index.size, index.size).astype(np.float32)
+
+
 def map_target(gt_obstacle: np.ndarray, explored: np.ndarray, index: FrameIndex) -> np.ndarray:
-    """``[H, W]`` bool ground-truth obstacles and explored area -> ``[R, R, 2] float32``."""
-    obstacle = resample(gt_obstacle & explored, index)
-    seen = resample(explored, index)
+    """``[H, W]`` bool ground-truth obstacles and explored area -> ``[R, R, 2] float32`` in {0, 1}."""
+    obstacle = occupancy(gt_obstacle & explored, index)
+    seen = occupancy(explored, index)
     return np.stack([obstacle, seen], axis=-1)
 
 
@@ -66,18 +76,6 @@ def decode_pose(pose4: np.ndarray, map_frame: MapFrame) -> np.ndarray:
     x0, y0, side = (float(v) for v in map_frame)
     p = np.asarray(pose4, np.float64)
     return np.array([x0 + p[0] * side, y0 + p[1] * side, np.arctan2(p[2], p[3])], np.float32)
-
-
-def iou(pred: np.ndarray, target: np.ndarray, threshold: float = 0.5) -> float:
-    """IoU of two maps thresholded at ``threshold``; 1.0 when both are empty."""
-    a, b = pred > threshold, target > threshold
-    union = np.count_nonzero(a | b)
-    return 1.0 if union == 0 else float(np.count_nonzero(a & b) / union)
-
-
-def pose_error_m(pred_pose: np.ndarray, true_pose: np.ndarray) -> float:
-    """Euclidean position error in metres between two (x, y, heading) poses."""
-    return float(np.hypot(pred_pose[0] - true_pose[0], pred_pose[1] - true_pose[1]))
 
 
 class SlamTargets:

@@ -28,7 +28,9 @@ def test_act_returns_a_full_decision(agent):
     assert pm.shape == (2, 60, 60) and pm.dtype == np.float32  # the obs map's frame and size
     assert pm.min() >= 0.0 and pm.max() <= 1.0
     assert d.extras["predicted_pose"].shape == (3,)
-    assert 0.0 <= d.extras["map_iou"] <= 1.0 and d.extras["pose_error_m"] >= 0.0
+    assert 0.0 <= d.extras["obstacle_iou"] <= 1.0 and 0.0 <= d.extras["explored_iou"] <= 1.0
+    assert d.extras["pose_error_m"] >= 0.0
+    assert "corrected_pose" not in d.extras  # no pose noise in this info
 
 
 def test_masking_keeps_search_off_invalid_goals(agent):

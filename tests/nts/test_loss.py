@@ -2,19 +2,30 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from lab.agent import Learner
 from lab.nts.config import make_config
-from lab.nts.loss import make_nts_loss, nts_loss, slam_terms
+from lab.nts.loss import (
+    bilinear_cells,
+    make_nts_loss,
+    map_loss,
+    nts_loss,
+    slam_terms,
+    soft_dice_loss,
+)
 from lab.nts.model import build_model, init_params, train_config
+from lab.nts.networks import soft_argmax
 
 from .nts_helpers import PAPER_TINY, TINY, fixed_batch
 
 TERMS = ("loss", "value_loss", "reward_loss", "policy_loss", "map_loss", "pose_loss", "l2",
-         "map_iou", "map_iou_obstacle", "map_iou_explored", "pose_error_m")
+         "obstacle_iou", "explored_iou", "pose_error_m")
 
 
 @pytest.mark.slow
@@ -35,42 +46,86 @@ def test_terms_finite_and_total_falls():
     assert losses[-1] < 0.7 * losses[0], losses
 
 
-def test_slam_terms_by_hand(tiny_cfg):
-    """Perfect logits give ~0 BCE and IoU 1, flipped ones a large BCE and IoU 0; pose error in m."""
-    batch = fixed_batch(tiny_cfg)
+def _perfect(batch):
+    """Map logits matching the batch's targets, its poses, and position logits = log of the
+    bilinear target (the best the heatmap can do)."""
     target = np.asarray(batch.extras["map"], np.float32) / 255.0  # [B, K+1, R, R, 2]
     good = np.where(target > 0.5, 20.0, -20.0).astype(np.float32)
     pose = np.asarray(batch.extras["pose"]).copy()
-    pose[..., 0] += 0.1  # 0.1 of an 8 m side = 0.8 m
-    map_l, pose_l, m = slam_terms(good, pose, batch)
+    r = target.shape[2]
+    wy, wx = bilinear_cells(jnp.asarray(pose[..., :2]), r)
+    heat = np.log(np.asarray(wy)[..., :, None] * np.asarray(wx)[..., None, :] + 1e-12)
+    return target, good, pose, heat.astype(np.float32)
+
+
+def test_slam_terms_by_hand(tiny_cfg):
+    """Perfect logits give ~0 map loss and IoU 1, flipped ones a large loss and IoU 0; the
+    heatmap CE is least at the true cell; pose error in metres."""
+    batch = fixed_batch(tiny_cfg)
+    _, good, pose, heat = _perfect(batch)
+    map_l, pose_l, m = slam_terms((good, pose, heat), batch, tiny_cfg)
     assert float(np.max(map_l)) < 1e-6
-    assert float(m["map_iou"]) == pytest.approx(1.0)
-    assert float(m["pose_error_m"]) == pytest.approx(0.8, rel=1e-5)
-    np.testing.assert_allclose(np.asarray(pose_l), 0.01, rtol=1e-4)
-    map_l, _, m = slam_terms(-good, pose, batch)
+    assert float(m["obstacle_iou"]) == pytest.approx(1.0)
+    assert float(m["explored_iou"]) == pytest.approx(1.0)
+    assert float(m["pose_error_m"]) == pytest.approx(0.0, abs=1e-5)
+    shifted = np.roll(heat, 3, axis=-1)  # the heatmap 3 cells off
+    _, pose_far, _ = slam_terms((good, pose, shifted), batch, tiny_cfg)
+    assert float(np.min(pose_far)) > float(np.max(pose_l)) + 1.0
+    off = pose.copy()
+    off[..., 0] += 0.1  # 0.1 of an 8 m side = 0.8 m
+    map_l, _, m = slam_terms((-good, off, heat), batch, tiny_cfg)
     assert float(np.min(map_l)) > 5.0
-    assert float(m["map_iou_explored"]) == pytest.approx(0.0)
+    assert float(m["explored_iou"]) == pytest.approx(0.0)
+    assert float(m["obstacle_iou"]) == pytest.approx(0.0)
+    assert float(m["pose_error_m"]) == pytest.approx(0.8, rel=1e-5)
+
+
+def test_soft_argmax_of_the_bilinear_target_is_the_position():
+    xy = jnp.asarray([[0.3, 0.71], [0.02, 0.99], [0.5, 0.5]], jnp.float32)
+    wy, wx = bilinear_cells(xy, 16)
+    np.testing.assert_allclose(np.asarray(wy.sum(-1)), 1.0, atol=1e-6)
+    heat = jnp.log(wy[:, :, None] * wx[:, None, :] + 1e-12)
+    got = np.asarray(soft_argmax(heat))
+    inside = np.clip(np.asarray(xy), 0.5 / 16, 1 - 0.5 / 16)  # clamped to the outer centres
+    np.testing.assert_allclose(got, inside, atol=1e-5)
+
+
+def test_dice_sees_the_rare_walls(tiny_cfg):
+    """Predicting "no obstacle" everywhere costs the dice term ~1 (its BCE is small: walls are
+    rare); the perfect map costs ~0; the plain "bce" loss has no dice term."""
+    batch = fixed_batch(tiny_cfg)
+    target, good, _, _ = _perfect(batch)
+    none = good.copy()
+    none[..., 0] = -20.0
+    t = jnp.asarray(target)
+    np.testing.assert_allclose(np.asarray(soft_dice_loss(good[..., 0], t[..., 0])), 0.0, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(soft_dice_loss(none[..., 0], t[..., 0])), 1.0, atol=5e-3)
+    with_dice = map_loss(none, t, "dice+bce", dice_weight=2.0)
+    plain = map_loss(none, t, "bce")
+    np.testing.assert_allclose(np.asarray(with_dice - plain), 2.0, atol=1e-2)
 
 
 def test_huber_pose_loss_in_metres_and_obstacle_weight(tiny_cfg):
     """huber_m: 0.8 m error -> 0.5 * 0.8^2, 3 m -> 3 - 0.5 (linear past 1 m); obstacle_pos_weight
     scales only the obstacle channel's positive term."""
-    batch = fixed_batch(tiny_cfg)
-    target = np.asarray(batch.extras["map"], np.float32) / 255.0
-    good = np.where(target > 0.5, 20.0, -20.0).astype(np.float32)
-    pose = np.asarray(batch.extras["pose"]).copy()
+    cfg = dataclasses.replace(tiny_cfg, pose_loss="huber_m", pose_huber_m=1.0, map_loss="bce")
+    batch = fixed_batch(cfg)
+    target, good, pose, _ = _perfect(batch)
     pose[..., 0] += 0.1  # 0.8 m on the 8 m side
-    _, pose_l, _ = slam_terms(good, pose, batch, pose_kind="huber_m", pose_huber_m=1.0)
+    _, pose_l, _ = slam_terms((good, pose, None), batch, cfg)
     np.testing.assert_allclose(np.asarray(pose_l), 0.32, rtol=1e-4)
     pose[..., 0] += 0.275  # 3 m
-    _, pose_l, _ = slam_terms(good, pose, batch, pose_kind="huber_m", pose_huber_m=1.0)
+    _, pose_l, _ = slam_terms((good, pose, None), batch, cfg)
     np.testing.assert_allclose(np.asarray(pose_l), 2.5, rtol=1e-4)
     zero = np.zeros_like(good)  # p = 0.5 everywhere: BCE log 2 per cell per channel
-    map1, _, _ = slam_terms(zero, pose, batch)
-    map3, _, _ = slam_terms(zero, pose, batch, obstacle_pos_weight=3.0)
+    map1, _, _ = slam_terms((zero, pose, None), batch, cfg)
+    map3, _, _ = slam_terms((zero, pose, None), batch,
+                            dataclasses.replace(cfg, obstacle_pos_weight=3.0))
     frac = np.mean(target[..., 0], axis=(-2, -1))  # [B, K+1] mean obstacle target
     np.testing.assert_allclose(np.asarray(map3 - map1), 2.0 * np.log(2.0) * frac, rtol=1e-4,
                                atol=1e-6)
+    with pytest.raises(ValueError, match="heatmap"):
+        slam_terms((zero, pose, None), batch, tiny_cfg)
 
 
 def test_masked_steps_do_not_count(tiny_cfg):

@@ -22,8 +22,8 @@ def test_module_shapes(name):
         h = Representation(cfg)(obs)
         policy, value = Prediction(cfg)(h)
         nxt, reward = Dynamics(cfg)(h, action)
-        map_logits, pose = SlamHead(cfg)(nxt)
-        return h, policy, value, nxt, reward, map_logits, pose
+        map_logits, pose, pos_logits = SlamHead(cfg)(nxt)
+        return h, policy, value, nxt, reward, map_logits, pose, pos_logits
 
     f = hk.without_apply_rng(hk.transform(forward))
     obs = jax.ShapeDtypeStruct((b, cfg.input_size, cfg.input_size, cfg.input_channels), jnp.uint8)
@@ -38,6 +38,7 @@ def test_module_shapes(name):
     assert out[4].shape == (b, 2 * cfg.reward_support + 1)
     assert out[5].shape == (b, cfg.map_size, cfg.map_size, 2)
     assert out[6].shape == (b, 4)
+    assert out[7].shape == (b, cfg.map_size, cfg.map_size)  # the heatmap pose head's logits
 
 
 def test_paper_config_matches_table_ii():
@@ -59,7 +60,7 @@ def test_model_hidden_state_is_scaled_and_heads_decode(tiny_cfg):
         nxt = model.recurrent_inference(params, inf.hidden, jnp.array([0, 5, 99]))
         return inf.hidden, nxt.hidden, model.apply_head(params, SLAM, inf.hidden)
 
-    hid, nxt, (map_logits, pose) = forward(obs)
+    hid, nxt, (map_logits, pose, _) = forward(obs)
     assert float(hid.min()) >= 0.0 and float(hid.max()) <= 1.0 + 1e-6
     assert float(nxt.max()) <= 1.0 + 1e-6 and float(nxt.min()) >= 0.0
     assert map_logits.shape == (3, tiny_cfg.map_size, tiny_cfg.map_size, 2)

@@ -11,9 +11,8 @@ from lab.nts.targets import (
     SlamTargets,
     decode_pose,
     frame_index,
-    iou,
     map_target,
-    pose_error_m,
+    occupancy,
     pose_target,
     resample,
 )
@@ -54,16 +53,33 @@ def test_pose_target_round_trip():
     t = pose_target(pose, frame)
     np.testing.assert_allclose(t, [0.5, 0.25, np.sin(-2.5), np.cos(-2.5)], atol=1e-6)
     np.testing.assert_allclose(decode_pose(t, frame), pose, atol=1e-5)
-    assert pose_error_m(np.array([0, 0, 0]), np.array([3, 4, 1])) == pytest.approx(5.0)
 
 
-def test_iou():
-    a = np.zeros((4, 4))
-    b = np.zeros((4, 4))
-    assert iou(a, b) == 1.0
-    a[0, :2] = 1
-    b[0, 1:3] = 1
-    assert iou(a, b) == pytest.approx(1 / 3)
+def test_occupancy_marks_a_5cm_wall_in_a_019m_cell():
+    """A one-fine-cell (5 cm) wall fills ~27% of a 0.1875 m target cell (12 m frame at R = 64):
+    the area fraction stays under 0.5, the occupancy target marks the cell."""
+    fine = 240  # 12 m at 5 cm
+    gt = np.zeros((fine, fine), bool)
+    gt[:, 100] = True  # a 5 cm wall along y at x = 5.0-5.05 m
+    explored = np.ones_like(gt)
+    idx = frame_index(gt.shape, (0.0, 0.0), 0.05, (0.0, 0.0, 12.0), 64)
+    col = int(5.025 / 12.0 * 64)  # the target column holding the wall
+    assert resample(gt, idx)[:, col].max() < 0.5  # the old fraction target misses it
+    m = map_target(gt, explored, idx)
+    assert np.all(m[:, col, 0] == 1.0)
+    assert m[..., 0].sum() == 64  # that column only
+    assert set(np.unique(m)) <= {0.0, 1.0}
+    unseen = map_target(gt, np.zeros_like(gt), idx)
+    assert unseen.max() == 0.0  # an obstacle the robot never saw is no target
+
+
+def test_occupancy_by_hand():
+    mask = np.zeros((8, 8), bool)
+    mask[0, 0] = True  # one fine cell of the lowest-y, lowest-x quarter
+    mask[7, 7] = True
+    idx = frame_index((8, 8), (0.0, 0.0), 0.5, (0.0, 0.0, 4.0), 2)
+    np.testing.assert_allclose(occupancy(mask, idx), [[1.0, 0.0], [0.0, 1.0]])
+    np.testing.assert_allclose(occupancy(np.zeros((8, 8), bool), idx), 0.0)
 
 
 def test_slam_targets_from_info():
