@@ -8,8 +8,6 @@ import time
 
 from lab.cli_errors import CLIError
 
-LOOPBACK = ("127.0.0.1", "localhost", "::1")
-
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="start the lab in the browser (viser)")
@@ -26,6 +24,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=8080,
         help="port (default 8080; a busy port moves to the next free one)",
+    )
+    p.add_argument(
+        "--token",
+        default=None,
+        help="token every request must carry (?token=... in the URL); default: a random one "
+        "when --host is not loopback, none on loopback",
     )
     p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
     p.add_argument("--goals", type=int, default=10, help="goal grid size G (G x G cells)")
@@ -44,15 +48,22 @@ def serve(args: argparse.Namespace) -> int:
 
     prefer_single_threaded_xla()  # before anything starts JAX: training must not starve acting
     from lab.server.launch import start
+    from lab.server.security import check_token, is_loopback
     from lab.session import Session
 
     if not 0 <= args.port <= 65535:
         raise CLIError(f"--port must be in 0..65535, got {args.port}")
     if args.max_upload_mb <= 0:
         raise CLIError(f"--max-upload-mb must be positive, got {args.max_upload_mb}")
-    if args.host not in LOOPBACK:
+    if args.token is not None:
+        try:
+            check_token(args.token)
+        except ValueError as e:
+            raise CLIError(f"--token: {e}") from None
+    if not is_loopback(args.host):
         print(
-            f"lab serve: warning: binding {args.host}: anyone who can reach this machine can drive the lab",
+            f"lab serve: warning: binding {args.host}: whoever can reach this machine and holds "
+            "the token in the URL below can drive the lab",
             file=sys.stderr,
         )
     session = Session(
@@ -72,6 +83,7 @@ def serve(args: argparse.Namespace) -> int:
         session,
         host=args.host,
         port=args.port,
+        token=args.token,
         train_configs=_train_configs(),
         checkpoint_path=str(ckpt_dir / "lab-agent.ckpt"),
     )
