@@ -64,7 +64,7 @@ def check_resolution(resolution: Any) -> float:
     """A resolution in metres per cell, in (0, 1]; anything else is a SceneError."""
     try:
         res = float(resolution)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise SceneError(f"resolution must be a number of metres, got {resolution!r}") from None
     if not math.isfinite(res) or res <= 0 or res > 1.0:
         raise SceneError(f"resolution {resolution!r} m per cell is not in (0, 1]")

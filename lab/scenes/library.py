@@ -11,11 +11,11 @@ import dataclasses
 import functools
 import re
 import tempfile
-import zipfile
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from lab import paths
+from lab import limits, paths
+from lab.scenes.archive import unpack_zip
 from lab.scenes.build import MAX_EXTENT_M, check_resolution, safe_name
 from lab.scenes.floorplan import import_floorplan
 from lab.scenes.generator import KINDS, SPLITS, generate, split_scene
@@ -34,8 +34,8 @@ SMALL_SCENE: str = "studio"  # ~30 m^2: a frontier agent covers it in 1000 steps
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm")
 YAML_SUFFIXES = (".yaml", ".yml")
 SUPPORTED_SUFFIXES = IMAGE_SUFFIXES + YAML_SUFFIXES + MESH_SUFFIXES + (".zip", ".npz")
-MAX_UPLOAD_BYTES = 200 * 1024 * 1024
-_GENERATED = re.compile(rf"^({'|'.join(list(SPLITS) + list(KINDS))})-(\d+)$")
+MAX_UPLOAD_BYTES = limits.MAX_FILE_BYTES
+_GENERATED = re.compile(rf"^({'|'.join(list(SPLITS) + list(KINDS))})-(\d{{1,18}})$")
 
 
 def bundled_path(name: str) -> Path:
@@ -66,22 +66,34 @@ def _generated(ref: str) -> Scene | None:
     return generate(number, what)
 
 
+def _is_file(path: Path) -> bool:
+    """`path.is_file()` that is False for names the OS refuses (too long, NUL bytes)."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
 def load_scene(ref: "str | Path | Scene") -> Scene:
     """A scene by bundled name, user name, generated name, saved file or importable file."""
     if isinstance(ref, Scene):
         return ref
+    if not isinstance(ref, (str, Path)):
+        raise SceneError(f"a scene is a name or a path, not {type(ref).__name__}")
     text = str(ref)
+    if len(text) > 4096 or "\x00" in text:
+        raise SceneError(f"no scene or file {text[:60]!r}... (the name is not a usable path)")
     if isinstance(ref, str) and re.fullmatch(r"[A-Za-z0-9_-]+", ref):
         if ref in BUNDLED and bundled_path(ref).is_file():
             return _read(bundled_path(ref))
         user = paths.user_scenes_dir() / f"{ref}.npz"
-        if user.is_file():
+        if _is_file(user):
             return _read(user)
         scene = _generated(ref)
         if scene is not None:
             return scene
     path = Path(text).expanduser()
-    if path.is_file():
+    if _is_file(path):
         if path.suffix.lower() == ".npz":
             return _read(path)
         return import_scene(path, save=False)
@@ -129,46 +141,38 @@ def scene_summary(scene: Scene) -> dict[str, Any]:
 
 
 def _import_zip(path: Path, name: str | None, source_name: str | None = None, **kw: Any) -> Scene:
-    """A zip holding a ROS yaml + image, or a single importable file (e.g. an OBJ + MTL)."""
-    try:
-        zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError):
-        raise SceneError(f"{path.name} is not a readable zip file") from None
-    with zf, tempfile.TemporaryDirectory(prefix="lab-zip-") as tmp:
-        members = [m for m in zf.infolist() if not m.is_dir()]
-        if sum(m.file_size for m in members) > MAX_UPLOAD_BYTES:
-            raise SceneError(f"{path.name} unpacks to more than {MAX_UPLOAD_BYTES >> 20} MiB")
+    """A zip holding a ROS yaml + image, or a single importable file (e.g. an OBJ + MTL).
+
+    The whole archive is checked before anything is unpacked (`archive.unpack_zip`), and
+    what it holds may reference only its own entries (a yaml's image, a mesh's materials).
+    """
+    with tempfile.TemporaryDirectory(prefix="lab-zip-") as tmp:
         root = Path(tmp)
-        for m in members:
-            rel = PurePosixPath(m.filename)
-            if rel.is_absolute() or ".." in rel.parts:
-                raise SceneError(f"{path.name} holds an unsafe path {m.filename!r}")
-            dest = root.joinpath(*rel.parts)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            try:
-                dest.write_bytes(zf.read(m))
-            except (zipfile.BadZipFile, OSError, EOFError) as e:
-                raise SceneError(f"{path.name} is corrupt ({type(e).__name__})") from None
-        files = [p for p in root.rglob("*") if p.is_file() and not p.name.startswith(".")]
+        files = [p for p in unpack_zip(path, root) if not p.name.startswith(".")]
         for group in (YAML_SUFFIXES, MESH_SUFFIXES, IMAGE_SUFFIXES):
             hits = sorted(p for p in files if p.suffix.lower() in group)
             if hits:
                 if len(hits) > 1 and group is not IMAGE_SUFFIXES:
                     raise SceneError(f"{path.name} holds several {hits[0].suffix} files; put one scene per zip")
-                return _import_file(hits[0], name or path.stem, source_name=source_name or path.name, **kw)
+                return _import_file(hits[0], name or path.stem, source_name=source_name or path.name,
+                                    root=root, **kw)
         raise SceneError(f"{path.name} holds no ROS map yaml, mesh or floor-plan image")
 
 
 def _import_file(path: Path, name: str, resolution: float | None = None, y_up: bool = False,
-                 max_extent_m: float = MAX_EXTENT_M, source_name: str | None = None) -> Scene:
+                 max_extent_m: float = MAX_EXTENT_M, source_name: str | None = None,
+                 root: Path | None = None) -> Scene:
+    """`root`: the unpacked upload the file came from; it may reference nothing outside."""
     suffix = path.suffix.lower()
     if suffix in IMAGE_SUFFIXES:
         scene = import_floorplan(path, name, resolution, max_extent_m)
     elif suffix in YAML_SUFFIXES:
-        scene = import_rosmap(path, name, resolution, max_extent_m)
+        scene = import_rosmap(path, name, resolution, max_extent_m, confine=root is not None)
     elif suffix in MESH_SUFFIXES:
-        scene = import_mesh(path, name, y_up, max_extent_m)
+        scene = import_mesh(path, name, y_up, max_extent_m, root=root)
     elif suffix == ".zip":
+        if root is not None:
+            raise SceneError(f"{path.name} is a zip inside a zip; upload the inner zip itself")
         return _import_zip(path, name, resolution=resolution, y_up=y_up, max_extent_m=max_extent_m,
                            source_name=source_name)
     elif suffix == ".npz":
@@ -206,10 +210,12 @@ def _import_and_save(path: Path, name: str | None, resolution: float | None, y_u
                      force: bool, max_extent_m: float, source_name: str | None = None) -> Scene:
     if resolution is not None:
         check_resolution(resolution)
-    if not path.exists():
-        raise SceneError(f"no such file: {path}")
-    if not path.is_file():
-        raise SceneError(f"{path} is not a file")
+    if not _is_file(path):
+        try:
+            exists = path.exists()
+        except (OSError, ValueError):
+            exists = False
+        raise SceneError(f"{path} is not a file" if exists else f"no such file: {str(path)[:200]}")
     if path.suffix.lower() not in SUPPORTED_SUFFIXES:
         raise SceneError(f"unsupported scene file type {path.suffix.lower() or '(none)'!r} for "
                          f"{path.name} (supported: {', '.join(SUPPORTED_SUFFIXES)})")

@@ -10,62 +10,136 @@ cell they pass through and the result is deterministic.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
 
+from lab import limits
 from lab.scenes.build import FLOOR_COLOR, MAX_EXTENT_M, UNKNOWN_COLOR, WALL_COLOR, finalize_scene, safe_name
-from lab.scenes.raster import pad_border
+from lab.scenes.meshcheck import SafeResolver, check_mesh_bytes
+from lab.scenes.raster import pad_border, read_bounded
 from lab.scenes.scene import FREE, OBSTACLE, OBSTACLE_BAND, RESOLUTION, UNKNOWN, Scene, SceneError
 
 MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply", ".stl")
-MAX_SAMPLES = 30_000_000
+MAX_SAMPLES = limits.MAX_MESH_SAMPLES
+
+if TYPE_CHECKING:
+    import trimesh
 _Y_UP = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], np.float64)  # y -> z
 
 
-def load_mesh(path: Path, y_up: bool = False):
-    """Load `path` into one ``trimesh.Trimesh`` with per-face colours (Z-up).
+def _part_colors(geom) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(vertex RGB ``[V, 3]`` or None, face RGB ``[F, 3]`` or None) of one loaded geometry.
+
+    Vertex and face colours become face colours (flat shading, as before). Textures are
+    baked into vertex colours by sampling the image at each vertex's UV (what trimesh's
+    `to_color` computes; its face colours are unusable: that visual has no mesh attached).
+    """
+    visual = geom.visual
+    kind = getattr(visual, "kind", None)
+    try:
+        if kind == "texture":
+            vc = np.asarray(visual.to_color().vertex_colors)
+            if vc.ndim == 2 and len(vc) == len(geom.vertices) and vc.shape[1] >= 3:
+                return vc[:, :3].astype(np.uint8), None
+            main = np.asarray(getattr(visual.material, "main_color", None))
+            if main.shape == (4,):
+                return None, np.tile(main[:3].astype(np.uint8), (len(geom.faces), 1))
+            return None, None
+        if kind in ("vertex", "face"):  # flat per face, as exported meshes usually are
+            return None, np.asarray(visual.face_colors)[:, :3].astype(np.uint8)
+    except Exception:  # a broken texture or material: keep the geometry, drop the colour
+        return None, None
+    return None, None
+
+
+def _read_mesh(path: Path, root: Path | None):
+    """Load `path` with trimesh once its counts (and textures) passed the limits."""
+    import trimesh
+
+    suffix = path.suffix.lower()
+    data = read_bounded(path)
+    resolver = SafeResolver(path.parent if root is None else root)
+    check_mesh_bytes(data, suffix, path.name, resolver)
+    try:
+        loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:], resolver=resolver, force="scene")
+        geoms = _geometries(loaded)
+    except SceneError:
+        raise
+    except Exception as e:  # trimesh/its loaders raise many types on bad files
+        msg = str(e).splitlines()[0][:120] if str(e) else type(e).__name__
+        raise SceneError(f"cannot read mesh {path.name}: {msg}") from None
+    if resolver.refused:
+        raise SceneError(f"mesh {path.name} is refused: {resolver.refused}")
+    return geoms
+
+
+def load_mesh(path: Path, y_up: bool = False, root: Path | None = None):
+    """Load `path` into one ``trimesh.Trimesh`` with its colours (Z-up).
+
+    Face and vertex counts, texture sizes and every referenced file are checked before
+    trimesh reads anything; materials and textures are read from `root` (default: the
+    file's folder) only. Textured parts keep per-vertex colours baked from the texture
+    (other parts are then unmerged so that their faces keep their colours), so that the 3D
+    view shows them; otherwise the mesh has face colours.
 
     Returns:
       (mesh, has_colors).
     """
     import trimesh
 
-    try:
-        loaded = trimesh.load(str(path), force="scene")
-    except Exception as e:  # trimesh/its loaders raise many types on bad files
-        msg = str(e).splitlines()[0][:120] if str(e) else type(e).__name__
-        raise SceneError(f"cannot read mesh {path.name}: {msg}") from None
-    meshes, colored = [], False
-    for geom in _geometries(loaded):
+    parts, total = [], 0
+    for geom in _read_mesh(path, root):
         if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
             continue
-        visual = geom.visual
-        kind = getattr(visual, "kind", None)
-        if kind == "texture":
-            try:
-                visual = visual.to_color()
-                kind = visual.kind
-            except Exception:  # a broken texture: keep the geometry, drop the colour
-                kind = None
-        if kind in ("face", "vertex"):
-            face_colors = np.asarray(visual.face_colors)[:, :3]
-            colored = True
-        else:
-            face_colors = np.full((len(geom.faces), 3), 160, np.uint8)
-        m = trimesh.Trimesh(geom.vertices.copy(), geom.faces.copy(), process=False)
-        m.visual.face_colors = np.concatenate(
-            [face_colors.astype(np.uint8), np.full((len(face_colors), 1), 255, np.uint8)], axis=1)
-        meshes.append(m)
-    if not meshes:
+        faces = np.asarray(geom.faces)
+        if faces.min() < 0 or faces.max() >= len(geom.vertices):
+            raise SceneError(f"mesh {path.name} has faces referencing missing vertices")
+        total += len(faces)
+        if total > limits.MAX_MESH_FACES:
+            raise SceneError(f"mesh {path.name} has more than {limits.MAX_MESH_FACES:,} triangles")
+        vc, fc = _part_colors(geom)
+        parts.append((np.asarray(geom.vertices, np.float64), faces, vc, fc))
+    if not parts:
         raise SceneError(f"mesh {path.name} is empty (no triangles)")
-    mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+    colored = any(vc is not None or fc is not None for _, _, vc, fc in parts)
+    if any(vc is not None for _, _, vc, _ in parts):
+        mesh = _vertex_colored(parts)
+    else:
+        meshes = []
+        for verts, faces, _, fc in parts:
+            fc = np.full((len(faces), 3), 160, np.uint8) if fc is None else fc
+            m = trimesh.Trimesh(verts.copy(), faces.copy(), process=False)
+            m.visual.face_colors = np.concatenate([fc, np.full((len(fc), 1), 255, np.uint8)], axis=1)
+            meshes.append(m)
+        mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
     if not np.all(np.isfinite(mesh.vertices)):
         raise SceneError(f"mesh {path.name} has NaN or infinite vertices")
     if y_up:
         mesh.apply_transform(_Y_UP)
     return mesh, colored
+
+
+def _vertex_colored(parts: list) -> "trimesh.Trimesh":
+    """One mesh with per-vertex RGBA from parts of (vertices, faces, vertex RGB, face RGB)."""
+    import trimesh
+
+    vs, fs, cs, base = [], [], [], 0
+    for verts, faces, vc, fc in parts:
+        if vc is None:  # give every face its own corners, coloured like the face
+            verts, faces = verts[faces].reshape(-1, 3), np.arange(3 * len(faces)).reshape(-1, 3)
+            vc = np.repeat(np.full((len(faces), 3), 160, np.uint8) if fc is None else fc, 3, axis=0)
+        vs.append(verts)
+        fs.append(faces + base)
+        cs.append(vc)
+        base += len(verts)
+    mesh = trimesh.Trimesh(np.concatenate(vs), np.concatenate(fs), process=False)
+    rgb = np.concatenate(cs)
+    mesh.visual.vertex_colors = np.concatenate([rgb, np.full((len(rgb), 1), 255, np.uint8)], axis=1)
+    return mesh
 
 
 def _geometries(loaded) -> list:
@@ -99,32 +173,79 @@ def find_floor(mesh) -> float:
     return float(zs[order][np.searchsorted(cum, 0.5 * cum[-1])])  # area-weighted median
 
 
-def sample_surface(tris: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """Lattice points on triangles, at most `spacing` apart along every edge.
+def lattice_counts(tris: np.ndarray, spacing: float) -> tuple[np.ndarray, float]:
+    """(lattice order ``[T]`` as float, total points): float, so a far vertex cannot overflow."""
+    edges = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)  # [T]
+    n = np.maximum(1.0, np.ceil(edges / spacing))
+    return n, float(((n + 1) * (n + 2) / 2).sum())
+
+
+def check_samples(total: float) -> None:
+    if not total <= MAX_SAMPLES:  # also catches NaN
+        raise SceneError(f"mesh is too large to rasterise ({total:,.0f} samples at 2.5 cm, more "
+                         f"than {MAX_SAMPLES:,}; simplify it or check its units)")
+
+
+def lattice_chunks(tris: np.ndarray, spacing: float, max_points: int = limits.MESH_SAMPLE_CHUNK):
+    """Lattice points on triangles, at most `spacing` apart along every edge, in pieces.
+
+    Yields (points ``[P, 3]``, index of each point's triangle ``[P]``) with P <= `max_points`
+    (a triangle with more lattice points is split by lattice rows); concatenated, the
+    pieces are the lattice of every triangle, grouped by lattice order then triangle.
 
     Args:
       tris: ``[T, 3, 3]`` triangle corners.
-    Returns:
-      (points ``[P, 3]``, index of each point's triangle ``[P]``).
     """
-    edges = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)  # [T]
-    n = np.maximum(1, np.ceil(edges / spacing).astype(np.int64))
-    total = int(((n + 1) * (n + 2) // 2).sum())
-    if total > MAX_SAMPLES:
-        raise SceneError(f"mesh is too large to rasterise ({total:,} samples; simplify it)")
-    pts, idx = [], []
+    n, total = lattice_counts(tris, spacing)
+    check_samples(total)
+    n = n.astype(np.int64)
     for k in np.unique(n):
         sel = np.flatnonzero(n == k)
-        i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-        keep = i + j <= k
-        a, b = i[keep] / k, j[keep] / k  # [L]
-        c = 1.0 - a - b
-        t = tris[sel]  # [S, 3, 3]
-        p = (a[None, :, None] * t[:, None, 0] + b[None, :, None] * t[:, None, 1]
-             + c[None, :, None] * t[:, None, 2])  # [S, L, 3]
-        pts.append(p.reshape(-1, 3))
-        idx.append(np.repeat(sel, len(a)))
-    return np.concatenate(pts), np.concatenate(idx)
+        per_tri = (k + 1) * (k + 2) // 2
+        if per_tri <= max_points:
+            i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+            keep = i + j <= k
+            a, b = i[keep] / k, j[keep] / k  # [L]
+            step = max(1, max_points // per_tri)
+            for s0 in range(0, len(sel), step):
+                yield _lattice_points(tris, sel[s0:s0 + step], a, b)
+            continue
+        rows_per = max(1, max_points // (k + 1))
+        for t in sel:
+            for i0 in range(0, k + 1, rows_per):
+                i = np.arange(i0, min(i0 + rows_per, k + 1))
+                lens = k - i + 1
+                ii = np.repeat(i, lens)
+                jj = np.arange(lens.sum()) - np.repeat(np.cumsum(lens) - lens, lens)
+                yield _lattice_points(tris, np.array([t]), ii / k, jj / k)
+
+
+def _lattice_points(tris: np.ndarray, sel: np.ndarray, a: np.ndarray, b: np.ndarray):
+    c = 1.0 - a - b
+    t = tris[sel]  # [S, 3, 3]
+    p = (a[None, :, None] * t[:, None, 0] + b[None, :, None] * t[:, None, 1]
+         + c[None, :, None] * t[:, None, 2])  # [S, L, 3]
+    return p.reshape(-1, 3), np.repeat(sel, len(a))
+
+
+def sample_surface(tris: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every lattice point of `lattice_chunks` at once: (points ``[P, 3]``, triangle ``[P]``)."""
+    pieces = list(lattice_chunks(tris, spacing))
+    return np.concatenate([p for p, _ in pieces]), np.concatenate([i for _, i in pieces])
+
+
+def _batches(tris: np.ndarray, spacing: float, size: int = limits.MESH_SAMPLE_CHUNK):
+    """`lattice_chunks` regrouped into batches of about `size` points (one batch if it fits,
+    which gives exactly the single-pass result)."""
+    buf, count = [], 0
+    for piece in lattice_chunks(tris, spacing, size):
+        buf.append(piece)
+        count += len(piece[1])
+        if count >= size:
+            yield np.concatenate([p for p, _ in buf]), np.concatenate([i for _, i in buf])
+            buf, count = [], 0
+    if buf:
+        yield np.concatenate([p for p, _ in buf]), np.concatenate([i for _, i in buf])
 
 
 def _fill_solids(grid: np.ndarray, heights: np.ndarray, colors: np.ndarray | None,
@@ -194,15 +315,30 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
     grid = np.full(shape, UNKNOWN, np.uint8)
     heights = np.zeros(shape, np.float32)
     colors = np.zeros(shape + (3,), np.uint8) if colored else None
+    painted = np.zeros(shape, bool)
+    check_samples(lattice_counts(tris[floorish], res / 2)[1] + lattice_counts(tris[band], res / 2)[1])
+
+    def paint(p: np.ndarray, tri: np.ndarray, top: np.ndarray) -> tuple:
+        """Give each cell the colour of its highest sample (equal heights: the later sample
+        in lattice order), across batches through `top` (best z per cell so far); in place."""
+        order = np.argsort(p[:, 2], kind="stable")
+        p, tri = p[order], tri[order]
+        r, c, k = cells(p)
+        if colored:
+            by_k = np.argsort(k, kind="stable")  # writes in sample order: the last one wins
+            rk, ck, kk = r[by_k], c[by_k], k[by_k]
+            z = p[kk, 2]
+            win = z >= top[rk, ck]
+            colors[rk[win], ck[win]] = face_rgb[tri[kk[win]]]
+            np.maximum.at(top, (r, c), p[k, 2])
+            painted[r, c] = True
+        return p, r, c, k
 
     if floorish.any():
-        fp, fi = sample_surface(tris[floorish], res / 2)
-        order = np.argsort(fp[:, 2], kind="stable")  # a rug over the floor wins the colour
-        fp, fi = fp[order], fi[order]
-        r, c, k = cells(fp)
-        grid[r, c] = FREE
-        if colored:
-            colors[r, c] = face_rgb[np.flatnonzero(floorish)[fi[k]]]
+        floor_ids, top = np.flatnonzero(floorish), np.full(shape, -np.inf)
+        for fp, fi in _batches(tris[floorish], res / 2):
+            _, r, c, _ = paint(fp, floor_ids[fi], top)  # a rug over the floor wins the colour
+            grid[r, c] = FREE
         # Close pinholes between floor samples of a coarse, tilted or noisy floor.
         filled = ndimage.binary_closing(grid == FREE, structure=np.ones((3, 3), bool), border_value=0)
         grid[filled & (grid == UNKNOWN)] = FREE
@@ -210,27 +346,19 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
         grid[:] = FREE
 
     if band.any():
-        bp, bi = sample_surface(tris[band], res / 2)
-        in_band = (bp[:, 2] >= lo_band) & (bp[:, 2] <= hi_band)
-        r, c, _ = cells(bp[in_band])
-        grid[r, c] = OBSTACLE
-        # Heights: the top of any band-crossing geometry in the cell; colours: of the highest
-        # sample (what is seen from above). Samples sorted by z, so later writes are higher.
-        above = np.flatnonzero(bp[:, 2] >= lo_band)
-        above = above[np.argsort(bp[above, 2], kind="stable")]
-        ra, ca, k = cells(bp[above])
-        z = np.minimum(bp[above[k], 2], wall_height).astype(np.float32)
-        np.maximum.at(heights, (ra, ca), z)
-        if colored:
-            colors[ra, ca] = face_rgb[np.flatnonzero(band)[bi[above[k]]]]
+        band_ids, top = np.flatnonzero(band), np.full(shape, -np.inf)
+        for bp, bi in _batches(tris[band], res / 2):
+            in_band = (bp[:, 2] >= lo_band) & (bp[:, 2] <= hi_band)
+            r, c, _ = cells(bp[in_band])
+            grid[r, c] = OBSTACLE
+            # Heights: the top of any band-crossing geometry in the cell; colours: of the
+            # highest sample (what is seen from above).
+            above = bp[:, 2] >= lo_band
+            p, ra, ca, k = paint(bp[above], band_ids[bi[above]], top)
+            np.maximum.at(heights, (ra, ca), np.minimum(p[k, 2], wall_height).astype(np.float32))
     _fill_solids(grid, heights, colors)
     heights[grid != OBSTACLE] = 0.0
     if colored:
-        painted = np.zeros(shape, bool)
-        if floorish.any():
-            painted[cells(fp)[:2]] = True
-        if band.any():
-            painted[ra, ca] = True
         defaults = np.select([grid == FREE, grid == OBSTACLE], [0, 1], 2)
         palette = np.array([FLOOR_COLOR, WALL_COLOR, UNKNOWN_COLOR], np.uint8)
         colors[~painted] = palette[defaults[~painted]]
@@ -238,13 +366,19 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
 
 
 def import_mesh(path: Path, name: str | None = None, y_up: bool = False,
-                max_extent_m: float = MAX_EXTENT_M) -> Scene:
-    """Import a mesh; the kept render mesh is re-based so that the floor is at z = 0."""
-    mesh, colored = load_mesh(path, y_up=y_up)
+                max_extent_m: float = MAX_EXTENT_M, root: Path | None = None) -> Scene:
+    """Import a mesh; the kept render mesh is re-based so that the floor is at z = 0.
+
+    `root`: the folder its materials and textures may come from (default: the file's).
+    """
+    mesh, colored = load_mesh(path, y_up=y_up, root=root)
     ext = mesh.bounds[1] - mesh.bounds[0]
     if max(ext[0], ext[1]) > max_extent_m:
         raise SceneError(f"mesh {path.name} is {ext[0]:.1f} m x {ext[1]:.1f} m, larger than the "
                          f"{max_extent_m:g} m limit (is it in millimetres, or Y-up?)")
+    if ext[2] > max_extent_m:
+        raise SceneError(f"mesh {path.name} is {ext[2]:.3g} m tall, more than the {max_extent_m:g} m "
+                         f"limit (is it in millimetres, or Y-up?)")
     floor = find_floor(mesh)
     mesh.apply_translation([0.0, 0.0, -floor])
     grid, heights, colors, origin, wall_height = mesh_layers(mesh, colored)

@@ -7,41 +7,69 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from lab import limits
+from lab.scenes.imageinfo import check_image
 from lab.scenes.scene import FREE, OBSTACLE, RESOLUTION, UNKNOWN, SceneError
 
-MAX_PIXELS = 40_000_000
+MAX_PIXELS = limits.MAX_IMAGE_PIXELS
+
+
+def read_bounded(path: Path, max_bytes: int = limits.MAX_FILE_BYTES) -> bytes:
+    """The bytes of `path`, refusing (SceneError) a file larger than `max_bytes`."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except OSError as e:
+        raise SceneError(f"cannot read {path.name}: {e.strerror or type(e).__name__}") from None
+    if len(data) > max_bytes:
+        raise SceneError(f"{path.name} is larger than {max_bytes // limits.MIB} MiB")
+    return data
+
+
+def decode_image(data: bytes, name: str) -> np.ndarray:
+    """Image bytes -> ``[H, W]`` or ``[H, W, C]`` (8 or 16 bit); the header is sized first."""
+    import cv2
+
+    if len(data) == 0:
+        raise SceneError(f"image {name} is empty")
+    info = check_image(data, name)
+    try:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        img = None
+    if img is None or img.size == 0:
+        raise SceneError(f"image {name} is unreadable or corrupt")
+    if img.shape[:2] != (info.height, info.width):
+        raise SceneError(f"image {name} decodes to {img.shape[1]}x{img.shape[0]}, not the "
+                         f"{info.width}x{info.height} its header declares")
+    return img
 
 
 def read_image(path: Path) -> np.ndarray:
     """An image file as ``[H, W]`` or ``[H, W, C]`` array (8 or 16 bit), or SceneError."""
-    import cv2
-
-    try:
-        data = np.fromfile(path, np.uint8)
-    except OSError as e:
-        raise SceneError(f"cannot read {path.name}: {e.strerror or e}") from None
-    if data.size == 0:
-        raise SceneError(f"image {path.name} is empty")
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
-    if img is None or img.size == 0:
-        raise SceneError(f"image {path.name} is unreadable or corrupt")
-    if img.shape[0] * img.shape[1] > MAX_PIXELS:
-        raise SceneError(f"image {path.name} has {img.shape[1]}x{img.shape[0]} pixels, more than "
-                         f"{MAX_PIXELS:,}")
-    return img
+    return decode_image(read_bounded(path), path.name)
 
 
 def to_gray(img: np.ndarray) -> np.ndarray:
-    """``[H, W] float32`` in [0, 255]; transparent pixels count as white (nothing drawn)."""
-    arr = img.astype(np.float32)
-    if img.dtype == np.uint16:
-        arr = arr / 257.0
-    if arr.ndim == 2:
-        return arr
-    if arr.shape[2] == 4:
-        alpha = arr[..., 3:4] / 255.0
-        arr = arr[..., :3] * alpha + 255.0 * (1 - alpha)
-    return arr[..., :3].mean(axis=2) if arr.shape[2] >= 3 else arr[..., 0]
+    """``[H, W] float32`` in [0, 255]; transparent pixels count as white (nothing drawn).
+
+    Channel by channel, so that a large RGBA image costs a few grey planes, not a float copy.
+    """
+    scale = 1.0 / 257.0 if img.dtype == np.uint16 else 1.0
+    if img.ndim == 2:
+        return img.astype(np.float32) * np.float32(scale)
+    planes = 3 if img.shape[2] >= 3 else 1
+    gray = np.zeros(img.shape[:2], np.float32)
+    for k in range(planes):
+        gray += img[..., k].astype(np.float32)
+    gray /= np.float32(planes)
+    if scale != 1.0:
+        gray *= np.float32(scale)
+    if img.shape[2] == 4:
+        alpha = img[..., 3].astype(np.float32) * np.float32(scale / 255.0)
+        gray *= alpha
+        gray += 255.0 * (1.0 - alpha)
+    return gray
 
 
 def resample_classes(grid: np.ndarray, src_res: float, dst_res: float = RESOLUTION) -> np.ndarray:
@@ -133,7 +161,7 @@ def crop_known(grid: np.ndarray, origin: tuple[float, float], margin: int = 3,
     known = grid != UNKNOWN
     if not known.any():
         raise SceneError("map has no known cells (everything is unknown)")
-    rows, cols = np.nonzero(known)
-    r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, grid.shape[0])
-    c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, grid.shape[1])
+    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))  # not nonzero(): no index per cell
+    r0, r1 = max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, grid.shape[0])
+    c0, c1 = max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, grid.shape[1])
     return grid[r0:r1, c0:c1], (origin[0] + c0 * res, origin[1] + r0 * res)

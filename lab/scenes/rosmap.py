@@ -3,38 +3,64 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
+import posixpath
+from pathlib import Path, PurePosixPath
 
 import numpy as np
-import yaml
 
+from lab import limits
 from lab.scenes.build import MAX_EXTENT_M, check_resolution, finalize_scene, safe_name
-from lab.scenes.raster import crop_known, denoise, pad_border, read_image, resample_classes, to_gray
+from lab.scenes.raster import crop_known, denoise, pad_border, read_bounded, read_image, resample_classes, to_gray
+from lab.scenes.safeyaml import load_yaml, short
 from lab.scenes.scene import FREE, OBSTACLE, RESOLUTION, UNKNOWN, Scene, SceneError
 
 
 def read_map_yaml(path: Path) -> dict:
-    try:
-        meta = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneError(f"cannot read {path.name}: {e}") from None
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise SceneError(f"{path.name} is not valid YAML{where}") from None
+    meta = load_yaml(read_bounded(path, limits.MAX_YAML_BYTES), path.name)
     if not isinstance(meta, dict) or "image" not in meta:
         raise SceneError(f"{path.name} is not a ROS map yaml (no 'image' key)")
     return meta
+
+
+def image_reference(meta: dict, name: str) -> PurePosixPath:
+    """The relative image path a map yaml names, or SceneError if it is not one.
+
+    Uploads reference only their own contents: an absolute path, a drive, ``..`` or a URL
+    would make the lab read a file of the server's.
+    """
+    raw = meta.get("image")
+    if not isinstance(raw, str) or not raw.strip():
+        raise SceneError(f"{name}: 'image' must be a file name, got {short(raw)}")
+    text = raw.strip().replace("\\", "/")
+    ref = PurePosixPath(posixpath.normpath(text))
+    if ref.is_absolute() or ":" in text or "\x00" in text or ".." in ref.parts or text.startswith("~"):
+        raise SceneError(f"{name} names its image {short(raw)} outside its own folder; "
+                         f"the image must sit beside the yaml (e.g. 'map.pgm')")
+    return ref
+
+
+def map_image_name(data: bytes, name: str) -> str:
+    """The relative image path named by a map yaml's bytes (for two-file uploads).
+
+    Raises SceneError for a yaml that is unreadable, refused (aliases, depth, size) or that
+    names its image outside its folder.
+    """
+    meta = load_yaml(data, name)
+    if not isinstance(meta, dict) or "image" not in meta:
+        raise SceneError(f"{name} is not a ROS map yaml (no 'image' key)")
+    return str(image_reference(meta, name))
 
 
 def _number(meta: dict, key: str, default: float | None, path: Path) -> float:
     value = meta.get(key, default)
     if value is None:
         raise SceneError(f"{path.name} lacks '{key}'")
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise SceneError(f"{path.name}: '{key}' must be a number, got {short(value)}")
     try:
         out = float(value)
-    except (TypeError, ValueError):
-        raise SceneError(f"{path.name}: '{key}' must be a number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise SceneError(f"{path.name}: '{key}' must be a number, got {short(value)}") from None
     if not math.isfinite(out):
         raise SceneError(f"{path.name}: '{key}' is not finite")
     return out
@@ -64,12 +90,13 @@ def occupancy_classes(gray: np.ndarray, negate: bool, occupied_thresh: float, fr
 
 
 def import_rosmap(path: Path, name: str | None = None, resolution: float | None = None,
-                  max_extent_m: float = MAX_EXTENT_M) -> Scene:
+                  max_extent_m: float = MAX_EXTENT_M, confine: bool = False) -> Scene:
     """Import a map_server map; `resolution` overrides the yaml's.
 
     The yaml's origin (x, y) is honoured; a non-zero yaw is not applied (the scene frame is
     the image's axes). The map is cropped to its known part, denoised, resampled to 5 cm and
-    walled at the border; unknown cells are solid and never explorable.
+    walled at the border; unknown cells are solid and never explorable. With `confine`
+    (uploads), the image must be a relative path inside the yaml's folder.
     """
     meta = read_map_yaml(path)
     res = check_resolution(meta.get("resolution") if resolution is None else resolution)
@@ -79,20 +106,35 @@ def import_rosmap(path: Path, name: str | None = None, resolution: float | None 
     if not 0.0 <= free <= occ <= 1.0:
         raise SceneError(f"{path.name}: thresholds must satisfy 0 <= free_thresh <= occupied_thresh <= 1, "
                          f"got {free} and {occ}")
-    mode = str(meta.get("mode", "trinary")).lower()
-    if mode not in ("trinary", "scale", "raw"):
-        raise SceneError(f"{path.name}: unknown mode {mode!r} (trinary, scale or raw)")
+    mode = meta.get("mode", "trinary")
+    if not isinstance(mode, str) or mode.lower() not in ("trinary", "scale", "raw"):
+        raise SceneError(f"{path.name}: unknown mode {short(mode)} (trinary, scale or raw)")
+    mode = mode.lower()
     origin_raw = meta.get("origin", [0.0, 0.0, 0.0])
+    if not isinstance(origin_raw, (list, tuple)) or not 2 <= len(origin_raw) <= 3:
+        raise SceneError(f"{path.name}: 'origin' must be [x, y, yaw], got {short(origin_raw)}")
+    ox, oy = (_number({"origin": v}, "origin", None, path) for v in origin_raw[:2])
+    if confine:
+        ref = image_reference(meta, path.name)
+        image = path.parent.joinpath(*ref.parts)
+        try:
+            inside = image.resolve().is_relative_to(path.parent.resolve())
+        except (OSError, RuntimeError):
+            inside = False
+        if not inside:
+            raise SceneError(f"{path.name} names its image {short(meta['image'])} outside its own folder")
+    else:
+        raw = meta["image"]
+        if not isinstance(raw, str) or not raw.strip() or "\x00" in raw:
+            raise SceneError(f"{path.name}: 'image' must be a file name, got {short(raw)}")
+        image = Path(raw.strip()).expanduser()
+        image = image if image.is_absolute() else path.parent / image
     try:
-        ox, oy = float(origin_raw[0]), float(origin_raw[1])
-    except (TypeError, ValueError, IndexError, KeyError):
-        raise SceneError(f"{path.name}: 'origin' must be [x, y, yaw], got {origin_raw!r}") from None
-    if not (math.isfinite(ox) and math.isfinite(oy)):
-        raise SceneError(f"{path.name}: 'origin' is not finite")
-    image = Path(str(meta["image"]))
-    image = image if image.is_absolute() else path.parent / image
-    if not image.is_file():
-        raise SceneError(f"{path.name} names image {image.name}, which does not exist")
+        found = image.is_file()
+    except (OSError, ValueError):
+        found = False
+    if not found:
+        raise SceneError(f"{path.name} names image {short(image.name)}, which does not exist")
     img = read_image(image)
     gray = to_gray(img)
     classes = occupancy_classes(gray, negate, occ, free, mode)

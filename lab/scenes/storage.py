@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from lab.scenes.archive import parse_meta, read_scene_arrays, read_scene_meta
 from lab.scenes.build import finalize_scene
+from lab.scenes.meshcheck import SafeResolver, check_mesh_bytes
 from lab.scenes.scene import Scene, SceneError
 
 FORMAT_VERSION = 1
@@ -101,42 +103,54 @@ def save_scene(scene: Scene, path: str | Path) -> Path:
 
 def read_meta(path: str | Path) -> dict[str, Any]:
     """The metadata of a saved scene without loading its layers."""
+    return read_scene_meta(Path(path))
+
+
+def _load_glb(data: bytes, name: str):
+    """The kept render mesh of a saved scene: counted before trimesh reads it, and allowed to
+    reference nothing outside its own bytes."""
+    import trimesh
+
+    check_mesh_bytes(data, ".glb", f"in {name}")
     try:
-        with np.load(path, allow_pickle=False) as z:
-            return json.loads(str(z["meta"]))
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError, EOFError) as e:
-        raise SceneError(f"scene file {Path(path).name} is unreadable or corrupt ({type(e).__name__})") from None
+        loaded = trimesh.load(io.BytesIO(data), file_type="glb", force="scene", resolver=SafeResolver(None))
+        return loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
+    except Exception as e:  # trimesh raises many types on bad bytes
+        raise SceneError(f"scene file {name} holds a corrupt mesh ({type(e).__name__})") from None
 
 
 def read_scene(path: str | Path) -> Scene:
-    """Load a saved scene (re-validated; the explorable area is recomputed)."""
+    """Load a saved scene (re-validated; the explorable area is recomputed).
+
+    Every array is sized from its header (grid cells, start poses, mesh bytes) before any
+    is loaded; the mesh's triangles are counted before it is parsed.
+    """
     path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"scene file {path} does not exist")
     try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-        meta = json.loads(str(data["meta"]))
+        found = path.is_file()
+    except (OSError, ValueError):
+        found = False
+    if not found:
+        raise SceneError(f"scene file {str(path)[:200]} does not exist")
+    data = read_scene_arrays(path)
+    meta = parse_meta(data["meta"], path.name)
+    try:
         grid, heights, colors = data["grid"], data["heights"].astype(np.float32), data["colors"]
         origin = tuple(float(v) for v in data["origin"])
         resolution = float(data["resolution"])
         start_poses, wall_height = data["start_poses"], float(data["wall_height"])
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError, EOFError) as e:
+        version = int(meta.get("format", 0))
+    except (ValueError, TypeError, OverflowError) as e:
         raise SceneError(f"scene file {path.name} is unreadable or corrupt ({type(e).__name__})") from None
-    if int(meta.get("format", 0)) > FORMAT_VERSION:
-        raise SceneError(f"scene file {path.name} has format {meta.get('format')}, newer than "
+    if version > FORMAT_VERSION:
+        raise SceneError(f"scene file {path.name} has format {version}, newer than "
                          f"this lab reads ({FORMAT_VERSION})")
-    mesh = None
-    if "mesh_glb" in data:
-        import trimesh
-
-        try:
-            loaded = trimesh.load(io.BytesIO(data["mesh_glb"].tobytes()), file_type="glb", force="scene")
-            mesh = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
-        except Exception as e:  # trimesh raises many types on bad bytes
-            raise SceneError(f"scene file {path.name} holds a corrupt mesh ({type(e).__name__})") from None
+    mesh = _load_glb(data["mesh_glb"].tobytes(), path.name) if "mesh_glb" in data else None
+    name, source = meta.get("name", path.stem), meta.get("source", f"file:{path.name}")
+    if not isinstance(name, str) or not isinstance(source, str) or len(source) > 4096:
+        raise SceneError(f"scene file {path.name} has a malformed name or source")
     return finalize_scene(
-        meta.get("name", path.stem), meta.get("source", f"file:{path.name}"), grid,
+        name, source, grid,
         heights=heights, colors=colors, origin=origin, start_poses=start_poses,
         wall_height=wall_height, mesh=mesh, resolution=resolution,
     )
