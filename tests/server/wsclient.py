@@ -36,20 +36,26 @@ def decode(raw: bytes) -> list[dict]:
     return list(msgspec.msgpack.decode(inner)["messages"])
 
 
+_pending: dict[int, list[dict]] = {}  # id(connection) -> messages received, not yet matched
+
+
 def wait_for(ws: ClientConnection, pred, timeout: float = 30.0) -> dict:
-    """The first message from the server for which ``pred(message)`` holds."""
+    """The first message from the server, in order, for which ``pred(message)`` holds; the
+    messages before it are dropped, those after it (same frame) kept for the next call."""
+    pending = _pending.setdefault(id(ws), [])
     deadline = time.monotonic() + timeout
     while True:
+        while pending:
+            message = pending.pop(0)
+            if pred(message):
+                return message
         left = deadline - time.monotonic()
         if left <= 0:
             raise AssertionError("no such message from the server")
         try:
-            raw = ws.recv(timeout=left)
+            pending.extend(decode(ws.recv(timeout=left)))
         except TimeoutError:
             continue
-        for message in decode(raw):
-            if pred(message):
-                return message
 
 
 def become_client(ws: ClientConnection) -> None:
