@@ -45,6 +45,11 @@ class NTSConfig:
       slam_channels: widths of the SLAM head's deconvolution stages.
       value_support, reward_support: the categorical supports are ``[-S, S]`` after h(x).
     Search: policy, num_simulations, max_considered (gumbel), temperature.
+      ``small`` searches with Gumbel MuZero, 30 simulations over 4 considered root actions:
+      sequential halving then gives each considered child several visits, which the
+      deterministic non-root selection spends one level deeper each time, so the tree has
+      depth (median 3 over a val episode with the shipped NTS-10, against 1 for 16 over 16;
+      benchmarks/README.md, "Search shape").
     Loss: unroll_steps (K), td_steps (n), discount, weights, l2.
       obstacle_pos_weight: weight of the positive (obstacle) class in the obstacle channel's
         BCE; obstacles are a few percent of the map, so 1.0 (plain BCE) learns "no obstacle".
@@ -89,8 +94,8 @@ class NTSConfig:
     reward_support: int = 5
     # search
     policy: str = "gumbel"
-    num_simulations: int = 16
-    max_considered: int = 16
+    num_simulations: int = 30
+    max_considered: int = 4
     temperature: float = 1.0
     planner_map: str = "sensor"
     # loss
@@ -161,6 +166,7 @@ class NTSConfig:
             (self.td_steps >= 1, "td_steps must be >= 1"),
             (0.0 < self.discount <= 1.0, "discount must be in (0, 1]"),
             (self.num_simulations >= 1, "num_simulations must be >= 1"),
+            (self.max_considered >= 1, "max_considered must be >= 1"),
             (1 <= self.episodes <= 1000, "episodes must be in [1, 1000]"),
             (self.replay_ratio >= 0.0, "replay_ratio must be >= 0"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
