@@ -20,12 +20,11 @@ import viser
 from lab.server import render
 from lab.server.help import HELP_MARKDOWN
 from lab.server.scene3d import OVERLAYS, SceneLayer, ray_floor_hit
+from lab.server.tree_panel import TreePanel
 from lab.session import Session, SessionError
 
 log = logging.getLogger(__name__)
 
-NO_NODE = "(no tree yet)"
-TREE_OPTIONS = 60  # nodes listed in the dropdown
 
 
 def _coverage_text(snap: dict) -> str:
@@ -63,9 +62,6 @@ class LabApp:
         self._last_train = 0.0
         self._timer: threading.Timer | None = None
         self._train_timer: threading.Timer | None = None
-        self._tree_nodes: list[int] = []
-        self._tree_key: Any = None
-        self._selected: int | None = None
         self._syncing = False  # True while Python sets widget values (their callbacks ignore it)
         self._closed = False
         self.layer = SceneLayer(server, CAMERA_HEIGHT)
@@ -136,13 +132,8 @@ class LabApp:
                 self.heat_cb = gui.add_checkbox("Goal heatmap", initial_value=True)
                 self.mesh_cb = gui.add_checkbox("Scene mesh", initial_value=True)
         with tabs.add_tab("Tree"):
-            self._tree_fig = render.tree_figure(None, snap["goals"])
-            self.tree_plot = gui.add_plotly(self._tree_fig, aspect=1.3)
-            self.node_dd = gui.add_dropdown("Node", [NO_NODE])
-            self.node_md = gui.add_markdown("Choose a node to see the map and pose it imagines.")
-            self.imagined_img = gui.add_image(
-                np.full((8, 8, 3), 255, np.uint8), label="imagined map", format="png"
-            )
+            self.tree = TreePanel(self.server, self.session, self.layer, self._guard,
+                                  self._push_lock)
         with tabs.add_tab("Train"):
             self.config_dd = gui.add_dropdown(
                 "Config", list(train_configs), initial_value=train_configs[0]
@@ -190,7 +181,6 @@ class LabApp:
         self.mesh_cb.on_update(
             g("Mesh", lambda e: setattr(self.layer.mesh, "visible", self.mesh_cb.value))
         )
-        self.node_dd.on_update(g("Tree node", self._on_node))
         self.train_start.on_click(
             g("Training", lambda e: self.session.train.start(self.config_dd.value))
         )
@@ -269,29 +259,6 @@ class LabApp:
             f"{row['name']}: {row['explorable_m2']:.1f} m² explorable; now exploring it",
         )
         return row
-
-    def _on_node(self, event: Any) -> None:
-        if self._syncing or self.node_dd.value == NO_NODE:
-            return
-        node = int(str(self.node_dd.value).split()[0].lstrip("#"))
-        out = self.session.decode(node)
-        self._selected = node
-        snap = self.session.snapshot()
-        frame = snap["map_frame"]
-        img = render.to_display(render.predicted_map_rgb(out["map"]))
-        img = render.draw_pose(img, out["pose"], frame, color=(31, 111, 235))
-        with self._push_lock, self.server.atomic():
-            self.imagined_img.image = img
-            self.layer.show_imagined(img, out["pose"])
-            x, y, h = out["pose"]
-            tree = snap["tree"]
-            self.node_md.content = (
-                f"**{render.node_label(tree, node, snap['goals'])}**  \n"
-                f"imagined pose: x={x:.2f} m, y={y:.2f} m, heading={np.degrees(h):.0f}°"
-            )
-            self.tree_plot.figure = render.tree_figure(
-                tree, snap["goals"], selected=node, fig=self._tree_fig
-            )
 
     def _on_train_stop(self, event: Any) -> None:
         # Stopping may wait for the trainer's next pause point: do not block the click handler.
@@ -414,30 +381,9 @@ class LabApp:
         try:
             if self.scene_dd.value != snap["scene"] and snap["scene"] in self.scene_dd.options:
                 self.scene_dd.value = snap["scene"]
-            self._sync_tree_options(snap)
+            self.tree.sync(snap)
         finally:
             self._syncing = False
-
-    def _sync_tree_options(self, snap: dict) -> None:
-        tree = snap["tree"]
-        key = (snap["version"], snap["decisions"]) if tree is not None else None
-        if key == self._tree_key:
-            return
-        self._tree_key = key
-        if tree is None:
-            self._tree_nodes = []
-            self.node_dd.options = [NO_NODE]
-            self.node_dd.value = NO_NODE
-            return
-        parent, visits = tree["parent"], tree["visits"]
-        alive = np.flatnonzero(((parent >= 0) & (visits > 0)) | (np.arange(parent.shape[0]) == 0))
-        order = alive[np.argsort(-visits[alive], kind="stable")][:TREE_OPTIONS]
-        self._tree_nodes = [int(i) for i in order]
-        options = [NO_NODE] + [render.node_label(tree, i, snap["goals"]) for i in self._tree_nodes]
-        self.node_dd.options = options
-        self.node_dd.value = NO_NODE
-        self._selected = None
-        self.layer.imagined.visible = False
 
     def _push_images(self, snap: dict) -> None:
         truth, sensor, pred = self._map_images(snap)
@@ -445,9 +391,7 @@ class LabApp:
         self.maps_img.image = self._maps_panel(snap, (truth, sensor, pred))
         self.layer.update_images(snap, truth, sensor, pred)
         self.coverage_plot.figure = self._coverage_fig(snap)
-        self.tree_plot.figure = render.tree_figure(
-            snap["tree"], snap["goals"], selected=self._selected, fig=self._tree_fig
-        )
+        self.tree.push_figure(snap)
 
     def _map_images(self, snap: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Truth, sensor and predicted maps as display images of the map frame (top = high y)."""
@@ -482,12 +426,18 @@ class LabApp:
             [render.caption(truth, "ground truth"), render.caption(sensor, "sensor map")]
         )
         if pred is None:
-            pred = render.placeholder(sensor.shape[:2], "no SLAM head (baseline agent)")
+            pred = render.placeholder(sensor.shape[:2], self._no_prediction_note())
         blank = np.full_like(sensor, 255)
         bottom = render.side_by_side(
             [render.caption(pred, "predicted (SLAM head)"), render.caption(blank, "")]
         )
         return np.concatenate([top, np.full((6, top.shape[1], 3), 255, np.uint8), bottom], axis=0)
+
+    def _no_prediction_note(self) -> str:
+        # an agent with a SLAM head predicts at every decision; before the first it has none yet
+        if callable(getattr(self.session.agent, "decode", None)):
+            return "waiting for the first decision"
+        return "no SLAM head (baseline agent)"
 
     def _coverage_fig(self, snap: dict) -> Any:
         curve = snap["curve"]

@@ -283,10 +283,15 @@ def node_label(tree: dict[str, np.ndarray], i: int, goals: int) -> str:
 
 
 def tree_figure(
-    tree: dict[str, np.ndarray] | None, goals: int, selected: int | None = None, fig: Any = None
+    tree: dict[str, np.ndarray] | None,
+    goals: int,
+    selected: int | None = None,
+    fig: Any = None,
+    branch: Any = (),
 ) -> Any:
     """A plotly figure of the search tree: marker size ~ visits, colour = Q.
 
+    ``selected`` and the nodes of ``branch`` (e.g. the root-to-selected path) are ringed.
     With ``fig`` (a figure this function made before) its traces are updated in place, which
     is several times cheaper than building a new figure.
     """
@@ -347,12 +352,11 @@ def tree_figure(
         nodes_t.marker.size = size.tolist()
         nodes_t.marker.color = np.asarray(q, np.float64).tolist()
         nodes_t.text = [node_label(tree, int(i), goals) for i in nodes]
-        if selected is not None and selected in set(nodes.tolist()):
-            k = int(np.flatnonzero(nodes == selected)[0])
-            sel_t.x, sel_t.y = [float(x[k])], [float(y[k])]
-            sel_t.marker.size = [float(size[k] + 8)]
-        else:
-            sel_t.x, sel_t.y = [], []
+        ringed = [int(i) for i in branch] + ([] if selected is None else [int(selected)])
+        shown = {int(i): k for k, i in enumerate(nodes.tolist())}
+        ks = list(dict.fromkeys(shown[i] for i in ringed if i in shown))
+        sel_t.x, sel_t.y = [float(x[k]) for k in ks], [float(y[k]) for k in ks]
+        sel_t.marker.size = [float(size[k] + 8) for k in ks]
     return fig
 
 
