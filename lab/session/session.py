@@ -30,6 +30,9 @@ from lab.session.agents import (
 )
 from lab.session.episode import Episode, take_decision
 from lab.session.errors import SessionError
+from lab.session.recording import Recorder
+from lab.session.replay import Replay
+from lab.session.replaying import RecordAndReplay
 from lab.session.training import Training
 from lab.session.uploads import DEFAULT_MAX_UPLOAD_BYTES, Uploads, sanitize_filename
 from lab.session.validators import (
@@ -51,7 +54,7 @@ log = logging.getLogger(__name__)
 Listener = Callable[[str], None]
 
 
-class Session:
+class Session(RecordAndReplay):
     """A live exploration episode with an agent, shared by every caller.
 
     Args:
@@ -64,6 +67,7 @@ class Session:
       env_kwargs: extra `ExplorationEnv` arguments (frame_size, map_size, noise, ...).
       max_upload_bytes: uploads larger than this are refused.
       train_dir: where background training runs write (default LAB_HOME/training).
+      record: record every episode to LAB_HOME/recordings (the page turns this on).
     """
 
     def __init__(
@@ -77,6 +81,7 @@ class Session:
         env_kwargs: dict | None = None,
         max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
         train_dir: str | Path | None = None,
+        record: bool = False,
     ):
         self._lock = threading.RLock()
         self.goals = as_goals(goals)
@@ -106,6 +111,10 @@ class Session:
             self._receive_params, lambda: self._notify("train"), self._default_train_dir, self.goals
         )
         self._episode: Episode | None = None
+        self._record = bool(record)
+        self._recorder: Recorder | None = None
+        self.last_recording: Path | None = None  # the file of the last episode recorded
+        self._replay: Replay | None = None
         from lab.scenes import DEFAULT_SCENE
 
         self.reset(scene=DEFAULT_SCENE if scene is None else scene, seed=seed)
@@ -114,7 +123,9 @@ class Session:
     def subscribe(self, listener: Listener) -> Callable[[], None]:
         """Call ``listener(kind)`` after every change; returns an unsubscribe function.
 
-        ``kind`` is one of "reset", "step", "teleop", "run", "train", "scenes", "agent".
+        ``kind`` is one of "reset", "step", "teleop", "run", "train", "scenes", "agent",
+        "recording" (an episode was written), "replay" (replay opened, moved or closed),
+        "race".
         Listeners run in the thread that made the change, after the session lock is released.
         """
         with self._lock:
@@ -208,9 +219,18 @@ class Session:
             self._version += 1
             if old is not None:
                 old.close()
+            finished, self._recorder = self._recorder, None
+            if self._record:
+                self._recorder = Recorder(episode_view(self._episode, self.goals), self.agent_name)
             summary = self.summary()
+        self._write_recording(finished)
         self._notify("reset")
         return summary
+
+    def _check_live(self) -> None:
+        self._check_open()
+        if self._replay is not None:
+            raise SessionError("a recording is being replayed: return to live first")
 
     def step(self, goal: int | None = None) -> dict:
         """One decision: the agent searches, then the robot drives (up to `local_steps`).
@@ -221,7 +241,7 @@ class Session:
         and the time the agent (act_ms) and the env (env_ms) took.
         """
         with self._lock:
-            self._check_open()
+            self._check_live()
             ep = self._episode
             if ep.done:
                 raise SessionError("the episode is over: reset to start another")
@@ -231,13 +251,15 @@ class Session:
             with self.train.yield_to_actor():
                 result = take_decision(ep, self._agent, self.goals, goal)
             self._version += 1
+            finished = self._record_frame("decision")
+        self._write_recording(finished)
         self._notify("step")
         return result
 
     def teleop(self, action: int | str) -> dict:
         """One low-level motion: 0/"left"/"a", 1/"right"/"d", 2/"forward"/"w"."""
         with self._lock:
-            self._check_open()
+            self._check_live()
             ep = self._episode
             if ep.done:
                 raise SessionError("the episode is over: reset to start another")
@@ -252,6 +274,8 @@ class Session:
                 "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
                 "done": ep.done,
             }
+            finished = self._record_frame("teleop")
+        self._write_recording(finished)
         self._notify("teleop")
         return result
 
@@ -259,7 +283,7 @@ class Session:
     def run(self, speed: float | None = None) -> None:
         """Step in the background at ``speed`` decisions per second until paused or done."""
         with self._lock:
-            self._check_open()
+            self._check_live()
             if speed is not None:
                 self._speed = as_speed(speed)
             if self._episode.done:
@@ -351,7 +375,18 @@ class Session:
           train: `Training.status()` without its history.
         """
         with self._lock:
-            snap = {**self.summary(), **episode_view(self._episode, self.goals)}
+            if self._replay is None:
+                snap = {**self.summary(), **episode_view(self._episode, self.goals), "replay": None}
+            else:
+                view = self._replay.view()
+                status = self._replay.status()
+                snap = {
+                    **self.summary(),
+                    **view,
+                    "agent": status["agent"],
+                    "agent_note": "",
+                    "replay": status,
+                }
         train = self.train.status()
         train.pop("history", None)
         snap["train"] = train
@@ -532,7 +567,8 @@ class Session:
             raise SessionError("the session is closed")
 
     def close(self) -> None:
-        """Stop the run loop and training, release the env. Idempotent."""
+        """Stop the run loop and training, write a recording in progress, release the env.
+        Idempotent."""
         self.pause()
         if self.train.active:
             try:
@@ -543,8 +579,10 @@ class Session:
             if self._closed:
                 return
             self._closed = True
+            finished, self._recorder = self._recorder, None
             if self._episode is not None:
                 self._episode.close()
+        self._write_recording(finished)
 
     def __enter__(self) -> Session:
         return self

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from lab.sim import CURVE_EVERY
+
 TREE_FIELDS = ("parent", "action", "visits", "value", "q", "prior", "reward", "depth")
 
 
@@ -83,6 +85,8 @@ def episode_view(ep: Any, goals: int) -> dict:
 
     Keys (M = map cells of the square map frame, H x W = the scene grid, G = goals):
       scene, seed, decisions, steps, done, coverage_m2, coverage_ratio, goals,
+      max_steps (steps per episode), local_steps (steps per decision at most),
+      curve_every (steps between curve samples),
       scene_origin (x, y), resolution, explorable_m2, pose [3], sensor_pose [3],
       trajectory [T, 3], rgb [S, S, 3] uint8, depth [S, S] float32, obs_map [3, M, M] uint8,
       map_frame (x0, y0, side_m), curve [n], goal_cell, goal_xy [2] or None,
@@ -104,6 +108,9 @@ def episode_view(ep: Any, goals: int) -> dict:
         "coverage_m2": float(info.get("coverage_m2", 0.0)),
         "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
         "goals": goals,
+        "max_steps": int(ep.env.unwrapped.max_steps),
+        "local_steps": int(ep.env.unwrapped.local_steps),
+        "curve_every": CURVE_EVERY,
         "scene_origin": tuple(float(v) for v in ep.scene.origin),
         "resolution": float(ep.scene.resolution),
         "explorable_m2": float(ep.scene.explorable_m2),

@@ -38,6 +38,7 @@ def test_session_depends_only_on_lower_layers():
     allowed = (
         "lab.session",
         "lab.scenes",
+        "lab.sim",
         "lab.env",
         "lab.baselines",
         "lab.nts",
