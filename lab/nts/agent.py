@@ -30,7 +30,7 @@ import numpy as np
 from lab.agent import CheckpointError, tree_depth, tree_view
 from lab.env.agent import Decision
 from lab.nts.checkpoints import check_params, load_nts, save_nts, shipped_checkpoint
-from lab.nts.config import PLANNER_MAPS, ConfigError, NTSConfig, make_config
+from lab.nts.config import PLANNER_MAPS, ConfigError, NTSConfig, make_config, with_search
 from lab.nts.model import SLAM, build_model, init_params
 from lab.nts.preprocess import preprocess
 from lab.nts.slam_metrics import frame_metrics
@@ -253,20 +253,24 @@ class NTSAgent:
 def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10,
                planner_map: str = "sensor", temperature: float = 0.0, seed: int = 0,
                config: str | dict | None = None, stale_window: int = 4,
-               pose_correction: str = "auto") -> NTSAgent:
+               pose_correction: str = "auto",
+               search: dict | None = None) -> NTSAgent:
     """An NTS agent from ``checkpoint`` (None: the shipped ``static/checkpoints/nts{G}.ckpt``).
 
     ``goals``: G; with an explicit checkpoint it must match the file's G (None: the file's).
 
     ``config`` (no checkpoint only, for tests and fresh runs): build an untrained agent.
+    ``search``: search settings (`lab.nts.config.SEARCH_FIELDS`) that replace the
+    checkpoint's or config's, e.g. ``{"num_simulations": 30, "max_considered": 4}``.
     Raises CheckpointError (missing/corrupt/mismatched file) or ConfigError.
     """
     if config is not None and checkpoint is None:
-        cfg = make_config(config, goals=goals or 10)
+        cfg = with_search(make_config(config, goals=goals or 10), search)
         return NTSAgent(cfg, init_params(build_model(cfg), cfg, seed), planner_map,
                         temperature, seed, stale_window, pose_correction=pose_correction)
     path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint(goals or 10)
     cfg, params, _, _ = load_nts(path)
+    cfg = with_search(cfg, search)
     if checkpoint is not None and goals is not None and cfg.goals != goals:
         raise CheckpointError(f"checkpoint {path} is for G={cfg.goals} goal cells, not {goals}")
     return NTSAgent(cfg, params, planner_map, temperature, seed, stale_window,

@@ -18,6 +18,7 @@ POSE_LOSSES = ("l2", "huber_m", "heatmap")
 POSE_HEADS = ("linear", "heatmap")
 MAP_LOSSES = ("bce", "dice+bce")
 PLANNER_MAPS = ("sensor", "predicted")
+SEARCH_FIELDS = ("policy", "num_simulations", "max_considered")  # see `with_search`
 
 
 class ConfigError(ValueError):
@@ -241,6 +242,20 @@ def make_config(config: str | dict | NTSConfig | None = None, **overrides: Any) 
         if key in extra:
             extra[key] = tuple(int(c) for c in extra[key])
     return dataclasses.replace(base, **extra).validate()
+
+
+def with_search(cfg: NTSConfig, search: dict[str, Any] | None) -> NTSConfig:
+    """``cfg`` with its search settings (only `SEARCH_FIELDS`) replaced; None/{}: unchanged.
+
+    The model's parameters do not depend on them, so a checkpoint can act with another search.
+    """
+    if not search:
+        return cfg
+    unknown = sorted(set(search) - set(SEARCH_FIELDS))
+    if unknown:
+        raise ConfigError(f"not search setting(s): {', '.join(unknown)}; "
+                          f"choose from {', '.join(SEARCH_FIELDS)}")
+    return make_config(cfg, **search)
 
 
 def config_from_dict(d: dict[str, Any]) -> NTSConfig:

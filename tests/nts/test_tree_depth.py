@@ -1,0 +1,53 @@
+"""The shipped NTS-10 plans more than one decision ahead with the lab's search; search overrides."""
+
+from __future__ import annotations
+
+import pytest
+
+from lab.nts import make_agent
+from lab.nts.config import PRESETS, SEARCH_FIELDS, ConfigError, make_config, with_search
+
+# The search the lab acts with (the `small` preset's), whatever the checkpoint trained with.
+LAB_SEARCH = {k: getattr(PRESETS["small"], k) for k in SEARCH_FIELDS}
+
+
+def test_lab_search_is_the_paper_budget_with_few_considered_actions():
+    assert LAB_SEARCH["num_simulations"] >= 30  # the paper's Table II
+    assert LAB_SEARCH["policy"] == "gumbel" and LAB_SEARCH["max_considered"] <= 4
+
+
+@pytest.mark.slow
+def test_shipped_agent_tree_has_depth_on_a_fixed_val_decision():
+    from lab.env.exploration import ExplorationEnv
+    from lab.scenes import split_scene
+
+    agent = make_agent(goals=10, search=LAB_SEARCH, seed=0)
+    env = ExplorationEnv(scenes=split_scene("val", 0), goals=10, max_steps=1000,
+                         **agent.env_kwargs)
+    obs, info = env.reset(seed=0)
+    agent.reset(obs, info, seed=0)
+    decision = agent.act(obs, info)
+    env.close()
+    assert decision.extras["simulations"] == LAB_SEARCH["num_simulations"]
+    assert decision.tree.num_nodes == LAB_SEARCH["num_simulations"] + 1
+    assert decision.extras["tree_depth"] >= 2
+    assert int(decision.tree.depth[decision.tree.visits > 0].max()) == decision.extras["tree_depth"]
+
+
+def test_with_search_replaces_only_search_settings():
+    cfg = make_config("small", num_simulations=16, max_considered=16)
+    out = with_search(cfg, {"num_simulations": 40, "max_considered": 2, "policy": "muzero"})
+    assert (out.num_simulations, out.max_considered, out.policy) == (40, 2, "muzero")
+    assert out.hidden_channels == cfg.hidden_channels and out.goals == cfg.goals
+    assert with_search(cfg, None) is cfg and with_search(cfg, {}) is cfg
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({"hidden_channels": 8}, "not search setting"),
+    ({"num_simulations": 0}, "num_simulations"),
+    ({"max_considered": 0}, "max_considered"),
+    ({"policy": "alphazero"}, "policy"),
+])
+def test_with_search_refuses_bad_settings(bad, match):
+    with pytest.raises(ConfigError, match=match):
+        with_search(make_config("small"), bad)
