@@ -33,17 +33,22 @@ from lab.session.errors import SessionError
 from lab.session.recording import Recorder
 from lab.session.replay import Replay
 from lab.session.replaying import RecordAndReplay
+from lab.session.saving import clean_stale_tmp, prepare_overwrite, restore_mode
 from lab.session.training import Training
 from lab.session.uploads import DEFAULT_MAX_UPLOAD_BYTES, Uploads, sanitize_filename
 from lab.session.validators import (
     MAX_SPEED,
     MOTION_NAMES,
+    as_float,
     as_goal,
     as_goals,
     as_motion,
     as_node,
+    as_path,
+    as_scene_ref,
     as_seed,
     as_speed,
+    shown,
 )
 from lab.session.views import as_pose, episode_view
 
@@ -416,8 +421,8 @@ class Session(RecordAndReplay):
     def goal_of_xy(self, x: float, y: float) -> int:
         """The goal cell that contains the metric point (x, y); SessionError outside the map frame."""
         with self._lock:
+            x, y = as_float(x, "x"), as_float(y, "y")
             x0, y0, side = (float(v) for v in self._episode.info["map_frame"])
-            x, y = float(x), float(y)
             if not (x0 <= x < x0 + side and y0 <= y < y0 + side):
                 raise SessionError(f"({x:.2f}, {y:.2f}) m is outside the map")
             cell = side / self.goals
@@ -434,22 +439,29 @@ class Session(RecordAndReplay):
             return x0 + (col + 0.5) * size, y0 + (row + 0.5) * size
 
     # -- checkpoints -----------------------------------------------------------------------
-    def save(self, path: str | Path) -> Path:
-        """Write the acting agent's parameters to ``path`` (atomic, by the agent's own format)."""
+    def save(self, path: str | Path, force: bool = False) -> Path:
+        """Write the acting agent's parameters to ``path`` (atomic, by the agent's own format).
+
+        An existing file is replaced only if it is a lab checkpoint (any file with
+        ``force=True``), and keeps its mode; stale temporary files of interrupted saves to
+        ``path`` are removed.
+        """
+        path = as_path(path, "checkpoint path")
         with self._lock:
             if not isinstance(self._agent, Checkpointed):
                 raise SessionError(f"agent {self.agent_name!r} has no parameters to save")
-            path = Path(path)
-            if path.is_dir():
-                raise SessionError(f"{str(path)!r} is a folder, not a checkpoint file")
             if not path.parent.is_dir():
-                raise SessionError(f"folder {str(path.parent)!r} does not exist")
+                raise SessionError(f"folder {shown(str(path.parent))} does not exist")
+            mode = prepare_overwrite(path, force=bool(force))
+            clean_stale_tmp(path)
             self._apply_pending_params()
             try:
                 written = self._agent.save(str(path))
             except Exception as e:
-                raise SessionError(f"cannot save checkpoint to {str(path)!r}: {e}") from e
-            return Path(written) if isinstance(written, (str, Path)) else path
+                raise SessionError(f"cannot save checkpoint to {shown(str(path))}: {e}") from e
+            written = Path(written) if isinstance(written, (str, Path)) else path
+            restore_mode(written, mode)
+            return written
 
     def load(self, path: str | Path) -> dict:
         """Act with the parameters in ``path``; the agent is unchanged if the file is bad.
@@ -461,7 +473,7 @@ class Session(RecordAndReplay):
             self._check_open()
             if self.train.active:
                 raise SessionError("stop training before loading a checkpoint")
-            path = Path(path)
+            path = as_path(path, "checkpoint path")
             if not path.is_file():
                 raise SessionError(f"checkpoint {str(path)!r} does not exist")
             if isinstance(self._agent, Checkpointed):
@@ -544,17 +556,16 @@ class Session(RecordAndReplay):
 
         if isinstance(ref, Scene):
             return ref
-        if not isinstance(ref, (str, Path)):
-            raise SessionError(f"scene must be a name, a path or a Scene, not {type(ref).__name__}")
+        ref = as_scene_ref(ref)
         uploaded = self.uploads.get(ref) if isinstance(ref, str) else None
         if uploaded is not None:
             return uploaded
         try:
             return load_scene(ref)
         except SceneError as e:
-            raise SessionError(f"unknown scene {str(ref)!r}: {e}") from e
+            raise SessionError(f"unknown scene {shown(str(ref))}: {e}") from e
         except FileNotFoundError as e:
-            raise SessionError(f"unknown scene {str(ref)!r}: {e}") from e
+            raise SessionError(f"unknown scene {shown(str(ref))}: {e}") from e
 
     def _make_env(self, scene):
         from lab.env import ExplorationEnv
