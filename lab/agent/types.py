@@ -83,12 +83,20 @@ class SearchConfig:
     pb_c_base: float = 19652.0
     max_num_considered_actions: int = 16
     gumbel_scale: float = 1.0
+    # Acting only (lab.agent.explore, "ez-greedy"): while acting with temperature > 0, an env
+    # starts with probability explore_epsilon an option that repeats one random legal action
+    # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. 0 turns it off.
+    explore_epsilon: float = 0.1
+    explore_mu: float = 2.0
+    explore_max_repeat: int = 100
 
     def __post_init__(self) -> None:
         if self.policy not in ("muzero", "gumbel"):
             raise AgentError(f"unknown search policy {self.policy!r} (muzero, gumbel)")
         if self.num_simulations < 1:
             raise AgentError(f"num_simulations must be >= 1, got {self.num_simulations}")
+        if not 0.0 <= self.explore_epsilon <= 1.0 or self.explore_max_repeat < 1:
+            raise AgentError("explore_epsilon must be in [0, 1] and explore_max_repeat >= 1")
 
 
 @dataclasses.dataclass(frozen=True)

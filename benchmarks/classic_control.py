@@ -1,0 +1,234 @@
+"""`lab.agent.fit`'s unchanged defaults on discrete classic-control tasks, several seeds each.
+
+    nice -n 5 .venv/bin/python benchmarks/classic_control.py --seeds 0 1 2 \
+        --json benchmarks/classic_control_results.json
+
+Per task and seed, the only settings given are the task's action count, its published solve
+threshold (fit stops at the first greedy evaluation that reaches it), the seed and the
+50,000-step budget; everything else is `ModelConfig` / `SearchConfig` / `TrainConfig`'s
+defaults. Each run reports the env steps to the threshold (None if not reached) and the best
+greedy mean (20 episodes, fresh seeds, no root noise), beside a uniform-random policy's mean on
+the same evaluation seeds. `--set section.field=value` overrides a default (for development;
+the JSON records every override, and the published results use none).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, fit
+
+# Published solve thresholds (Gymnasium's reward_threshold; None: the task has none).
+TASKS: dict[str, float | None] = {
+    "CartPole-v1": 475.0,
+    "Acrobot-v1": -100.0,
+    "MountainCar-v0": -110.0,
+}
+BUDGET = 50_000
+EVAL_EPISODES = 20
+
+
+def random_mean(task: str, episodes: int = EVAL_EPISODES, seed: int = 10**6) -> float:
+    """Mean return of a uniform-random policy over `episodes` seeded episodes."""
+    env = gym.make(task)
+    rng = np.random.default_rng(seed)
+    total = 0.0
+    try:
+        for i in range(episodes):
+            env.reset(seed=seed + i)
+            done = False
+            while not done:
+                _, r, term, trunc, _ = env.step(int(rng.integers(env.action_space.n)))
+                total += float(r)
+                done = term or trunc
+    finally:
+        env.close()
+    return total / episodes
+
+
+def parse_overrides(items: list[str]) -> dict[str, dict]:
+    """["train.td_steps=5", ...] -> {"model": {}, "search": {}, "train": {"td_steps": 5}}."""
+    out: dict[str, dict] = {"model": {}, "search": {}, "train": {}}
+    for item in items:
+        key, sep, value = item.partition("=")
+        section, _, field = key.partition(".")
+        if not sep or section not in out or not field:
+            raise SystemExit(f"bad --set {item!r}: expected model|search|train.FIELD=VALUE")
+        try:
+            out[section][field] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            out[section][field] = value
+    return out
+
+
+def configs(
+    task: str, seed: int, budget: int, overrides: dict[str, dict]
+) -> tuple[ModelConfig, SearchConfig, TrainConfig]:
+    """The defaults, given only the action count, threshold, seed and budget."""
+    env = gym.make(task)
+    num_actions = int(env.action_space.n)
+    env.close()
+    try:
+        model = ModelConfig(num_actions=num_actions, **overrides["model"])
+        search = SearchConfig(**overrides["search"])
+        train = TrainConfig(
+            **{
+                "max_env_steps": budget,
+                "solve_score": TASKS.get(task),
+                "seed": seed,
+                **overrides["train"],
+            }
+        )
+    except TypeError as e:
+        raise SystemExit(f"bad --set: {e}") from e
+    return model, search, train
+
+
+def run_one(task: str, seed: int, budget: int, overrides: dict[str, dict]) -> dict:
+    model_cfg, search_cfg, train_cfg = configs(task, seed, budget, overrides)
+    train_log: list = []
+
+    def on_metrics(record: dict) -> None:
+        if "eval_mean" in record:
+            print(json.dumps({"task": task, "seed": seed, **record}), file=sys.stderr, flush=True)
+        else:
+            train_log.append(record)
+
+    t0 = time.perf_counter()
+    result = fit(
+        MuZeroModel(model_cfg, search_cfg),
+        lambda: gym.make(task),
+        train_cfg,
+        progress=False,
+        on_metrics=on_metrics,
+    )
+    return {
+        "task": task,
+        "seed": seed,
+        "solve_score": train_cfg.solve_score,
+        "env_steps_to_solve": result.solved_env_steps,
+        "best_eval_mean": result.best_score,
+        "env_steps": result.env_steps,
+        "updates": result.updates,
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+        "evaluations": result.history,
+        "train_curve": [
+            {k: r.get(k) for k in ("env_steps", "train_return", "loss")} for r in train_log
+        ],
+    }
+
+
+def summarise(runs: list[dict], budget: int, overrides: dict[str, dict]) -> dict:
+    """Per task: random mean, per-seed results, medians of steps-to-solve and best greedy mean."""
+    tasks = {}
+    for task in dict.fromkeys(r["task"] for r in runs):
+        rs = [r for r in runs if r["task"] == task]
+        steps = [r["env_steps_to_solve"] for r in rs]
+        inf_steps = [s if s is not None else float("inf") for s in steps]
+        med = statistics.median(inf_steps)
+        rand = random_mean(task)
+        best = [r["best_eval_mean"] for r in rs]
+        tasks[task] = {
+            "solve_score": rs[0]["solve_score"],
+            "random_mean": rand,
+            "median_env_steps_to_solve": med if np.isfinite(med) else None,
+            "seeds_solved": sum(s is not None for s in steps),
+            "median_best_eval_mean": statistics.median(best),
+            "beats_random_every_seed": all(b > rand for b in best),
+            "seeds": [
+                {
+                    k: r[k]
+                    for k in (
+                        "seed",
+                        "env_steps_to_solve",
+                        "best_eval_mean",
+                        "env_steps",
+                        "updates",
+                        "wall_time_s",
+                    )
+                }
+                for r in rs
+            ],
+        }
+    model, search, train = configs(next(iter(tasks)), 0, budget, overrides)
+    return {
+        "budget_env_steps": budget,
+        "eval_episodes": EVAL_EPISODES,
+        "overrides": overrides,
+        "tasks": tasks,
+        "defaults": {
+            "model": {k: v for k, v in dataclasses.asdict(model).items() if k != "num_actions"},
+            "search": dataclasses.asdict(search),
+            "train": dataclasses.asdict(train),
+        },
+        "runs": runs,
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--tasks", nargs="+", default=list(TASKS))
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--budget", type=int, default=BUDGET, help="env steps per run")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="S.F=V")
+    p.add_argument("--json", type=Path, default=None, help="summary JSON (rewritten per run)")
+    p.add_argument(
+        "--merge",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="summary JSONs whose runs to combine into --json (no training)",
+    )
+    args = p.parse_args()
+    unknown = [t for t in args.tasks if t not in TASKS]
+    if unknown:
+        raise SystemExit(f"unknown task(s) {unknown}; known: {list(TASKS)}")
+    overrides = parse_overrides(args.overrides)
+    if args.merge:
+        runs = [r for path in args.merge for r in json.loads(path.read_text())["runs"]]
+        out = summarise(runs, args.budget, overrides)
+        if args.json:
+            args.json.write_text(json.dumps(out, indent=2) + "\n")
+        print(
+            json.dumps(
+                {t: {k: v for k, v in s.items() if k != "seeds"} for t, s in out["tasks"].items()}
+            )
+        )
+        return
+    runs: list[dict] = []
+    for task in args.tasks:
+        for seed in args.seeds:
+            runs.append(run_one(task, seed, args.budget, overrides))
+            r = runs[-1]
+            print(
+                json.dumps(
+                    {
+                        k: r[k]
+                        for k in (
+                            "task",
+                            "seed",
+                            "env_steps_to_solve",
+                            "best_eval_mean",
+                            "wall_time_s",
+                        )
+                    }
+                ),
+                flush=True,
+            )
+            if args.json:  # rewritten after every run, so a cut-off run keeps what finished
+                out = summarise(runs, args.budget, overrides)
+                args.json.write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,98 @@
+"""Temporally-extended epsilon exploration ("ez-greedy", Dabney, Ostrovski & Barreto 2021).
+
+With probability epsilon an env that is not already exploring starts an *option*: one uniformly
+random legal action, repeated for n steps with n drawn from a zeta (power-law) distribution,
+P(n) ~ n^-mu on 1..max_repeat. Per-step random actions cancel out, so in tasks whose reward
+needs momentum (Acrobot, MountainCar) a per-step-random policy never reaches the goal; repeated
+actions at every time scale do (measured: a uniform-random policy on Acrobot-v1 reaches the goal
+in 0/30 episodes with one action per step, 16-18/30 when each action is held 4-8 steps).
+
+The search's action is kept whenever no option runs, so the agent acts greedily on what it has
+learned between bursts of consistent exploration. Greedy acting (temperature 0, as in
+evaluation) never explores.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class ExploreState(NamedTuple):
+    action: np.ndarray  # [E] int32 the action an option repeats
+    remaining: np.ndarray  # [E] int32 steps left in the option (0: not exploring)
+
+
+def initial_state(num_envs: int) -> ExploreState:
+    return ExploreState(np.zeros(num_envs, np.int32), np.zeros(num_envs, np.int32))
+
+
+def zeta_durations(
+    rng: np.random.Generator, size: int, mu: float = 2.0, max_repeat: int = 100
+) -> np.ndarray:
+    """[size] int32 durations n in 1..max_repeat with P(n) proportional to n^-mu."""
+    n = np.arange(1, max_repeat + 1, dtype=np.float64)
+    p = n**-mu
+    return rng.choice(max_repeat, size=size, p=p / p.sum()).astype(np.int32) + 1
+
+
+def _random_legal(rng: np.random.Generator, legal: np.ndarray) -> np.ndarray:
+    """One uniformly random True index per row of legal [E, A] (any row without one: 0)."""
+    scores = rng.random(legal.shape) * legal
+    return np.argmax(scores, axis=1).astype(np.int32)
+
+
+def extended_epsilon(
+    state: ExploreState,
+    rng: np.random.Generator,
+    actions: np.ndarray,
+    num_actions: int,
+    epsilon: float,
+    legal: np.ndarray | None = None,
+    mu: float = 2.0,
+    max_repeat: int = 100,
+) -> tuple[np.ndarray, ExploreState]:
+    """The actions to take [E] and the next state.
+
+    actions: [E] the search's actions; legal: [E, A] bool or None (all legal). An option whose
+    action became illegal ends; a new option starts with probability epsilon where none runs.
+    """
+    e = len(actions)
+    legal = np.ones((e, num_actions), bool) if legal is None else np.asarray(legal, bool)
+    running = (state.remaining > 0) & legal[np.arange(e), state.action]
+    start = ~running & (rng.random(e) < epsilon)
+    action = np.where(start, _random_legal(rng, legal), state.action).astype(np.int32)
+    remaining = np.where(start, zeta_durations(rng, e, mu, max_repeat), state.remaining)
+    remaining = np.where(running | start, remaining, 0).astype(np.int32)
+    exploring = remaining > 0
+    out = np.where(exploring, action, np.asarray(actions)).astype(np.int32)
+    return out, ExploreState(action, np.maximum(remaining - 1, 0).astype(np.int32))
+
+
+class Explorer:
+    """Holds one actor's `ExploreState` and its numpy Generator (seeded, so runs reproduce)."""
+
+    def __init__(self, num_envs: int, num_actions: int, seed: int = 0):
+        self.num_actions = num_actions
+        self.state = initial_state(num_envs)
+        self.rng = np.random.default_rng([seed, 0x5EED])
+
+    def __call__(self, actions, invalid, search, temperature: float) -> np.ndarray:
+        """actions [E] -> [E]; invalid: [E, A] bool (True = not allowed) or None; search: the
+        SearchConfig (explore_epsilon, explore_mu, explore_max_repeat)."""
+        epsilon = search.explore_epsilon if temperature > 0 else 0.0  # 0: greedy evaluation
+        if epsilon <= 0.0 and not self.state.remaining.any():
+            return np.asarray(actions)
+        legal = None if invalid is None else ~np.asarray(invalid, bool)
+        out, self.state = extended_epsilon(
+            self.state,
+            self.rng,
+            np.asarray(actions),
+            self.num_actions,
+            epsilon,
+            legal,
+            search.explore_mu,
+            search.explore_max_repeat,
+        )
+        return out

@@ -1,0 +1,94 @@
+"""Temporally-extended epsilon: options repeat one legal random action for zeta-distributed
+durations, greedy acting never explores, and repeated actions find Acrobot's rare goal."""
+
+import gymnasium as gym
+import numpy as np
+
+from lab.agent import SearchConfig
+from lab.agent.explore import Explorer, extended_epsilon, initial_state, zeta_durations
+
+
+def _runs(row: np.ndarray) -> list[int]:
+    """Lengths of runs of equal consecutive values."""
+    cuts = np.flatnonzero(np.diff(row)) + 1
+    return [len(r) for r in np.split(row, cuts)]
+
+
+def test_epsilon_zero_keeps_the_search_actions():
+    state, rng = initial_state(3), np.random.default_rng(0)
+    acts = np.array([2, 0, 1])
+    for _ in range(20):
+        out, state = extended_epsilon(state, rng, acts, 3, 0.0)
+        np.testing.assert_array_equal(out, acts)
+
+
+def test_zeta_durations_follow_a_power_law():
+    d = zeta_durations(np.random.default_rng(0), 20_000, mu=2.0, max_repeat=100)
+    assert d.min() >= 1 and d.max() <= 100
+    p1 = 1.0 / np.sum(np.arange(1, 101, dtype=float) ** -2.0)  # ~0.61
+    assert abs(np.mean(d == 1) - p1) < 0.02
+    assert abs(np.mean(d == 2) - p1 / 4) < 0.02
+    assert np.mean(d >= 10) > 0.04  # a heavy tail: long options happen
+
+
+def test_options_repeat_one_action_for_several_steps():
+    """With epsilon 1 the env always explores; a search action of -1 marks non-exploring
+    steps (none here). Runs of one action last longer than per-step noise would give."""
+    state, rng = initial_state(1), np.random.default_rng(1)
+    taken = []
+    for _ in range(3000):
+        out, state = extended_epsilon(state, rng, np.array([-1]), 4, 1.0)
+        taken.append(int(out[0]))
+    taken = np.array(taken)
+    assert taken.min() >= 0  # never the search's action
+    # independent uniform actions would give runs of mean 4/3; zeta(2) options give more
+    assert np.mean(_runs(taken)) > 2.0
+
+
+def test_random_actions_are_legal_and_illegal_options_end():
+    state, rng = initial_state(2), np.random.default_rng(2)
+    legal = np.array([[False, True, False, True], [True, False, False, False]])
+    for _ in range(200):
+        out, state = extended_epsilon(state, rng, np.array([1, 0]), 4, 0.5, legal)
+        assert legal[0, out[0]] and legal[1, out[1]]
+    # an option running on action 3 stops as soon as 3 becomes illegal
+    state = state._replace(action=np.array([3, 0]), remaining=np.array([50, 0]))
+    only1 = np.array([[False, True, False, False], [True, False, False, False]])
+    out, state = extended_epsilon(state, rng, np.array([1, 0]), 4, 0.0, only1)
+    assert out[0] == 1 and state.remaining[0] == 0
+
+
+def test_explorer_is_off_when_greedy_and_reproducible():
+    search = SearchConfig(explore_epsilon=1.0)
+    ex = Explorer(4, 3, seed=5)
+    np.testing.assert_array_equal(ex(np.zeros(4, int), None, search, temperature=0.0), 0)
+    a = [Explorer(4, 3, seed=7)(np.full(4, -1), None, search, 1.0) for _ in range(2)]
+    np.testing.assert_array_equal(a[0], a[1])
+    assert (a[0] >= 0).all()
+    invalid = np.array([[True, False, True]] * 4)
+    out = Explorer(4, 3, seed=8)(np.full(4, 1), invalid, search, 1.0)
+    np.testing.assert_array_equal(out, 1)  # the only legal action
+
+
+def _acrobot_successes(epsilon: float, max_repeat: int, episodes: int = 12) -> int:
+    env = gym.make("Acrobot-v1")
+    rng = np.random.default_rng(0)
+    wins = 0
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=ep)
+        state, done, steps = initial_state(1), False, 0
+        while not done:
+            base = np.array([int(obs[4] > 0) * 2])  # a fixed, state-dependent greedy policy
+            a, state = extended_epsilon(state, rng, base, 3, epsilon, max_repeat=max_repeat)
+            obs, _, term, trunc, _ = env.step(int(a[0]))
+            done, steps = term or trunc, steps + 1
+        wins += int(term)
+    env.close()
+    return wins
+
+
+def test_repeated_actions_find_acrobots_goal_where_per_step_noise_does_not():
+    """Fully random acting (epsilon 1): one action per step never swings Acrobot up in 500
+    steps; zeta-distributed repeats do (the reason fit's default acting uses them)."""
+    assert _acrobot_successes(1.0, max_repeat=1) == 0
+    assert _acrobot_successes(1.0, max_repeat=100) >= 2
