@@ -10,13 +10,13 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
 
+from lab import limits, safezip
 from lab.agent.types import Checkpoint, CheckpointError
 
 FORMAT_VERSION = 1
@@ -77,34 +77,85 @@ def save_checkpoint(
     return path
 
 
-def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint not found: {path}")
+def _parse_meta(path: Path, raw: np.ndarray) -> dict:
+    if raw.ndim != 0 or raw.dtype.kind != "U":
+        raise CheckpointError(f"checkpoint {path} has malformed metadata")
+    text = str(raw)
+    if len(text) > limits.MAX_META_BYTES:
+        raise CheckpointError(f"checkpoint {path} has {len(text):,} characters of metadata")
+    depth = 0
+    for ch in text:  # bound nesting before json recurses (brackets in strings count too)
+        depth += (ch in "[{") - (ch in "]}")
+        if depth > limits.MAX_JSON_DEPTH:
+            raise CheckpointError(f"checkpoint {path} has metadata nested deeper than {limits.MAX_JSON_DEPTH}")
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError) as e:
-        raise CheckpointError(f"checkpoint {path} is corrupt or truncated: {e}") from e
+        meta = json.loads(text)
+    except (ValueError, RecursionError) as e:  # also a 5000-digit integer
+        raise CheckpointError(f"checkpoint {path} has unreadable metadata: {str(e)[:80]}") from None
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"checkpoint {path} has metadata that is not an object")
+    return meta
+
+
+def _is_entry(key: str) -> bool:
+    return key == _META or (key.startswith("p/") and "\n" in key) or (key.startswith("o/") and key[2:].isdigit())
+
+
+def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """Metadata and arrays; each array's size, dtype and shape is checked from its header
+    (and against the metadata) before anything is allocated for it."""
+    try:
+        found = path.is_file()
+    except (OSError, ValueError):
+        found = False
+    if not found:
+        raise CheckpointError(f"checkpoint not found: {str(path)[:200]}")
+    try:
+        fp = open(path, "rb")
+    except OSError as e:
+        raise CheckpointError(f"checkpoint {path} is unreadable: {e.strerror or type(e).__name__}") from None
+    with fp:
+        arrays = safezip.read_npz(
+            fp, f"checkpoint {path}", CheckpointError, max_entries=limits.MAX_CHECKPOINT_ENTRIES,
+            max_member=limits.MAX_NPZ_MEMBER_BYTES, max_total=limits.MAX_CHECKPOINT_BYTES,
+            allowed=_is_entry)
     if _META not in arrays:
         raise CheckpointError(f"checkpoint {path} has no metadata (not a lab.agent checkpoint)")
-    try:
-        meta = json.loads(str(arrays.pop(_META)))
-    except json.JSONDecodeError as e:
-        raise CheckpointError(f"checkpoint {path} has unreadable metadata: {e}") from e
+    meta = _parse_meta(path, arrays.pop(_META))
     version = meta.get("format_version")
     if version != FORMAT_VERSION:
         raise CheckpointError(
-            f"checkpoint {path} has format version {version!r}; "
+            f"checkpoint {path} has format version {str(version)[:20]}; "
             f"this lab reads version {FORMAT_VERSION}"
         )
-    for k, (shape, dtype) in meta.get("shapes", {}).items():
-        a = arrays.get(k)
-        if a is None or list(a.shape) != shape or a.dtype.str != dtype:
-            raise CheckpointError(f"checkpoint {path} is inconsistent at {k!r}")
+    shapes = meta.get("shapes")
+    if not isinstance(shapes, dict) or set(shapes) != set(arrays):
+        raise CheckpointError(f"checkpoint {path} is inconsistent: its arrays and metadata disagree")
+    for k, entry in shapes.items():
+        a = arrays[k]
+        ok = isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], list)
+        if not ok or list(a.shape) != entry[0] or a.dtype.str != entry[1]:
+            raise CheckpointError(f"checkpoint {path} is inconsistent at {k[:80]!r}")
+        if k.startswith("p/") and a.dtype.kind != "f":
+            raise CheckpointError(f"checkpoint {path}: parameter {k[2:].replace(chr(10), '/')[:80]!r} "
+                                  f"has dtype {a.dtype}, not floating point")
+    n_opt = meta.get("num_opt_leaves", 0)
+    if (isinstance(n_opt, bool) or not isinstance(n_opt, int)
+            or sum(k.startswith("o/") for k in arrays) != n_opt
+            or any(f"o/{i}" not in arrays for i in range(n_opt))):
+        raise CheckpointError(f"checkpoint {path} is inconsistent: optimiser leaves do not match")
+    for key in ("config", "counters"):
+        if not isinstance(meta.get(key, {}), dict):
+            raise CheckpointError(f"checkpoint {path}: {key} is not an object")
     return meta, arrays
 
 
+def _dtype(x: Any) -> np.dtype:
+    return np.dtype(x.dtype) if hasattr(x, "dtype") else np.result_type(x)
+
+
 def _check_like(path: Path, what: str, got: Any, template: Any) -> Any:
+    """`got` has `template`'s tree structure, leaf shapes and leaf dtypes."""
     if _structure(got) != _structure(template):
         raise CheckpointError(f"checkpoint {path}: {what} structure does not match the model")
     for g, t in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(template)):
@@ -112,6 +163,11 @@ def _check_like(path: Path, what: str, got: Any, template: Any) -> Any:
             raise CheckpointError(
                 f"checkpoint {path}: {what} shape {np.shape(g)} does not "
                 f"match the model's {np.shape(t)}"
+            )
+        if _dtype(g) != _dtype(t):
+            raise CheckpointError(
+                f"checkpoint {path}: {what} dtype {_dtype(g)} does not "
+                f"match the model's {_dtype(t)}"
             )
     return got
 
@@ -132,7 +188,7 @@ def load_checkpoint(
         if key.startswith("p/"):
             module, name = key[2:].split("\n", 1)
             params.setdefault(module, {})[name] = value
-    n_opt = int(meta.get("num_opt_leaves", 0))
+    n_opt = meta.get("num_opt_leaves", 0)
     opt_leaves = [arrays[f"o/{i}"] for i in range(n_opt)]
     if params_template is not None:
         params = _check_like(path, "params", params, jax.device_get(params_template))
@@ -148,3 +204,4 @@ def load_checkpoint(
         opt_state = jax.tree_util.tree_unflatten(treedef, opt_leaves)
         _check_like(path, "optimiser state", opt_state, opt_state_template)
     return Checkpoint(params, opt_state, meta.get("config", {}), meta.get("counters", {}))
+

@@ -4,7 +4,7 @@ The floor is the lowest large horizontal surface (an area-weighted histogram of 
 obstacles are the geometry between 0.25 m and 1.5 m above it; a cell's height is the top of
 the geometry standing in it (capped at the wall height); cells with floor under them and no
 obstacle are free, cells without floor are unknown (solid). The surfaces are sampled on a
-regular barycentric lattice finer than half a cell, so that thin vertical walls mark every
+regular lattice (`lattice_chunks`) finer than half a cell, so that thin vertical walls mark every
 cell they pass through and the result is deterministic.
 """
 
@@ -25,6 +25,9 @@ from lab.scenes.scene import FREE, OBSTACLE, OBSTACLE_BAND, RESOLUTION, UNKNOWN,
 
 MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply", ".stl")
 MAX_SAMPLES = limits.MAX_MESH_SAMPLES
+# Lattice step: every point of a surface lies within this of a sample (about what the
+# earlier uniform lattice at RESOLUTION / 2 gave on long floor triangles).
+SAMPLE_SPACING = RESOLUTION / (2 * np.sqrt(2))
 
 if TYPE_CHECKING:
     import trimesh
@@ -173,59 +176,77 @@ def find_floor(mesh) -> float:
     return float(zs[order][np.searchsorted(cum, 0.5 * cum[-1])])  # area-weighted median
 
 
+def _corner_edges(tris: np.ndarray, spacing: float):
+    """Per triangle: the corner opposite its longest edge, its two edges, their lattice counts
+    (float, so that a far vertex cannot overflow) and the lattice's point count."""
+    lengths = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2)  # [T, 3]: edge k ends at k
+    apex = (np.argmax(lengths, axis=1) + 1) % 3  # corner k+1 is opposite edge (k, k+1)? no: see below
+    # edge k joins corners k-1 and k, so the corner opposite edge k is k+1 (mod 3)
+    t = np.arange(len(tris))
+    v0 = tris[t, apex]
+    e1, e2 = tris[t, (apex + 1) % 3] - v0, tris[t, (apex + 2) % 3] - v0
+    n1 = np.maximum(1.0, np.ceil(np.linalg.norm(e1, axis=1) / spacing))
+    n2 = np.maximum(1.0, np.ceil(np.linalg.norm(e2, axis=1) / spacing))
+    return v0, e1, e2, n1, n2
+
+
 def lattice_counts(tris: np.ndarray, spacing: float) -> tuple[np.ndarray, float]:
-    """(lattice order ``[T]`` as float, total points): float, so a far vertex cannot overflow."""
-    edges = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)  # [T]
-    n = np.maximum(1.0, np.ceil(edges / spacing))
-    return n, float(((n + 1) * (n + 2) / 2).sum())
+    """(points per triangle ``[T]`` as float, total): an upper bound, in float arithmetic so
+    that a vertex at 1e12 m cannot overflow past the limit."""
+    *_, n1, n2 = _corner_edges(tris, spacing)
+    counts = (n1 + 1) * (n2 + 2) / 2 + n1
+    return counts, float(counts.sum())
+
+
+def floor_cost(tris: np.ndarray, res: float = RESOLUTION) -> float:
+    """What `floor_cells` visits: bounding-box cells plus edge samples (float: no overflow)."""
+    ext = tris[:, :, :2].max(axis=1) - tris[:, :, :2].min(axis=1)
+    boxes = (np.floor(ext[:, 0] / res) + 2) * (np.floor(ext[:, 1] / res) + 2)
+    edges = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).sum(axis=1) / SAMPLE_SPACING + 3
+    return float((boxes + edges).sum())
 
 
 def check_samples(total: float) -> None:
     if not total <= MAX_SAMPLES:  # also catches NaN
-        raise SceneError(f"mesh is too large to rasterise ({total:,.0f} samples at 2.5 cm, more "
+        raise SceneError(f"mesh is too large to rasterise ({total:,.0f} surface samples, more "
                          f"than {MAX_SAMPLES:,}; simplify it or check its units)")
 
 
 def lattice_chunks(tris: np.ndarray, spacing: float, max_points: int = limits.MESH_SAMPLE_CHUNK):
-    """Lattice points on triangles, at most `spacing` apart along every edge, in pieces.
+    """Lattice points on triangles, in pieces of at most about `max_points`.
 
-    Yields (points ``[P, 3]``, index of each point's triangle ``[P]``) with P <= `max_points`
-    (a triangle with more lattice points is split by lattice rows); concatenated, the
-    pieces are the lattice of every triangle, grouped by lattice order then triangle.
+    Each triangle is sampled from the corner opposite its longest edge, at
+    ``v0 + (i / n1) e1 + (j / n2) e2`` with ``i / n1 + j / n2 <= 1`` and both steps at most
+    `spacing` long, so every point of the triangle is within `spacing` of a sample, and a
+    long thin wall costs its area, not its length squared. A triangle with more points than
+    `max_points` is split by lattice rows.
 
     Args:
       tris: ``[T, 3, 3]`` triangle corners.
+    Yields:
+      (points ``[P, 3]``, index of each point's triangle ``[P]``), in triangle then row order.
     """
-    n, total = lattice_counts(tris, spacing)
-    check_samples(total)
-    n = n.astype(np.int64)
-    for k in np.unique(n):
-        sel = np.flatnonzero(n == k)
-        per_tri = (k + 1) * (k + 2) // 2
-        if per_tri <= max_points:
-            i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-            keep = i + j <= k
-            a, b = i[keep] / k, j[keep] / k  # [L]
-            step = max(1, max_points // per_tri)
-            for s0 in range(0, len(sel), step):
-                yield _lattice_points(tris, sel[s0:s0 + step], a, b)
-            continue
-        rows_per = max(1, max_points // (k + 1))
-        for t in sel:
-            for i0 in range(0, k + 1, rows_per):
-                i = np.arange(i0, min(i0 + rows_per, k + 1))
-                lens = k - i + 1
-                ii = np.repeat(i, lens)
-                jj = np.arange(lens.sum()) - np.repeat(np.cumsum(lens) - lens, lens)
-                yield _lattice_points(tris, np.array([t]), ii / k, jj / k)
-
-
-def _lattice_points(tris: np.ndarray, sel: np.ndarray, a: np.ndarray, b: np.ndarray):
-    c = 1.0 - a - b
-    t = tris[sel]  # [S, 3, 3]
-    p = (a[None, :, None] * t[:, None, 0] + b[None, :, None] * t[:, None, 1]
-         + c[None, :, None] * t[:, None, 2])  # [S, L, 3]
-    return p.reshape(-1, 3), np.repeat(sel, len(a))
+    v0, e1, e2, n1f, n2f = _corner_edges(tris, spacing)
+    check_samples(float(((n1f + 1) * (n2f + 2) / 2 + n1f).sum()))
+    n1, n2 = n1f.astype(np.int64), n2f.astype(np.int64)
+    rows = n1 + 1  # rows i = 0..n1 of each triangle
+    # a first pass over rows only, to split work into pieces of about max_points
+    row_tri = np.repeat(np.arange(len(tris)), rows)
+    row_i = np.arange(len(row_tri)) - np.repeat(np.cumsum(rows) - rows, rows)
+    row_len = (n2[row_tri] * (n1[row_tri] - row_i)) // n1[row_tri] + 1  # j = 0..m-1
+    ends = np.cumsum(row_len)
+    start = 0
+    while start < len(row_tri):
+        base = ends[start - 1] if start else 0
+        stop = max(int(np.searchsorted(ends, base + max_points, side="right")), start + 1)
+        tri, i, m = row_tri[start:stop], row_i[start:stop], row_len[start:stop]
+        pt_row = np.repeat(np.arange(len(m)), m)
+        j = np.arange(len(pt_row)) - np.repeat(np.cumsum(m) - m, m)
+        t = tri[pt_row]
+        a = (i[pt_row] / n1[t])[:, None]
+        b = (j / n2[t])[:, None]
+        yield v0[t] + a * e1[t] + b * e2[t], t
+        start = stop
 
 
 def sample_surface(tris: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
@@ -274,6 +295,61 @@ def _fill_solids(grid: np.ndarray, heights: np.ndarray, colors: np.ndarray | Non
         colors[fill] = colors[idx[0], idx[1]][fill]
 
 
+def floor_cells(tris: np.ndarray, xy_lo: np.ndarray, shape: tuple[int, int], res: float = RESOLUTION,
+                max_pairs: int = limits.MESH_SAMPLE_CHUNK):
+    """Cells touched by the xy projection of (nearly horizontal) triangles, in pieces.
+
+    A cell is touched when its centre lies inside the triangle or an edge sample (every
+    `SAMPLE_SPACING`) falls in it: the cost is the triangles' bounding boxes in cells, not a
+    lattice of several samples per cell.
+
+    Yields:
+      (cell centres or edge points ``[P, 2]`` in xy, triangle index ``[P]``), the points being
+      cell centres inside the triangle followed by edge samples.
+    """
+    xy = tris[:, :, :2]
+    lo = np.floor((xy.min(axis=1) - xy_lo) / res).astype(np.int64)  # [T, 2] (col, row)
+    hi = np.floor((xy.max(axis=1) - xy_lo) / res).astype(np.int64)
+    lo, hi = np.clip(lo, 0, [shape[1] - 1, shape[0] - 1]), np.clip(hi, 0, [shape[1] - 1, shape[0] - 1])
+    span = hi - lo + 1
+    boxes = span[:, 0] * span[:, 1]
+    a, b, c = xy[:, 0], xy[:, 1], xy[:, 2]
+    area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    ends = np.cumsum(boxes)
+    start = 0
+    while start < len(tris):
+        base = ends[start - 1] if start else 0
+        stop = max(int(np.searchsorted(ends, base + max_pairs, side="right")), start + 1)
+        t = np.repeat(np.arange(start, stop), boxes[start:stop])
+        local = np.arange(len(t)) - np.repeat(ends[start:stop] - boxes[start:stop] - base, boxes[start:stop])
+        col = lo[t, 0] + local % span[t, 0]
+        row = lo[t, 1] + local // span[t, 0]
+        px = xy_lo[0] + (col + 0.5) * res
+        py = xy_lo[1] + (row + 0.5) * res
+        sign = np.where(area2[t] < 0, -1.0, 1.0)
+        inside = np.ones(len(t), bool)
+        for u, v in ((a, b), (b, c), (c, a)):  # same side of every edge as the triangle
+            cross = (v[t, 0] - u[t, 0]) * (py - u[t, 1]) - (v[t, 1] - u[t, 1]) * (px - u[t, 0])
+            inside &= cross * sign >= 0
+        inside &= area2[t] != 0
+        pts = np.stack([px[inside], py[inside]], axis=1)
+        yield pts, t[inside]
+        start = stop
+    for k in range(3):  # edges: every cell a triangle's boundary crosses
+        u, v = xy[:, k], xy[:, (k + 1) % 3]
+        n = np.maximum(1, np.ceil(np.linalg.norm(v - u, axis=1) / SAMPLE_SPACING)).astype(np.int64)
+        edge_ends = np.cumsum(n + 1)
+        start = 0
+        while start < len(tris):
+            base = edge_ends[start - 1] if start else 0
+            stop = max(int(np.searchsorted(edge_ends, base + max_pairs, side="right")), start + 1)
+            t = np.repeat(np.arange(start, stop), n[start:stop] + 1)
+            step = np.arange(len(t)) - np.repeat(edge_ends[start:stop] - n[start:stop] - 1 - base, n[start:stop] + 1)
+            f = (step / n[t])[:, None]
+            yield u[t] + f * (v[t] - u[t]), t
+            start = stop
+
+
 def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
     """Rasterise a Z-up mesh whose floor is at z = 0.
 
@@ -301,22 +377,23 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
         fx = (p[:, 0] - xy_lo[0]) / res
         r, c = np.floor(fy).astype(np.int64), np.floor(fx).astype(np.int64)
         idx = np.arange(len(p))
-        rs, cs, ids = [r], [c], [idx]
+        # xy_lo is a cell below the bounds, so only the shifted copies can leave the grid
+        rs, cs, ids = [np.clip(r, 0, shape[0] - 1)], [np.clip(c, 0, shape[1] - 1)], [idx]
         for shift_r, shift_c, near in (
             (-1, 0, fy - r < eps), (1, 0, fy - r > 1 - eps), (0, -1, fx - c < eps), (0, 1, fx - c > 1 - eps),
         ):
-            rs.append(r[near] + shift_r)
-            cs.append(c[near] + shift_c)
-            ids.append(idx[near])
-        r, c, idx = np.concatenate(rs), np.concatenate(cs), np.concatenate(ids)
-        return np.clip(r, 0, shape[0] - 1), np.clip(c, 0, shape[1] - 1), idx
+            near = np.flatnonzero(near)
+            rs.append(np.clip(r[near] + shift_r, 0, shape[0] - 1))
+            cs.append(np.clip(c[near] + shift_c, 0, shape[1] - 1))
+            ids.append(near)
+        return np.concatenate(rs), np.concatenate(cs), np.concatenate(ids)
 
     face_rgb = np.asarray(mesh.visual.face_colors)[:, :3] if colored else None
     grid = np.full(shape, UNKNOWN, np.uint8)
     heights = np.zeros(shape, np.float32)
     colors = np.zeros(shape + (3,), np.uint8) if colored else None
     painted = np.zeros(shape, bool)
-    check_samples(lattice_counts(tris[floorish], res / 2)[1] + lattice_counts(tris[band], res / 2)[1])
+    check_samples(floor_cost(tris[floorish], res) + lattice_counts(tris[band], SAMPLE_SPACING)[1])
 
     def paint(p: np.ndarray, tri: np.ndarray, top: np.ndarray) -> tuple:
         """Give each cell the colour of its highest sample (equal heights: the later sample
@@ -336,8 +413,9 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
 
     if floorish.any():
         floor_ids, top = np.flatnonzero(floorish), np.full(shape, -np.inf)
-        for fp, fi in _batches(tris[floorish], res / 2):
-            _, r, c, _ = paint(fp, floor_ids[fi], top)  # a rug over the floor wins the colour
+        level = tris[floorish][:, :, 2].mean(axis=1)  # a rug over the floor wins the colour
+        for fxy, fi in floor_cells(tris[floorish], xy_lo, shape, res):
+            _, r, c, _ = paint(np.column_stack([fxy, level[fi]]), floor_ids[fi], top)
             grid[r, c] = FREE
         # Close pinholes between floor samples of a coarse, tilted or noisy floor.
         filled = ndimage.binary_closing(grid == FREE, structure=np.ones((3, 3), bool), border_value=0)
@@ -347,7 +425,7 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
 
     if band.any():
         band_ids, top = np.flatnonzero(band), np.full(shape, -np.inf)
-        for bp, bi in _batches(tris[band], res / 2):
+        for bp, bi in _batches(tris[band], SAMPLE_SPACING):
             in_band = (bp[:, 2] >= lo_band) & (bp[:, 2] <= hi_band)
             r, c, _ = cells(bp[in_band])
             grid[r, c] = OBSTACLE
