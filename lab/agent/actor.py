@@ -1,20 +1,33 @@
-"""The actor: params + vectorised envs -> finished `Episode`s (it owns the envs and their seeds).
+"""The actor: params + N environments -> finished `Episode`s, one batched search per round.
+
+`Actor.step` takes one decision in every env: the N network inputs are stacked, ONE jitted
+search plans for all of them (each env with its own search key and action mask), then every
+env steps. An env's reset seeds and search keys depend only on (seed, its env id), never on
+N, so an actor over N envs gives the same episodes as N one-env actors with env ids 0..N-1
+(`tests/agent/test_actor.py`); a remote actor pool gives its actors disjoint env ids.
 
 Hooks (all per single env, no batch axis):
   obs_fn(obs) -> pytree of arrays fed to the network (default: the observation itself),
   targets_fn(info) -> dict name -> array stored per step as extra targets,
   mask_fn(info) -> bool [A] valid actions (the rest are passed to search as invalid).
+
+Envs: a `gymnasium.vector.VectorEnv` (autoreset disabled; `make_vector_env`) or an `EnvList`
+of plain envs stepped one after the other, whose infos are never batched (so they may hold
+arrays of any shape, as the exploration env's do).
 """
 
 from __future__ import annotations
 
-from typing import Any, Callable
+import functools
+from typing import Any, Callable, NamedTuple
 
 import gymnasium as gym
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from lab.agent.types import Episode, Params
+from lab.agent.search import run_search
+from lab.agent.types import AgentError, Episode, Params, SearchConfig
 
 
 def make_vector_env(
@@ -27,10 +40,6 @@ def make_vector_env(
         # "spawn": forking a process whose JAX threads are running can deadlock.
         return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="spawn")
     return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
-
-
-def _split(tree: Any, i: int) -> Any:
-    return jax.tree_util.tree_map(lambda x: np.asarray(x)[i], tree)
 
 
 def split_info(info: dict, i: int) -> dict:
@@ -46,8 +55,79 @@ def split_info(info: dict, i: int) -> dict:
     return out
 
 
+def _split(tree: Any, i: int) -> Any:
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[i], tree)
+
+
 def _stack(items: list) -> Any:
     return jax.tree_util.tree_map(lambda *xs: np.stack(xs), *items)
+
+
+class EnvList:
+    """N plain envs stepped in turn; per-env obs and infos stay separate (no batching)."""
+
+    def __init__(self, envs: list[gym.Env]):
+        if not envs:
+            raise AgentError("EnvList needs at least one env")
+        self.envs = list(envs)
+        self.num_envs = len(self.envs)
+
+    def reset(self, seeds: list[int | None]) -> tuple[list, list[dict]]:
+        """Reset the envs whose seed is not None; -> (obs, infos) of those envs (None else)."""
+        obs, infos = [None] * self.num_envs, [None] * self.num_envs
+        for i, seed in enumerate(seeds):
+            if seed is not None:
+                obs[i], infos[i] = self.envs[i].reset(seed=int(seed))
+        return obs, infos
+
+    def step(self, actions: np.ndarray) -> tuple[list, np.ndarray, np.ndarray, np.ndarray, list]:
+        out = [env.step(int(a)) for env, a in zip(self.envs, actions)]
+        obs, rew, term, trunc, infos = zip(*out)
+        return (list(obs), np.asarray(rew, np.float64), np.asarray(term, bool),
+                np.asarray(trunc, bool), list(infos))
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+class _VectorAdapter:
+    """A gymnasium VectorEnv seen as an EnvList (batched obs and infos split per env)."""
+
+    def __init__(self, envs: gym.vector.VectorEnv):
+        self.vec = envs
+        self.num_envs = envs.num_envs
+        self._started = False
+
+    def reset(self, seeds: list[int | None]) -> tuple[list, list[dict]]:
+        mask = np.array([s is not None for s in seeds])
+        if self._started:
+            obs, info = self.vec.reset(seed=list(seeds), options={"reset_mask": mask})
+        else:
+            obs, info = self.vec.reset(seed=list(seeds))
+            self._started = True
+        n = self.num_envs
+        return ([_split(obs, i) if mask[i] else None for i in range(n)],
+                [split_info(info, i) if mask[i] else None for i in range(n)])
+
+    def step(self, actions: np.ndarray):
+        obs, rew, term, trunc, info = self.vec.step(actions)
+        n = self.num_envs
+        return ([_split(obs, i) for i in range(n)], np.asarray(rew, np.float64),
+                np.asarray(term, bool), np.asarray(trunc, bool),
+                [split_info(info, i) for i in range(n)])
+
+    def close(self) -> None:
+        self.vec.close()
+
+
+class EpisodeEnd(NamedTuple):
+    """How one env's episode ended: its env index in the actor, return, length and final info."""
+
+    env: int
+    ret: float
+    length: int
+    info: dict
 
 
 class _Builder:
@@ -76,17 +156,37 @@ class _Builder:
         )
 
 
-class Actor:
-    """Steps `envs` with searches from the given params and returns finished episodes.
+@functools.lru_cache(maxsize=32)
+def _per_env_plan(model: Any, search: SearchConfig) -> Callable:
+    """jit(vmap(search of one env)): params, keys [N], obs [N, ...], invalid [N, A] bool,
+    temperature, dirichlet -> (action [N], weights [N, A], root value [N]).
 
-    Every reset uses a new seed drawn from a numpy Generator seeded with `seed`, so runs are
-    reproducible and no two episodes share a seed.
+    Each env gets its own key, so its search does not depend on the other envs (mctx draws
+    the root noise of a batch from one key)."""
+
+    def one(params, key, obs, invalid, temperature, dirichlet):
+        obs1 = jax.tree_util.tree_map(lambda x: x[None], obs)
+        root = model.root_fn(params, obs1)
+        out = run_search(params, key, root, model.recurrent_fn, search, invalid[None],
+                         temperature, dirichlet)
+        return out.action[0], out.weights[0], out.value[0]
+
+    return jax.jit(jax.vmap(one, in_axes=(None, 0, 0, 0, None, None)))
+
+
+class Actor:
+    """Steps N envs with one batched search per round and returns finished episodes.
+
+    Env i (0 <= i < N) has the env id ``env_offset + i``: its reset seeds come from a numpy
+    Generator seeded with (seed, env id) and its search key each round is
+    ``fold_in(rng, env id)``; so runs are reproducible, no two envs share a seed stream, and
+    the episodes do not depend on how the envs are grouped into actors.
     """
 
     def __init__(
         self,
         model: Any,
-        envs: gym.vector.VectorEnv,
+        envs: gym.vector.VectorEnv | EnvList,
         *,
         seed: int = 0,
         obs_fn: Callable | None = None,
@@ -95,31 +195,38 @@ class Actor:
         search: Any = None,
         record: bool = True,
         max_episode_steps: int | None = None,
+        env_offset: int = 0,
     ):
         self.model = model
-        self.envs = envs
-        self.num_envs = envs.num_envs
+        self.envs = envs if isinstance(envs, EnvList) else _VectorAdapter(envs)
+        self.num_envs = self.envs.num_envs
         self.obs_fn = obs_fn or (lambda o: o)
         self.targets_fn = targets_fn
         self.mask_fn = mask_fn
-        self.search = search
+        self.search = search or model.search
         self.record = record
         self.max_episode_steps = max_episode_steps  # cut (as truncation) if the env never ends
-        self._seeds = np.random.default_rng(seed)
+        self.env_ids = np.arange(env_offset, env_offset + self.num_envs, dtype=np.int32)
+        self._seeds = [np.random.default_rng([int(seed), int(e)]) for e in self.env_ids]
         self.env_steps = 0
         self.episodes_done = 0
-        obs, info = envs.reset(seed=[self._new_seed() for _ in range(self.num_envs)])
-        self._obs = obs
-        self._infos = [split_info(info, i) for i in range(self.num_envs)]
+        self._plan = _per_env_plan(model, self.search)
+        obs, infos = self.envs.reset([self._new_seed(i) for i in range(self.num_envs)])
+        self._obs, self._infos = obs, infos
         self._builders = [_Builder() for _ in range(self.num_envs)]
         self._returns = np.zeros(self.num_envs)
-        self.finished: list[tuple[int, float, int]] = []
+        self.finished: list[EpisodeEnd] = []
 
-    def _new_seed(self) -> int:
-        return int(self._seeds.integers(0, 2**31 - 1))
+    def _new_seed(self, i: int) -> int:
+        return int(self._seeds[i].integers(0, 2**31 - 1))
 
-    def _net_obs(self, obs: Any) -> Any:
-        return _stack([self.obs_fn(_split(obs, i)) for i in range(self.num_envs)])
+    def _net_obs(self, obs: list) -> Any:
+        return _stack([self.obs_fn(o) for o in obs])
+
+    def _invalid(self) -> np.ndarray:
+        if self.mask_fn is None:
+            return np.zeros((self.num_envs, self.model.config.num_actions), bool)
+        return ~np.stack([np.asarray(self.mask_fn(inf), bool) for inf in self._infos])
 
     def step(
         self,
@@ -128,28 +235,21 @@ class Actor:
         temperature: float = 1.0,
         dirichlet_fraction: float | None = None,
     ) -> list[Episode]:
-        """One search + one step in every env; returns the episodes that ended (recorded
-        actors) and sets `finished` to [(env index, return, length)] of those episodes."""
-        self.finished: list[tuple[int, float, int]] = []
+        """One batched search + one step in every env; returns the episodes that ended
+        (recorded actors) and sets `finished` to their `EpisodeEnd`s."""
+        self.finished = []
         net_obs = self._net_obs(self._obs)
-        invalid = None
-        if self.mask_fn is not None:
-            invalid = ~np.stack([np.asarray(self.mask_fn(inf), bool) for inf in self._infos])
-        out = self.model.plan(
-            params,
-            rng,
-            net_obs,
-            invalid,
-            temperature=temperature,
-            dirichlet_fraction=dirichlet_fraction,
-            search=self.search,
+        invalid = self._invalid()
+        if dirichlet_fraction is None:
+            dirichlet_fraction = self.search.dirichlet_fraction
+        keys = jax.vmap(lambda e: jax.random.fold_in(rng, e))(jnp.asarray(self.env_ids))
+        action, weights, value = self._plan(
+            params, keys, net_obs, invalid, jnp.float32(temperature),
+            jnp.float32(dirichlet_fraction),
         )
-        actions = np.asarray(out.action)
-        weights = np.asarray(out.weights)
-        values = np.asarray(out.value)
-        obs, reward, term, trunc, info = self.envs.step(actions)
+        actions, weights, values = jax.device_get((action, weights, value))
+        obs, reward, term, trunc, infos = self.envs.step(np.asarray(actions))
         self.env_steps += self.num_envs
-        infos = [split_info(info, i) for i in range(self.num_envs)]
         for i, b in enumerate(self._builders):
             if self.record:
                 b.obs.append(_split(net_obs, i))
@@ -157,7 +257,7 @@ class Actor:
                 b.rewards.append(float(reward[i]))
                 b.policies.append(weights[i])
                 b.values.append(float(values[i]))
-                if invalid is not None:
+                if self.mask_fn is not None:
                     b.legal.append(~invalid[i])
                 if self.targets_fn is not None:
                     b.extras.append(
@@ -172,12 +272,11 @@ class Actor:
         done = term | trunc
         finished = self._finish(done, term, obs, infos, params) if done.any() else []
         if done.any():
-            obs, reset_info = self.envs.reset(
-                seed=[self._new_seed() if d else None for d in done],
-                options={"reset_mask": np.asarray(done, bool)},
+            new_obs, new_infos = self.envs.reset(
+                [self._new_seed(i) if d else None for i, d in enumerate(done)]
             )
             for i in np.flatnonzero(done):
-                infos[i] = split_info(reset_info, int(i))
+                obs[i], infos[i] = new_obs[i], new_infos[i]
         self._obs, self._infos = obs, infos
         return finished
 
@@ -185,11 +284,13 @@ class Actor:
         boot = np.zeros(self.num_envs)
         final = self._net_obs(obs)
         if self.record and (done & ~term).any():
-            boot = np.asarray(self.model.value(params, final))  # fixed [E] shape: one compile
+            boot = np.asarray(self.model.value(params, final))  # fixed [N] shape: one compile
         episodes = []
         for i in np.flatnonzero(done):
             b = self._builders[i]
-            self.finished.append((int(i), float(self._returns[i]), len(b.actions)))
+            self.finished.append(
+                EpisodeEnd(int(i), float(self._returns[i]), len(b.actions), infos[i])
+            )
             if self.record:
                 extras = (
                     {k: np.asarray(v) for k, v in self.targets_fn(infos[i]).items()}
@@ -201,6 +302,42 @@ class Actor:
             self._returns[i] = 0.0
             self.episodes_done += 1
         return episodes
+
+    def close(self) -> None:
+        self.envs.close()
+
+
+class Rollout(NamedTuple):
+    """What acting produced since the loop last asked: finished (recorded) episodes, how
+    each ended (same order), and the decisions taken in all envs."""
+
+    episodes: list[Episode]
+    ends: list[EpisodeEnd]
+    decisions: int
+
+
+class LocalActing:
+    """The in-process transport of `lab.agent.loop.Loop`: one `Actor` stepped in the loop's
+    thread, one round per `collect`, always with the newest published parameters."""
+
+    def __init__(self, actor: Actor, dirichlet_fraction: float | None = None):
+        self.actor = actor
+        self.num_envs = actor.num_envs
+        self.dirichlet_fraction = dirichlet_fraction
+        self._params: Params = None
+        self.version = -1
+
+    def publish(self, params: Params, version: int) -> None:
+        self._params, self.version = params, int(version)
+
+    def collect(self, rng: jax.Array, temperature: float) -> Rollout:
+        if self._params is None:
+            raise AgentError("LocalActing.collect before any publish(params)")
+        episodes = self.actor.step(self._params, rng, temperature, self.dirichlet_fraction)
+        return Rollout(episodes, list(self.actor.finished), self.actor.num_envs)
+
+    def close(self) -> None:
+        self.actor.close()
 
 
 def evaluate(
@@ -240,9 +377,9 @@ def evaluate(
         while any(len(r) < q for r, q in zip(per_env, quota)):
             rng, key = jax.random.split(rng)
             actor.step(params, key, temperature=0.0, dirichlet_fraction=0.0)
-            for i, ret, _ in actor.finished:
-                if len(per_env[i]) < quota[i]:
-                    per_env[i].append(ret)
+            for end in actor.finished:
+                if len(per_env[end.env]) < quota[end.env]:
+                    per_env[end.env].append(end.ret)
         return [r for rs in per_env for r in rs]
     finally:
         envs.close()

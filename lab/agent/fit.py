@@ -1,7 +1,9 @@
-"""`fit`: the actor/learner loop with replay, evaluation, checkpoints, logs and a control object.
+"""`fit`: train a MuZero model on any Gymnasium task through `lab.agent.loop.Loop`.
 
-Loop (one iteration): wait if paused -> one search+step in every env -> store finished
-episodes -> as many learner updates as the replay ratio owes -> log / evaluate / checkpoint.
+fit supplies the loop's hooks for a Gymnasium task: an env-step budget, the temperature
+schedule over it, a training-return record every `log_every` env steps, greedy evaluation
+every `eval_every` (best.npz, early stop at `solve_score`) and periodic checkpoints
+(last.npz). Acting is `LocalActing` over `num_envs` vector envs unless `acting` is given.
 """
 
 from __future__ import annotations
@@ -16,10 +18,11 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from lab.agent.actor import Actor, evaluate, make_vector_env
+from lab.agent.actor import Actor, EpisodeEnd, LocalActing, evaluate, make_vector_env
 from lab.agent.checkpoint import load_checkpoint, save_checkpoint
 from lab.agent.control import TrainControl
 from lab.agent.learner import Learner
+from lab.agent.loop import Acting, Counters, Loop, LoopHooks
 from lab.agent.replay import ReplayBuffer
 from lab.agent.types import LossFn, TrainConfig, TrainState, config_to_dict
 
@@ -34,38 +37,16 @@ class FitResult(NamedTuple):
     wall_time: float
 
 
-class _Counters:
-    def __init__(self, d: dict | None = None):
-        d = d or {}
-        self.env_steps = int(d.get("env_steps", 0))
-        self.updates = int(d.get("updates", 0))
-        self.episodes = int(d.get("episodes", 0))
-        self.evals = int(d.get("evals", 0))
-        self.best_score = float(d.get("best_score", -np.inf))
-
-    def as_dict(self) -> dict:
-        return {
-            "env_steps": self.env_steps,
-            "updates": self.updates,
-            "episodes": self.episodes,
-            "evals": self.evals,
-            "best_score": self.best_score,
-        }
-
-
-def _scalars(metrics: dict) -> dict:
-    return {k: float(v) for k, v in metrics.items() if np.ndim(v) == 0}
-
-
-class _Log:
-    """Metrics as JSON lines, plus the on_metrics callback and the control's status."""
+class JsonLog:
+    """Records as JSON lines (path None: not written), the on_metrics callback and the
+    control's latest metrics."""
 
     def __init__(self, path: Path | None, on_metrics: Callable | None, control: TrainControl):
         self.path, self.on_metrics, self.control = path, on_metrics, control
         if path is not None:
             path.parent.mkdir(parents=True, exist_ok=True)
 
-    def write(self, record: dict) -> None:
+    def __call__(self, record: dict) -> None:
         if self.path is not None:
             with open(self.path, "a") as f:
                 f.write(json.dumps(record) + "\n")
@@ -83,29 +64,89 @@ def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> t
     example = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], (obs_fn or (lambda o: o))(obs))
     state = learner.init(jax.random.PRNGKey(cfg.seed), example)
     if resume is None:
-        return state, _Counters()
+        return state, {}
     ckpt = load_checkpoint(resume, state.params, state.opt_state)
-    counters = _Counters(ckpt.counters)
+    updates = int(ckpt.counters.get("updates", 0))
     state = TrainState(
         jax.device_put(ckpt.params),
         jax.device_put(ckpt.opt_state),
-        jax.numpy.asarray(counters.updates, jax.numpy.int32),
+        jax.numpy.asarray(updates, jax.numpy.int32),
     )
-    return state, counters
+    return state, dict(ckpt.counters)
 
 
-def _learn(
-    learner: Learner, state: TrainState, buffer: ReplayBuffer, n: int, cfg: TrainConfig
-) -> tuple[TrainState, dict]:
-    metrics: dict = {}
-    value_fn = (lambda o: learner.model.value(state.params, o)) if cfg.reanalyse_fraction else None
-    for _ in range(n):
-        batch = buffer.sample(cfg.batch_size, value_fn, cfg.reanalyse_fraction)
-        state, metrics = learner.update(state, batch._replace(index=None))
-        prios = metrics.pop("priorities", None)
-        if prios is not None:
-            buffer.update_priorities(batch.index, np.asarray(prios))
-    return state, metrics
+class _FitHooks(LoopHooks):
+    """Env-step budget, train-return records, evaluation, best/last checkpoints."""
+
+    def __init__(self, cfg: TrainConfig, saved: dict, evaluate_fn, save, log, bar, t0):
+        self.cfg, self.evaluate_fn, self.save, self.log, self.bar, self.t0 = (
+            cfg, evaluate_fn, save, log, bar, t0)
+        self.evals = int(saved.get("evals", 0))
+        self.best_score = float(saved.get("best_score", -np.inf))
+        steps = int(saved.get("env_steps", 0))
+        self.next_log, self.next_eval = steps + cfg.log_every, steps + cfg.eval_every
+        self.next_ckpt = steps + cfg.checkpoint_every if cfg.checkpoint_every else None
+        self.returns: list[float] = []
+        self.history: list[dict] = []
+        self.solved: int | None = None
+        self._shown = steps
+
+    def done(self, loop: Loop) -> bool:
+        return loop.counters.decisions >= self.cfg.max_env_steps
+
+    def progress(self, loop: Loop) -> float:
+        return loop.counters.decisions / self.cfg.max_env_steps
+
+    def on_episode(self, loop: Loop, end: EpisodeEnd, metrics: dict) -> None:
+        self.returns.append(end.ret)
+
+    def counters(self, loop: Loop) -> dict:
+        c = loop.counters
+        return {"env_steps": c.decisions, "updates": c.updates, "episodes": c.episodes,
+                "evals": self.evals, "best_score": self.best_score}
+
+    def on_round(self, loop: Loop) -> bool:
+        cfg, c = self.cfg, loop.counters
+        self.bar.update(c.decisions - self._shown)
+        self._shown = c.decisions
+        if c.decisions >= self.next_log:
+            self.next_log += cfg.log_every
+            recent = self.returns[-20:]
+            rec = {
+                "env_steps": c.decisions,
+                "updates": c.updates,
+                "time_s": time.perf_counter() - self.t0,
+                "temperature": loop.temperature,
+                "train_return": float(np.mean(recent)) if recent else None,
+                **loop.latest_metrics(),
+            }
+            self.log(rec)
+            self.bar.set_postfix(ret=rec["train_return"], best=self.best_score)
+        if c.decisions >= self.next_eval:
+            self.next_eval += cfg.eval_every
+            returns = self.evaluate_fn(loop.state.params, 10**6 + 1000 * cfg.seed + self.evals)
+            self.evals += 1
+            score = float(np.mean(returns))
+            rec = {
+                "env_steps": c.decisions,
+                "updates": c.updates,
+                "time_s": time.perf_counter() - self.t0,
+                "eval_mean": score,
+                "eval_std": float(np.std(returns)),
+                "eval_min": float(np.min(returns)),
+            }
+            self.history.append(rec)
+            self.log(rec)
+            if score > self.best_score:
+                self.best_score = score
+                self.save("best.npz", loop)
+            if cfg.solve_score is not None and score >= cfg.solve_score:
+                self.solved = c.decisions
+                return True
+        if self.next_ckpt is not None and c.decisions >= self.next_ckpt:
+            self.next_ckpt += cfg.checkpoint_every
+            self.save("last.npz", loop)
+        return False
 
 
 def fit(
@@ -126,21 +167,25 @@ def fit(
     resume: str | Path | None = None,
     progress: bool = True,
     max_episode_steps: int | None = None,
+    acting: Acting | None = None,
 ) -> FitResult:
     """Train `model` on `env_fn()` environments.
 
     out_dir: where best.npz, last.npz and metrics.jsonl go (None: nothing written).
     resume: a checkpoint to continue from (params, optimiser state and counters; the replay
-      restarts empty). Hooks: see `lab.agent.actor`. on_params(params) is called after each
-      round of updates; on_metrics(record) with every logged record.
+      restarts empty). Hooks: see `lab.agent.actor`. on_params(params) gets a host copy of
+      the parameters after each round of updates; on_metrics(record) every logged record.
+    acting: the experience source (default: `LocalActing` over `cfg.num_envs` vector envs).
     """
     cfg = config
     t0 = time.perf_counter()
     control = control or TrainControl()
     learner = learner or Learner(model, cfg, loss_fn)
     out = Path(out_dir) if out_dir is not None else None
-    log = _Log(out / "metrics.jsonl" if out else None, on_metrics, control)
-    state, c = _init_state(learner, env_fn, obs_fn, cfg, resume)
+    log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
+    state, saved = _init_state(learner, env_fn, obs_fn, cfg, resume)
+    counters = Counters(saved.get("env_steps", 0), saved.get("updates", 0),
+                        saved.get("episodes", 0))
     meta = config_to_dict(model.config, model.search, cfg)
     buffer = ReplayBuffer(
         model.config.num_actions,
@@ -150,120 +195,35 @@ def fit(
         cfg.buffer_capacity,
         cfg.priority_alpha,
         cfg.priority_beta,
-        seed=cfg.seed + c.env_steps,
+        seed=cfg.seed + counters.decisions,
     )
-    envs = make_vector_env(env_fn, cfg.num_envs, cfg.async_envs)
-    actor = Actor(
-        model,
-        envs,
-        seed=cfg.seed + c.env_steps,
-        obs_fn=obs_fn,
-        targets_fn=targets_fn,
-        mask_fn=mask_fn,
-        max_episode_steps=max_episode_steps,
-    )
-    rng = jax.random.PRNGKey(cfg.seed + 1 + c.env_steps)
-    start_steps, start_updates = c.env_steps, c.updates
-    next_log, next_eval = c.env_steps + cfg.log_every, c.env_steps + cfg.eval_every
-    next_ckpt = c.env_steps + cfg.checkpoint_every if cfg.checkpoint_every else None
-    history: list = []
-    solved = None
-    train_returns: list[float] = []
-    metrics: dict = {}
-    bar = tqdm(
-        total=cfg.max_env_steps, initial=c.env_steps, disable=not progress, desc="fit", unit="step"
-    )
-    control.report(state="running", env_steps=c.env_steps, updates=c.updates)
+    if acting is None:
+        envs = make_vector_env(env_fn, cfg.num_envs, cfg.async_envs)
+        acting = LocalActing(Actor(model, envs, seed=cfg.seed + counters.decisions,
+                                   obs_fn=obs_fn, targets_fn=targets_fn, mask_fn=mask_fn,
+                                   max_episode_steps=max_episode_steps))
+    bar = tqdm(total=cfg.max_env_steps, initial=counters.decisions, disable=not progress,
+               desc="fit", unit="step")
 
-    def save(name: str) -> None:
+    def save(name: str, loop: Loop) -> None:
         if out is not None:
-            save_checkpoint(
-                out / name,
-                jax.device_get(state.params),
-                jax.device_get(state.opt_state),
-                meta,
-                c.as_dict(),
-            )
+            save_checkpoint(out / name, jax.device_get(loop.state.params),
+                            jax.device_get(loop.state.opt_state), meta, hooks.counters(loop))
 
+    def evaluate_fn(params, seed: int) -> list[float]:
+        return evaluate(model, params, eval_env_fn or env_fn, cfg.eval_episodes, seed=seed,
+                        obs_fn=obs_fn, mask_fn=mask_fn, max_episode_steps=max_episode_steps)
+
+    hooks = _FitHooks(cfg, saved, evaluate_fn, save, log, bar, t0)
+    loop = Loop(acting, learner, buffer, state, cfg, hooks, control=control, counters=counters,
+                log=log, on_params=on_params, rng=jax.random.PRNGKey(cfg.seed + 1 + counters.decisions))
     try:
-        while c.env_steps < cfg.max_env_steps:
-            control.wait_if_paused()
-            while control.paused:
-                control.wait_if_paused(timeout=0.5)
-            if control.stopped:
-                break
-            rng, key = jax.random.split(rng)
-            temperature = cfg.temperature(c.env_steps / cfg.max_env_steps)
-            for ep in actor.step(state.params, key, temperature):
-                buffer.add(ep)
-            for _, ret, _ in actor.finished:
-                train_returns.append(ret)
-                c.episodes += 1
-            c.env_steps += actor.num_envs
-            bar.update(actor.num_envs)
-
-            acted = c.env_steps - start_steps
-            owed = start_updates + int(cfg.replay_ratio * max(0, acted - cfg.warmup_env_steps))
-            if owed > c.updates and buffer.num_episodes:
-                state, metrics = _learn(learner, state, buffer, owed - c.updates, cfg)
-                c.updates = owed
-                if on_params is not None:
-                    on_params(state.params)
-
-            progress_frac = min(1.0, c.env_steps / cfg.max_env_steps)
-            control.report(progress=progress_frac, env_steps=c.env_steps, updates=c.updates)
-            if c.env_steps >= next_log:
-                next_log += cfg.log_every
-                recent = train_returns[-20:]
-                rec = {
-                    "env_steps": c.env_steps,
-                    "updates": c.updates,
-                    "time_s": time.perf_counter() - t0,
-                    "temperature": temperature,
-                    "train_return": float(np.mean(recent)) if recent else None,
-                    **_scalars(metrics),
-                }
-                log.write(rec)
-                bar.set_postfix(ret=rec["train_return"], best=c.best_score)
-            if c.env_steps >= next_eval:
-                next_eval += cfg.eval_every
-                returns = evaluate(
-                    model,
-                    state.params,
-                    eval_env_fn or env_fn,
-                    cfg.eval_episodes,
-                    seed=10**6 + 1000 * cfg.seed + c.evals,
-                    obs_fn=obs_fn,
-                    mask_fn=mask_fn,
-                    max_episode_steps=max_episode_steps,
-                )
-                c.evals += 1
-                score = float(np.mean(returns))
-                rec = {
-                    "env_steps": c.env_steps,
-                    "updates": c.updates,
-                    "time_s": time.perf_counter() - t0,
-                    "eval_mean": score,
-                    "eval_std": float(np.std(returns)),
-                    "eval_min": float(np.min(returns)),
-                }
-                history.append(rec)
-                log.write(rec)
-                if score > c.best_score:
-                    c.best_score = score
-                    save("best.npz")
-                if cfg.solve_score is not None and score >= cfg.solve_score:
-                    solved = c.env_steps
-                    break
-            if next_ckpt is not None and c.env_steps >= next_ckpt:
-                next_ckpt += cfg.checkpoint_every
-                save("last.npz")
-        save("last.npz")
+        loop.run()
+        save("last.npz", loop)
     finally:
         bar.close()
-        envs.close()
+        acting.close()
         final = "stopped" if control.stopped else "finished"
-        control.report(state=final, env_steps=c.env_steps, updates=c.updates)
-    return FitResult(
-        state, c.env_steps, c.updates, c.best_score, solved, history, time.perf_counter() - t0
-    )
+        control.report(state=final, env_steps=counters.decisions, updates=counters.updates)
+    return FitResult(loop.state, counters.decisions, counters.updates, hooks.best_score,
+                     hooks.solved, hooks.history, time.perf_counter() - t0)

@@ -49,9 +49,9 @@ def n_step_targets(
 
 
 def importance_weights(probs: np.ndarray, total: int, beta: float) -> np.ndarray:
-    """(N * P(i))^-beta normalised by the batch maximum; probs [B] -> [B]."""
+    """(N * P(i))^-beta normalised by the batch maximum; probs [..., B] -> [..., B]."""
     w = (total * np.asarray(probs, np.float64)) ** (-beta)
-    return (w / w.max()).astype(np.float32)
+    return (w / w.max(axis=-1, keepdims=True)).astype(np.float32)
 
 
 def _edge_pad(x: np.ndarray, length: int) -> np.ndarray:
@@ -109,6 +109,8 @@ class ReplayBuffer:
         self._store: collections.OrderedDict[int, _Stored] = collections.OrderedDict()
         self._next_id = 0
         self.num_steps = 0
+        self._flat: tuple | None = None  # cached (ids, offsets, flat priorities)
+        self._offset_of: dict[int, int] = {}
 
     def __len__(self) -> int:
         return self.num_steps
@@ -154,11 +156,24 @@ class ReplayBuffer:
         uid = self._next_id
         self._next_id += 1
         self._store[uid] = stored
+        self._flat = None
         self.num_steps += t
         while self.num_steps > self.capacity and len(self._store) > 1:
             _, old = self._store.popitem(last=False)
             self.num_steps -= old.episode.length
         return uid
+
+    def _flat_priorities(self) -> tuple[list[int], np.ndarray, np.ndarray]:
+        """(episode ids, window-start offsets [E+1], flat priorities [N]); rebuilt only after
+        an add or an eviction (priority updates write into it in place)."""
+        if self._flat is None:
+            uids = list(self._store)
+            sizes = np.array([len(self._store[u].priorities) for u in uids], np.int64)
+            offsets = np.concatenate([[0], np.cumsum(sizes)])
+            flat = np.concatenate([self._store[u].priorities for u in uids])
+            self._offset_of = {u: int(o) for u, o in zip(uids, offsets[:-1])}
+            self._flat = (uids, offsets, flat)
+        return self._flat
 
     def sample(
         self,
@@ -172,15 +187,32 @@ class ReplayBuffer:
         the bootstrap values of R = round(reanalyse_fraction * B) windows are recomputed
         (reanalysis) and also written back into the stored episodes.
         """
+        return self.sample_many(1, batch_size, value_fn, reanalyse_fraction, _squeeze=True)
+
+    def sample_many(
+        self,
+        num_batches: int,
+        batch_size: int,
+        value_fn: Callable[[Any], Any] | None = None,
+        reanalyse_fraction: float = 0.0,
+        *,
+        _squeeze: bool = False,
+    ) -> Batch:
+        """U = num_batches prioritised batches at once, leaves [U, B, ...] (index [U, B, 2]),
+        for `Learner.update_many`. Every batch is drawn from the same priorities, and its
+        importance weights are normalised by its own maximum. Reanalysis as in `sample`, on
+        the first R windows of each batch."""
         if not self._store:
             raise AgentError("cannot sample from an empty replay buffer")
-        uids = list(self._store)
-        prios = [self._store[u].priorities for u in uids]
-        sizes = np.array([len(p) for p in prios])
-        flat = np.concatenate(prios)
-        probs = flat / flat.sum()
-        picks = self._rng.choice(len(flat), size=batch_size, p=probs)
-        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        if num_batches < 1 or batch_size < 1:
+            raise AgentError("num_batches and batch_size must be >= 1")
+        uids, offsets, flat = self._flat_priorities()
+        n = num_batches * batch_size
+        cdf = np.cumsum(flat)
+        total = cdf[-1]
+        picks = np.minimum(np.searchsorted(cdf, self._rng.random(n) * total, side="right"),
+                           len(flat) - 1)
+        probs = flat[picks] / total
         ep_idx = np.searchsorted(offsets, picks, side="right") - 1
         starts = picks - offsets[ep_idx]
         chosen = [self._store[uids[e]] for e in ep_idx]
@@ -188,38 +220,37 @@ class ReplayBuffer:
         values = [s.targets(int(t), k1) for s, t in zip(chosen, starts)]
         n_re = int(round(reanalyse_fraction * batch_size)) if value_fn is not None else 0
         if n_re:
-            values[:n_re] = self._reanalyse(chosen[:n_re], starts[:n_re], value_fn)
-        obs = [
-            jax.tree_util.tree_map(lambda x, t=int(t): x[t], s.episode.obs)
-            for s, t in zip(chosen, starts)
-        ]
+            rows = (np.arange(num_batches)[:, None] * batch_size + np.arange(n_re)).ravel()
+            fresh = self._reanalyse([chosen[r] for r in rows], starts[rows], value_fn)
+            for r, v in zip(rows, fresh):
+                values[r] = v
+        lengths = np.array([s.episode.length for s in chosen])
+        pos = starts[:, None] + np.arange(k1)  # [n, K+1]
         names = sorted(chosen[0].extras)
-        return Batch(
-            obs=jax.tree_util.tree_map(lambda *xs: np.stack(xs), *obs),
+        weights = importance_weights(probs.reshape(num_batches, batch_size), len(flat), self.beta)
+        index = np.stack([np.asarray(uids, np.int64)[ep_idx], starts], axis=1).astype(np.int64)
+        batch = Batch(
+            obs=jax.tree_util.tree_map(
+                lambda *xs: np.stack(xs),
+                *[jax.tree_util.tree_map(lambda x, t=int(t): x[t], s.episode.obs)
+                  for s, t in zip(chosen, starts)],
+            ),
             actions=np.stack([s.actions[t : t + self.k] for s, t in zip(chosen, starts)]),
             rewards=np.stack([s.rewards[t : t + self.k] for s, t in zip(chosen, starts)]),
             values=np.stack(values),
             policies=np.stack([s.policies[t : t + k1] for s, t in zip(chosen, starts)]),
-            step_mask=np.stack(
-                [
-                    (np.arange(t, t + k1) < s.episode.length).astype(np.float32)
-                    for s, t in zip(chosen, starts)
-                ]
-            ),
-            state_mask=np.stack(
-                [
-                    (np.arange(t, t + k1) <= s.episode.length).astype(np.float32)
-                    for s, t in zip(chosen, starts)
-                ]
-            ),
+            step_mask=(pos < lengths[:, None]).astype(np.float32),
+            state_mask=(pos <= lengths[:, None]).astype(np.float32),
             legal=np.stack([s.legal[t : t + k1] for s, t in zip(chosen, starts)]),
             extras={
-                n: np.stack([s.extras[n][t : t + k1] for s, t in zip(chosen, starts)])
-                for n in names
+                name: np.stack([s.extras[name][t : t + k1] for s, t in zip(chosen, starts)])
+                for name in names
             },
-            weights=importance_weights(probs[picks], len(flat), self.beta),
-            index=np.stack([np.array(uids)[ep_idx], starts], axis=1).astype(np.int64),
+            weights=weights.reshape(n),
+            index=index,
         )
+        lead = (batch_size,) if _squeeze else (num_batches, batch_size)
+        return jax.tree_util.tree_map(lambda x: x.reshape(lead + x.shape[1:]), batch)
 
     def _reanalyse(self, chosen, starts, value_fn) -> list[np.ndarray]:
         k1 = self.k + 1
@@ -240,8 +271,13 @@ class ReplayBuffer:
         return out
 
     def update_priorities(self, index: np.ndarray, priorities: np.ndarray) -> None:
-        """index [B, 2] (episode id, start) from a Batch; priorities [B] = |v - z|."""
-        for (uid, t), p in zip(np.asarray(index), np.asarray(priorities, np.float64)):
+        """index [..., 2] (episode id, start) from a Batch; priorities [...] = |v - z|."""
+        index = np.asarray(index).reshape(-1, 2)
+        prios = (np.abs(np.asarray(priorities, np.float64).ravel()) + PRIORITY_EPS) ** self.alpha
+        flat = self._flat[2] if self._flat is not None else None
+        for (uid, t), p in zip(index, prios):
             s = self._store.get(int(uid))
             if s is not None:
-                s.priorities[int(t)] = (abs(p) + PRIORITY_EPS) ** self.alpha
+                s.priorities[int(t)] = p
+                if flat is not None:
+                    flat[self._offset_of[int(uid)] + int(t)] = p

@@ -133,6 +133,9 @@ class TrainConfig:
     solve_score: float | None = None  # stop when a greedy evaluation mean reaches it
     checkpoint_every: int = 0  # env steps; 0 = only best/last
     log_every: int = 500  # env steps between metric records
+    updates_per_call: int = 1  # U: updates fused into one jitted call (lax.scan)
+    max_updates_per_decision: float = 0.0  # catch-up cap per acting round; 0 = none
+    log_every_updates: int = 0  # updates between "update" records (the first at once); 0 = none
     seed: int = 0
 
     def __post_init__(self) -> None:
