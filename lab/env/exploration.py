@@ -238,7 +238,10 @@ class ExplorationEnv(gym.Env):
                 )
             obstacle_map = obstacle_map.astype(bool)
         if sensor_pose is not None:
-            sp = np.asarray(sensor_pose, np.float64)
+            try:
+                sp = np.asarray(sensor_pose, np.float64)
+            except (TypeError, ValueError):
+                sp = np.zeros(0)
             if sp.shape != (3,) or not np.all(np.isfinite(sp)) or np.any(np.abs(sp[:2]) > _POSE_LIMIT):
                 raise EnvError(f"sensor_pose must be a finite (x, y, heading), got {sensor_pose!r}")
             th = (float(sp[2]) + np.pi) % (2 * np.pi) - np.pi

@@ -199,7 +199,7 @@ class SlamHead(hk.Module):
 
     Deconvolutions (stride-2 transposed 3x3 convs) up to the map resolution, a 3x3 conv to
     the two map channels, then the pose estimator:
-      pose_head="heatmap": a logit map [B, R, R] over the map frame from the deconv features;
+      pose_head="heatmap": a logit map [B, R, R] over the map frame from its own deconvolutions;
         (x, y) is its soft-argmax, so the position is read where the features put the robot
         (the input's position plane), at any offset, sub-cell by interpolation; the heading
         (sin, cos) is linear in the grid-mean features (the heading planes are constant);
@@ -219,7 +219,11 @@ class SlamHead(hk.Module):
             feats.append(x)
         map_logits = hk.Conv2D(2, K3, name="map_out")(x)  # [B, R, R, 2]
         if cfg.pose_head == "heatmap":
-            y = jax.nn.relu(hk.Conv2D(16, K3, name="pos_in")(x))
+            # its own deconvolutions: sharing the map's, the position's sharp cross-entropy
+            # starved the map of features (explored IoU 0 after 300 warm-start updates)
+            y = hidden
+            for i in range(len(cfg.slam_channels)):
+                y = jax.nn.relu(hk.Conv2DTranspose(8, K3, stride=2, name=f"pos_up_{i}")(y))
             pos_logits = hk.Conv2D(1, K3, name="pos_out")(y)[..., 0]  # [B, R, R]
             g = jax.nn.relu(hk.Linear(64, name="heading_in")(jnp.mean(hidden, axis=(1, 2))))
             heading = hk.Linear(2, name="heading_out")(g)  # (sin, cos)

@@ -204,3 +204,26 @@ def test_step_goal_on_a_given_obstacle_map():
     # frame maps come back onto the grid
     back = u.frame.to_grid(u.frame.resample([scene.grid != FREE], 256)[0], scene.shape)
     assert back.shape == scene.shape and (back.astype(bool) == (scene.grid != FREE)).mean() > 0.97
+
+
+def test_step_goal_continues_odometry_from_a_corrected_pose(scene):
+    """A pose estimator's output replaces the drifting sensor pose; the map follows it."""
+    env = ExplorationEnv(scenes=scene, noise=True, **{**SMALL, "max_steps": 200, "local_steps": 1})
+    _, info = env.reset(seed=0)
+    assert info["pose_noise"] is True
+    u = env.unwrapped
+    for k in range(100):  # turning in place: the sensor's largest drift
+        _, _, _, _, info = u.step_motion(k % 2)
+    drift = np.hypot(*(info["sensor_pose"][:2] - info["pose"][:2]))
+    assert drift > 0.1
+    truth = np.asarray(info["pose"], np.float64)
+    before = (u.sim.mapper.obstacle.copy(), u.sim.sensor_pose)
+    for bad in ((1.0, 2.0), (np.nan, 0.0, 0.0), (1e9, 0.0, 0.0), "x"):
+        with pytest.raises(EnvError, match="sensor_pose"):
+            u.step_goal(0, sensor_pose=bad)
+    assert np.array_equal(u.sim.mapper.obstacle, before[0]) and u.sim.sensor_pose == before[1]
+    _, _, _, _, info = u.step_goal(0, sensor_pose=truth)
+    # one step from the truth: only that step's sensor noise is left
+    assert np.hypot(*(info["sensor_pose"][:2] - info["pose"][:2])) < 0.1 < drift
+    _, info = ExplorationEnv(scenes=scene, **SMALL).reset(seed=0)
+    assert info["pose_noise"] is False
