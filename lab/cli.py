@@ -17,13 +17,18 @@ _COMMANDS = [
     ("train", "lab.nts.cli"),
     ("serve", "lab.server.cli"),
     ("bench", "lab.bench.cli"),
+    ("race", "lab.session.race_cli"),
+    ("replay", "lab.session.replay_cli"),
+    ("export", "lab.server.export_cli"),
 ]
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The full parser; given `argv`, only the named subcommand's module is imported (so that
     `lab scenes list` does not import JAX just to build `lab bench search`'s options)."""
-    parser = argparse.ArgumentParser(prog="lab", description="NTS Lab: MCTS-based RL for active SLAM.")
+    parser = argparse.ArgumentParser(
+        prog="lab", description="NTS Lab: MCTS-based RL for active SLAM."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     wanted = argv[0] if argv and argv[0] in dict(_COMMANDS) else None
     for name, module in _COMMANDS:

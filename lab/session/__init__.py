@@ -2,9 +2,9 @@
 
 from lab.session.errors import SessionError
 from lab.session.session import Session
+from lab.session.training import Training
 from lab.session.uploads import DEFAULT_MAX_UPLOAD_BYTES, sanitize_filename
 from lab.session.validators import MAX_SPEED, MOTION_NAMES
-from lab.session.training import Training
 from lab.session.views import expanded_nodes, node_depths, tree_arrays
 from lab.session.xla import prefer_single_threaded_xla
 

@@ -83,6 +83,8 @@ class Recorder:
         self.frames: list[dict] = []
         self._prev: dict[str, np.ndarray] = {}
         self._image_bytes = 0
+        self.saved: Path | None = None  # the last file written...
+        self.saved_frames = 0  # ...holding this many frames
         self.add(view, "reset")
 
     @property
@@ -219,6 +221,7 @@ class Recorder:
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
+        self.saved, self.saved_frames = path, len(self.frames)
         return path
 
 

@@ -53,14 +53,11 @@ class RecordAndReplay:
         if rec is None:
             return None
         rec.add(episode_view(self._episode, self.goals), kind)
-        if self._episode.done:
-            self._recorder = None
-            return rec
-        return None
+        return rec if self._episode.done else None
 
     def _write_recording(self, rec: Recorder | None) -> None:
-        if rec is None or rec.decisions == 0 and len(rec.frames) < 2:
-            return
+        if rec is None or len(rec.frames) < 2 or rec.saved_frames == len(rec.frames):
+            return  # nothing recorded, or all of it written already
         try:
             path = rec.save()
         except Exception:  # a full disk must not stop the episode

@@ -19,21 +19,18 @@ from typing import Any
 import numpy as np
 
 from lab.session.agents import (
-    Checkpointed,
     Decoding,
-    Trainable,
     agent_name,
     check_agent,
     default_agent,
     frame_size,
-    nts_agent_from_checkpoint,
 )
+from lab.session.checkpoints import AgentParameters
 from lab.session.episode import Episode, take_decision
 from lab.session.errors import SessionError
 from lab.session.recording import Recorder
 from lab.session.replay import Replay
 from lab.session.replaying import RecordAndReplay
-from lab.session.saving import clean_stale_tmp, prepare_overwrite, restore_mode
 from lab.session.training import Training
 from lab.session.uploads import DEFAULT_MAX_UPLOAD_BYTES, Uploads, sanitize_filename
 from lab.session.validators import (
@@ -44,7 +41,6 @@ from lab.session.validators import (
     as_goals,
     as_motion,
     as_node,
-    as_path,
     as_scene_ref,
     as_seed,
     as_speed,
@@ -59,7 +55,7 @@ log = logging.getLogger(__name__)
 Listener = Callable[[str], None]
 
 
-class Session(RecordAndReplay):
+class Session(RecordAndReplay, AgentParameters):
     """A live exploration episode with an agent, shared by every caller.
 
     Args:
@@ -120,6 +116,7 @@ class Session(RecordAndReplay):
         self._recorder: Recorder | None = None
         self.last_recording: Path | None = None  # the file of the last episode recorded
         self._replay: Replay | None = None
+        self._race: Any = None  # lab.session.race.Race
         from lab.scenes import DEFAULT_SCENE
 
         self.reset(scene=DEFAULT_SCENE if scene is None else scene, seed=seed)
@@ -334,6 +331,43 @@ class Session(RecordAndReplay):
             self._run_stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
         self._notify("run")
 
+    # -- race ------------------------------------------------------------------------------
+    @property
+    def race(self) -> Any:
+        """The current `lab.session.race.Race`, or None."""
+        return self._race
+
+    def start_race(
+        self, agents: Any, scene: Any = None, seed: int | None = None, mode: str = "decision"
+    ) -> Any:
+        """A new `Race` of two agents on ``scene`` (default: this episode's) and ``seed``
+        (default: this episode's); the live run loop and any earlier race stop. Race
+        episodes are recorded when this session records."""
+        from lab.session.race import Race
+
+        with self._lock:
+            self._check_open()
+            scene_obj = self._episode.scene if scene is None else self._resolve_scene(scene)
+            seed = self._episode.seed if seed is None else seed
+            race = Race(
+                agents, scene_obj, seed, mode=mode, env_kwargs=self._env_kwargs,
+                record=self._record, notify=lambda: self._notify("race"),
+            )  # fmt: skip
+        self.pause()
+        self.stop_race()
+        with self._lock:
+            self._race = race
+        self._notify("race")
+        return race
+
+    def stop_race(self) -> None:
+        """Stop and drop the current race (no-op without one)."""
+        with self._lock:
+            race, self._race = self._race, None
+        if race is not None:
+            race.close()
+            self._notify("race")
+
     # -- views -----------------------------------------------------------------------------
     @property
     def agent_name(self) -> str:
@@ -438,91 +472,6 @@ class Session(RecordAndReplay):
             row, col = divmod(cell, self.goals)
             return x0 + (col + 0.5) * size, y0 + (row + 0.5) * size
 
-    # -- checkpoints -----------------------------------------------------------------------
-    def save(self, path: str | Path, force: bool = False) -> Path:
-        """Write the acting agent's parameters to ``path`` (atomic, by the agent's own format).
-
-        An existing file is replaced only if it is a lab checkpoint (any file with
-        ``force=True``), and keeps its mode; stale temporary files of interrupted saves to
-        ``path`` are removed.
-        """
-        path = as_path(path, "checkpoint path")
-        with self._lock:
-            if not isinstance(self._agent, Checkpointed):
-                raise SessionError(f"agent {self.agent_name!r} has no parameters to save")
-            if not path.parent.is_dir():
-                raise SessionError(f"folder {shown(str(path.parent))} does not exist")
-            mode = prepare_overwrite(path, force=bool(force))
-            clean_stale_tmp(path)
-            self._apply_pending_params()
-            try:
-                written = self._agent.save(str(path))
-            except Exception as e:
-                raise SessionError(f"cannot save checkpoint to {shown(str(path))}: {e}") from e
-            written = Path(written) if isinstance(written, (str, Path)) else path
-            restore_mode(written, mode)
-            return written
-
-    def load(self, path: str | Path) -> dict:
-        """Act with the parameters in ``path``; the agent is unchanged if the file is bad.
-
-        An agent without `load` (e.g. the frontier fallback) is replaced by an NTS agent
-        built from the checkpoint. Refused while training runs (it would overwrite them).
-        """
-        with self._lock:
-            self._check_open()
-            if self.train.active:
-                raise SessionError("stop training before loading a checkpoint")
-            path = as_path(path, "checkpoint path")
-            if not path.is_file():
-                raise SessionError(f"checkpoint {str(path)!r} does not exist")
-            if isinstance(self._agent, Checkpointed):
-                try:
-                    self._agent.load(str(path))
-                except Exception as e:
-                    raise SessionError(f"cannot load checkpoint {str(path)!r}: {e}") from e
-            else:
-                agent = nts_agent_from_checkpoint(path, self.goals)
-                ep = self._episode
-                agent.reset(ep.obs, ep.info, seed=ep.seed)
-                self._agent = agent
-                self.agent_note = ""
-            self._pending_params = None
-            self._version += 1
-            summary = self.summary()
-        self._notify("agent")
-        return summary
-
-    def _receive_params(self, params: Any, config: Any) -> None:
-        # From the trainer thread: swapped in at the start of the next decision, under the lock.
-        self._pending_params = (params, config)
-
-    def _apply_pending_params(self) -> None:
-        pending, self._pending_params = self._pending_params, None
-        if pending is None:
-            return
-        params, config = pending
-        if isinstance(self._agent, Trainable) and self._agent.cfg == config:
-            try:
-                self._agent.set_params(params)
-                return
-            except Exception as e:  # shapes that do not fit: build an agent of the trained config
-                log.info("trained parameters do not fit the acting agent (%s); switching agent", e)
-        # The acting agent is another model (or the frontier fallback): act with an NTS agent
-        # of the config being trained.
-        try:
-            from lab.nts import make_agent
-
-            agent = make_agent(config=config, goals=self.goals)
-            agent.set_params(params)
-        except Exception as e:
-            log.warning("cannot act with the trained parameters: %s", e)
-            return
-        ep = self._episode
-        agent.reset(ep.obs, ep.info, seed=ep.seed)
-        self._agent = agent
-        self.agent_note = ""
-
     def _default_train_dir(self) -> Path:
         from lab.paths import lab_home
 
@@ -578,9 +527,10 @@ class Session(RecordAndReplay):
             raise SessionError("the session is closed")
 
     def close(self) -> None:
-        """Stop the run loop and training, write a recording in progress, release the env.
-        Idempotent."""
+        """Stop the run loop, a race and training, write a recording in progress, release the
+        env. Idempotent."""
         self.pause()
+        self.stop_race()
         if self.train.active:
             try:
                 self.train.stop()

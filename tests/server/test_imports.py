@@ -44,6 +44,8 @@ def test_session_depends_only_on_lower_layers():
         "lab.nts",
         "lab.agent",
         "lab.paths",
+        "lab.evaluation",  # `lab race --plot` draws with `lab eval`'s plot
+        "lab.cli_errors",
     )
     for path in (ROOT / "session").rglob("*.py"):
         for m in imported_modules(path):

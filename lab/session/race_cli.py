@@ -1,0 +1,125 @@
+"""`lab race`: two agents on the same scene and seeds, side by side, headless."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("race", help="race two agents on one scene (coverage, auc_ratio, winner)")
+    p.add_argument(
+        "--agents",
+        nargs=2,
+        required=True,
+        metavar=("A", "B"),
+        help="nts10, nts4, frontier, random or a checkpoint file, twice",
+    )
+    p.add_argument("--scene", default=None, help="scene name or file (default: the default scene)")
+    p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i (default 0)")
+    p.add_argument("--episodes", type=int, default=1, help="races to run (default 1)")
+    p.add_argument("--mode", choices=("decision", "step"), default="step",
+                   help="lockstep by decision or by env step (default step)")  # fmt: skip
+    p.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
+    p.add_argument("--json", dest="json_path", type=Path, default=None, help="write the JSON here")
+    p.add_argument("--plot", type=Path, default=None, help="write the coverage curves PNG here")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lab.cli_errors import CLIError
+    from lab.session.race import Race, race_agent
+
+    if args.episodes < 1:
+        raise CLIError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.max_steps < 1:
+        raise CLIError(f"--max-steps must be at least 1, got {args.max_steps}")
+    if args.seed < 0:
+        raise CLIError(f"--seed must be >= 0, got {args.seed}")
+    scene = _scene(args.scene)
+    agents = [race_agent(a, args.seed) for a in args.agents]  # load once, reset per race
+    per_agent: list[list[dict]] = [[], []]
+    for i in range(args.episodes):
+        race = Race(agents, scene, args.seed + i, mode=args.mode,
+                    env_kwargs={"max_steps": args.max_steps})  # fmt: skip
+        try:
+            verdict = race.run_to_end()
+        finally:
+            race.close()
+        for k, r in enumerate(verdict["agents"]):
+            per_agent[k].append(dict(r, seed=args.seed + i))
+        print(f"race {i + 1}/{args.episodes} (seed {args.seed + i}): {verdict['text']}",
+              file=sys.stderr)  # fmt: skip
+    result = summarise(per_agent, scene, args)
+    print(
+        " vs ".join(
+            f"{a['name']} {100 * a['coverage_ratio']:.1f} % (auc_ratio {a['auc_ratio']:.3f})"
+            for a in result["agents"]
+        )
+        + f": winner {result['winner']}"
+    )
+    if args.json_path:
+        args.json_path.parent.mkdir(parents=True, exist_ok=True)
+        args.json_path.write_text(json.dumps(result, indent=2) + "\n")
+    if args.plot:
+        from lab.evaluation.plot import plot_curves
+
+        plot_curves(
+            [
+                {
+                    "agent": f"{a['label']} {a['name']}",
+                    "mean_coverage_ratio": a["coverage_ratio"],
+                    "episodes": [
+                        {"curve": e["curve"], "explorable_m2": scene.explorable_m2}
+                        for e in a["episodes"]
+                    ],
+                }
+                for a in result["agents"]
+            ],
+            args.plot,
+        )
+    return 0
+
+
+def summarise(per_agent: list[list[dict]], scene, args: argparse.Namespace) -> dict:
+    """Per agent: name, label, coverage_ratio and auc_ratio (means over the races), curve
+    (the mean m^2 curve), episodes; and the winner (higher coverage, then auc_ratio)."""
+    import numpy as np
+
+    agents = []
+    for runs in per_agent:
+        n = min(len(r["curve"]) for r in runs)
+        curve = np.mean([r["curve"][:n] for r in runs], axis=0) if n else np.zeros(0)
+        agents.append({
+            "name": runs[0]["name"],
+            "label": runs[0]["label"],
+            "coverage_ratio": float(np.mean([r["coverage_ratio"] for r in runs])),
+            "coverage_m2": float(np.mean([r["coverage_m2"] for r in runs])),
+            "auc_ratio": float(np.mean([r["auc_ratio"] for r in runs])),
+            "curve": [round(float(v), 4) for v in curve],
+            "episodes": runs,
+        })  # fmt: skip
+    a, b = agents
+    ka, kb = (a["coverage_ratio"], a["auc_ratio"]), (b["coverage_ratio"], b["auc_ratio"])
+    if ka == kb:
+        winner = "tie"
+    else:
+        w = a if ka > kb else b
+        winner = w["name"] if a["name"] != b["name"] else f"{w['name']} ({w['label']})"
+    return {
+        "scene": scene.name,
+        "seed": args.seed,
+        "episodes": args.episodes,
+        "mode": args.mode,
+        "max_steps": args.max_steps,
+        "agents": agents,
+        "winner": winner,
+    }
+
+
+def _scene(ref):
+    from lab.scenes import DEFAULT_SCENE, load_scene
+
+    return load_scene(DEFAULT_SCENE if ref is None else ref)

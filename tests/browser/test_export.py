@@ -1,0 +1,94 @@
+"""The exported HTML file, opened from disk with the network off, plays the episode."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from tests.browser.test_page import CHROMIUM, FLAGS
+
+VIEWPORT = {"width": 800, "height": 500}  # software WebGL: a small canvas screenshots faster
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    from pathlib import Path
+
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    from lab.baselines import FrontierAgent
+    from lab.server.export import export_recording
+    from lab.session import Session
+
+    tmp = tmp_path_factory.mktemp("export")
+    with Session("studio", agent=FrontierAgent(10), seed=0, env_kwargs={"max_steps": 300}) as s:
+        s.set_recording(True)
+        while not s.summary()["done"]:
+            s.step()
+        rec = s.save_recording(tmp / "studio.npz")
+    out = export_recording(rec, tmp / "episode.html", viser_dir=tmp / "hosted")
+    assert (tmp / "hosted" / "episode.viser").is_file()
+    assert (tmp / "hosted" / "client" / "index.html").is_file()
+    return Path(out["html"])
+
+
+def canvas_pixels(page) -> np.ndarray:
+    import cv2
+
+    box = page.locator("canvas").first.bounding_box()
+    # an element screenshot would wait for the (animated) canvas to rest
+    png = page.screenshot(clip=box, timeout=120_000)
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(np.int16)
+
+
+def test_exported_html_plays_offline_from_file(exported):
+    from playwright.sync_api import sync_playwright
+
+    html = exported.read_text()
+    assert (
+        "window.__VISER_EMBED_DATA__=" in html and "http://" not in html.split("</head>")[0][-200:]
+    )
+    errors: list[str] = []
+    remote: list[str] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        try:
+            context = browser.new_context(viewport=VIEWPORT, offline=True)
+            context.route(
+                "**/*",
+                lambda route: (
+                    route.continue_()
+                    if route.request.url.startswith(("file:", "data:", "blob:"))
+                    else (remote.append(route.request.url), route.abort())
+                ),
+            )
+            page = context.new_page()
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(exported.as_uri())
+            page.locator("canvas").first.wait_for(timeout=60_000)
+            clock = page.locator("input").first  # viser's playback time (seconds)
+            time.sleep(3.0)  # the recording decodes, the scene paints, the robot sets off
+            a = canvas_pixels(page)
+            assert a.std() > 5, "the scene did not render"
+            t_a = float(clock.input_value())
+            time.sleep(2.0)
+            b = canvas_pixels(page)
+            assert float(clock.input_value()) != t_a, "the timeline did not move"  # (it loops)
+            moved = np.abs(a - b).max(axis=-1) > 40
+            assert moved.sum() > 20, "nothing moved while playing"
+            page.keyboard.press("Space")  # viser's player: space pauses
+            time.sleep(0.5)
+            c, t_c = canvas_pixels(page), float(clock.input_value())
+            time.sleep(1.5)
+            d, t_d = canvas_pixels(page), float(clock.input_value())
+            assert t_c == t_d, "paused playback still advanced"
+            assert (np.abs(c - d).max(axis=-1) > 40).sum() <= 5, "paused playback still moved"
+        finally:
+            browser.close()
+    assert not remote, f"the page asked the network for {remote[:3]}"
+    assert not errors, errors
