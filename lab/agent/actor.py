@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from lab.agent.explore import Explorer
 from lab.agent.search import run_search
 from lab.agent.types import AgentError, Episode, Params, SearchConfig
 
@@ -211,6 +212,7 @@ class Actor:
         self.env_steps = 0
         self.episodes_done = 0
         self._plan = _per_env_plan(model, self.search)
+        self._explorer = Explorer(model.config.num_actions, seed, self.env_ids)  # explore.py
         obs, infos = self.envs.reset([self._new_seed(i) for i in range(self.num_envs)])
         self._obs, self._infos = obs, infos
         self._builders = [_Builder() for _ in range(self.num_envs)]
@@ -248,6 +250,7 @@ class Actor:
             jnp.float32(dirichlet_fraction),
         )
         actions, weights, values = jax.device_get((action, weights, value))
+        actions = self._explorer(actions, invalid, self.search, temperature)  # ez-greedy options
         obs, reward, term, trunc, infos = self.envs.step(np.asarray(actions))
         self.env_steps += self.num_envs
         for i, b in enumerate(self._builders):

@@ -37,46 +37,60 @@ def zeta_durations(
     return rng.choice(max_repeat, size=size, p=p / p.sum()).astype(np.int32) + 1
 
 
-def _random_legal(rng: np.random.Generator, legal: np.ndarray) -> np.ndarray:
-    """One uniformly random True index per row of legal [E, A] (any row without one: 0)."""
-    scores = rng.random(legal.shape) * legal
-    return np.argmax(scores, axis=1).astype(np.int32)
+def _random_legal(u: np.ndarray, legal: np.ndarray) -> np.ndarray:
+    """The legal action with the largest uniform draw per row; u, legal [E, A] -> [E] (a row
+    without a legal action gives 0)."""
+    return np.argmax(np.where(legal, u + 1e-9, 0.0), axis=1).astype(np.int32)
+
+
+class Draws(NamedTuple):
+    """One step's random numbers: start [E] uniform, action [E, A] uniform, duration [E]."""
+
+    start: np.ndarray
+    action: np.ndarray
+    duration: np.ndarray
+
+
+def draw(
+    rng: np.random.Generator, num_envs: int, num_actions: int, mu: float, max_repeat: int
+) -> Draws:
+    return Draws(
+        rng.random(num_envs),
+        rng.random((num_envs, num_actions)),
+        zeta_durations(rng, num_envs, mu, max_repeat),
+    )
 
 
 def extended_epsilon(
     state: ExploreState,
-    rng: np.random.Generator,
+    draws: Draws,
     actions: np.ndarray,
-    num_actions: int,
     epsilon: float,
     legal: np.ndarray | None = None,
-    mu: float = 2.0,
-    max_repeat: int = 100,
 ) -> tuple[np.ndarray, ExploreState]:
-    """The actions to take [E] and the next state.
+    """The actions to take [E] and the next state (pure: the randomness comes in `draws`).
 
     actions: [E] the search's actions; legal: [E, A] bool or None (all legal). An option whose
     action became illegal ends; a new option starts with probability epsilon where none runs.
     """
-    e = len(actions)
-    legal = np.ones((e, num_actions), bool) if legal is None else np.asarray(legal, bool)
+    e, a = draws.action.shape
+    legal = np.ones((e, a), bool) if legal is None else np.asarray(legal, bool)
     running = (state.remaining > 0) & legal[np.arange(e), state.action]
-    start = ~running & (rng.random(e) < epsilon)
-    action = np.where(start, _random_legal(rng, legal), state.action).astype(np.int32)
-    remaining = np.where(start, zeta_durations(rng, e, mu, max_repeat), state.remaining)
-    remaining = np.where(running | start, remaining, 0).astype(np.int32)
-    exploring = remaining > 0
-    out = np.where(exploring, action, np.asarray(actions)).astype(np.int32)
+    start = ~running & (draws.start < epsilon)
+    action = np.where(start, _random_legal(draws.action, legal), state.action).astype(np.int32)
+    remaining = np.where(start, draws.duration, np.where(running, state.remaining, 0))
+    out = np.where(remaining > 0, action, np.asarray(actions)).astype(np.int32)
     return out, ExploreState(action, np.maximum(remaining - 1, 0).astype(np.int32))
 
 
 class Explorer:
-    """Holds one actor's `ExploreState` and its numpy Generator (seeded, so runs reproduce)."""
+    """One actor's `ExploreState` and a numpy Generator per env, seeded with (seed, env id),
+    so an env's exploration does not depend on how envs are grouped into actors."""
 
-    def __init__(self, num_envs: int, num_actions: int, seed: int = 0):
+    def __init__(self, num_actions: int, seed: int, env_ids) -> None:
         self.num_actions = num_actions
-        self.state = initial_state(num_envs)
-        self.rng = np.random.default_rng([seed, 0x5EED])
+        self.state = initial_state(len(env_ids))
+        self.rngs = [np.random.default_rng([int(seed), int(i), 0x5EED]) for i in env_ids]
 
     def __call__(self, actions, invalid, search, temperature: float) -> np.ndarray:
         """actions [E] -> [E]; invalid: [E, A] bool (True = not allowed) or None; search: the
@@ -84,15 +98,11 @@ class Explorer:
         epsilon = search.explore_epsilon if temperature > 0 else 0.0  # 0: greedy evaluation
         if epsilon <= 0.0 and not self.state.remaining.any():
             return np.asarray(actions)
+        per_env = [
+            draw(r, 1, self.num_actions, search.explore_mu, search.explore_max_repeat)
+            for r in self.rngs
+        ]
+        draws = Draws(*(np.concatenate(x) for x in zip(*per_env)))
         legal = None if invalid is None else ~np.asarray(invalid, bool)
-        out, self.state = extended_epsilon(
-            self.state,
-            self.rng,
-            np.asarray(actions),
-            self.num_actions,
-            epsilon,
-            legal,
-            search.explore_mu,
-            search.explore_max_repeat,
-        )
+        out, self.state = extended_epsilon(self.state, draws, np.asarray(actions), epsilon, legal)
         return out

@@ -5,7 +5,12 @@ import gymnasium as gym
 import numpy as np
 
 from lab.agent import SearchConfig
-from lab.agent.explore import Explorer, extended_epsilon, initial_state, zeta_durations
+from lab.agent.explore import Explorer, draw, extended_epsilon, initial_state, zeta_durations
+
+
+def _step(state, rng, actions, num_actions, epsilon, legal=None, max_repeat=100):
+    d = draw(rng, len(actions), num_actions, 2.0, max_repeat)
+    return extended_epsilon(state, d, actions, epsilon, legal)
 
 
 def _runs(row: np.ndarray) -> list[int]:
@@ -18,7 +23,7 @@ def test_epsilon_zero_keeps_the_search_actions():
     state, rng = initial_state(3), np.random.default_rng(0)
     acts = np.array([2, 0, 1])
     for _ in range(20):
-        out, state = extended_epsilon(state, rng, acts, 3, 0.0)
+        out, state = _step(state, rng, acts, 3, 0.0)
         np.testing.assert_array_equal(out, acts)
 
 
@@ -37,7 +42,7 @@ def test_options_repeat_one_action_for_several_steps():
     state, rng = initial_state(1), np.random.default_rng(1)
     taken = []
     for _ in range(3000):
-        out, state = extended_epsilon(state, rng, np.array([-1]), 4, 1.0)
+        out, state = _step(state, rng, np.array([-1]), 4, 1.0)
         taken.append(int(out[0]))
     taken = np.array(taken)
     assert taken.min() >= 0  # never the search's action
@@ -49,24 +54,30 @@ def test_random_actions_are_legal_and_illegal_options_end():
     state, rng = initial_state(2), np.random.default_rng(2)
     legal = np.array([[False, True, False, True], [True, False, False, False]])
     for _ in range(200):
-        out, state = extended_epsilon(state, rng, np.array([1, 0]), 4, 0.5, legal)
+        out, state = _step(state, rng, np.array([1, 0]), 4, 0.5, legal)
         assert legal[0, out[0]] and legal[1, out[1]]
     # an option running on action 3 stops as soon as 3 becomes illegal
     state = state._replace(action=np.array([3, 0]), remaining=np.array([50, 0]))
     only1 = np.array([[False, True, False, False], [True, False, False, False]])
-    out, state = extended_epsilon(state, rng, np.array([1, 0]), 4, 0.0, only1)
+    out, state = _step(state, rng, np.array([1, 0]), 4, 0.0, only1)
     assert out[0] == 1 and state.remaining[0] == 0
 
 
-def test_explorer_is_off_when_greedy_and_reproducible():
+def test_explorer_is_off_when_greedy_reproducible_and_per_env():
     search = SearchConfig(explore_epsilon=1.0)
-    ex = Explorer(4, 3, seed=5)
+    ex = Explorer(3, seed=5, env_ids=range(4))
     np.testing.assert_array_equal(ex(np.zeros(4, int), None, search, temperature=0.0), 0)
-    a = [Explorer(4, 3, seed=7)(np.full(4, -1), None, search, 1.0) for _ in range(2)]
+    a = [Explorer(3, 7, range(4))(np.full(4, -1), None, search, 1.0) for _ in range(2)]
     np.testing.assert_array_equal(a[0], a[1])
     assert (a[0] >= 0).all()
+    # env 2 of a 4-env actor explores exactly like a 1-env actor whose env id is 2
+    big, one = Explorer(3, 9, range(4)), Explorer(3, 9, [2])
+    for _ in range(30):
+        np.testing.assert_array_equal(
+            big(np.zeros(4, int), None, search, 1.0)[2], one(np.zeros(1, int), None, search, 1.0)
+        )
     invalid = np.array([[True, False, True]] * 4)
-    out = Explorer(4, 3, seed=8)(np.full(4, 1), invalid, search, 1.0)
+    out = Explorer(3, 8, range(4))(np.full(4, 1), invalid, search, 1.0)
     np.testing.assert_array_equal(out, 1)  # the only legal action
 
 
@@ -79,7 +90,7 @@ def _acrobot_successes(epsilon: float, max_repeat: int, episodes: int = 12) -> i
         state, done, steps = initial_state(1), False, 0
         while not done:
             base = np.array([int(obs[4] > 0) * 2])  # a fixed, state-dependent greedy policy
-            a, state = extended_epsilon(state, rng, base, 3, epsilon, max_repeat=max_repeat)
+            a, state = _step(state, rng, base, 3, epsilon, max_repeat=max_repeat)
             obs, _, term, trunc, _ = env.step(int(a[0]))
             done, steps = term or trunc, steps + 1
         wins += int(term)
