@@ -19,9 +19,11 @@ import viser
 
 from lab.server import render
 from lab.server.help import HELP_MARKDOWN
+from lab.server.race_panel import RacePanel
+from lab.server.replay_panel import ReplayPanel
 from lab.server.scene3d import OVERLAYS, SceneLayer, ray_floor_hit
 from lab.server.tree_panel import TreePanel
-from lab.session import Session, SessionError
+from lab.session import MAX_SPEED, Session, SessionError
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +43,7 @@ class LabApp:
       image_hz: most image/figure updates per second.
       checkpoint_path: default path of the Save/Load checkpoint field.
       train_configs: names offered in the training config dropdown.
+      record: record every episode (on by default in the page; the Replay tab switches it).
     """
 
     def __init__(
@@ -51,6 +54,7 @@ class LabApp:
         image_hz: float = 2.5,
         checkpoint_path: str = "",
         train_configs: tuple[str, ...] = ("small",),
+        record: bool = True,
     ):
         from lab.scenes import CAMERA_HEIGHT
 
@@ -65,6 +69,7 @@ class LabApp:
         self._syncing = False  # True while Python sets widget values (their callbacks ignore it)
         self._closed = False
         self.layer = SceneLayer(server, CAMERA_HEIGHT)
+        session.set_recording(record)
         self._build_gui(checkpoint_path, train_configs)
         server.scene.on_click()(self._guard("Click", self._on_click))
         self._unsubscribe = session.subscribe(self._on_session)
@@ -107,12 +112,13 @@ class LabApp:
                     "Reset", hint="new episode in the chosen scene and seed"
                 )
                 self.step_btn = gui.add_button(
-                    "Step", hint="one decision: search, then drive up to 25 steps"
+                    "Step",
+                    hint=f"one decision: search, then drive up to {self.session.local_steps} steps",
                 )
                 self.run_btn = gui.add_button("Run")
                 self.pause_btn = gui.add_button("Pause", disabled=True)
                 self.speed = gui.add_slider(
-                    "Speed (decisions/s)", min=0.5, max=10.0, step=0.5, initial_value=2.0
+                    "Speed (decisions/s)", min=0.5, max=MAX_SPEED, step=0.5, initial_value=2.0
                 )
                 self.upload = gui.add_upload_button(
                     "Upload scene",
@@ -134,6 +140,12 @@ class LabApp:
         with tabs.add_tab("Tree"):
             self.tree = TreePanel(self.server, self.session, self.layer, self._guard,
                                   self._push_lock)
+        with tabs.add_tab("Race"):
+            self.race_panel = RacePanel(self.server, self.session, self.layer, self._guard,
+                                        self._push_lock)  # fmt: skip
+        with tabs.add_tab("Replay"):
+            self.replay_panel = ReplayPanel(self.server, self.session, self._guard,
+                                            self._push_lock)  # fmt: skip
         with tabs.add_tab("Train"):
             self.config_dd = gui.add_dropdown(
                 "Config", list(train_configs), initial_value=train_configs[0]
@@ -293,7 +305,13 @@ class LabApp:
             self.refresh_training()
         elif kind == "scenes":
             self._sync_scene_options()
+        elif kind == "race":
+            self.race_panel.refresh()
+        elif kind == "recording":
+            self.replay_panel.rescan()
         else:
+            if kind == "replay":
+                self.replay_panel.sync()
             self.refresh()
 
     # -- pushing state -----------------------------------------------------------------------
@@ -345,7 +363,7 @@ class LabApp:
     def _push_fast(self, snap: dict) -> None:
         from lab.scenes import scene_mesh
 
-        scene = self.session.scene
+        scene = self.session.shown_scene
         if (
             self.layer._scene_key is None
             or self.layer._scene_key[0] != scene.name
@@ -360,7 +378,7 @@ class LabApp:
         goal = snap["goal_cell"]
         parts = [
             f"**{snap['scene']}** seed {snap['seed']} · agent **{snap['agent']}**",
-            f"decision {snap['decisions']} · step {snap['steps']}/1000"
+            f"decision {snap['decisions']} · step {snap['steps']}/{snap['max_steps']}"
             + (" · **episode over**" if snap["done"] else ""),
         ]
         if goal is not None:
@@ -371,12 +389,15 @@ class LabApp:
             parts.append(line)
         if snap["agent_note"]:
             parts.append(f"*{snap['agent_note']}*")
+        if snap["replay"] is not None:
+            parts.insert(0, f"**replaying** {snap['replay']['name']} (Replay tab: back to live)")
         if snap["run_error"]:
             parts.append(f"run stopped: {snap['run_error']}")
         self.status_md.content = "  \n".join(parts)
-        self.run_btn.disabled = snap["running"] or snap["done"]
+        replaying = snap["replay"] is not None
+        self.run_btn.disabled = snap["running"] or snap["done"] or replaying
         self.pause_btn.disabled = not snap["running"]
-        self.step_btn.disabled = snap["done"]
+        self.step_btn.disabled = snap["done"] or replaying
         self._syncing = True
         try:
             if self.scene_dd.value != snap["scene"] and snap["scene"] in self.scene_dd.options:
@@ -441,7 +462,7 @@ class LabApp:
 
     def _coverage_fig(self, snap: dict) -> Any:
         curve = snap["curve"]
-        steps = 25 * np.arange(1, curve.shape[0] + 1)
+        steps = snap["curve_every"] * np.arange(1, curve.shape[0] + 1)
         return render.curve_figure(
             {"coverage": (steps, curve)},
             _coverage_text(snap),
@@ -514,6 +535,7 @@ class LabApp:
         with self._push_lock:
             self._closed = True
         self._unsubscribe()
+        self.replay_panel.stop_playing()
         for t in (self._timer, self._train_timer):
             if t is not None:
                 t.cancel()

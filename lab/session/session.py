@@ -441,6 +441,8 @@ class Session(RecordAndReplay, AgentParameters):
                 raise SessionError(
                     "no search tree yet: take a step with an agent that searches (NTS)"
                 )
+            if self._replay is not None:
+                raise SessionError("a replayed tree cannot be decoded (no hidden states are recorded)")
             if not isinstance(self._agent, Decoding):
                 raise SessionError(f"agent {self.agent_name!r} cannot decode tree nodes")
             node = as_node(node, int(np.asarray(tree.parent).shape[0]))
