@@ -123,6 +123,7 @@ class NTSConfig:
     max_grad_norm: float = 5.0
     replay_ratio: float = 0.5
     warmup_decisions: int = 40
+    num_envs: int = 8  # self-play envs, one batched search per decision round
     reward_scale: float = 10.0
     episodes: int = 30
     max_minutes: float = 40.0
@@ -170,6 +171,7 @@ class NTSConfig:
             (self.max_considered >= 1, "max_considered must be >= 1"),
             (1 <= self.episodes <= 1000, "episodes must be in [1, 1000]"),
             (self.replay_ratio >= 0.0, "replay_ratio must be >= 0"),
+            (1 <= self.num_envs <= 64, "num_envs must be in [1, 64]"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
         ]
         for ok, msg in checks:

@@ -1,15 +1,17 @@
-"""`train`: NTS's actor/learner loop on the `train` split, built on lab.agent's pieces.
+"""`train`: NTS on the `train` split, as a client of lab.agent's loop (`lab.agent.loop.Loop`).
 
-One env, one decision at a time: search (lab.agent's `plan`) -> env step -> record the step
-(network input, action, search weights and value, valid goals, SLAM targets) -> as many
-learner updates as the replay ratio owes (lab.agent's `Learner` with the NTS loss, windows
-from lab.agent's `ReplayBuffer`). Episodes enter the replay when they end. After every
-episode: a JSON-lines record (coverage, every loss term, map IoU, pose error), the
-learning-curve PNG and an atomic checkpoint ``last.npz`` (params, optimiser state, counters)
-that ``resume=True`` continues from (the replay restarts empty, as in lab.agent's `fit`).
+NTS supplies what is NTS-specific and nothing else:
+  the observation function (`NTSInputs`: env observation + info -> the network input, reward
+  x reward_scale), the SLAM targets (`SlamTargetsFn`: info -> map, pose, frame side), the
+  goal mask (`goal_mask`: reachable goal cells), the NTS loss, and per-episode hooks
+  (`NTSHooks`: a JSON record with coverage and every loss term, the learning-curve PNG,
+  ``last.npz`` and ``agent.ckpt``). Acting (N envs, one batched search per round), the replay,
+  the updates, the pause gate, the temperature schedule and the update records are
+  lab.agent's.
 
-Out dir: ``metrics.jsonl``, ``curve.png``, ``last.npz``, ``agent.ckpt`` (params only, the
-format of the shipped checkpoints).
+Out dir: ``metrics.jsonl``, ``curve.png``, ``last.npz`` (params, optimiser state, counters;
+``resume=True`` continues from it, the replay restarts empty), ``agent.ckpt`` (params only,
+the format of the shipped checkpoints), ``config.json``, ``summary.json``.
 """
 
 from __future__ import annotations
@@ -21,18 +23,20 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import jax
 import numpy as np
 from tqdm.auto import tqdm
 
 from lab.agent import (
     CheckpointError,
-    Episode,
     Learner,
     ReplayBuffer,
     TrainControl,
     TrainState,
 )
+from lab.agent.actor import Actor, EnvList, EpisodeEnd, LocalActing
+from lab.agent.loop import Counters, Loop, LoopHooks
 from lab.nts.checkpoints import load_nts, save_nts
 from lab.nts.config import NTSConfig, make_config
 from lab.nts.loss import make_nts_loss
@@ -40,41 +44,56 @@ from lab.nts.model import build_model, init_params, train_config
 from lab.nts.preprocess import preprocess
 from lab.nts.targets import SlamTargets
 
-MAX_UPDATES_PER_DECISION = 4  # catch-up pace once the first episode is in the replay
+MAX_UPDATES_PER_DECISION = 4  # catch-up pace once the first episodes are in the replay
 LOG_EVERY_UPDATES = 20
 DECISIONS_PER_EPISODE = 45  # typical on the train split (decisions end early at the goal)
+REPLAY_CAPACITY = 200_000  # decisions
+TEMPERATURE_SCHEDULE = ((0.0, 1.0), (0.5, 0.5), (0.75, 0.25))  # over the episode budget
 
 
-def _temperature(progress: float) -> float:
-    """Acting temperature (gumbel noise scale) over the run: 1 -> 0.5 -> 0.25."""
-    return 1.0 if progress < 0.5 else (0.5 if progress < 0.75 else 0.25)
+class NTSInputs(gym.Wrapper):
+    """The NTS observation function as an env wrapper: obs -> `preprocess(obs, info)`
+    ``[S, S, C] uint8``, reward -> reward x ``cfg.reward_scale``; infos pass through."""
+
+    def __init__(self, env: gym.Env, cfg: NTSConfig):
+        super().__init__(env)
+        self.cfg = cfg
+        s, c = cfg.input_size, cfg.input_channels
+        self.observation_space = gym.spaces.Box(0, 255, (s, s, c), np.uint8)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return preprocess(obs, info, self.cfg), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return (preprocess(obs, info, self.cfg), float(reward) * self.cfg.reward_scale,
+                terminated, truncated, info)
 
 
-class _EpisodeBuilder:
-    def __init__(self) -> None:
-        self.obs, self.actions, self.rewards, self.policies = [], [], [], []
-        self.values, self.legal, self.maps, self.poses, self.sides = [], [], [], [], []
+class SlamTargetsFn:
+    """targets_fn(info) -> {"map": [R, R, 2] uint8, "pose": [4], "side": [] float32}; one
+    frame-index cache per scene (N envs on different scenes do not evict each other)."""
 
-    def add_state(self, x: np.ndarray, targets: tuple[np.ndarray, np.ndarray], side: float):
-        self.obs.append(x)
-        self.maps.append(targets[0])
-        self.poses.append(targets[1])
-        self.sides.append(np.float32(side))
+    def __init__(self, cfg: NTSConfig):
+        self.size = cfg.map_size
+        self._by_scene: dict[Any, SlamTargets] = {}
 
-    def episode(self, bootstrap: float) -> Episode:
-        return Episode(
-            obs=np.stack(self.obs), actions=np.asarray(self.actions, np.int32),
-            rewards=np.asarray(self.rewards, np.float32),
-            policies=np.asarray(self.policies, np.float32),
-            values=np.asarray(self.values + [bootstrap], np.float32),
-            legal=np.asarray(self.legal, bool),
-            extras={"map": np.stack(self.maps), "pose": np.stack(self.poses),
-                    "side": np.asarray(self.sides, np.float32)},
-            terminated=False, truncated=True)
+    def __call__(self, info: dict) -> dict:
+        key = (info.get("scene_name"), tuple(info["map_frame"]))
+        targets = self._by_scene.get(key)
+        if targets is None:
+            if len(self._by_scene) > 64:
+                self._by_scene.clear()
+            targets = self._by_scene[key] = SlamTargets(self.size)
+        m, pose = targets(info, info["grid_origin"], info["resolution"])
+        return {"map": m, "pose": pose, "side": np.float32(info["map_frame"][2])}
 
 
-def _scalars(metrics: dict) -> dict:
-    return {k: float(v) for k, v in metrics.items() if np.ndim(v) == 0}
+def goal_mask(info: dict) -> np.ndarray:
+    """mask_fn(info): the reachable goal cells, or all of them when none is known reachable."""
+    legal = np.asarray(info["valid_goals"], bool)
+    return legal if legal.any() else np.ones_like(legal)
 
 
 def plot_curve(records: list[dict], path: Path) -> None:
@@ -99,7 +118,7 @@ def plot_curve(records: list[dict], path: Path) -> None:
             axes[1].plot(x, [r.get(key, np.nan) for r in ups], label=key)
         axes[1].set_yscale("log")
         axes[1].legend(fontsize=7)
-        for key in ("map_iou", "map_iou_obstacle", "map_iou_explored"):
+        for key in ("obstacle_iou", "explored_iou"):
             axes[2].plot(x, [r.get(key, np.nan) for r in ups], label=key)
         ax2 = axes[2].twinx()
         ax2.plot(x, [r.get("pose_error_m", np.nan) for r in ups], "k:", label="pose error (m)")
@@ -116,6 +135,112 @@ def plot_curve(records: list[dict], path: Path) -> None:
     tmp.replace(path)
 
 
+class NTSHooks(LoopHooks):
+    """The episode/wall-time budget and the per-episode record, checkpoints and curve."""
+
+    def __init__(self, cfg: NTSConfig, out: Path, log: Callable[[dict], None],
+                 records: list[dict], bar, budget_s: float):
+        self.cfg, self.out, self.log, self.records, self.bar = cfg, out, log, records, bar
+        self.budget_s = budget_s
+        self._ended = 0  # episodes ended this round (checkpoint + plot once per round)
+        self.last_info: dict | None = None
+
+    def counters(self, loop: Loop) -> dict:
+        c = loop.counters
+        return {"episodes": c.episodes, "decisions": c.decisions, "updates": c.updates,
+                "elapsed_s": loop.elapsed_s}
+
+    def done(self, loop: Loop) -> bool:
+        return loop.counters.episodes >= self.cfg.episodes or loop.elapsed_s > self.budget_s
+
+    def progress(self, loop: Loop) -> float:
+        return loop.counters.episodes / self.cfg.episodes
+
+    def on_episode(self, loop: Loop, end: EpisodeEnd, metrics: dict) -> None:
+        c, info = loop.counters, end.info
+        self.last_info = info
+        self.log({"kind": "episode", "episode": c.episodes, "scene": info["scene_name"],
+                  "coverage_ratio": float(info["coverage_ratio"]),
+                  "coverage_m2": float(info["coverage_m2"]), "decisions": c.decisions,
+                  "updates": c.updates, "time_s": loop.elapsed_s,
+                  "temperature": loop.temperature, **metrics})
+        self.bar.update(1)
+        self.bar.set_postfix(cov=f"{info['coverage_ratio']:.3f}", upd=c.updates)
+        self._ended += 1
+
+    def on_round(self, loop: Loop) -> bool:
+        if self._ended:
+            self._ended = 0
+            self.save(loop)
+            plot_curve(self.records, self.out / "curve.png")
+        return False
+
+    def save(self, loop: Loop) -> None:
+        counters = self.counters(loop)
+        save_nts(self.out / "last.npz", loop.state.params, self.cfg, loop.state.opt_state,
+                 counters)
+        save_nts(self.out / "agent.ckpt", loop.state.params, self.cfg, counters=counters)
+
+
+def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
+    from lab.env import ExplorationEnv  # the env is heavy; only training needs it
+
+    return EnvList([NTSInputs(ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
+                                             max_steps=max_steps), cfg) for _ in range(n)])
+
+
+def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable[[dict], None],
+              records: list[dict], on_params: Callable | None = None, resume: bool = False,
+              scenes: Any = "train", max_steps: int = 1000, progress: bool = False,
+              learner: Learner | None = None) -> tuple[Loop, NTSHooks]:
+    """The NTS training loop, ready to `run()` (the caller closes ``loop.acting``)."""
+    model = build_model(cfg) if learner is None else learner.model
+    if learner is None:
+        est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
+        tcfg = train_config(cfg, total_updates=est)
+        learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
+    tcfg = learner.config
+    state = learner.init_from_params(init_params(model, cfg, cfg.seed))
+    saved: dict = {"episodes": 0, "decisions": 0, "updates": 0, "elapsed_s": 0.0}
+    if resume:
+        last = out / "last.npz"
+        saved_cfg, params, opt_state, ckpt = load_nts(last, opt_state_template=state.opt_state)
+        # the budget (episodes, minutes) and the pace (num_envs) may change; nothing else
+        same = dataclasses.replace(saved_cfg, episodes=cfg.episodes, max_minutes=cfg.max_minutes,
+                                   num_envs=cfg.num_envs)
+        if same != cfg:
+            raise CheckpointError(f"{last} was trained with another config ({saved_cfg.name}, "
+                                  f"G={saved_cfg.goals}); resume with the same settings")
+        state = TrainState(jax.device_put(params), jax.device_put(opt_state),
+                           jax.numpy.asarray(int(ckpt.get("updates", 0)), jax.numpy.int32))
+        saved.update({k: ckpt[k] for k in saved if k in ckpt})
+    counters = Counters(saved["decisions"], saved["updates"], saved["episodes"])
+    n = max(1, min(cfg.num_envs, cfg.episodes - counters.episodes))
+    actor = Actor(model, _make_envs(cfg, n, scenes, max_steps),
+                  seed=cfg.seed * 100_003 + counters.episodes, targets_fn=SlamTargetsFn(cfg),
+                  mask_fn=goal_mask)
+    replay = ReplayBuffer(cfg.num_actions, cfg.unroll_steps, cfg.td_steps, cfg.discount,
+                          capacity=REPLAY_CAPACITY, seed=cfg.seed + counters.episodes)
+    bar = tqdm(total=cfg.episodes, initial=counters.episodes, disable=not progress,
+               desc=f"train nts-{cfg.goals}", unit="ep")
+    hooks = NTSHooks(cfg, out, log, records, bar, 60.0 * cfg.max_minutes)
+    loop = Loop(LocalActing(actor), learner, replay, state, loop_config(cfg, tcfg, n), hooks,
+                control=control, counters=counters, log=log, on_params=on_params,
+                rng=jax.random.PRNGKey(cfg.seed + 7919 * counters.episodes),
+                t_offset=float(saved["elapsed_s"]))
+    return loop, hooks
+
+
+def loop_config(cfg: NTSConfig, tcfg, num_envs: int):
+    """The loop settings: updates per decision, warm-up, U = the updates one round owes."""
+    per_round = max(1, int(round(cfg.replay_ratio * num_envs)))
+    return dataclasses.replace(
+        tcfg, replay_ratio=cfg.replay_ratio, warmup_env_steps=cfg.warmup_decisions,
+        updates_per_call=per_round, max_updates_per_decision=MAX_UPDATES_PER_DECISION,
+        log_every_updates=LOG_EVERY_UPDATES, num_envs=num_envs,
+        temperature_schedule=TEMPERATURE_SCHEDULE)
+
+
 def train(
     config: str | dict | NTSConfig = "small",
     out_dir: str | Path = "runs/nts",
@@ -129,58 +254,27 @@ def train(
     max_minutes: float | None = None,
     scenes: Any = "train",
     max_steps: int = 1000,
+    num_envs: int | None = None,
 ) -> dict:
-    """Train an NTS agent; blocking. Returns a summary dict (also the last JSON record).
+    """Train an NTS agent; blocking. Returns a summary dict (also written to summary.json).
 
     config: a preset name ("small" | "paper"), a dict {"name": preset, **overrides} or an
-      NTSConfig; ``goals``/``episodes``/``max_minutes`` override it.
-    control: pause/resume/stop from another thread (checked before every decision).
-    on_metrics(record): every JSON record; on_params(params): after each round of updates.
+      NTSConfig; ``goals``/``episodes``/``max_minutes``/``num_envs`` override it.
+    control: pause/resume/stop from another thread (checked before every decision round).
+    on_metrics(record): every JSON record (the first "update" record comes with the first
+      update); on_params(params): a host copy of the parameters after each round of updates.
     resume: continue from ``out_dir/last.npz`` (ConfigError/CheckpointError if unusable).
     scenes, max_steps: the env's (tests use short episodes; training uses the train split).
     """
-    from lab.env import ExplorationEnv  # the env is heavy; only training needs it
-
-    cfg = make_config(config, goals=goals, episodes=episodes, max_minutes=max_minutes)
+    cfg = make_config(config, goals=goals, episodes=episodes, max_minutes=max_minutes,
+                      num_envs=num_envs)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     control = control or TrainControl()
-    model = build_model(cfg)
-    est_updates = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
-    tcfg = train_config(cfg, total_updates=est_updates)
-    learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
-    state = learner.init_from_params(init_params(model, cfg, cfg.seed))
-    counters = {"episodes": 0, "decisions": 0, "updates": 0, "elapsed_s": 0.0}
-    records: list[dict] = []
     metrics_path = out / "metrics.jsonl"
-    if resume:
-        last = out / "last.npz"
-        saved_cfg, params, opt_state, saved = load_nts(last, opt_state_template=state.opt_state)
-        # the budget (episodes, minutes) may grow on resume; everything else must match
-        if dataclasses.replace(saved_cfg, episodes=cfg.episodes, max_minutes=cfg.max_minutes) != cfg:
-            raise CheckpointError(f"{last} was trained with another config ({saved_cfg.name}, "
-                                  f"G={saved_cfg.goals}); resume with the same settings")
-        state = TrainState(jax.device_put(params), jax.device_put(opt_state),
-                           jax.numpy.asarray(int(saved.get("updates", 0)), jax.numpy.int32))
-        counters.update({k: saved[k] for k in counters if k in saved})
-        if metrics_path.exists():
-            records = [json.loads(line) for line in metrics_path.read_text().splitlines() if line]
-    else:
-        metrics_path.write_text("")
-    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
-
-    buffer = ReplayBuffer(cfg.num_actions, cfg.unroll_steps, cfg.td_steps, cfg.discount,
-                          capacity=200_000, seed=cfg.seed + counters["episodes"])
-    env = ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size, max_steps=max_steps)
-    targets = SlamTargets(cfg.map_size)
-    rng = jax.random.PRNGKey(cfg.seed + 7919 * counters["episodes"])
-    t_start = time.perf_counter() - float(counters["elapsed_s"])
-    budget_s = 60.0 * cfg.max_minutes
-    run_decisions = 0  # this session's decisions (the replay restarts on resume)
-    run_updates = 0
-    update_metrics: list[dict] = []
-    bar = tqdm(total=cfg.episodes, initial=counters["episodes"], disable=not progress,
-               desc=f"train nts-{cfg.goals}", unit="ep")
+    records: list[dict] = []
+    if resume and metrics_path.exists():
+        records = [json.loads(line) for line in metrics_path.read_text().splitlines() if line]
 
     def log(record: dict) -> None:
         records.append(record)
@@ -190,104 +284,42 @@ def train(
         if on_metrics is not None:
             on_metrics(record)
 
-    def do_updates(n: int) -> None:
-        nonlocal state, run_updates
-        for _ in range(n):
-            batch = buffer.sample(cfg.batch_size)
-            state, m = learner.update(state, batch._replace(index=None))
-            prios = m.pop("priorities", None)
-            if prios is not None:
-                buffer.update_priorities(batch.index, np.asarray(prios))
-            counters["updates"] += 1
-            run_updates += 1
-            update_metrics.append(_scalars(m))
-            if counters["updates"] % LOG_EVERY_UPDATES == 0:
-                recent = update_metrics[-LOG_EVERY_UPDATES:]
-                mean = {k: float(np.mean([r[k] for r in recent])) for k in recent[0]}
-                log({"kind": "update", "episode": counters["episodes"],
-                     "updates": counters["updates"], "decisions": counters["decisions"],
-                     "time_s": time.perf_counter() - t_start, **mean})
-        if n and on_params is not None:
-            on_params(state.params)
-
-    stopped = False
-    control.report(state="running", progress=counters["episodes"] / cfg.episodes,
-                   env_steps=counters["decisions"], updates=counters["updates"])
+    loop, hooks = make_loop(cfg, out, control=control, log=log, records=records,
+                            on_params=on_params, resume=resume, scenes=scenes,
+                            max_steps=max_steps, progress=progress)
+    if not resume:
+        metrics_path.write_text("")
+    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
     try:
-        while counters["episodes"] < cfg.episodes and not stopped:
-            if time.perf_counter() - t_start > budget_s:
-                break
-            ep_index = counters["episodes"]
-            obs, info = env.reset(seed=cfg.seed * 100_003 + ep_index)
-            side = float(info["map_frame"][2])
-            builder = _EpisodeBuilder()
-            temperature = _temperature(ep_index / cfg.episodes)
-            ep_updates_start = len(update_metrics)
-            while True:
-                control.wait_if_paused()
-                while control.paused:
-                    control.wait_if_paused(timeout=0.5)
-                if control.stopped:
-                    stopped = True
-                    break
-                x = preprocess(obs, info, cfg)
-                builder.add_state(x, targets(info, info["grid_origin"], info["resolution"]), side)
-                legal = np.asarray(info["valid_goals"], bool)
-                if not legal.any():
-                    legal = np.ones_like(legal)
-                rng, key = jax.random.split(rng)
-                plan = model.plan(state.params, key, x[None], ~legal[None],
-                                  temperature=temperature)
-                action = int(np.asarray(plan.action)[0])
-                obs, reward, terminated, truncated, info = env.step(action)
-                builder.actions.append(action)
-                builder.rewards.append(float(reward) * cfg.reward_scale)
-                builder.policies.append(np.asarray(plan.weights)[0])
-                builder.values.append(float(np.asarray(plan.value)[0]))
-                builder.legal.append(legal)
-                counters["decisions"] += 1
-                run_decisions += 1
-                if buffer.num_episodes:
-                    owed = int(cfg.replay_ratio * max(0, run_decisions - cfg.warmup_decisions))
-                    do_updates(min(max(owed - run_updates, 0), MAX_UPDATES_PER_DECISION))
-                if terminated or truncated:
-                    break
-            if stopped:
-                break
-            x = preprocess(obs, info, cfg)
-            builder.add_state(x, targets(info, info["grid_origin"], info["resolution"]), side)
-            bootstrap = float(np.asarray(model.value(state.params, x[None]))[0])
-            buffer.add(builder.episode(bootstrap))
-            counters["episodes"] += 1
-            counters["elapsed_s"] = time.perf_counter() - t_start
-            ep_metrics = update_metrics[ep_updates_start:]
-            mean = ({k: float(np.mean([r[k] for r in ep_metrics])) for k in ep_metrics[0]}
-                    if ep_metrics else {})
-            log({"kind": "episode", "episode": counters["episodes"], "scene": info["scene_name"],
-                 "coverage_ratio": float(info["coverage_ratio"]),
-                 "coverage_m2": float(info["coverage_m2"]), "decisions": counters["decisions"],
-                 "updates": counters["updates"], "time_s": counters["elapsed_s"],
-                 "temperature": temperature, **mean})
-            save_nts(out / "last.npz", state.params, cfg, state.opt_state, dict(counters))
-            save_nts(out / "agent.ckpt", state.params, cfg, counters=dict(counters))
-            plot_curve(records, out / "curve.png")
-            bar.update(1)
-            bar.set_postfix(cov=f"{info['coverage_ratio']:.3f}", upd=counters["updates"])
-            control.report(progress=counters["episodes"] / cfg.episodes,
-                           env_steps=counters["decisions"], updates=counters["updates"])
-        if stopped:  # keep what was learnt; the cut episode is not counted
-            counters["elapsed_s"] = time.perf_counter() - t_start
-            save_nts(out / "last.npz", state.params, cfg, state.opt_state, dict(counters))
-            save_nts(out / "agent.ckpt", state.params, cfg, counters=dict(counters))
+        loop.run()
+        if loop.stopped:  # keep what was learnt; the cut episodes are not counted
+            hooks.save(loop)
     finally:
-        bar.close()
-        env.close()
-        control.report(state="stopped" if stopped else "finished")
-    counters["elapsed_s"] = time.perf_counter() - t_start
+        hooks.bar.close()
+        loop.acting.close()
+        control.report(state="stopped" if loop.stopped else "finished")
+    counters = hooks.counters(loop)
     eps = [r for r in records if r.get("kind") == "episode"]
     summary = {"config": cfg.name, "goals": cfg.goals, "out_dir": str(out), **counters,
-               "stopped": stopped, "final_coverage_ratio": eps[-1]["coverage_ratio"] if eps else None,
+               "stopped": loop.stopped,
+               "final_coverage_ratio": eps[-1]["coverage_ratio"] if eps else None,
                "mean_last5_coverage_ratio": (float(np.mean([r["coverage_ratio"] for r in eps[-5:]]))
-                                             if eps else None)}
+                                             if eps else None),
+               "pace": pace(loop.stats.snapshot(), learner_batch=cfg.batch_size)}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def pace(stats: dict, learner_batch: int) -> dict:
+    """Rates and time shares from a `LoopStats.snapshot()` (or the difference of two)."""
+    wall = max(stats["wall_s"], 1e-9)
+    minutes = wall / 60.0
+    return {
+        "wall_s": round(wall, 2),
+        "decisions_per_min": stats["decisions"] / minutes,
+        "updates_per_min": stats["updates"] / minutes,
+        "samples_per_min": stats["updates"] * learner_batch / minutes,
+        "acting_share": stats["acting_s"] / wall,
+        "learning_share": stats["learning_s"] / wall,
+        "waiting_share": stats["waiting_s"] / wall,
+    }

@@ -20,7 +20,7 @@ QUICK = {**TINY, "warmup_decisions": 0, "replay_ratio": 1.0, "warmup_updates": 1
 def test_train_writes_everything_and_resumes(tmp_path):
     seen = []
     out = tmp_path / "run"
-    summary = train(QUICK, out, episodes=2, max_steps=60, on_metrics=seen.append)
+    summary = train(QUICK, out, episodes=2, max_steps=60, num_envs=1, on_metrics=seen.append)
     assert summary["episodes"] == 2 and summary["updates"] >= 1 and not summary["stopped"]
     for name in ("metrics.jsonl", "curve.png", "last.npz", "agent.ckpt", "config.json"):
         assert (out / name).is_file(), name
@@ -29,14 +29,14 @@ def test_train_writes_everything_and_resumes(tmp_path):
     assert [r["episode"] for r in episodes] == [1, 2]
     assert 0.0 < episodes[-1]["coverage_ratio"] <= 1.0
     for key in ("loss", "value_loss", "reward_loss", "policy_loss", "map_loss", "pose_loss",
-                "map_iou", "pose_error_m"):
+                "obstacle_iou", "explored_iou", "pose_error_m"):
         assert key in episodes[-1], key
     assert seen == records
     # the params-only checkpoint is a working agent
     agent = make_agent(checkpoint=out / "agent.ckpt", goals=10)
     assert agent.cfg.unroll_steps == 2
     # resume continues the counters
-    more = train(QUICK, out, episodes=3, max_steps=60, resume=True)
+    more = train(QUICK, out, episodes=3, max_steps=60, num_envs=1, resume=True)
     assert more["episodes"] == 3 and more["updates"] >= summary["updates"]  # replay restarts empty
     lines = (out / "metrics.jsonl").read_text().splitlines()
     assert [json.loads(x)["episode"] for x in lines if '"kind": "episode"' in x] == [1, 2, 3]
