@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test bench clean fuzz
 
 setup: $(STAMP)
 
@@ -18,6 +18,12 @@ run: setup
 
 test: setup
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# The fuzz suite at length: thousands of mutated files and checkpoints in bounded child
+# processes, and the Hypothesis parsers (CI runs a few hundred of each with `make test`).
+fuzz: setup
+	LAB_FUZZ_CASES=$${LAB_FUZZ_CASES:-3000} LAB_FUZZ_EXAMPLES=$${LAB_FUZZ_EXAMPLES:-2000} \
+		$(BIN)/python -m pytest -q tests/fuzz tests/scenes/test_hostile_inputs.py $(PYTEST_ARGS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info

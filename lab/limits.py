@@ -27,7 +27,7 @@ MAX_TEXTURE_PIXELS = 16_777_216  # 4096 x 4096
 MAX_MESH_FACES = 1_000_000  # triangles after fan-triangulating polygons
 MAX_MESH_VERTICES = 3_000_000
 MAX_MESH_SAMPLES = 20_000_000  # surface lattice points over the floor and obstacle band
-MESH_SAMPLE_CHUNK = 1_000_000  # lattice points rasterised at a time (bounds memory)
+MESH_SAMPLE_CHUNK = 262_144  # lattice points rasterised at a time (~100 MB of temporaries)
 
 # -- grids (saved scenes, rasterised imports) ---------------------------------------------------
 MAX_GRID_CELLS = 1_200_000  # a 50 m x 50 m scene at 5 cm is 1000 x 1000 plus its border

@@ -193,7 +193,7 @@ def npy_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str,
             else:
                 raise ValueError(f"npy version {version}")
             offset = f.tell()
-    except READ_ERRORS as e:
+    except Exception as e:  # numpy's header parser (tokenize, ast) raises many types on bad bytes
         raise _fail(error, f"{what} has an unreadable header ({type(e).__name__})") from None
     if dtype.hasobject or dtype.fields is not None or dtype.subdtype is not None or (
             dtype.kind not in _NUMERIC_KINDS + "U"):
@@ -212,7 +212,7 @@ def read_npy(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, error: type[
     try:
         with zf.open(info) as f:
             return np.lib.format.read_array(f, allow_pickle=False)
-    except READ_ERRORS as e:
+    except Exception as e:  # as in npy_header: the header is parsed again here
         raise _fail(error, f"{name}: array {info.filename[:80]!r} is corrupt ({type(e).__name__})") from None
 
 

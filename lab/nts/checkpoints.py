@@ -123,6 +123,10 @@ def load_nts(path: str | Path, opt_state_template: Any = None):
     meta = ckpt.config if isinstance(ckpt.config, dict) else {}
     if meta.get("kind") != "nts" or not isinstance(meta.get("nts"), dict):
         raise CheckpointError(f"checkpoint {path} is not an NTS checkpoint (no NTS config)")
+    for leaf in jax.tree_util.tree_leaves(ckpt.params):  # before any model is built from the file
+        if np.dtype(leaf.dtype) != np.float32:
+            raise CheckpointError(f"checkpoint {path}: parameters have dtype {leaf.dtype}; NTS models "
+                                  f"are float32")
     check_config_dict(meta["nts"], f"checkpoint {path}")
     try:
         cfg = config_from_dict(meta["nts"])

@@ -10,7 +10,6 @@ zip format itself is handled by `lab.safezip`.
 from __future__ import annotations
 
 import json
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -148,9 +147,3 @@ def read_scene_meta(path: Path) -> dict:
                 raise SceneError(f"scene file {name} has malformed metadata")
             return parse_meta(safezip.read_npy(zf, info, name, SceneError), name)
 
-
-def is_zip(path: Path) -> bool:
-    try:
-        return zipfile.is_zipfile(path)
-    except OSError:
-        return False

@@ -18,7 +18,14 @@ import numpy as np
 from scipy import ndimage
 
 from lab import limits
-from lab.scenes.build import FLOOR_COLOR, MAX_EXTENT_M, UNKNOWN_COLOR, WALL_COLOR, finalize_scene, safe_name
+from lab.scenes.build import (
+    FLOOR_COLOR,
+    MAX_EXTENT_M,
+    UNKNOWN_COLOR,
+    WALL_COLOR,
+    finalize_scene,
+    safe_name,
+)
 from lab.scenes.meshcheck import SafeResolver, check_mesh_bytes
 from lab.scenes.raster import pad_border, read_bounded
 from lab.scenes.scene import FREE, OBSTACLE, OBSTACLE_BAND, RESOLUTION, UNKNOWN, Scene, SceneError
@@ -98,7 +105,9 @@ def load_mesh(path: Path, y_up: bool = False, root: Path | None = None):
     for geom in _read_mesh(path, root):
         if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
             continue
-        faces = np.asarray(geom.faces)
+        faces, verts = np.asarray(geom.faces), np.asarray(geom.vertices)
+        if verts.ndim != 2 or verts.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+            raise SceneError(f"mesh {path.name} has vertices or faces of shape {verts.shape} / {faces.shape}")
         if faces.min() < 0 or faces.max() >= len(geom.vertices):
             raise SceneError(f"mesh {path.name} has faces referencing missing vertices")
         total += len(faces)
@@ -126,7 +135,7 @@ def load_mesh(path: Path, y_up: bool = False, root: Path | None = None):
     return mesh, colored
 
 
-def _vertex_colored(parts: list) -> "trimesh.Trimesh":
+def _vertex_colored(parts: list) -> trimesh.Trimesh:
     """One mesh with per-vertex RGBA from parts of (vertices, faces, vertex RGB, face RGB)."""
     import trimesh
 

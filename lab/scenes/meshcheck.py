@@ -77,7 +77,7 @@ def count_obj(data: bytes, name: str = "OBJ", chunk: int = 16 * limits.MIB) -> t
 def _glb_json(data: bytes, name: str) -> tuple[dict, bytes]:
     if len(data) < 20:
         raise SceneError(f"cannot read mesh {name}: a truncated GLB")
-    magic, version, length = struct.unpack("<4sII", data[:12])
+    magic, version, _ = struct.unpack("<4sII", data[:12])
     if magic != b"glTF" or version != 2:
         raise SceneError(f"cannot read mesh {name}: not a glTF 2 binary (GLB) file")
     jlen, jtype = struct.unpack("<II", data[12:20])
@@ -147,7 +147,7 @@ def count_gltf(doc: dict, name: str) -> tuple[int, int]:
     return faces, verts
 
 
-def check_gltf_images(doc: dict, binary: bytes, name: str, resolver: "SafeResolver | None") -> None:
+def check_gltf_images(doc: dict, binary: bytes, name: str, resolver: SafeResolver | None) -> None:
     """Size every texture image (embedded, data URI or sibling file) from its header."""
     views = doc.get("bufferViews") or []
     for i, image in enumerate(doc.get("images") or []):
@@ -245,7 +245,7 @@ def count_stl(data: bytes) -> tuple[int, int]:
     return n, 3 * n
 
 
-def check_mesh_bytes(data: bytes, suffix: str, name: str, resolver: "SafeResolver | None" = None) -> None:
+def check_mesh_bytes(data: bytes, suffix: str, name: str, resolver: SafeResolver | None = None) -> None:
     """Refuse (SceneError) a mesh whose counts or textures pass the limits; reads no geometry."""
     if suffix == ".obj":
         faces, verts = count_obj(data, name)
@@ -319,7 +319,7 @@ class SafeResolver:
     def keys(self):
         return iter(())
 
-    def namespaced(self, namespace: str) -> "SafeResolver":
+    def namespaced(self, namespace: str) -> SafeResolver:
         sub = SafeResolver(None)
         if self.root is not None:
             ref = PurePosixPath(str(namespace).replace("\\", "/"))

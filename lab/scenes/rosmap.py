@@ -10,7 +10,15 @@ import numpy as np
 
 from lab import limits
 from lab.scenes.build import MAX_EXTENT_M, check_resolution, finalize_scene, safe_name
-from lab.scenes.raster import crop_known, denoise, pad_border, read_bounded, read_image, resample_classes, to_gray
+from lab.scenes.raster import (
+    crop_known,
+    denoise,
+    pad_border,
+    read_bounded,
+    read_image,
+    resample_classes,
+    to_gray,
+)
 from lab.scenes.safeyaml import load_yaml, short
 from lab.scenes.scene import FREE, OBSTACLE, RESOLUTION, UNKNOWN, Scene, SceneError
 

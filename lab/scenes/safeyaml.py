@@ -28,7 +28,7 @@ class MapLoader(yaml.SafeLoader):
         super().__init__(stream)
         self._depth = 0
 
-    def compose_node(self, parent, index):  # noqa: ANN001 (yaml's signature)
+    def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
             raise _Refused("uses a YAML alias (*name), which map files do not need")
         event = self.peek_event()
@@ -54,8 +54,9 @@ def load_yaml(data: bytes | str, name: str) -> Any:
         text = data.decode("utf-8") if isinstance(data, (bytes, bytearray)) else str(data)
     except UnicodeDecodeError:
         raise SceneError(f"{name} is not UTF-8 text") from None
-    loader = MapLoader(text)
+    loader = None
     try:
+        loader = MapLoader(text)  # the reader already refuses control characters here
         return loader.get_single_data()
     except _Refused as e:
         raise SceneError(f"{name} {e}") from None
@@ -66,7 +67,8 @@ def load_yaml(data: bytes | str, name: str) -> Any:
     except (ValueError, OverflowError, RecursionError, TypeError) as e:  # constructors on odd scalars
         raise SceneError(f"{name} holds a value YAML cannot represent ({type(e).__name__})") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def short(value: Any, limit: int = 60) -> str:

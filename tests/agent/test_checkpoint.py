@@ -6,7 +6,6 @@ import zipfile
 import jax
 import numpy as np
 import pytest
-from .agent_helpers import fixed_batch, tiny_config
 
 from lab.agent import (
     CheckpointError,
@@ -16,6 +15,8 @@ from lab.agent import (
     load_checkpoint,
     save_checkpoint,
 )
+
+from .agent_helpers import fixed_batch, tiny_config
 
 
 @pytest.fixture(scope="module")
@@ -101,3 +102,76 @@ def test_failed_save_keeps_old_file(tmp_path, trained):
     with pytest.raises(CheckpointError):
         save_checkpoint(path, state.params, state.opt_state, {"bad": object()}, {})
     assert load_checkpoint(path).counters == {"n": 1}
+
+
+# -- hostile files (issue 12): refused from headers and metadata, typed, before allocating -----
+def _rewrite(path, change):
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("__meta__")))
+    meta, arrays = change(meta, arrays)
+    arrays["__meta__"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+
+
+def _shapes(meta, arrays):
+    return dict(meta, shapes={k: [list(v.shape), v.dtype.str] for k, v in arrays.items() if k != "__meta__"})
+
+
+def _cast_params(dtype):
+    def change(meta, arrays):
+        arrays = {k: v.astype(dtype) if k.startswith("p/") else v for k, v in arrays.items()}
+        return _shapes(meta, arrays), arrays
+    return change
+
+
+HOSTILE = {
+    "float16 params": (_cast_params("float16"), "dtype float16"),
+    "int64 params": (_cast_params("int64"), "not floating point"),
+    "complex64 params": (_cast_params("complex64"), "not floating point"),
+    "text leaf": (lambda m, a: (m, dict(a, **{"o/0": np.array("x")})), "inconsistent"),
+    "pickled object": (lambda m, a: (m, dict(a, **{"o/0": np.array([{"a": 1}], dtype=object)})),
+                       "unsupported dtype object"),
+    "key without name": (lambda m, a: (m, dict(a, **{"p/odd": np.zeros(2, np.float32)})), "unexpected array"),
+    "extra array": (lambda m, a: (m, dict(a, **{"o/999": np.zeros(2)})), "inconsistent"),
+    "leaf count text": (lambda m, a: (dict(m, num_opt_leaves="3"), a), "optimiser leaves"),
+    "config not object": (lambda m, a: (dict(m, config=[1, 2]), a), "config is not an object"),
+    "shapes not list": (lambda m, a: (dict(m, shapes={k: 5 for k in m["shapes"]}), a), "inconsistent"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(HOSTILE))
+def test_hostile_checkpoints_are_refused(kind, tmp_path, trained):
+    _, state = trained
+    path = save_checkpoint(tmp_path / "h.npz", state.params, state.opt_state, {}, {})
+    change, message = HOSTILE[kind]
+    _rewrite(path, change)
+    with pytest.raises(CheckpointError, match=message):
+        load_checkpoint(path, state.params, state.opt_state)
+
+
+def test_template_dtype_must_match(tmp_path, trained):
+    _, state = trained
+    path = save_checkpoint(tmp_path / "d.npz", state.params, state.opt_state, {}, {})
+    as64 = jax.tree_util.tree_map(lambda x: np.asarray(x, np.float64), state.params)
+    with pytest.raises(CheckpointError, match="dtype float32 does not match the model's float64"):
+        load_checkpoint(path, as64)
+
+
+def test_huge_member_and_bad_deflate_refused(tmp_path):
+    from tests.fuzz import cases
+
+    big = tmp_path / "big.npz"
+    big.write_bytes(cases.ckpt_big_member(4.5))  # 4.5 GiB of zeros declared, ~5 MB on disk
+    with pytest.raises(CheckpointError, match="MiB"):
+        load_checkpoint(big)
+    bad = tmp_path / "z.npz"
+    bad.write_bytes(cases.corrupt_deflate(cases.SHIPPED.read_bytes()))
+    with pytest.raises(CheckpointError, match="corrupt|unreadable"):
+        load_checkpoint(bad)
+    for text, message in (("[" * 3000 + "]" * 3000, "nested"), ('{"format_version": ' + "1" * 5000 + "}",
+                                                                 "unreadable metadata")):
+        meta = tmp_path / "m.npz"
+        meta.write_bytes(cases.ckpt_meta_text(text))
+        with pytest.raises(CheckpointError, match=message):
+            load_checkpoint(meta)
