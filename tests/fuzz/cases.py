@@ -207,6 +207,10 @@ SEEDS: dict[str, Callable[[], tuple[str, bytes]]] = {
     "yaml": lambda: ("map.yaml", h.ros_yaml()),
     "obj": lambda: ("room.obj", h.room_obj()),
     "glb": lambda: ("tex.glb", h.textured_glb(16)),
+    "ply": lambda: ("room.ply", h.room_mesh_as("ply")),
+    "stl": lambda: ("room.stl", h.room_mesh_as("stl")),
+    "stl_ascii": lambda: ("room.stl", h.room_mesh_as("stl_ascii")),
+    "gltf": lambda: ("room.gltf", h.room_mesh_as("gltf")),
     "npz": lambda: ("studio.npz", h.scene_npz()),
     "ckpt": lambda: ("agent.ckpt", SHIPPED.read_bytes()),
 }

@@ -160,6 +160,20 @@ def textured_glb(size: int = 64) -> bytes:
     return trimesh.Scene([m, table]).export(file_type="glb")
 
 
+def room_mesh_as(file_type: str) -> bytes:
+    """`room_obj` converted by trimesh to PLY, STL or glTF (buffers embedded as data URIs)."""
+    import trimesh
+
+    mesh = trimesh.load(io.BytesIO(room_obj()), file_type="obj", force="mesh")
+    if file_type == "gltf":
+        from trimesh.exchange.gltf import export_gltf
+
+        files = export_gltf(trimesh.Scene(mesh), embed_buffers=True)
+        return files["model.gltf"]
+    out = mesh.export(file_type=file_type)
+    return out.encode() if isinstance(out, str) else out
+
+
 def scene_npz() -> bytes:
     from lab.scenes import load_scene
     from lab.scenes.storage import scene_to_bytes

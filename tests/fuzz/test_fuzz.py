@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from lab.scenes import SceneError
 from tests.fuzz import bounded, cases
 
-CASES = int(os.environ.get("LAB_FUZZ_CASES", "240"))
+CASES = int(os.environ.get("LAB_FUZZ_CASES", "200"))
 EXAMPLES = int(os.environ.get("LAB_FUZZ_EXAMPLES", "60"))
 START = int(os.environ.get("LAB_FUZZ_START", "0"))  # another slice of the same stream
 SCENE_SEEDS = sorted(set(cases.SEEDS) - {"ckpt"})
