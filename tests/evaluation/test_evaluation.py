@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from lab.cli import main
@@ -87,3 +88,59 @@ def test_cli_bad_scene_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("lab eval: error:") and "Traceback" not in err
     assert not (tmp_path / "x.json").exists()
+
+
+def test_auc_ratio_by_hand():
+    from lab.evaluation.evaluate import auc_ratio
+
+    assert auc_ratio([1.0, 2.0, 3.0], 4.0, 0.9) == pytest.approx(0.5)
+    assert auc_ratio([], 4.0, 0.25) == 0.25  # too short to sample the curve
+    with pytest.raises(ValueError, match="explorable"):
+        auc_ratio([1.0], 0.0, 0.0)
+
+
+class _SlamOracle:
+    """A frontier agent that reports fixed SLAM metrics and hands the env the TRUE pose as
+    its corrected pose (a perfect pose estimator)."""
+
+    name = "oracle"
+    goals = 4
+
+    def __init__(self, correct: bool):
+        from lab.baselines import FrontierAgent
+
+        self.inner, self.correct = FrontierAgent(goals=4), correct
+
+    def reset(self, obs, info, seed=None):
+        self.inner.reset(obs, info, seed)
+
+    def act(self, obs, info):
+        d = self.inner.act(obs, info)
+        d.extras.update(obstacle_iou=0.5, explored_iou=0.75, pose_error_m=0.0)
+        if self.correct:
+            d.extras["corrected_pose"] = np.asarray(info["pose"])
+        return d
+
+
+def test_every_agent_gets_auc_and_slam_agents_their_metrics():
+    kw = dict(episodes=2, seed=1, max_steps=100, env_kwargs={"frame_size": 32, "map_size": 32})
+    res = evaluate(make_agent("random", goals=4), [SMALL_SCENE], **kw)
+    for e in res["episodes"]:
+        ratios = np.asarray(e["curve"]) / e["explorable_m2"]
+        assert e["auc_ratio"] == pytest.approx(ratios.mean(), abs=1e-4)
+        assert e["auc_ratio"] <= e["coverage_ratio"] + 1e-6
+        assert "obstacle_iou" not in e and "sensor_pose_error_m" not in e
+    assert res["mean_auc_ratio"] == pytest.approx(np.mean([e["auc_ratio"] for e in res["episodes"]]),
+                                                  abs=1e-5)
+    res = evaluate(_SlamOracle(correct=False), [SMALL_SCENE], **kw)
+    assert res["mean_obstacle_iou"] == 0.5 and res["mean_explored_iou"] == 0.75
+    assert res["mean_pose_error_m"] == 0.0 and "mean_sensor_pose_error_m" not in res
+
+
+def test_a_corrected_pose_reaches_the_env_under_noise():
+    kw = dict(episodes=1, seed=0, max_steps=300,
+              env_kwargs={"frame_size": 32, "map_size": 32, "noise": True})
+    drift = evaluate(_SlamOracle(correct=False), [SMALL_SCENE], **kw)["mean_sensor_pose_error_m"]
+    fixed = evaluate(_SlamOracle(correct=True), [SMALL_SCENE], **kw)["mean_sensor_pose_error_m"]
+    assert fixed < drift  # re-anchored on the truth every decision
+    assert fixed < 0.15

@@ -130,3 +130,20 @@ def test_paper_config_acts():
     d = a.act(obs, info)
     assert 0 <= d.action < 100 and d.tree.num_nodes == 31
     assert d.extras["predicted_map"].shape == (2, 60, 60)
+
+
+def test_pose_correction_under_noise(agent):
+    obs, info = fake_obs_info(agent.cfg)
+    noisy = dict(info, pose_noise=True, sensor_pose=np.array([2.3, 2.1, 0.2], np.float32))
+    for mode, expect in (("auto", True), ("on", True), ("off", False)):
+        a = NTSAgent(agent.cfg, agent.params, pose_correction=mode)
+        d = a.act(obs, noisy)
+        assert ("corrected_pose" in d.extras) == expect, mode
+        if expect:
+            np.testing.assert_allclose(d.extras["corrected_pose"], d.extras["predicted_pose"])
+        # the sensor's error is reported beside the head's
+        assert d.extras["sensor_pose_error_m"] == pytest.approx(np.hypot(0.3, 0.4), rel=1e-5)
+    assert "corrected_pose" in NTSAgent(agent.cfg, agent.params, pose_correction="on").act(
+        obs, info).extras
+    with pytest.raises(ConfigError, match="pose_correction"):
+        NTSAgent(agent.cfg, agent.params, pose_correction="always")
