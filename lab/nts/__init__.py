@@ -9,9 +9,13 @@ Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpo
        < 0.25 m^2 are masked at the root, with the unreachable ones; 0 turns it off)
   NTSAgent.act(obs, info) -> Decision(action, weights [G*G], value, tree: TreeView,
       extras={"predicted_map": [2, M, M], "predicted_pose": [3], "stale_goals": [k] int,
-              "map_iou", "map_iou_obstacle", "map_iou_explored", "pose_error_m" (vs the truth,
-              for reports), "planner_obstacle": [H, W] bool (planner_map="predicted" only)})
-  NTSAgent.slam_summary() -> mean/std over episodes of map IoU and pose error (m)
+              "obstacle_iou", "explored_iou", "pose_error_m", "heading_error_deg",
+              "sensor_pose_error_m" (vs the truth, for reports: `lab.nts.slam_metrics`),
+              "planner_obstacle": [H, W] bool (planner_map="predicted" only),
+              "corrected_pose": [3] (under pose noise: the env's `step_goal(sensor_pose=)`)})
+  NTSAgent.slam_summary() -> mean/std over episodes of those metrics
+  warm_start_slam(params, cfg, frames, steps=|seconds=) (lab.nts.warmstart): supervised SLAM
+      head (+ policy prior) fit on frontier/random rollouts
   NTSAgent.decode(node) -> {"map": [2, M, M], "pose": [3]};  set_params(params);
       save(path); load(path)  (CheckpointError, agent unchanged on failure)
   train(config="small"|"paper"|dict, out_dir, control=None, on_metrics=None, on_params=None,

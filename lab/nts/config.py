@@ -267,9 +267,10 @@ def config_from_dict(d: dict[str, Any]) -> NTSConfig:
     base = PRESETS.get(name, PRESETS["small"])
     fields = {f.name for f in dataclasses.fields(NTSConfig)}
     kept = {k: v for k, v in d.items() if k in fields}
-    # checkpoints from before these settings existed were trained with the linear pose head
-    # and the plain BCE map loss
+    # checkpoints from before these settings existed were trained with the linear pose head,
+    # its l2 pose loss and the plain BCE map loss
     kept.setdefault("pose_head", "linear")
+    kept.setdefault("pose_loss", "l2")
     kept.setdefault("map_loss", "bce")
     for key in ("repr_channels", "slam_channels"):
         if key in kept:

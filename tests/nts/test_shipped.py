@@ -30,4 +30,7 @@ def test_shipped_agent_runs_an_episode(goals):
     assert ep["steps"] == 75 and ep["decisions"] >= 3
     assert 0.0 < ep["coverage_ratio"] <= 1.0
     summary = agent.slam_summary()
-    assert 0.0 <= summary["mean_map_iou"] <= 1.0 and np.isfinite(summary["mean_pose_error_m"])
+    assert 0.0 <= summary["mean_obstacle_iou"] <= 1.0 and 0.0 <= summary["mean_explored_iou"] <= 1.0
+    assert np.isfinite(summary["mean_pose_error_m"])
+    for key in ("obstacle_iou", "explored_iou", "pose_error_m", "auc_ratio"):
+        assert key in ep, key
