@@ -2,9 +2,13 @@
 
 A frame is the state after a reset, a decision or a teleop motion. `Recorder` collects the
 episode's keys of `Session.snapshot()` (see `lab.session.views.episode_view`) frame by frame;
-`Recording` reads the file back and rebuilds any frame's view exactly, except the first-person
-images, which are JPEG (RGB) and 8-bit PNG (depth, 0-10 m) and, past an image budget, kept for
-every `THIN_STRIDE`-th frame only (the nearest earlier image stands in).
+`Recording` reads the file back and rebuilds any frame's view exactly (poses, coverage,
+curve, paths, goals, weights, tree, the obstacle / explored / visited and observation maps),
+except for two display-only things that would not fit 10 MB otherwise:
+  - the first-person images: JPEG (RGB) and 8-bit PNG (depth, 0-10 m); past `IMAGE_BUDGET`
+    only every `THIN_STRIDE`-th frame's (the nearest earlier image stands in);
+  - the SLAM head's predicted map: 8 bits per probability (error <= 1/510, the colour
+    display's own precision); past `PREDICTED_BUDGET` only every `PREDICTED_STRIDE`-th.
 
 Storage, all numpy arrays (``np.load(allow_pickle=False)`` reads them; no object arrays):
   - per frame [F]: kind, decisions, steps, done, coverage, poses, goal, agent action, ...;
@@ -34,8 +38,10 @@ FORMAT = "nts-lab-recording"
 VERSION = 1
 KIND_RESET, KIND_DECISION, KIND_TELEOP = 0, 1, 2
 KINDS = {"reset": KIND_RESET, "decision": KIND_DECISION, "teleop": KIND_TELEOP}
-IMAGE_BUDGET = 5 * 2**20  # bytes of first-person images kept at every frame...
+IMAGE_BUDGET = 3 * 2**20  # bytes of first-person images kept at every frame...
 THIN_STRIDE = 8  # ...then only every 8th frame's
+PREDICTED_BUDGET = 6 * 2**20  # raw bytes of 8-bit predicted maps kept at every frame...
+PREDICTED_STRIDE = 25  # ...then every 25th frame's (the last one kept stands in between)
 DEPTH_MAX_M = 10.0
 LIVE_MAPS = ("map_obstacle", "map_explored", "map_visited")
 CONST_MAPS = ("gt_obstacle", "gt_explorable")
@@ -83,6 +89,7 @@ class Recorder:
         self.frames: list[dict] = []
         self._prev: dict[str, np.ndarray] = {}
         self._image_bytes = 0
+        self._pred_bytes = 0
         self.saved: Path | None = None  # the last file written...
         self.saved_frames = 0  # ...holding this many frames
         self.add(view, "reset")
@@ -117,9 +124,26 @@ class Recorder:
             "weights": view["weights"],
             "valid_goals": view["valid_goals"],
             "tree": tree,
-            "predicted_map": view["predicted_map"],
             "predicted_pose": view["predicted_pose"],
+            "predicted_has": view["predicted_map"] is not None,
         }
+        pred = view["predicted_map"]
+        if pred is not None:
+            if self.meta.setdefault("predicted_shape", list(pred.shape)) != list(pred.shape):
+                raise SessionError(
+                    f"predicted maps of different shapes in one episode: {pred.shape}"
+                )
+            # 8 bits, the display's precision: exact float32 maps would take ~0.4 MB a decision
+            cur = np.round(np.clip(pred, 0, 1) * 255).astype(np.uint8).ravel()
+            if self._pred_bytes >= PREDICTED_BUDGET and i % PREDICTED_STRIDE:
+                cur = self._prev.get("predicted_map", cur)  # thinned: keep the last one kept
+            elif not np.array_equal(cur, self._prev.get("predicted_map")):
+                self._pred_bytes += cur.size
+            f["predicted_map"] = cur ^ self._prev.get("predicted_map", 0)
+            self._prev["predicted_map"] = cur
+        else:
+            prev = self._prev.pop("predicted_map", None)
+            f["predicted_map"] = prev  # XOR with itself: back to zeros (None: nothing yet)
         for name in LIVE_MAPS:
             bits = np.packbits(view[name].ravel())
             f[name] = bits ^ self._prev.get(name, 0)
@@ -175,14 +199,12 @@ class Recorder:
         out["obs_map_xor"] = np.stack([f["obs_map"] for f in fr])
         for name in CONST_MAPS:
             out[name] = self.const[name]
-        pred = [f["predicted_map"] for f in fr]
-        out["predicted_map_has"] = np.array([p is not None for p in pred], bool)
-        shapes = {p.shape for p in pred if p is not None}
-        if len(shapes) > 1:
-            raise SessionError(f"predicted maps of different shapes in one episode: {shapes}")
-        if shapes:
-            blank = np.zeros(next(iter(shapes)), np.float32)
-            out["predicted_map"] = np.stack([blank if p is None else p for p in pred])
+        out["predicted_map_has"] = np.array([f["predicted_has"] for f in fr], bool)
+        size = int(np.prod(self.meta.get("predicted_shape", [0])))
+        zero = np.zeros(size, np.uint8)
+        out["predicted_map_xor"] = np.stack(
+            [zero if f["predicted_map"] is None else f["predicted_map"] for f in fr]
+        )
         trees = [f["tree"] for f in fr]
         out["tree_has"] = np.array([t is not None for t in trees], bool)
         fields = [k for k in TREE_FIELDS if any(t is not None and k in t for t in trees)]
@@ -275,6 +297,8 @@ class Recording:
                 raise ValueError(f"{k} has shape {d[k].shape}")
         if d["obs_map_xor"].shape != (n, int(np.prod(self.meta["obs_map_shape"]))):
             raise ValueError("obs_map has the wrong shape")
+        if d["predicted_map_xor"].shape != (n, int(np.prod(self.meta.get("predicted_shape", [0])))):
+            raise ValueError("predicted_map has the wrong shape")
         if int(d["trajectory_len"].max()) > d["trajectory"].shape[0]:
             raise ValueError("trajectory shorter than its frames")
         if int(d["curve_len"].max()) > d["curve"].shape[0]:
@@ -325,7 +349,9 @@ class Recording:
         d = self.data
         start, acc = (0, None) if self._cache is None or self._cache[0] > i else self._cache
         if acc is None:
-            acc = {k: np.zeros_like(d[k + "_xor"][0]) for k in (*LIVE_MAPS, "obs_map")}
+            acc = {
+                k: np.zeros_like(d[k + "_xor"][0]) for k in (*LIVE_MAPS, "obs_map", "predicted_map")
+            }
             first = 0
         else:
             acc = {k: v.copy() for k, v in acc.items()}
@@ -383,7 +409,9 @@ class Recording:
             "weights": d["weights"][i].copy() if d["weights_has"][i] else None,
             "valid_goals": d["valid_goals"][i].copy() if d["valid_goals_has"][i] else None,
             "tree": tree,
-            "predicted_map": d["predicted_map"][i].copy() if d["predicted_map_has"][i] else None,
+            "predicted_map": _predicted(maps["predicted_map"], m)
+            if d["predicted_map_has"][i]
+            else None,
             "predicted_pose": d["predicted_pose"][i].copy() if d["predicted_pose_has"][i] else None,
         }
         for k in CONST_MAPS:
@@ -397,6 +425,10 @@ class Recording:
         a, b = d["rgb_jpg_off"][i], d["rgb_jpg_off"][i + 1]
         c, e = d["depth_png_off"][i], d["depth_png_off"][i + 1]
         return decode_images(d["rgb_jpg"][a:b], d["depth_png"][c:e])
+
+
+def _predicted(q: np.ndarray, meta: dict) -> np.ndarray:
+    return (q.astype(np.float32) / 255).reshape(meta["predicted_shape"])
 
 
 def encode_images(rgb: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -131,3 +131,27 @@ def _frontier():
     from lab.baselines import FrontierAgent
 
     return FrontierAgent(10)
+
+
+def test_nts_episode_records_its_tree_and_predicted_map(lab_home):
+    nts = pytest.importorskip("lab.nts")
+    agent = nts.make_agent(goals=10)
+    with Session("studio", agent=agent, seed=0, record=True, env_kwargs={"max_steps": 75}) as s:
+        snaps = [s.snapshot()]
+        while not s.summary()["done"]:
+            s.step()
+            snaps.append(s.snapshot())
+        path = s.last_recording
+        s.open_recording(path)
+        for k in range(len(snaps)):
+            got = s.seek(k)
+            same(snaps[k]["tree"], got["tree"], f"tree {k}")
+            same(snaps[k]["weights"], got["weights"], f"weights {k}")
+            if k == 0:
+                assert got["predicted_map"] is None
+                continue
+            err = np.abs(got["predicted_map"] - snaps[k]["predicted_map"]).max()
+            assert err <= 0.5 / 255 + 1e-6
+            same(snaps[k]["predicted_pose"], got["predicted_pose"], f"predicted pose {k}")
+        with pytest.raises(SessionError, match="decoded"):
+            s.decode(0)
