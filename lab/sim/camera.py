@@ -98,10 +98,7 @@ class _MeshRenderer:
             from trimesh.ray.ray_triangle import RayMeshIntersector as Slow
 
             self.ray = Slow(mesh)
-        try:
-            colors = mesh.visual.to_color().face_colors
-        except Exception:
-            colors = None
+        colors = _face_colors(mesh)
         if colors is None or len(colors) != len(mesh.faces):
             colors = np.tile(np.array([[200, 200, 200, 255]], np.uint8), (len(mesh.faces), 1))
         self.face_rgb = np.asarray(colors)[:, :3].astype(np.float32)
@@ -140,3 +137,24 @@ class _MeshRenderer:
             col[ray_idx] = self.face_rgb[tri] * shade[:, None]
             rgb = np.clip(col, 0, 255).astype(np.uint8).reshape(size, size, 3)
         return rgb, depth.reshape(size, size)
+
+
+def _face_colors(mesh) -> np.ndarray | None:
+    """``[F, 4]`` uint8 face colours of a trimesh mesh, or None.
+
+    Colour visuals carry them directly; texture visuals must be baked first (`to_color`),
+    and plain colour visuals have no `to_color`, so asking it of every mesh rendered
+    every imported mesh grey.
+    """
+    import trimesh
+
+    visual = getattr(mesh, "visual", None)
+    try:
+        if getattr(visual, "kind", None) == "texture":
+            # the baked visual is detached from the mesh: per-vertex colours only
+            vc = np.asarray(visual.to_color().vertex_colors)
+            return trimesh.visual.color.vertex_to_face_color(vc, mesh.faces)
+        return None if visual is None else np.asarray(visual.face_colors)
+    except Exception:  # a texture trimesh cannot bake: grey, as for an uncoloured mesh
+        return None
+

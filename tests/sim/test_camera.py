@@ -109,6 +109,28 @@ def test_mesh_renderer_matches_heightfield(rooms):
     assert close.mean() > 0.97  # edge pixels may hit the other side of a corner
 
 
+def test_mesh_renderer_keeps_face_colours(rooms):
+    """Plain colour visuals (no `to_color`) and baked textures both reach the image."""
+    import trimesh
+
+    mesh = scene_mesh(rooms)
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=[200, 30, 30, 255])
+    pose = (1.5, 1.7, 0.4)
+    red = Camera(dataclasses.replace(rooms, source="mesh:red", mesh=mesh), 32).render(pose)[0]
+    lower = red[20:].reshape(-1, 3).astype(float)
+    assert (lower[:, 0] - lower[:, 1]).mean() > 60  # red, not grey
+
+    uv = np.zeros((len(mesh.vertices), 2))
+    tex = np.zeros((4, 4, 3), np.uint8)
+    tex[...] = (20, 20, 220)
+    from PIL import Image
+
+    mesh.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.fromarray(tex))
+    blue = Camera(dataclasses.replace(rooms, source="mesh:blue", mesh=mesh), 32).render(pose)[0]
+    lower = blue[20:].reshape(-1, 3).astype(float)
+    assert (lower[:, 2] - lower[:, 0]).mean() > 60
+
+
 def test_bad_frame_size(box):
     with pytest.raises(ValueError, match="frame size"):
         Camera(box, 7)
