@@ -20,12 +20,12 @@ nts = pytest.importorskip("lab.nts")
 pytestmark = pytest.mark.slow
 
 _SMALL = nts.PRESETS["small"]
-# A tiny untrained NTS; 2 considered actions over 8 simulations give every root child several
-# visits, so the tree has depth >= 2 to walk.
+# A tiny untrained NTS; sequential halving over 4 considered actions with 8 simulations visits
+# the root children 3, 3, 1 and 1 times, so the tree has depth >= 2 to walk, in visit order.
 TINY = {
     "name": "small",
     "num_simulations": 8,
-    "max_considered": 2,
+    "max_considered": 4,
     "hidden_channels": 8,
     "repr_channels": [8] * len(_SMALL.repr_channels),
     "dynamics_blocks": 1,
@@ -82,7 +82,8 @@ def test_walk_down_a_branch_and_back(lab):
     tree = session.snapshot()["tree"]
     assert panel.path == [0] and panel.up_btn.disabled and not panel.best_btn.disabled
     kids = children_by_visits(tree, 0)
-    assert len(kids) == 2  # max_considered
+    assert len(kids) == 4  # max_considered
+    assert list(tree["visits"][kids]) == [3, 3, 1, 1]  # most visited first
     assert panel.child_dd.value == NO_CHILD
     assert [node_from_label(o) for o in panel.child_dd.options[1:]] == kids
     root_map = panel.select(0)["map"]
