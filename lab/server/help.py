@@ -23,8 +23,12 @@ state) believes: it can fill in walls it has not seen yet, or get them wrong. Sw
 overlay under *Display*.
 
 **The tree.** Each dot is a node of the last search: the root on top, then the goal cells it
-tried, then what it imagined doing next. Size = visits, colour = Q (expected return). Choose a
-node in the list to see the map and pose that node *imagines*: the model's dream of the future.
+tried, then what it imagined doing next. Size = visits, colour = Q (expected return). Walk
+down a branch: *Child* lists the current node's children, most visited first; *Best child*
+follows the search's favourite line, *Up* and *Root* go back, *Jump to node* goes anywhere.
+The images show the map and pose the last nodes of the branch *imagine* (the orange square is
+the goal cell that led there): the model's dream of the future, and how it changes a step
+deeper. Pause first: every decision makes a new tree.
 
 **Coverage.** Explored and explorable floor in m^2 and as a share of the room; the curve is
 sampled every 25 steps. An episode ends after 1000 steps.
