@@ -8,7 +8,7 @@ threshold (fit stops at the first greedy evaluation that reaches it), the seed a
 50,000-step budget; everything else is `ModelConfig` / `SearchConfig` / `TrainConfig`'s
 defaults. Each run reports the env steps to the threshold (None if not reached) and the best
 greedy mean (20 episodes, fresh seeds, no root noise), beside a uniform-random policy's mean on
-the same evaluation seeds. `--set section.field=value` overrides a default (for development;
+the same evaluation seeds. Evaluations run every --eval-every (5,000) env steps. `--set section.field=value` overrides a default (for development;
 the JSON records every override, and the published results use none).
 """
 
@@ -36,6 +36,7 @@ TASKS: dict[str, float | None] = {
 }
 BUDGET = 50_000
 EVAL_EPISODES = 20
+EVAL_EVERY = 5_000  # a measurement setting: 20 greedy 500-step Acrobot episodes cost ~10k steps
 
 
 def random_mean(task: str, episodes: int = EVAL_EPISODES, seed: int = 10**6) -> float:
@@ -72,9 +73,9 @@ def parse_overrides(items: list[str]) -> dict[str, dict]:
 
 
 def configs(
-    task: str, seed: int, budget: int, overrides: dict[str, dict]
+    task: str, seed: int, budget: int, overrides: dict[str, dict], eval_every: int = EVAL_EVERY
 ) -> tuple[ModelConfig, SearchConfig, TrainConfig]:
-    """The defaults, given only the action count, threshold, seed and budget."""
+    """The defaults, given only the action count, threshold, seed, budget and eval cadence."""
     env = gym.make(task)
     num_actions = int(env.action_space.n)
     env.close()
@@ -84,6 +85,8 @@ def configs(
         train = TrainConfig(
             **{
                 "max_env_steps": budget,
+                "eval_every": eval_every,
+                "eval_episodes": EVAL_EPISODES,
                 "solve_score": TASKS.get(task),
                 "seed": seed,
                 **overrides["train"],
@@ -94,15 +97,19 @@ def configs(
     return model, search, train
 
 
-def run_one(task: str, seed: int, budget: int, overrides: dict[str, dict]) -> dict:
-    model_cfg, search_cfg, train_cfg = configs(task, seed, budget, overrides)
+def run_one(
+    task: str, seed: int, budget: int, overrides: dict[str, dict], eval_every: int = EVAL_EVERY
+) -> dict:
+    model_cfg, search_cfg, train_cfg = configs(task, seed, budget, overrides, eval_every)
     train_log: list = []
 
     def on_metrics(record: dict) -> None:
         if "eval_mean" in record:
             print(json.dumps({"task": task, "seed": seed, **record}), file=sys.stderr, flush=True)
-        else:
+        elif "train_return" in record:
             train_log.append(record)
+            brief = {k: record.get(k) for k in ("env_steps", "updates", "train_return", "loss")}
+            print(json.dumps(brief), file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
     result = fit(
@@ -180,6 +187,7 @@ def main() -> None:
     p.add_argument("--tasks", nargs="+", default=list(TASKS))
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--budget", type=int, default=BUDGET, help="env steps per run")
+    p.add_argument("--eval-every", type=int, default=EVAL_EVERY, help="env steps between evals")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="S.F=V")
     p.add_argument("--json", type=Path, default=None, help="summary JSON (rewritten per run)")
     p.add_argument(
@@ -208,7 +216,7 @@ def main() -> None:
     runs: list[dict] = []
     for task in args.tasks:
         for seed in args.seeds:
-            runs.append(run_one(task, seed, args.budget, overrides))
+            runs.append(run_one(task, seed, args.budget, overrides, args.eval_every))
             r = runs[-1]
             print(
                 json.dumps(

@@ -4,10 +4,11 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
 
   Types (`lab.agent.types`)
     ModelConfig(num_actions, backbone="mlp"|"resnet"|"efficientzero", latent_dim, hidden_sizes,
-                channels, repr_blocks, dyn_blocks, pred_blocks, ..., value_support,
-                reward_support, discount)
+                channels, repr_blocks, dyn_blocks, pred_blocks, ..., value_transform,
+                support_bound, value_support, reward_support, discount)
     SearchConfig(policy="muzero"|"gumbel", num_simulations, max_depth, dirichlet_fraction,
-                 dirichlet_alpha, pb_c_init, pb_c_base, max_num_considered_actions, gumbel_scale)
+                 dirichlet_alpha, pb_c_init, pb_c_base, max_num_considered_actions, gumbel_scale,
+                 explore_epsilon, explore_mu, explore_max_repeat)
     TrainConfig(unroll_steps, td_steps, batch_size, learning_rate, ..., replay_ratio,
                 num_envs, max_env_steps, eval_every, eval_episodes, solve_score, seed)
     TrainState(params, opt_state, step); Batch (see its docstring: obs, actions [B,K],
@@ -29,7 +30,11 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
     model.value(params, obs) -> [B]                 # jitted
   Trees:   tree_view(tree, batch_index=0) -> TreeView; tree_depth(tree, batch_index=0) -> int;
            decode_node(model, params, tree, node, head_name, batch_index=0)
-  Supports: h_transform, h_inverse, two_hot, from_two_hot, scalar_to_support, logits_to_scalar
+  Supports: h_transform, h_inverse, symlog, symexp, two_hot, from_two_hot,
+           scalar_to_support(x, S, transform, bound), logits_to_scalar(logits, S, transform,
+           bound); model.to_support / model.to_scalar use the ModelConfig's transform
+  Exploration (`lab.agent.explore`): extended_epsilon(state, draws, actions, epsilon, legal),
+           Explorer(num_actions, seed, env_ids) (the actor's; off when temperature is 0)
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
            muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
            weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch)
@@ -54,6 +59,25 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            status() -> dict
   Checkpoints: save_checkpoint(path, params, opt_state, config, counters);
            load_checkpoint(path, params_template=None, opt_state_template=None) -> Checkpoint
+
+Defaults: what `fit` uses when a task gives only its action count (ModelConfig(num_actions=A),
+SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not only CartPole
+(`benchmarks/classic_control.py`; tests/agent/test_defaults.py checks this list):
+  ModelConfig  value_transform="symlog" support_bound=12.0 value_support=60 reward_support=60
+               discount=0.99
+      symlog two-hot supports (DreamerV3): 121 bins over symlog(x) in [-12, 12], so values and
+      rewards of any scale up to 1.6e5 fit with a relative resolution, with no tuning per task;
+      discount 0.99 (horizon ~100 steps) suits episodes of a few hundred steps.
+  SearchConfig policy="muzero" num_simulations=30 dirichlet_fraction=0.25 dirichlet_alpha=0.3
+               explore_epsilon=0.2 explore_mu=2.0 explore_max_repeat=100
+      while acting (temperature > 0) an env starts, with probability 0.2 a step, an option that
+      repeats one random action for n ~ zeta(2) steps (ez-greedy): per-step noise cannot swing
+      Acrobot up or rock MountainCar, repeated actions can. Greedy evaluation never explores.
+  TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
+               replay_ratio=0.5 reanalyse_fraction=0.5 num_envs=8 warmup_env_steps=1000
+               temperature_schedule=((0.0,1.0),(0.5,0.5),(0.75,0.25))
+      50-step targets carry a rare success's return 50 steps back at once; half of each batch
+      has its bootstrap values recomputed with the latest parameters (reanalysis).
 
 A custom loss with an extra head and extra per-step targets (targets_fn(info) returned
 {"pose_target": [3]}; the batch carries it as extras["pose_target"] [B, K+1, 3]):
@@ -93,6 +117,8 @@ from lab.agent.support import (
     h_transform,
     logits_to_scalar,
     scalar_to_support,
+    symexp,
+    symlog,
     two_hot,
 )
 from lab.agent.tree import TreeView, decode_node, node_embedding, tree_depth, tree_view
@@ -161,6 +187,8 @@ __all__ = [
     "scalar_to_support",
     "scale_gradient",
     "split_info",
+    "symexp",
+    "symlog",
     "tree_depth",
     "tree_view",
     "two_hot",

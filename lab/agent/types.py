@@ -86,7 +86,7 @@ class SearchConfig:
     # Acting only (lab.agent.explore, "ez-greedy"): while acting with temperature > 0, an env
     # starts with probability explore_epsilon an option that repeats one random legal action
     # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. 0 turns it off.
-    explore_epsilon: float = 0.1
+    explore_epsilon: float = 0.2
     explore_mu: float = 2.0
     explore_max_repeat: int = 100
 
@@ -104,7 +104,7 @@ class TrainConfig:
     """Learner, replay and loop settings used by `Learner`, `ReplayBuffer` and `fit`."""
 
     unroll_steps: int = 5  # K
-    td_steps: int = 10  # n
+    td_steps: int = 50  # n: with discount 0.99 (0.99^50 = 0.6) a rare success reaches far back
     batch_size: int = 128
     learning_rate: float = 3e-3
     warmup_steps: int = 200
@@ -113,18 +113,16 @@ class TrainConfig:
     max_grad_norm: float = 5.0
     weight_decay: float = 1e-4  # L2 in the loss (AdamW's decoupled decay: adamw_decay)
     adamw_decay: float = 0.0
-    value_weight: float = 0.25
+    value_weight: float = 0.5
     reward_weight: float = 1.0
     policy_weight: float = 1.0
     buffer_capacity: int = 100_000  # steps
     priority_alpha: float = 1.0
     priority_beta: float = 1.0
-    reanalyse_fraction: float = (
-        0.0  # share of sampled windows whose bootstrap values are recomputed
-    )
+    reanalyse_fraction: float = 0.5  # share of sampled windows with recomputed bootstrap values
     num_envs: int = 8
     async_envs: bool = False
-    replay_ratio: float = 0.25  # gradient updates per environment step
+    replay_ratio: float = 0.5  # gradient updates per environment step
     warmup_env_steps: int = 1_000  # acting before the first update
     max_env_steps: int = 100_000
     temperature_schedule: tuple[tuple[float, float], ...] = ((0.0, 1.0), (0.5, 0.5), (0.75, 0.25))

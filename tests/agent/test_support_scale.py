@@ -84,7 +84,7 @@ def test_value_loss_gradient_is_bounded_at_any_scale():
     norms = []
     for scale in SCALES:
         probs = scalar_to_support(jnp.array([scale]), S, "symlog", BOUND)
-        g = jax.grad(lambda lg: cross_entropy(probs, lg).sum())(logits)
+        g = jax.grad(lambda lg, p=probs: cross_entropy(p, lg).sum())(logits)
         norms.append(float(jnp.linalg.norm(g)))
     assert max(norms) <= np.sqrt(2) + 1e-6
     assert max(norms) / min(norms) < 1.5
