@@ -31,9 +31,9 @@ def test_evaluation_passes_the_agents_obstacle_map_to_the_planner(monkeypatch):
     calls = []
     original = ExplorationEnv.step_goal
 
-    def spy(self, action, obstacle_map=None):
+    def spy(self, action, obstacle_map=None, sensor_pose=None):
         calls.append(obstacle_map)
-        return original(self, action, obstacle_map=obstacle_map)
+        return original(self, action, obstacle_map=obstacle_map, sensor_pose=sensor_pose)
 
     monkeypatch.setattr(ExplorationEnv, "step_goal", spy)
     evaluate(_MapAgent(with_map=True), "val", episodes=1, seed=0, max_steps=30)
