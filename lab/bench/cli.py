@@ -1,4 +1,4 @@
-"""`lab bench env|search|ui`: performance benchmarks that print (and optionally write) JSON."""
+"""`lab bench env|search|train|ui`: performance benchmarks that print (and optionally write) JSON."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import sys
 _BENCHES = {
     "env": "lab.bench.env",
     "search": "lab.bench.search",
+    "train": "lab.bench.train",
     "ui": "lab.bench.ui",
 }
 

@@ -49,6 +49,7 @@ LOG_EVERY_UPDATES = 20
 DECISIONS_PER_EPISODE = 45  # typical on the train split (decisions end early at the goal)
 REPLAY_CAPACITY = 200_000  # decisions
 TEMPERATURE_SCHEDULE = ((0.0, 1.0), (0.5, 0.5), (0.75, 0.25))  # over the episode budget
+PLOT_EVERY_S = 20.0  # the curve PNG costs ~1 s to draw: at most this often (and at the end)
 
 
 class NTSInputs(gym.Wrapper):
@@ -143,6 +144,7 @@ class NTSHooks(LoopHooks):
         self.cfg, self.out, self.log, self.records, self.bar = cfg, out, log, records, bar
         self.budget_s = budget_s
         self._ended = 0  # episodes ended this round (checkpoint + plot once per round)
+        self._plotted = -np.inf
         self.last_info: dict | None = None
 
     def counters(self, loop: Loop) -> dict:
@@ -172,8 +174,13 @@ class NTSHooks(LoopHooks):
         if self._ended:
             self._ended = 0
             self.save(loop)
-            plot_curve(self.records, self.out / "curve.png")
+            if time.perf_counter() - self._plotted >= PLOT_EVERY_S:
+                self.plot()
         return False
+
+    def plot(self) -> None:
+        plot_curve(self.records, self.out / "curve.png")
+        self._plotted = time.perf_counter()
 
     def save(self, loop: Loop) -> None:
         counters = self.counters(loop)
@@ -294,6 +301,7 @@ def train(
         loop.run()
         if loop.stopped:  # keep what was learnt; the cut episodes are not counted
             hooks.save(loop)
+        hooks.plot()
     finally:
         hooks.bar.close()
         loop.acting.close()

@@ -1,0 +1,144 @@
+"""Training pace: NTS self-play + learning through lab.agent's loop, per minute and by share.
+
+After warm-up (the first update done, so search and update are compiled) the loop runs for
+``--seconds``; the figures are the differences of `LoopStats` over that window:
+decisions_per_min, updates_per_min, samples_per_min (updates x batch), and the shares of
+wall time spent acting, learning and waiting (the rest: hooks, checkpoints, logs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import os
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+PACE_KEYS = ("decisions_per_min", "updates_per_min", "samples_per_min", "acting_share",
+             "learning_share", "waiting_share")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default="small", choices=["small", "paper"])
+    p.add_argument("--goals", type=int, default=10, choices=[4, 10])
+    p.add_argument("--seconds", type=float, default=120.0, help="measured window after warm-up")
+    p.add_argument("--num-envs", type=int, default=None, help="self-play envs (default: config)")
+    p.add_argument("--max-steps", type=int, default=1000, help="low-level steps per episode")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other NTS setting, e.g. --set replay_ratio=1.0 (repeatable)")
+    p.add_argument("--warmup-timeout-s", type=float, default=900.0,
+                   help="give up if the first update has not happened by then")
+
+
+def _overrides(items: list[str]) -> dict[str, Any]:
+    from lab.cli import CLIError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise CLIError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            out[key] = value
+    return out
+
+
+def _diff(a: dict, b: dict) -> dict:
+    return {k: b[k] - a[k] for k in b}
+
+
+def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int = 1000,
+            warmup_timeout_s: float = 900.0) -> dict:
+    """One measured run of `cfg` (an NTSConfig) -> the pace row (see PACE_KEYS).
+
+    learning=False sets the replay ratio to 0 (acting alone). The warm-up ends with the first
+    update (learning) or the first decision round (acting alone)."""
+    import dataclasses
+
+    from lab.agent import TrainControl
+    from lab.nts.trainer import make_loop, pace
+
+    if not learning:
+        cfg = dataclasses.replace(cfg, replay_ratio=0.0)
+    cfg = dataclasses.replace(cfg, episodes=1000, max_minutes=10_000.0)
+    control = TrainControl()
+    window: dict[str, Any] = {}
+    finished = threading.Event()
+    with tempfile.TemporaryDirectory(prefix="lab-bench-train-") as tmp:
+        loop, hooks = make_loop(cfg, Path(tmp), control=control, log=lambda r: None,
+                                records=[], max_steps=max_steps)
+
+        def watch() -> None:
+            end = time.monotonic() + warmup_timeout_s
+            warm = (lambda: loop.stats.updates > 0) if learning else (
+                lambda: loop.stats.decisions > 0)
+            while not warm() and not finished.is_set():
+                if time.monotonic() > end:
+                    window["error"] = f"no {'update' if learning else 'decision'} within " \
+                                      f"{warmup_timeout_s:.0f} s"
+                    control.stop()
+                    return
+                time.sleep(0.05)
+            if finished.is_set():
+                return
+            window["start"] = loop.stats.snapshot()
+            if not finished.wait(seconds):
+                window["end"] = loop.stats.snapshot()
+            control.stop()
+
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
+        try:
+            loop.run()
+        finally:
+            finished.set()
+            control.stop()
+            watcher.join()
+            hooks.bar.close()
+            loop.acting.close()
+    if "error" in window:
+        raise RuntimeError(window["error"])
+    if "end" not in window:
+        raise RuntimeError("the training loop ended before the measured window did")
+    row = pace(_diff(window["start"], window["end"]), learner_batch=cfg.batch_size)
+    row.update(learning=learning, num_envs=loop.acting.num_envs, batch_size=cfg.batch_size,
+               updates_per_call=loop.cfg.updates_per_call, compiles=loop.learner.compiles)
+    return row
+
+
+def run(args: argparse.Namespace) -> dict:
+    import jax
+
+    from lab.cli import CLIError
+    from lab.nts.config import ConfigError, make_config
+
+    try:
+        cfg = make_config({"name": args.config, **_overrides(args.set)}, goals=args.goals,
+                          num_envs=args.num_envs)
+    except ConfigError as e:
+        raise CLIError(str(e)) from None
+    if args.seconds <= 0:
+        raise CLIError(f"--seconds must be > 0, got {args.seconds}")
+    load_before = os.getloadavg()[0]
+    row = measure(cfg, args.seconds, learning=True, max_steps=args.max_steps,
+                  warmup_timeout_s=args.warmup_timeout_s)
+    return {
+        **{k: round(float(row[k]), 4) for k in PACE_KEYS},
+        "learning": True,
+        "backend": jax.default_backend(),
+        "device": str(jax.devices()[0]),
+        "config": cfg.name,
+        "goals": cfg.goals,
+        "num_envs": row["num_envs"],
+        "batch_size": row["batch_size"],
+        "updates_per_call": row["updates_per_call"],
+        "learner_compiles": row["compiles"],
+        "seconds": round(float(row["wall_s"]), 2),
+        "load_average": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+        "cpu_count": os.cpu_count(),
+    }
