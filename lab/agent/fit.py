@@ -8,6 +8,7 @@ every `eval_every` (best.npz, early stop at `solve_score`) and periodic checkpoi
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from pathlib import Path
@@ -24,7 +25,7 @@ from lab.agent.control import TrainControl
 from lab.agent.learner import Learner
 from lab.agent.loop import Acting, Counters, Loop, LoopHooks
 from lab.agent.replay import ReplayBuffer
-from lab.agent.types import LossFn, TrainConfig, TrainState, config_to_dict
+from lab.agent.types import AgentError, LossFn, TrainConfig, TrainState, config_to_dict
 
 
 class FitResult(NamedTuple):
@@ -168,6 +169,8 @@ def fit(
     progress: bool = True,
     max_episode_steps: int | None = None,
     acting: Acting | None = None,
+    actors: int = 1,
+    ray_address: str | None = None,
 ) -> FitResult:
     """Train `model` on `env_fn()` environments.
 
@@ -176,8 +179,13 @@ def fit(
       restarts empty). Hooks: see `lab.agent.actor`. on_params(params) gets a host copy of
       the parameters after each round of updates; on_metrics(record) every logged record.
     acting: the experience source (default: `LocalActing` over `cfg.num_envs` vector envs).
+    actors, ray_address: `actors` >= 2, or any `ray_address` ("auto" | "HOST:PORT"), acts
+      on Ray (`lab.agent.ray_acting.RayActing`: `actors` processes of `cfg.num_envs` envs
+      each; no address = a local loopback runtime); env_fn and the hooks must then pickle.
     """
     cfg = config
+    if actors < 1:
+        raise AgentError(f"actors must be >= 1, got {actors}")
     t0 = time.perf_counter()
     control = control or TrainControl()
     learner = learner or Learner(model, cfg, loss_fn)
@@ -197,6 +205,14 @@ def fit(
         cfg.priority_beta,
         seed=cfg.seed + counters.decisions,
     )
+    if acting is None and (actors > 1 or ray_address is not None):
+        from lab.agent.ray_acting import ActorRecipe, RayActing
+
+        recipe = ActorRecipe(model, functools.partial(make_vector_env, env_fn),
+                             seed=cfg.seed + counters.decisions, obs_fn=obs_fn,
+                             targets_fn=targets_fn, mask_fn=mask_fn,
+                             max_episode_steps=max_episode_steps)
+        acting = RayActing(recipe, actors, cfg.num_envs, address=ray_address)
     if acting is None:
         envs = make_vector_env(env_fn, cfg.num_envs, cfg.async_envs)
         acting = LocalActing(Actor(model, envs, seed=cfg.seed + counters.decisions,
