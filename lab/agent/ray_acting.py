@@ -31,16 +31,18 @@ whatever `jax.devices()` offers (a GPU when there is one).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import os
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import numpy as np
 
-from lab.agent.actor import Actor, EpisodeEnd, Rollout
+from lab.agent.actor import Actor, Rollout
 from lab.agent.ray_runtime import RayStartError, _one_line, connect
 from lab.agent.types import AgentError, Params
 
@@ -100,13 +102,9 @@ class ChunkWorker:
         if self.actor is None:
             self.actor = self.recipe.build(self.num_envs, self.env_offset, restart)
             self.restart = int(restart)
-        node = ""
-        try:
-            import ray
+        import ray
 
-            node = ray.get_runtime_context().get_node_id()
-        except Exception:  # noqa: BLE001 - outside Ray (unit use): no node
-            pass
+        node = ray.get_runtime_context().get_node_id() if ray.is_initialized() else ""
         return {"pid": os.getpid(), "node_id": node, "env_offset": self.env_offset,
                 "num_envs": self.num_envs, "restart": self.restart}
 
@@ -278,10 +276,8 @@ class RayActing:
         if ray is None:
             return
         for w in getattr(self, "_workers", []):
-            try:
+            with contextlib.suppress(Exception):  # already gone
                 ray.kill(w, no_restart=True)
-            except Exception:  # noqa: BLE001 - already gone
-                pass
         self._pending.clear()
         if self.owns_runtime and ray.is_initialized():
             ray.shutdown()

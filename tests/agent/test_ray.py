@@ -41,8 +41,8 @@ def _model() -> MuZeroModel:
 
 
 def _config(steps: int = 400, **kw) -> TrainConfig:
-    base = dict(max_env_steps=steps, num_envs=4, batch_size=16, warmup_env_steps=64,
-                eval_every=10**9, log_every=10**9, log_every_updates=5, seed=3)
+    base = {"max_env_steps": steps, "num_envs": 4, "batch_size": 16, "warmup_env_steps": 64,
+            "eval_every": 10**9, "log_every": 10**9, "log_every_updates": 5, "seed": 3}
     base.update(kw)
     return TrainConfig(**base)
 
