@@ -17,6 +17,7 @@ the format of the shipped checkpoints), ``config.json``, ``summary.json``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 from collections.abc import Callable
@@ -199,8 +200,12 @@ def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
 def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable[[dict], None],
               records: list[dict], on_params: Callable | None = None, resume: bool = False,
               scenes: Any = "train", max_steps: int = 1000, progress: bool = False,
-              learner: Learner | None = None) -> tuple[Loop, NTSHooks]:
-    """The NTS training loop, ready to `run()` (the caller closes ``loop.acting``)."""
+              learner: Learner | None = None, actors: int = 1,
+              ray_address: str | None = None) -> tuple[Loop, NTSHooks]:
+    """The NTS training loop, ready to `run()` (the caller closes ``loop.acting``).
+
+    actors >= 2 or a ray_address: self-play on Ray (`lab.agent.ray_acting`), `actors`
+    processes of n envs each; else in this thread."""
     model = build_model(cfg) if learner is None else learner.model
     if learner is None:
         est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
@@ -223,15 +228,23 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
         saved.update({k: ckpt[k] for k in saved if k in ckpt})
     counters = Counters(saved["decisions"], saved["updates"], saved["episodes"])
     n = max(1, min(cfg.num_envs, cfg.episodes - counters.episodes))
-    actor = Actor(model, _make_envs(cfg, n, scenes, max_steps),
-                  seed=cfg.seed * 100_003 + counters.episodes, targets_fn=SlamTargetsFn(cfg),
-                  mask_fn=goal_mask)
+    seed = cfg.seed * 100_003 + counters.episodes
+    if actors > 1 or ray_address is not None:
+        from lab.agent.ray_acting import ActorRecipe, RayActing
+
+        envs_fn = functools.partial(_make_envs, cfg, scenes=scenes, max_steps=max_steps)
+        acting: Any = RayActing(ActorRecipe(model, envs_fn, seed=seed,
+                                            targets_fn=SlamTargetsFn(cfg), mask_fn=goal_mask),
+                                actors, n, address=ray_address)
+    else:
+        acting = LocalActing(Actor(model, _make_envs(cfg, n, scenes, max_steps), seed=seed,
+                                   targets_fn=SlamTargetsFn(cfg), mask_fn=goal_mask))
     replay = ReplayBuffer(cfg.num_actions, cfg.unroll_steps, cfg.td_steps, cfg.discount,
                           capacity=REPLAY_CAPACITY, seed=cfg.seed + counters.episodes)
     bar = tqdm(total=cfg.episodes, initial=counters.episodes, disable=not progress,
                desc=f"train nts-{cfg.goals}", unit="ep")
     hooks = NTSHooks(cfg, out, log, records, bar, 60.0 * cfg.max_minutes)
-    loop = Loop(LocalActing(actor), learner, replay, state, loop_config(cfg, tcfg, n), hooks,
+    loop = Loop(acting, learner, replay, state, loop_config(cfg, tcfg, acting.num_envs), hooks,
                 control=control, counters=counters, log=log, on_params=on_params,
                 rng=jax.random.PRNGKey(cfg.seed + 7919 * counters.episodes),
                 t_offset=float(saved["elapsed_s"]))
@@ -262,6 +275,8 @@ def train(
     scenes: Any = "train",
     max_steps: int = 1000,
     num_envs: int | None = None,
+    actors: int = 1,
+    ray_address: str | None = None,
 ) -> dict:
     """Train an NTS agent; blocking. Returns a summary dict (also written to summary.json).
 
@@ -272,6 +287,7 @@ def train(
       update); on_params(params): a host copy of the parameters after each round of updates.
     resume: continue from ``out_dir/last.npz`` (ConfigError/CheckpointError if unusable).
     scenes, max_steps: the env's (tests use short episodes; training uses the train split).
+    actors, ray_address: self-play on Ray (`make_loop`); same records, checkpoints, control.
     """
     cfg = make_config(config, goals=goals, episodes=episodes, max_minutes=max_minutes,
                       num_envs=num_envs)
@@ -293,7 +309,8 @@ def train(
 
     loop, hooks = make_loop(cfg, out, control=control, log=log, records=records,
                             on_params=on_params, resume=resume, scenes=scenes,
-                            max_steps=max_steps, progress=progress)
+                            max_steps=max_steps, progress=progress, actors=actors,
+                            ray_address=ray_address)
     if not resume:
         metrics_path.write_text("")
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
