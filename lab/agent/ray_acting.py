@@ -53,6 +53,20 @@ WORKER_ENV = {
     "JAX_PLATFORMS": "cpu",
     "OMP_NUM_THREADS": "1",
 }
+
+
+def worker_env() -> dict[str, str]:
+    """WORKER_ENV plus this process's persistent XLA cache, if it has one (actors then load
+    the compiled search instead of compiling it again)."""
+    env = dict(WORKER_ENV)
+    cache = jax.config.jax_compilation_cache_dir
+    if cache:
+        env["JAX_COMPILATION_CACHE_DIR"] = str(cache)
+        env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = str(
+            jax.config.jax_persistent_cache_min_compile_time_secs)
+    return env
+
+
 RESTART_SEED_STRIDE = 1_000_003  # restart r of an actor: seed + r * stride (fresh episodes)
 
 
@@ -208,7 +222,7 @@ class RayActing:
     # -- start-up -----------------------------------------------------------------------------
     def _spawn(self, recipe, i, cpus, actor_options):
         opts = {"num_cpus": cpus, "max_restarts": self.max_restarts, "max_task_retries": 0,
-                "runtime_env": {"env_vars": dict(WORKER_ENV)}, "scheduling_strategy": "SPREAD"}
+                "runtime_env": {"env_vars": worker_env()}, "scheduling_strategy": "SPREAD"}
         if actor_options is not None:
             opts.update(actor_options(i))
         return _remote_cls().options(**opts).remote(recipe, self.envs_per_actor,

@@ -72,6 +72,14 @@ def resolve_auto() -> str:
     return recorded
 
 
+def preflight(address: str | None) -> None:
+    """The address checks of `connect` without starting anything (a CLI runs them before it
+    builds a model, so a bad address fails in seconds)."""
+    if address is None or address == "local":
+        return
+    check_reachable(resolve_auto() if address == "auto" else address.removeprefix("ray://"))
+
+
 def connect(address: str | None, num_cpus: int) -> bool:
     """Make sure Ray is initialised; -> True if this call started or joined it (the caller
     then owns `ray.shutdown()`), False if it was initialised already.

@@ -27,24 +27,40 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: $LAB_HOME/runs/nts<G>-<config>)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.npz")
+    p.add_argument("--actors", type=int, default=1,
+                   help="self-play actor processes on Ray (default 1: in this process; "
+                   ">= 2 without --ray-address starts a local loopback Ray runtime)")
+    p.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                   help="join this Ray cluster for the actors (the learner stays here)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from lab.agent import CheckpointError
+    from lab.agent.ray_runtime import RayStartError
     from lab.nts.config import ConfigError
     from lab.nts.trainer import train
     from lab.paths import lab_home
 
     if not 1 <= args.episodes <= 1000:
         raise CLIError(f"--episodes must be in [1, 1000], got {args.episodes}")
+    if not 1 <= args.actors <= 1024:
+        raise CLIError(f"--actors must be in [1, 1024], got {args.actors}")
+    if args.ray_address is not None:
+        from lab.agent.ray_runtime import RayStartError, preflight
+
+        try:
+            preflight(args.ray_address)  # seconds, before the model is built
+        except RayStartError as e:
+            raise CLIError(str(e)) from None
     out = args.out or lab_home() / "runs" / f"nts{args.goals}-{args.config}"
     if args.resume and not (Path(out) / "last.npz").is_file():
         raise CLIError(f"--resume: no checkpoint {Path(out) / 'last.npz'} to resume from")
     try:
         summary = train(args.config, out, resume=args.resume, goals=args.goals,
-                        episodes=args.episodes, progress=True, max_minutes=args.max_minutes)
-    except (ConfigError, CheckpointError) as e:
+                        episodes=args.episodes, progress=True, max_minutes=args.max_minutes,
+                        actors=args.actors, ray_address=args.ray_address)
+    except (ConfigError, CheckpointError, RayStartError) as e:
         raise CLIError(str(e)) from None
     print(json.dumps(summary, indent=1))
     return 0

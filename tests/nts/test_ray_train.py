@@ -1,0 +1,64 @@
+"""`lab.nts.train` with self-play on Ray: two actors train NTS `small` on short episodes,
+stop and resume from the checkpoint over the Ray path; `lab train --actors 2` with a bad
+address fails in seconds with one line."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+from lab.agent import TrainControl
+from lab.agent.ray_runtime import connect
+from lab.cli import main
+from lab.nts import train
+
+from .test_train import QUICK
+
+ray = pytest.importorskip("ray")
+
+
+@pytest.fixture(scope="module")
+def runtime():
+    if ray.is_initialized():
+        ray.shutdown()
+    connect(None, 2)
+    yield
+    ray.shutdown()
+
+
+@pytest.mark.slow
+def test_two_actors_train_nts_small_then_resume(runtime, tmp_path):
+    out = tmp_path / "run"
+    control = TrainControl()
+
+    def on_metrics(record):  # stop like a killed learner would: after a checkpointed episode
+        if record["kind"] == "episode" and record["episode"] >= 2:
+            control.stop()
+
+    first = train(QUICK, out, episodes=6, max_steps=40, num_envs=1, actors=2, control=control,
+                  on_metrics=on_metrics)
+    assert first["stopped"] and first["episodes"] >= 2 and first["updates"] >= 1
+    records = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    episodes = [r for r in records if r["kind"] == "episode"]
+    assert 0.0 < episodes[-1]["coverage_ratio"] <= 1.0 and "map_loss" in episodes[-1]
+    assert {r["scene"] for r in episodes}  # infos came back from the actors
+    more = train(QUICK, out, episodes=first["episodes"] + 1, max_steps=40, num_envs=1,
+                 actors=2, resume=True)
+    assert more["episodes"] == first["episodes"] + 1 and not more["stopped"]
+    assert more["updates"] >= first["updates"] and more["decisions"] > first["decisions"]
+    assert ray.is_initialized()  # the fixture's runtime: used, left running
+
+
+def test_cli_bad_ray_address_fails_in_seconds(tmp_path, capsys):
+    t0 = time.monotonic()
+    out = tmp_path / "x"
+    assert main(["train", "--actors", "2", "--ray-address", "127.0.0.1:1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["lab train: error: no Ray cluster reachable at 127.0.0.1:1 (Connection refused)"]
+    assert main(["train", "--actors", "2", "--ray-address", "nowhere", "--out", str(out)]) == 2
+    assert "HOST:PORT" in capsys.readouterr().err
+    assert main(["train", "--actors", "0", "--out", str(out)]) == 2
+    assert "--actors" in capsys.readouterr().err
+    assert time.monotonic() - t0 < 5 and not out.exists()
