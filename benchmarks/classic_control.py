@@ -7,9 +7,10 @@ Per task and seed, the only settings given are the task's action count, its publ
 threshold (fit stops at the first greedy evaluation that reaches it), the seed and the
 50,000-step budget; everything else is `ModelConfig` / `SearchConfig` / `TrainConfig`'s
 defaults. Each run reports the env steps to the threshold (None if not reached) and the best
-greedy mean (20 episodes, fresh seeds, no root noise), beside a uniform-random policy's mean on
-the same evaluation seeds. Evaluations run every --eval-every (5,000) env steps. `--set section.field=value` overrides a default (for development;
-the JSON records every override, and the published results use none).
+greedy mean (20 episodes, fresh seeds, no root noise), beside a uniform-random policy's mean
+over 20 seeded episodes. Evaluations run every --eval-every (5,000) env steps. `--set
+section.field=value` overrides a default (for development; the JSON records every override,
+and the published results use none).
 """
 
 from __future__ import annotations
@@ -126,12 +127,35 @@ def run_one(
         "env_steps_to_solve": result.solved_env_steps,
         "best_eval_mean": result.best_score,
         "env_steps": result.env_steps,
+        "budget": budget,
+        "eval_every": eval_every,
         "updates": result.updates,
         "wall_time_s": round(time.perf_counter() - t0, 1),
         "evaluations": result.history,
         "train_curve": [
             {k: r.get(k) for k in ("env_steps", "train_return", "loss")} for r in train_log
         ],
+    }
+
+
+def from_cartpole_run(r: dict) -> dict:
+    """A benchmarks/cartpole.py run (the same defaults, stopped once it stays solved) as a run
+    record here: its first evaluation >= 475 is the env steps to the threshold."""
+    train = r["config"]["train"]
+    return {
+        "task": "CartPole-v1",
+        "seed": r["seed"],
+        "solve_score": TASKS["CartPole-v1"],
+        "env_steps_to_solve": r["env_steps_to_solve"],
+        "best_eval_mean": r["best_eval_mean"],
+        "env_steps": r["env_steps"],
+        "budget": train["max_env_steps"],
+        "eval_every": train["eval_every"],
+        "updates": r["updates"],
+        "wall_time_s": r["wall_time_s"],
+        "source": "benchmarks/cartpole.py",
+        "evaluations": r["evaluations"],
+        "train_curve": r["train_curve"],
     }
 
 
@@ -147,6 +171,8 @@ def summarise(runs: list[dict], budget: int, overrides: dict[str, dict]) -> dict
         best = [r["best_eval_mean"] for r in rs]
         tasks[task] = {
             "solve_score": rs[0]["solve_score"],
+            "budget_env_steps": max(r.get("budget", budget) for r in rs),
+            "eval_every": rs[0].get("eval_every"),
             "random_mean": rand,
             "median_env_steps_to_solve": med if np.isfinite(med) else None,
             "seeds_solved": sum(s is not None for s in steps),
@@ -191,6 +217,13 @@ def main() -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="S.F=V")
     p.add_argument("--json", type=Path, default=None, help="summary JSON (rewritten per run)")
     p.add_argument(
+        "--cartpole-runs",
+        type=Path,
+        nargs="+",
+        default=[],
+        help="benchmarks/cartpole.py per-seed JSONs to use as the CartPole-v1 runs in --merge",
+    )
+    p.add_argument(
         "--merge",
         type=Path,
         nargs="+",
@@ -204,6 +237,7 @@ def main() -> None:
     overrides = parse_overrides(args.overrides)
     if args.merge:
         runs = [r for path in args.merge for r in json.loads(path.read_text())["runs"]]
+        runs += [from_cartpole_run(json.loads(path.read_text())) for path in args.cartpole_runs]
         out = summarise(runs, args.budget, overrides)
         if args.json:
             args.json.write_text(json.dumps(out, indent=2) + "\n")
