@@ -10,8 +10,10 @@ same for any node of the last search tree. With ``planner_map="predicted"`` the 
 carry ``planner_obstacle``: the predicted obstacles on the scene grid, for the env's planner.
 
 Pose correction (ANS's pose estimator's role): when the env's pose sensor is noisy
-(``info["pose_noise"]``, or always with ``pose_correction="on"``) the extras carry
-``corrected_pose`` = the SLAM head's root pose, and the env (``step_goal(...,
+(``info["pose_noise"]``, with the heatmap pose head; or always with ``pose_correction="on"``)
+the extras carry ``corrected_pose``: the sensor pose moved towards the SLAM head's root pose
+by at most `MAX_CORRECTION_M` / `MAX_CORRECTION_RAD` per decision (a residual on the
+odometry, so one bad decoding cannot throw the map away), and the env (``step_goal(...,
 sensor_pose=...)``, as `lab.evaluation` does) continues its odometry, hence the robot's own
 map, from it. Without noise the sensor pose is exact, and "auto" leaves it alone.
 When the info has the ground truth, the extras also carry the root decoding's metrics
@@ -37,6 +39,25 @@ from lab.nts.slam_metrics import frame_metrics
 from lab.nts.targets import SlamTargets, decode_pose
 
 POSE_CORRECTIONS = ("auto", "on", "off")
+# Per decision (~25 steps), ANS-noise odometry drifts by a few cm and ~2 deg; a larger jump
+# is more likely a decoding error than drift, so a correction is clipped to these.
+MAX_CORRECTION_M = 0.25
+MAX_CORRECTION_RAD = float(np.radians(5.0))
+
+
+def bounded_correction(sensor: np.ndarray, estimate: np.ndarray,
+                       max_m: float = MAX_CORRECTION_M,
+                       max_rad: float = MAX_CORRECTION_RAD) -> np.ndarray:
+    """``sensor`` (x, y, heading) moved towards ``estimate`` by at most ``max_m`` metres and
+    ``max_rad`` radians -> ``[3] float32``."""
+    s, e = np.asarray(sensor, np.float64), np.asarray(estimate, np.float64)
+    d = e[:2] - s[:2]
+    n = float(np.hypot(*d))
+    if n > max_m:
+        d *= max_m / n
+    dth = float(np.clip((e[2] - s[2] + np.pi) % (2 * np.pi) - np.pi, -max_rad, max_rad))
+    th = (s[2] + dth + np.pi) % (2 * np.pi) - np.pi
+    return np.array([s[0] + d[0], s[1] + d[1], th], np.float32)
 
 
 class NTSAgent:
@@ -49,7 +70,8 @@ class NTSAgent:
         decision carries the SLAM head's obstacle map for the planner, the paper's choice).
       temperature: search temperature (gumbel: noise scale; 0 = greedy, the default).
       seed: base seed of the search keys (re-seeded by `reset(seed=...)`).
-      pose_correction: "auto" (hand the head's pose to the env when ``info["pose_noise"]``),
+      pose_correction: "auto" (hand the env a corrected pose when ``info["pose_noise"]`` and
+        the config has the heatmap pose head; the shipped linear heads never learnt a pose),
         "on" (always) or "off" (never).
     """
 
@@ -144,8 +166,10 @@ class NTSAgent:
                                   "simulations": int(cfg.num_simulations)}
         extras.update(self._slam_metrics(decoded, info))
         if self.pose_correction == "on" or (self.pose_correction == "auto"
+                                            and cfg.pose_head == "heatmap"
                                             and bool(info.get("pose_noise", False))):
-            extras["corrected_pose"] = decoded["pose"]
+            extras["corrected_pose"] = bounded_correction(np.asarray(obs["pose"]),
+                                                          decoded["pose"])
         if self.planner_map == "predicted" and "grid_origin" in info:
             extras["planner_obstacle"] = self._grid_obstacles(decoded["map"][0], info)
         return Decision(

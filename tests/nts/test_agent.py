@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from lab.agent import CheckpointError, TreeView
 from lab.nts import NTSAgent, make_agent
+from lab.nts.agent import bounded_correction
 from lab.nts.config import ConfigError
+from lab.nts.model import build_model, init_params
 
 from .nts_helpers import TINY, fake_obs_info
 
@@ -140,10 +144,24 @@ def test_pose_correction_under_noise(agent):
         d = a.act(obs, noisy)
         assert ("corrected_pose" in d.extras) == expect, mode
         if expect:
-            np.testing.assert_allclose(d.extras["corrected_pose"], d.extras["predicted_pose"])
+            np.testing.assert_allclose(d.extras["corrected_pose"],
+                                       bounded_correction(obs["pose"], d.extras["predicted_pose"]))
         # the sensor's error is reported beside the head's
         assert d.extras["sensor_pose_error_m"] == pytest.approx(np.hypot(0.3, 0.4), rel=1e-5)
     assert "corrected_pose" in NTSAgent(agent.cfg, agent.params, pose_correction="on").act(
         obs, info).extras
     with pytest.raises(ConfigError, match="pose_correction"):
         NTSAgent(agent.cfg, agent.params, pose_correction="always")
+    legacy = dataclasses.replace(agent.cfg, pose_head="linear", pose_loss="l2")
+    a = NTSAgent(legacy, init_params(build_model(legacy), legacy, 0))
+    assert "corrected_pose" not in a.act(obs, noisy).extras  # "auto": no heatmap head
+
+
+def test_bounded_correction_by_hand():
+    s = np.array([1.0, 1.0, 3.1])
+    np.testing.assert_allclose(bounded_correction(s, [1.1, 1.0, 3.1]), [1.1, 1.0, 3.1], atol=1e-6)
+    far = bounded_correction(s, [4.0, 5.0, -3.1], max_m=0.5, max_rad=0.1)
+    np.testing.assert_allclose(far[:2], [1.3, 1.4], atol=1e-6)  # 0.5 m along (3, 4)
+    # heading: 3.1 -> -3.1 is +0.083 rad across the wrap, within the 0.1 bound
+    np.testing.assert_allclose(far[2], -3.1, atol=1e-5)
+    np.testing.assert_allclose(bounded_correction(s, [1.0, 1.0, 2.0], max_rad=0.1)[2], 3.0, atol=1e-6)
