@@ -31,6 +31,9 @@ def search_config(cfg: NTSConfig) -> SearchConfig:
         policy=cfg.policy,
         num_simulations=cfg.num_simulations,
         max_num_considered_actions=min(cfg.max_considered, cfg.num_actions),
+        # NTS explores through the search's Gumbel noise and temperature; lab.agent's
+        # ez-greedy options (a random goal held for many decisions) stay off.
+        explore_epsilon=0.0,
     )
 
 

@@ -162,3 +162,42 @@ def test_async_vector_envs_act_like_sync_ones():
         np.testing.assert_array_equal(a.actions, b.actions)
         np.testing.assert_allclose(a.obs, b.obs)
         assert (a.terminated, a.truncated) == (b.terminated, b.truncated)
+
+
+def _episodes_by_env(envs_per_actor: list[int], rounds: int) -> dict[int, list]:
+    """Run actors over CartPole whose env ids together are 0..N-1, same seed and keys."""
+    model = MuZeroModel(
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
+        SearchConfig(policy="gumbel", num_simulations=4, max_num_considered_actions=2),
+    )
+    params = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
+    out: dict[int, list] = {}
+    offset = 0
+    for n in envs_per_actor:
+        envs = make_vector_env(lambda: gym.make("CartPole-v1", max_episode_steps=12), n)
+        actor = Actor(model, envs, seed=7, env_offset=offset)
+        rng = jax.random.PRNGKey(3)
+        for _ in range(rounds):
+            rng, key = jax.random.split(rng)
+            episodes = actor.step(params, key, temperature=1.0)
+            for end, ep in zip(actor.finished, episodes):
+                out.setdefault(offset + end.env, []).append(ep)
+        envs.close()
+        offset += n
+    return out
+
+
+@pytest.mark.slow
+def test_batched_actor_gives_the_episodes_of_single_actors():
+    batched = _episodes_by_env([3], rounds=30)
+    single = _episodes_by_env([1, 1, 1], rounds=30)
+    assert sorted(batched) == sorted(single) == [0, 1, 2]
+    for env in range(3):
+        assert len(batched[env]) == len(single[env]) >= 2
+        for a, b in zip(batched[env], single[env]):
+            np.testing.assert_array_equal(a.actions, b.actions)
+            np.testing.assert_allclose(a.obs, b.obs)
+            np.testing.assert_allclose(a.policies, b.policies, atol=1e-5)
+            np.testing.assert_allclose(a.values, b.values, atol=1e-5)
+    # and the envs differ from each other (distinct seed streams)
+    assert not np.array_equal(batched[0][0].obs[0], batched[1][0].obs[0])
