@@ -76,6 +76,9 @@ def browser(served):
 def open_page(browser, served):
     n = len(served.server.get_clients())
     pg = browser.new_page(viewport=VIEWPORT)
+    # software WebGL on a loaded 2-core machine: a click or screenshot can wait many seconds
+    # for a stable frame
+    pg.set_default_timeout(90_000)
     pg.goto(served.url)
     pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
     wait_for(lambda: len(served.server.get_clients()) > n, 30, "the browser's first camera message")
