@@ -44,6 +44,7 @@ def page(served):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
         pg = browser.new_page(viewport=VIEWPORT)
+        pg.set_default_timeout(90_000)  # software WebGL under load: slow stable frames
         pg.errors = []
         pg.on("pageerror", lambda e: pg.errors.append(str(e)))
         pg.goto(served.url)
