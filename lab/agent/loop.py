@@ -56,19 +56,36 @@ class Counters:
 
 class LoopStats:
     """Where the wall time goes: acting (collect), learning (sampling, updates, priorities),
-    waiting (paused, or no experience to learn from); the rest is hooks and logging."""
+    waiting (paused, or no experience yet); the rest is hooks and logging. A snapshot counts
+    the phase in progress up to now, so differences of snapshots are exact over any window."""
+
+    PHASES = ("acting", "learning", "waiting")
 
     def __init__(self) -> None:
         self.t0 = time.perf_counter()
-        self.acting_s = self.learning_s = self.waiting_s = 0.0
+        self.totals = dict.fromkeys(self.PHASES, 0.0)
         self.decisions = self.updates = self.samples = 0
+        self._phase: str | None = None
+        self._since = 0.0
+
+    def begin(self, phase: str) -> None:
+        self._phase, self._since = phase, time.perf_counter()
+
+    def end(self, phase: str | None = None) -> None:
+        """Close the phase in progress, booking it to `phase` if given (e.g. a collect that
+        returned nothing counts as waiting)."""
+        if self._phase is not None:
+            self.totals[phase or self._phase] += time.perf_counter() - self._since
+            self._phase = None
 
     def snapshot(self) -> dict:
+        now = time.perf_counter()
+        totals = dict(self.totals)
+        if self._phase is not None:
+            totals[self._phase] += now - self._since
         return {
-            "wall_s": time.perf_counter() - self.t0,
-            "acting_s": self.acting_s,
-            "learning_s": self.learning_s,
-            "waiting_s": self.waiting_s,
+            "wall_s": now - self.t0,
+            **{f"{k}_s": v for k, v in totals.items()},
             "decisions": self.decisions,
             "updates": self.updates,
             "samples": self.samples,
@@ -183,12 +200,10 @@ class Loop:
                 break
             self.temperature = float(self.cfg.temperature(self.hooks.progress(self)))
             self.rng, key = jax.random.split(self.rng)
-            t0 = time.perf_counter()
+            self.stats.begin("acting")
             rollout = self.acting.collect(key, self.temperature)
-            if rollout.decisions or rollout.episodes:
-                self.stats.acting_s += time.perf_counter() - t0
-            else:  # a remote pool had nothing yet
-                self.stats.waiting_s += time.perf_counter() - t0
+            # a remote pool that had nothing yet kept the learner waiting
+            self.stats.end(None if rollout.decisions or rollout.episodes else "waiting")
             c.decisions += rollout.decisions
             self.stats.decisions += rollout.decisions
             if self._take_episodes(rollout):
@@ -205,11 +220,11 @@ class Loop:
 
     def _gate(self) -> bool:
         """Wait while paused; False once stopped."""
-        t0 = time.perf_counter()
+        self.stats.begin("waiting")
         self.control.wait_if_paused()
         while self.control.paused:
             self.control.wait_if_paused(timeout=0.5)
-        self.stats.waiting_s += time.perf_counter() - t0
+        self.stats.end()
         return not self.control.stopped
 
     def _take_episodes(self, rollout: Rollout) -> bool:
@@ -232,14 +247,21 @@ class Loop:
             self.replay.add(ep)
         return False
 
-    def _owed(self, decisions: int) -> int:
-        """Updates owed now: a multiple of U (the remainder waits for the next round)."""
+    @property
+    def backlog(self) -> int:
+        """Updates the replay ratio owes beyond those done (large while catching up after
+        the warm-up, below U per round in steady state)."""
         cfg, c = self.cfg, self.counters
-        if not self.replay.num_episodes:
-            return 0
         acted = c.decisions - self._start_decisions
         owed = self._start_updates + int(cfg.replay_ratio * max(0, acted - cfg.warmup_env_steps))
-        n = owed - c.updates
+        return max(0, owed - c.updates)
+
+    def _owed(self, decisions: int) -> int:
+        """Updates owed now: a multiple of U (the remainder waits for the next round)."""
+        cfg = self.cfg
+        if not self.replay.num_episodes:
+            return 0
+        n = self.backlog
         if cfg.max_updates_per_decision:
             n = min(n, int(cfg.max_updates_per_decision * max(decisions, 1)))
         u = max(1, cfg.updates_per_call)
@@ -257,7 +279,7 @@ class Loop:
 
     def _learn(self, n: int) -> None:
         """n updates in calls of U; the next calls' batches are sampled while one computes."""
-        t0 = time.perf_counter()
+        self.stats.begin("learning")
         c, u = self.counters, max(1, self.cfg.updates_per_call)
         step = self.learner.update if u == 1 else self.learner.update_many
         first = c.updates == self._start_updates  # this run's first update: log it at once
@@ -285,6 +307,6 @@ class Loop:
                           "time_s": self.elapsed_s, **self._log_window.means()})
         jax.block_until_ready(self.state.step)
         self.acting.publish(self.state.params, c.updates)
-        self.stats.learning_s += time.perf_counter() - t0
+        self.stats.end()
         if self.on_params is not None:
             self.on_params(params_copy(self.state.params))

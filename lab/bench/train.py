@@ -1,6 +1,7 @@
 """Training pace: NTS self-play + learning through lab.agent's loop, per minute and by share.
 
-After warm-up (the first update done, so search and update are compiled) the loop runs for
+After warm-up (search and update compiled, and the updates owed for the decisions taken
+before the first episodes ended caught up with) the loop runs for
 ``--seconds``; the figures are the differences of `LoopStats` over that window:
 decisions_per_min, updates_per_min, samples_per_min (updates x batch), and the shares of
 wall time spent acting, learning and waiting (the rest: hooks, checkpoints, logs).
@@ -75,7 +76,9 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
 
         def watch() -> None:
             end = time.monotonic() + warmup_timeout_s
-            warm = (lambda: loop.stats.updates > 0) if learning else (
+            u = loop.cfg.updates_per_call
+            # warm: compiled, and past the catch-up on the first episodes' decisions
+            warm = (lambda: loop.stats.updates > 0 and loop.backlog <= 2 * u) if learning else (
                 lambda: loop.stats.decisions > 0)
             while not warm() and not finished.is_set():
                 if time.monotonic() > end:
