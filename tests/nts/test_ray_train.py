@@ -46,7 +46,9 @@ def test_two_actors_train_nts_small_then_resume(runtime, tmp_path):
     assert {r["scene"] for r in episodes}  # infos came back from the actors
     more = train(QUICK, out, episodes=first["episodes"] + 1, max_steps=40, num_envs=1,
                  actors=2, resume=True)
-    assert more["episodes"] == first["episodes"] + 1 and not more["stopped"]
+    # two actors can end episodes in the same round: the budget is met, maybe passed by one
+    assert first["episodes"] + 1 <= more["episodes"] <= first["episodes"] + 2
+    assert not more["stopped"]
     assert more["updates"] >= first["updates"] and more["decisions"] > first["decisions"]
     assert ray.is_initialized()  # the fixture's runtime: used, left running
 
