@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 
-def add_parser(sub: "argparse._SubParsersAction") -> None:
+def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="evaluate an agent's coverage (JSON, coverage-curve plot)")
     p.add_argument("--agent", default="frontier", choices=("random", "frontier", "nts"))
     p.add_argument(

@@ -28,7 +28,7 @@ def make_agent(name: str, **kw: Any):
         return FrontierAgent(goals=goals, seed=kw.get("seed", 0))
     if name == "nts":
         try:
-            import lab.nts as nts
+            from lab import nts
         except ModuleNotFoundError as e:
             raise ValueError(f"the NTS agent is not available ({e})") from None
         from lab.agent import CheckpointError

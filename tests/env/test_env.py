@@ -14,7 +14,7 @@ import lab.env  # noqa: F401  (registers lab/Exploration-v0)
 from lab.env import ENV_ID, EnvError, ExplorationEnv, make_vector_env
 from lab.scenes import SMALL_SCENE, load_scene
 
-SMALL = dict(frame_size=32, map_size=48, max_steps=60, local_steps=6)
+SMALL = {"frame_size": 32, "map_size": 48, "max_steps": 60, "local_steps": 6}
 
 INFO_KEYS = {
     "pose",
@@ -139,7 +139,7 @@ def test_vector_envs(scene, mode):
         obs, infos = v.reset(seed=0)
         assert obs["map"].shape == (2, 3, 48, 48)
         for _ in range(3):
-            obs, rew, term, trunc, infos = v.step(v.action_space.sample())
+            obs, rew, _term, _trunc, infos = v.step(v.action_space.sample())
         assert rew.shape == (2,) and infos["steps"].shape == (2,)
     finally:
         v.close()

@@ -123,7 +123,7 @@ class _SlamOracle:
 
 
 def test_every_agent_gets_auc_and_slam_agents_their_metrics():
-    kw = dict(episodes=2, seed=1, max_steps=100, env_kwargs={"frame_size": 32, "map_size": 32})
+    kw = {"episodes": 2, "seed": 1, "max_steps": 100, "env_kwargs": {"frame_size": 32, "map_size": 32}}
     res = evaluate(make_agent("random", goals=4), [SMALL_SCENE], **kw)
     for e in res["episodes"]:
         ratios = np.asarray(e["curve"]) / e["explorable_m2"]
@@ -138,8 +138,8 @@ def test_every_agent_gets_auc_and_slam_agents_their_metrics():
 
 
 def test_a_corrected_pose_reaches_the_env_under_noise():
-    kw = dict(episodes=1, seed=0, max_steps=300,
-              env_kwargs={"frame_size": 32, "map_size": 32, "noise": True})
+    kw = {"episodes": 1, "seed": 0, "max_steps": 300,
+              "env_kwargs": {"frame_size": 32, "map_size": 32, "noise": True}}
     drift = evaluate(_SlamOracle(correct=False), [SMALL_SCENE], **kw)["mean_sensor_pose_error_m"]
     fixed = evaluate(_SlamOracle(correct=True), [SMALL_SCENE], **kw)["mean_sensor_pose_error_m"]
     assert fixed < drift  # re-anchored on the truth every decision
