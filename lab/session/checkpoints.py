@@ -1,9 +1,14 @@
 """The parameters half of `Session` (a mixin using the session's lock, agent and episode):
 saving and loading checkpoints, and swapping in parameters from background training.
+
+A checkpoint is read and checked outside the session lock (into a copy of the agent, or a
+fresh agent), and only the swap happens under it: other callers' snapshots and steps never
+wait for a file being parsed.
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 from pathlib import Path
 from typing import Any
@@ -48,30 +53,55 @@ class AgentParameters:
 
         An agent without `load` (e.g. the frontier fallback) is replaced by an NTS agent
         built from the checkpoint. Refused while training runs (it would overwrite them).
+        The file is parsed outside the session lock; if the agent was replaced meanwhile
+        (another load, trained parameters of another model), nothing is loaded.
         """
+        path = as_path(path, "checkpoint path")
         with self._lock:
-            self._check_open()
-            if self.train.active:
-                raise SessionError("stop training before loading a checkpoint")
-            path = as_path(path, "checkpoint path")
-            if not path.is_file():
-                raise SessionError(f"checkpoint {str(path)!r} does not exist")
-            if isinstance(self._agent, Checkpointed):
-                try:
-                    self._agent.load(str(path))
-                except Exception as e:
-                    raise SessionError(f"cannot load checkpoint {str(path)!r}: {e}") from e
-            else:
-                agent = nts_agent_from_checkpoint(path, self.goals)
+            self._check_loadable()
+            agent, version = self._agent, self._version
+        if not path.is_file():
+            raise SessionError(f"checkpoint {str(path)!r} does not exist")
+        fresh = self._read_checkpoint(agent, path)  # the parse: no lock held
+        with self._lock:
+            self._check_loadable()
+            if self._agent is not agent:
+                raise SessionError(
+                    f"the agent changed while {shown(str(path))} was read: nothing loaded"
+                )
+            if not isinstance(agent, Checkpointed) or self._version != version:
+                # A new agent, or the episode moved on while the copy was loading: its
+                # memory of the episode starts again from the current observation.
                 ep = self._episode
-                agent.reset(ep.obs, ep.info, seed=ep.seed)
-                self._agent = agent
-                self.agent_note = ""
-            self._pending_params = None
+                fresh.reset(ep.obs, ep.info, seed=ep.seed)
+            self._agent = fresh
+            self.agent_note = ""
+            self._pending_params = None  # what was trained before is superseded by the file
             self._version += 1
             summary = self.summary()
         self._notify("agent")
         return summary
+
+    def _check_loadable(self) -> None:
+        self._check_open()
+        if self.train.active:
+            raise SessionError("stop training before loading a checkpoint")
+
+    def _read_checkpoint(self, agent: Any, path: Path) -> Any:
+        """The agent to act with after loading ``path``: ``agent`` untouched plus the file read
+        into a shallow copy of it (its `load` rebinds what it changes, so the acting agent is
+        not touched), or a new NTS agent for an agent without parameters. SessionError only."""
+        if not isinstance(agent, Checkpointed):
+            return nts_agent_from_checkpoint(path, self.goals)
+        try:
+            fresh = copy.copy(agent)
+        except Exception as e:
+            raise SessionError(f"agent {self.agent_name!r} cannot load beside itself: {e}") from e
+        try:
+            fresh.load(str(path))
+        except Exception as e:
+            raise SessionError(f"cannot load checkpoint {str(path)!r}: {e}") from e
+        return fresh
 
     def _receive_params(self, params: Any, config: Any) -> None:
         # From the trainer thread: swapped in at the start of the next decision, under the lock.

@@ -495,7 +495,8 @@ class Session(RecordAndReplay, AgentParameters):
         then the image the YAML names. Returns ``{"status": "imported", "name", "source",
         "explorable_m2"}`` or ``{"status": "waiting", "needs": image, "message"}``.
         Refused (SessionError, nothing stored) when too large, of an unsafe or unsupported
-        name, or not a valid scene. Content is only parsed as data, never executed.
+        name, or not a valid scene. Content is only parsed as data, never executed, and
+        with no lock held: other callers' reads, resets and uploads go on meanwhile.
         """
         row = self.uploads.add(filename, data, lambda: {r["name"] for r in self.list_scenes()})
         if row["status"] == "imported":

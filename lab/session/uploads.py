@@ -1,8 +1,13 @@
 """Scene uploads: size and name checks, ROS maps in two files, and this session's imports.
 
 A ROS map may arrive as its YAML first, then the image the YAML names; the pair becomes one
-zip import. Only data is read: the YAML with `yaml.safe_load`, the image not at all (the
-scenes importer parses both later). Nothing uploaded is unpickled or run.
+zip import. Only data is read: the YAML with the scenes package's map loader (no aliases,
+bounded depth and size), a zip's directory with its archive checks, the image not at all
+(the scenes importer parses both later). Nothing uploaded is unpickled or run.
+
+Parsing happens outside the uploads lock: the lock only guards the bookkeeping (the pending
+YAML, the names taken, the scenes stored), so a slow or hostile file never blocks another
+browser listing scenes, starting an episode or uploading.
 """
 
 from __future__ import annotations
@@ -13,8 +18,6 @@ import re
 import threading
 import zipfile
 from typing import Any
-
-import yaml
 
 from lab.session.errors import SessionError
 
@@ -72,21 +75,29 @@ def check_upload(filename: Any, data: Any, max_bytes: int) -> tuple[str, bytes]:
 
 
 def ros_map_image(filename: str, data: bytes) -> str:
-    """The image path a ROS map_server YAML names (relative, inside its folder)."""
+    """The image path a ROS map_server YAML names (relative, inside its folder).
+
+    SessionError (one line) for a YAML the map loader refuses: unreadable, aliases,
+    deep nesting, huge scalars, no 'image', or an image outside its folder.
+    """
+    from lab.scenes import SceneError
+    from lab.scenes.rosmap import map_image_name
+
     try:
-        meta = yaml.safe_load(data.decode("utf-8"))
-    except (UnicodeDecodeError, yaml.YAMLError) as e:
-        raise SessionError(f"{filename!r} is not a readable YAML file: {e}") from None
-    if (
-        not isinstance(meta, dict)
-        or not isinstance(meta.get("image"), str)
-        or not meta["image"].strip()
-    ):
-        raise SessionError(f"{filename!r} is not a ROS map YAML (it names no 'image')")
-    image = posixpath.normpath(meta["image"].strip().replace("\\", "/"))
-    if image.startswith(("/", "..")) or ":" in image:
-        raise SessionError(f"{filename!r} names its image {meta['image']!r} outside its folder")
-    return image
+        return map_image_name(data, filename)
+    except SceneError as e:
+        raise SessionError(f"upload {filename!r} rejected: {e}") from e
+
+
+def check_zip(filename: str, data: bytes) -> None:
+    """Refuse a zip upload early from its directory alone (entries, names, sizes, methods)."""
+    from lab.scenes import SceneError
+    from lab.scenes.archive import check_zip_bytes
+
+    try:
+        check_zip_bytes(data, filename)
+    except SceneError as e:
+        raise SessionError(f"upload {filename!r} rejected: {e}") from e
 
 
 def zip_ros_map(yaml_name: str, yaml_data: bytes, image_path: str, image_data: bytes) -> bytes:
@@ -107,6 +118,7 @@ class Uploads:
         self._lock = threading.RLock()
         self._scenes: dict[str, Any] = {}
         self._pending_yaml: tuple[str, bytes, str] | None = None
+        self._reserved: set[str] = set()  # names of imports in progress
 
     def get(self, name: str) -> Any | None:
         with self._lock:
@@ -122,7 +134,7 @@ class Uploads:
             ]
 
     def add(self, filename: Any, data: Any, taken: Any) -> dict:
-        """Import one upload. ``taken()`` -> the scene names in use (asked under the lock).
+        """Import one upload. ``taken()`` -> the scene names in use (asked outside the lock).
 
         Returns ``{"status": "imported", "name", "source", "explorable_m2"}`` or
         ``{"status": "waiting", "needs": image, "message"}`` (a ROS map YAML).
@@ -138,33 +150,46 @@ class Uploads:
                 "needs": needs,
                 "message": f"ROS map {safe} received: now upload its image {needs}",
             }
-        from lab.scenes import SceneError, import_scene_bytes
-
+        in_use = set(taken())  # may read scene files: not under the lock
         with self._lock:
             pending = self._pending_yaml
             paired = (
                 pending is not None and sanitize_filename(posixpath.basename(pending[2])) == safe
             )
-            if paired:
-                yaml_name, yaml_data, image_path = pending
-                import_name = yaml_name.rsplit(".", 1)[0] + ".zip"
-                import_data = zip_ros_map(yaml_name, yaml_data, image_path, data)
-            else:
-                import_name, import_data = safe, data
+            import_name = pending[0].rsplit(".", 1)[0] + ".zip" if paired else safe
             stem = import_name.rsplit(".", 1)[0] if "." in import_name else import_name
-            name = unique_name(stem, set(taken()))
-            try:
-                scene = import_scene_bytes(import_name, import_data, name=name)
-            except SceneError as e:
-                raise SessionError(f"upload {safe!r} rejected: {e}") from e
-            except Exception as e:  # a parser bug on hostile input is still a refused upload
-                raise SessionError(f"upload {safe!r} rejected: {type(e).__name__}: {e}") from e
-            if paired:
+            # Reserved until stored: two uploads of one name at once get two names.
+            name = unique_name(stem, in_use | set(self._scenes) | self._reserved)
+            self._reserved.add(name)
+        try:
+            scene = self._parse(safe, import_name, name, pending if paired else None, data)
+        finally:
+            with self._lock:
+                self._reserved.discard(name)
+        with self._lock:
+            if paired and self._pending_yaml is pending:
                 self._pending_yaml = None
             self._scenes[scene.name] = scene
-            return {
-                "status": "imported",
-                "name": scene.name,
-                "source": scene.source,
-                "explorable_m2": float(scene.explorable_m2),
-            }
+        return {
+            "status": "imported",
+            "name": scene.name,
+            "source": scene.source,
+            "explorable_m2": float(scene.explorable_m2),
+        }
+
+    @staticmethod
+    def _parse(safe: str, import_name: str, name: str, pending: tuple | None, data: bytes) -> Any:
+        """The scene of one upload (its ROS YAML ``pending`` beside it); SessionError only."""
+        from lab.scenes import SceneError, import_scene_bytes
+
+        if pending is not None:
+            yaml_name, yaml_data, image_path = pending
+            data = zip_ros_map(yaml_name, yaml_data, image_path, data)
+        elif import_name.lower().endswith(".zip"):
+            check_zip(safe, data)
+        try:
+            return import_scene_bytes(import_name, data, name=name)
+        except SceneError as e:
+            raise SessionError(f"upload {safe!r} rejected: {e}") from e
+        except Exception as e:  # a parser bug on hostile input is still a refused upload
+            raise SessionError(f"upload {safe!r} rejected: {type(e).__name__}: {e}") from e
