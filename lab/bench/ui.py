@@ -106,16 +106,20 @@ def run(args: argparse.Namespace) -> dict:
     from lab.session.xla import prefer_single_threaded_xla
 
     single_thread = prefer_single_threaded_xla()  # as `lab serve` runs
-    import viser
-
-    from lab.server.app import LabApp
+    from lab.server.launch import start
     from lab.session import Session, SessionError
 
     agent, weights = _agent(args)
     session = Session(args.scene, agent=agent, seed=args.seed)
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    # The same guarded start as `lab serve` (origin and token checks, streamed upload limit):
+    # the bench's server is reachable while it runs, so it refuses strangers too.
+    try:
+        lab_server = start(session, "127.0.0.1", 0)
+    except BaseException:
+        session.close()
+        raise
     # The page's own throttle is bypassed: refresh(images=True) pushes every image each time.
-    app = LabApp(session, server)
+    app = lab_server.app
     app.close()  # unsubscribe: the bench pushes explicitly, once per decision
     try:
         session.step()  # warm-up (JIT compile of the agent's search, first renders)
@@ -175,4 +179,4 @@ def run(args: argparse.Namespace) -> dict:
         return result
     finally:
         session.close()
-        server.stop()
+        lab_server.stop()

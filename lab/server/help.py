@@ -38,4 +38,10 @@ robot one step; watch the sensor map grow.
 
 **Train.** *Start training* runs NTS training in the background; the robot keeps acting with
 the newest parameters. Loss and coverage curves update as it learns.
+
+**Who can connect.** Everyone who opens this page drives the same session. `lab serve` binds
+this machine only (127.0.0.1) unless `--host` says otherwise; then every request must carry
+a token, a random one in the URL it printed or your own from `--token TOKEN` (which loopback
+then requires too). Share the whole URL, `?token=...` included, with whoever should drive
+it. Pages from other sites cannot connect.
 """
