@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import ast
+import json
 import os
+import sys
 import tempfile
 import threading
 import time
@@ -32,6 +34,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="any other NTS setting, e.g. --set replay_ratio=1.0 (repeatable)")
     p.add_argument("--warmup-timeout-s", type=float, default=900.0,
                    help="give up if the first update has not happened by then")
+    p.add_argument("--actors", type=int, nargs="+", default=None, metavar="N",
+                   help="also measure self-play on N Ray actors (each N, learning on and off) "
+                   "into by_actors")
+    p.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                   help="run the --actors rows on this cluster (default: a local runtime)")
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
@@ -54,11 +61,13 @@ def _diff(a: dict, b: dict) -> dict:
 
 
 def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int = 1000,
-            warmup_timeout_s: float = 900.0) -> dict:
+            warmup_timeout_s: float = 900.0, actors: int = 1,
+            ray_address: str | None = None) -> dict:
     """One measured run of `cfg` (an NTSConfig) -> the pace row (see PACE_KEYS).
 
     learning=False sets the replay ratio to 0 (acting alone). The warm-up ends with the first
-    update (learning) or the first decision round (acting alone)."""
+    update (learning) or the first decision round (acting alone). actors/ray_address: self-play
+    on Ray (`lab.nts.trainer.make_loop`; ray_address "local" puts even one actor on Ray)."""
     import dataclasses
 
     from lab.agent import TrainControl
@@ -72,7 +81,8 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
     finished = threading.Event()
     with tempfile.TemporaryDirectory(prefix="lab-bench-train-") as tmp:
         loop, hooks = make_loop(cfg, Path(tmp), control=control, log=lambda r: None,
-                                records=[], max_steps=max_steps)
+                                records=[], max_steps=max_steps, actors=actors,
+                                ray_address=ray_address)
 
         def watch() -> None:
             end = time.monotonic() + warmup_timeout_s
@@ -128,9 +138,13 @@ def run(args: argparse.Namespace) -> dict:
     if args.seconds <= 0:
         raise CLIError(f"--seconds must be > 0, got {args.seconds}")
     load_before = os.getloadavg()[0]
-    row = measure(cfg, args.seconds, learning=True, max_steps=args.max_steps,
-                  warmup_timeout_s=args.warmup_timeout_s)
-    return {
+    if args.actors:
+        by_actors = _by_actors(cfg, args)
+        row = by_actors[0]["row"]
+    else:
+        row = measure(cfg, args.seconds, learning=True, max_steps=args.max_steps,
+                      warmup_timeout_s=args.warmup_timeout_s)
+    out = {
         **{k: round(float(row[k]), 4) for k in PACE_KEYS},
         "learning": True,
         "backend": jax.default_backend(),
@@ -145,3 +159,41 @@ def run(args: argparse.Namespace) -> dict:
         "load_average": [round(load_before, 2), round(os.getloadavg()[0], 2)],
         "cpu_count": os.cpu_count(),
     }
+    if args.actors:  # the top-level figures are then those of the first by_actors row
+        out["by_actors"] = [{k: v for k, v in r.items() if k != "row"} for r in by_actors]
+    return out
+
+
+def _by_actors(cfg: Any, args: argparse.Namespace) -> list[dict]:
+    """Each N of --actors with learning on, then off, all on one Ray runtime (started here,
+    unless --ray-address joins one) -> rows {actors, learning, decisions_per_min, ...}."""
+    from lab.agent.ray_runtime import RayStartError, connect, preflight
+    from lab.cli import CLIError
+
+    if any(not 1 <= n <= 64 for n in args.actors):
+        raise CLIError(f"--actors must be in [1, 64], got {args.actors}")
+    try:
+        preflight(args.ray_address)
+        owns = connect(args.ray_address, max(args.actors))
+    except RayStartError as e:
+        raise CLIError(str(e)) from None
+    rows = []
+    try:
+        for n in args.actors:
+            for learning in (True, False):
+                row = measure(cfg, args.seconds, learning=learning, max_steps=args.max_steps,
+                              warmup_timeout_s=args.warmup_timeout_s, actors=n,
+                              ray_address=args.ray_address or "local")
+                rows.append({"actors": n, "learning": learning, "transport": "ray",
+                             "envs_per_actor": row["num_envs"] // n,
+                             **{k: round(float(row[k]), 4) for k in PACE_KEYS},
+                             "seconds": round(float(row["wall_s"]), 2),
+                             "load_average": round(os.getloadavg()[0], 2), "row": row})
+                print(json.dumps({k: v for k, v in rows[-1].items() if k != "row"}),
+                      file=sys.stderr, flush=True)
+    finally:
+        if owns:
+            import ray
+
+            ray.shutdown()
+    return rows
