@@ -40,6 +40,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         default=50.0,
         help="largest accepted upload in MB (default 50)",
     )
+    p.add_argument("--train-actors", type=int, default=1,
+                   help="self-play actors on Ray for the Train tab (default 1: in this process)")
+    p.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                   help="Ray cluster for the Train tab's actors (default: a local runtime)")
     p.set_defaults(func=serve)
 
 
@@ -60,6 +64,15 @@ def serve(args: argparse.Namespace) -> int:
             check_token(args.token)
         except ValueError as e:
             raise CLIError(f"--token: {e}") from None
+    if not 1 <= args.train_actors <= 1024:
+        raise CLIError(f"--train-actors must be in [1, 1024], got {args.train_actors}")
+    if args.ray_address is not None:
+        from lab.agent.ray_runtime import RayStartError, preflight
+
+        try:
+            preflight(args.ray_address)
+        except RayStartError as e:
+            raise CLIError(str(e)) from None
     if not is_loopback(args.host):
         print(
             f"lab serve: warning: binding {args.host}: whoever can reach this machine and holds "
@@ -73,6 +86,8 @@ def serve(args: argparse.Namespace) -> int:
         seed=args.seed,
         max_upload_bytes=int(args.max_upload_mb * 2**20),
     )
+    if args.train_actors > 1 or args.ray_address is not None:
+        session.train.defaults.update(actors=args.train_actors, ray_address=args.ray_address)
     if session.agent_note:
         print(f"lab serve: {session.agent_note}", file=sys.stderr)
     from lab.paths import lab_home

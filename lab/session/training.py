@@ -71,6 +71,8 @@ class Training:
         self._ended_at: float | None = None
         self._actor = threading.Condition()
         self._actor_busy = 0  # decisions / page updates in progress (any thread)
+        # train kwargs every start gets unless it names them (`lab serve --train-actors`)
+        self.defaults: dict[str, Any] = {}
 
     # -- the actor side ------------------------------------------------------------------
     @contextlib.contextmanager
@@ -111,6 +113,7 @@ class Training:
 
         Raises SessionError if a run is active, lab.nts is missing, or the config is invalid.
         """
+        train_kwargs = {**self.defaults, **train_kwargs}
         with self._lock:
             if self.active:
                 raise SessionError("training is already running: stop it before starting another")
