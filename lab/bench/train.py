@@ -42,7 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
-    from lab.cli import CLIError
+    from lab.cli_errors import CLIError
 
     out: dict[str, Any] = {}
     for item in items:
@@ -127,7 +127,7 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
 def run(args: argparse.Namespace) -> dict:
     import jax
 
-    from lab.cli import CLIError
+    from lab.cli_errors import CLIError
     from lab.nts.config import ConfigError, make_config
 
     try:
@@ -168,7 +168,7 @@ def _by_actors(cfg: Any, args: argparse.Namespace) -> list[dict]:
     """Each N of --actors with learning on, then off, all on one Ray runtime (started here,
     unless --ray-address joins one) -> rows {actors, learning, decisions_per_min, ...}."""
     from lab.agent.ray_runtime import RayStartError, connect, preflight
-    from lab.cli import CLIError
+    from lab.cli_errors import CLIError
 
     if any(not 1 <= n <= 64 for n in args.actors):
         raise CLIError(f"--actors must be in [1, 64], got {args.actors}")
