@@ -93,7 +93,7 @@ def test_reads_and_other_uploads_proceed_while_an_upload_is_parsed(frontier_sess
     assert {"slow", "slow-2"} <= {r["name"] for r in s.list_scenes()}
 
 
-def test_a_refused_upload_releases_its_name(frontier_session, monkeypatch):
+def test_a_refused_upload_releases_its_name(frontier_session):
     import lab.scenes
     from lab.scenes import SceneError
 
@@ -102,12 +102,12 @@ def test_a_refused_upload_releases_its_name(frontier_session, monkeypatch):
     def refuse(filename, data, **kw):
         raise SceneError("hostile")
 
-    monkeypatch.setattr(lab.scenes, "import_scene_bytes", refuse)
     before = s.list_scenes()
-    with pytest.raises(SessionError, match="rejected: hostile"):
-        s.import_scene("room.png", floor_plan_png())
+    with pytest.MonkeyPatch.context() as mp:  # not the test's own: that one holds LAB_HOME
+        mp.setattr(lab.scenes, "import_scene_bytes", refuse)
+        with pytest.raises(SessionError, match="rejected: hostile"):
+            s.import_scene("room.png", floor_plan_png())
     assert s.list_scenes() == before
-    monkeypatch.undo()
     assert s.import_scene("room.png", floor_plan_png())["name"] == "room"  # not "room-2"
 
 
