@@ -52,6 +52,7 @@ WORKER_ENV = {
     "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
     "JAX_PLATFORMS": "cpu",
     "OMP_NUM_THREADS": "1",
+    "RAY_worker_niceness": "0",  # Ray's default 15 starves actors on a busy machine
 }
 
 
