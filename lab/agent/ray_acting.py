@@ -52,14 +52,14 @@ WORKER_ENV = {
     "XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
     "JAX_PLATFORMS": "cpu",
     "OMP_NUM_THREADS": "1",
-    "RAY_worker_niceness": "0",  # Ray's default 15 starves actors on a busy machine
 }
 
 
 def worker_env() -> dict[str, str]:
-    """WORKER_ENV plus this process's persistent XLA cache, if it has one (actors then load
-    the compiled search instead of compiling it again)."""
-    env = dict(WORKER_ENV)
+    """WORKER_ENV, this process's niceness (Ray's default, 15, starves actors on a busy
+    machine) and its persistent XLA cache if it has one (actors then load the compiled
+    search instead of compiling it again)."""
+    env = {**WORKER_ENV, "RAY_worker_niceness": str(os.nice(0))}
     cache = jax.config.jax_compilation_cache_dir
     if cache:
         env["JAX_COMPILATION_CACHE_DIR"] = str(cache)
