@@ -39,13 +39,18 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
            weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch)
   Learner: make_optimizer(cfg); Learner(model, cfg, loss_fn=None); learner.init(rng, obs)
-           -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted
+           -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted, donating
+           learner.update_many(state, batches [U, B, ...]) -> U updates in one call (lax.scan)
   Replay:  ReplayBuffer(num_actions, unroll_steps, td_steps, discount, capacity, alpha, beta,
            seed).add(Episode) / .sample(B, value_fn=None, reanalyse_fraction=0.0) -> Batch /
            .update_priorities(batch.index, priorities); n_step_targets; importance_weights
-  Acting:  Actor(model, vector_env, seed, obs_fn, targets_fn, mask_fn).step(params, rng,
-           temperature) -> [Episode]; evaluate(model, params, env_fn, episodes, ...) -> returns;
-           make_vector_env(env_fn, n)
+  Acting:  Actor(model, vector_env | EnvList, seed, obs_fn, targets_fn, mask_fn, env_offset)
+           .step(params, rng, temperature) -> [Episode] (one batched search per round, per-env
+           seeds and keys); evaluate(model, params, env_fn, episodes, ...) -> returns;
+           make_vector_env(env_fn, n); LocalActing(actor): the in-process transport
+  Loop (lab.agent.loop): Loop(acting, learner, replay, state, cfg, LoopHooks).run() -- the
+           one act -> replay -> learn loop; acting = anything with num_envs,
+           publish(params, version), collect(rng, temperature) -> Rollout, close()
   Loop:    fit(model, env_fn, TrainConfig, loss_fn=None, learner=None, eval_env_fn=None,
                obs_fn=None, targets_fn=None, mask_fn=None, control=None, on_metrics=None,
                on_params=None, out_dir=None, resume=None, progress=True,
