@@ -108,7 +108,7 @@ def main() -> None:
     if not replay.num_episodes:
         raise SystemExit("no episode finished: raise --decisions")
     b = cfg.batch_size
-    u = max(1, int(round(cfg.replay_ratio * n)))
+    u = max(1, round(cfg.replay_ratio * n))
     state = learner.init_from_params(params)
     batch = replay.sample(b)
     dev = jax.device_put(batch._replace(index=None))

@@ -19,7 +19,8 @@ arrays of any shape, as the exploration env's do).
 from __future__ import annotations
 
 import functools
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import jax

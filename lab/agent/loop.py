@@ -21,7 +21,8 @@ per-round work (evaluation, periodic checkpoints).
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Protocol
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import jax
 import numpy as np
@@ -272,7 +273,7 @@ class Loop:
         value_fn = None
         if cfg.reanalyse_fraction:
             params = self.state.params
-            value_fn = lambda o: self.learner.model.value(params, o)  # noqa: E731
+            value_fn = lambda o: self.learner.model.value(params, o)
         if u == 1:
             return self.replay.sample(cfg.batch_size, value_fn, cfg.reanalyse_fraction)
         return self.replay.sample_many(u, cfg.batch_size, value_fn, cfg.reanalyse_fraction)

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import numpy as np
@@ -218,7 +219,7 @@ class ReplayBuffer:
         chosen = [self._store[uids[e]] for e in ep_idx]
         k1 = self.k + 1
         values = [s.targets(int(t), k1) for s, t in zip(chosen, starts)]
-        n_re = int(round(reanalyse_fraction * batch_size)) if value_fn is not None else 0
+        n_re = round(reanalyse_fraction * batch_size) if value_fn is not None else 0
         if n_re:
             rows = (np.arange(num_batches)[:, None] * batch_size + np.arange(n_re)).ravel()
             fresh = self._reanalyse([chosen[r] for r in rows], starts[rows], value_fn)
