@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import socket
 import sys
@@ -23,7 +22,6 @@ from lab.agent.types import AgentError
 
 LOOPBACK_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 CONNECT_TIMEOUT_S = 3.0
-START_ATTEMPTS = 3
 _LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 
@@ -94,18 +92,14 @@ def connect(address: str | None, num_cpus: int) -> bool:
         _loopback_only()
         import ray
 
-        for attempt in range(START_ATTEMPTS):
-            try:
-                ray.init(address="local", num_cpus=int(num_cpus), include_dashboard=False,
-                         log_to_driver=False, configure_logging=False)
-                return True
-            except Exception as e:  # noqa: BLE001 - any start failure is one line
-                # Ray gives its raylet a fixed 30 s to register: a busy machine can miss it
-                with contextlib.suppress(Exception):
-                    ray.shutdown()
-                if attempt + 1 == START_ATTEMPTS:
-                    raise RayStartError(
-                        f"could not start a local Ray runtime: {_one_line(e)}") from None
+        try:
+            ray.init(address="local", num_cpus=int(num_cpus), include_dashboard=False,
+                     log_to_driver=False, configure_logging=False)
+        except Exception as e:  # noqa: BLE001 - any start failure is one line
+            # Ray gives its raylet a fixed 30 s to register; a saturated machine can miss it
+            # (a retry would leave the half-started processes running: the user retries)
+            raise RayStartError(f"could not start a local Ray runtime: {_one_line(e)}") from None
+        return True
     target = resolve_auto() if address == "auto" else address.removeprefix("ray://")
     check_reachable(target)
     if parse_address(target)[0] in _LOOPBACK_HOSTS:
