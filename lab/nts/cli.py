@@ -27,6 +27,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: $LAB_HOME/runs/nts<G>-<config>)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.npz")
+    p.add_argument("--warm-start", type=int, default=0, metavar="STEPS",
+                   help="supervised SLAM-head + policy-prior updates on frontier/random "
+                   "rollouts before self-play (the lab's departure from the paper; default 0)")
+    p.add_argument("--warm-start-policy", type=float, default=1.0, metavar="W",
+                   help="weight of the frontier-imitation prior in the warm start (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--actors", type=int, default=1,
                    help="self-play actor processes on Ray (default 1: in this process; "
                    ">= 2 without --ray-address starts a local loopback Ray runtime)")
@@ -57,7 +63,11 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and not (Path(out) / "last.npz").is_file():
         raise CLIError(f"--resume: no checkpoint {Path(out) / 'last.npz'} to resume from")
     try:
-        summary = train(args.config, out, resume=args.resume, goals=args.goals,
+        if not 0 <= args.warm_start <= 100_000 or args.warm_start_policy < 0:
+            raise CLIError("--warm-start must be in [0, 100000] and --warm-start-policy >= 0")
+        config = {"name": args.config, "seed": args.seed, "warm_start_steps": args.warm_start,
+                  "warm_start_policy_weight": args.warm_start_policy}
+        summary = train(config, out, resume=args.resume, goals=args.goals,
                         episodes=args.episodes, progress=True, max_minutes=args.max_minutes,
                         actors=args.actors, ray_address=args.ray_address)
     except (ConfigError, CheckpointError, RayStartError) as e:

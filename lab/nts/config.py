@@ -72,6 +72,11 @@ class NTSConfig:
         ``"linear"`` (linear layers; the shipped checkpoints). ``pose_loss="heatmap"``
         (needs that head): cross-entropy of the logit map against the true pose's cell plus
         the squared sin/cos error.
+    Warm start (the lab's departure from the paper, off by default): warm_start_steps
+      supervised updates of the representation + SLAM head (and, with
+      warm_start_policy_weight > 0, the policy prior imitating frontier goals) on
+      warm_start_episodes frontier and random rollouts per driver (`lab.nts.warmstart`),
+      before self-play; never on resume.
     Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
       decision), warmup_decisions, reward_scale (env reward multiplier for the supports).
     """
@@ -125,6 +130,9 @@ class NTSConfig:
     warmup_decisions: int = 40
     num_envs: int = 8  # self-play envs, one batched search per decision round
     reward_scale: float = 10.0
+    warm_start_steps: int = 0  # supervised SLAM (+ prior) updates on baseline rollouts first
+    warm_start_episodes: int = 10  # rollouts per baseline driver for the warm start
+    warm_start_policy_weight: float = 0.0  # frontier-imitation weight in the warm start
     episodes: int = 30
     max_minutes: float = 40.0
     seed: int = 0

@@ -212,7 +212,13 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
         tcfg = train_config(cfg, total_updates=est)
         learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
     tcfg = learner.config
-    state = learner.init_from_params(init_params(model, cfg, cfg.seed))
+    params0 = init_params(model, cfg, cfg.seed)
+    warm_s = 0.0  # the warm start's wall time counts against the run's budget
+    if cfg.warm_start_steps > 0 and not resume:
+        t0 = time.perf_counter()
+        params0 = _warm_start(params0, cfg, scenes, max_steps, log)
+        warm_s = time.perf_counter() - t0
+    state = learner.init_from_params(params0)
     saved: dict = {"episodes": 0, "decisions": 0, "updates": 0, "elapsed_s": 0.0}
     if resume:
         last = out / "last.npz"
@@ -247,8 +253,24 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
     loop = Loop(acting, learner, replay, state, loop_config(cfg, tcfg, acting.num_envs), hooks,
                 control=control, counters=counters, log=log, on_params=on_params,
                 rng=jax.random.PRNGKey(cfg.seed + 7919 * counters.episodes),
-                t_offset=float(saved["elapsed_s"]))
+                t_offset=float(saved["elapsed_s"]) + warm_s)
     return loop, hooks
+
+
+def _warm_start(params: Any, cfg: NTSConfig, scenes: Any, max_steps: int,
+                log: Callable[[dict], None]) -> Any:
+    """Supervised start on frontier + random rollouts (`lab.nts.warmstart`); one log record."""
+    from lab.nts.warmstart import collect_frames, warm_start_slam
+
+    t0 = time.perf_counter()
+    frames = collect_frames(cfg, scenes, episodes=cfg.warm_start_episodes, seed=cfg.seed,
+                            max_steps=max_steps)
+    params, wlog = warm_start_slam(params, cfg, frames=frames, steps=cfg.warm_start_steps,
+                                   policy_weight=cfg.warm_start_policy_weight, seed=cfg.seed)
+    log({"kind": "warm_start", "frames": len(frames), "steps": cfg.warm_start_steps,
+         "wall_s": time.perf_counter() - t0, **{k: v for k, v in wlog[-1].items()
+                                               if k not in ("step", "time_s")}})
+    return params
 
 
 def loop_config(cfg: NTSConfig, tcfg, num_envs: int):
@@ -307,12 +329,12 @@ def train(
         if on_metrics is not None:
             on_metrics(record)
 
+    if not resume:
+        metrics_path.write_text("")
     loop, hooks = make_loop(cfg, out, control=control, log=log, records=records,
                             on_params=on_params, resume=resume, scenes=scenes,
                             max_steps=max_steps, progress=progress, actors=actors,
                             ray_address=ray_address)
-    if not resume:
-        metrics_path.write_text("")
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
     try:
         loop.run()

@@ -68,3 +68,30 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert main(["train", "--episodes", "0", "--out", str(tmp_path / "x")]) == 2
     with pytest.raises(SystemExit):
         main(["train", "--goals", "7"])
+
+
+@pytest.mark.slow
+def test_warm_start_runs_first_and_counts_in_the_budget(tmp_path, monkeypatch):
+    import lab.nts.warmstart as ws
+
+    calls = []
+    real = ws.warm_start_slam
+
+    def spy(params, cfg, **kw):
+        calls.append(kw)
+        return real(params, cfg, **kw)
+
+    monkeypatch.setattr(ws, "warm_start_slam", spy)
+    cfg = {**QUICK, "warm_start_steps": 3, "warm_start_episodes": 1,
+           "warm_start_policy_weight": 0.5}
+    out = tmp_path / "run"
+    summary = train(cfg, out, episodes=1, max_steps=40, num_envs=1)
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert records[0]["kind"] == "warm_start" and records[0]["steps"] == 3
+    assert records[0]["frames"] > 0 and "obstacle_iou" in records[0]
+    assert calls and calls[0]["steps"] == 3 and calls[0]["policy_weight"] == 0.5
+    assert summary["elapsed_s"] >= records[0]["wall_s"]  # the warm start is in the budget
+    # a resumed run does not warm-start again
+    calls.clear()
+    train(cfg, out, episodes=2, max_steps=40, num_envs=1, resume=True)
+    assert not calls
