@@ -8,7 +8,7 @@ A case (see `tests.fuzz.cases`) is built in the child (so the parent never holds
 then its target is timed: it may return (accepted) or raise SceneError / CheckpointError
 (refused); anything else is a bug and is reported with its type. The child's address space
 is capped (RLIMIT_AS) as a backstop on the shared machine; the bound the tests assert is
-the peak RSS (``ru_maxrss``), which only grows within a child, so a batch reports the
+the peak RSS (VmHWM, see `peak_rss_mb`), which only grows within a child, so a batch reports the
 worst of its cases so far.
 """
 
@@ -79,6 +79,20 @@ def problems(results: list[dict], max_seconds: float = MAX_SECONDS, max_rss_mb: 
     return bad
 
 
+def peak_rss_mb() -> float:
+    """This process's own peak resident memory. ``ru_maxrss`` is not that on Linux: across
+    fork + exec it keeps the parent's RSS at the fork, so a child of a grown pytest process
+    (a whole suite, GBs) would report the parent's size; VmHWM belongs to this process's
+    address space alone."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def _child(spec: dict) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (spec["as_limit"], spec["as_limit"]))
     from lab.agent import CheckpointError
@@ -100,7 +114,7 @@ def _child(spec: dict) -> None:
             row.update(outcome="bug", error=type(e).__name__, message=str(e)[:300])
         row["seconds"] = time.perf_counter() - t0
         row["cpu_seconds"] = time.process_time() - cpu0
-        row["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        row["rss_mb"] = peak_rss_mb()
         for p in sorted(scratch.rglob("*"), reverse=True):  # the case's own inputs
             p.unlink() if p.is_file() else p.rmdir()
         print(json.dumps(row), flush=True)
