@@ -16,7 +16,6 @@ and the published results use none).
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
 import json
 import statistics
@@ -28,6 +27,9 @@ import gymnasium as gym
 import numpy as np
 
 from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, fit
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from cartpole import parse_overrides  # noqa: E402  (one --set parser for both benchmarks)
 
 # Published solve thresholds (Gymnasium's reward_threshold; None: the task has none).
 TASKS: dict[str, float | None] = {
@@ -56,21 +58,6 @@ def random_mean(task: str, episodes: int = EVAL_EPISODES, seed: int = 10**6) -> 
     finally:
         env.close()
     return total / episodes
-
-
-def parse_overrides(items: list[str]) -> dict[str, dict]:
-    """["train.td_steps=5", ...] -> {"model": {}, "search": {}, "train": {"td_steps": 5}}."""
-    out: dict[str, dict] = {"model": {}, "search": {}, "train": {}}
-    for item in items:
-        key, sep, value = item.partition("=")
-        section, _, field = key.partition(".")
-        if not sep or section not in out or not field:
-            raise SystemExit(f"bad --set {item!r}: expected model|search|train.FIELD=VALUE")
-        try:
-            out[section][field] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[section][field] = value
-    return out
 
 
 def configs(
