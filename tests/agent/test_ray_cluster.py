@@ -25,7 +25,8 @@ def two_nodes():
         ray.shutdown()
     _loopback_only()
     cluster = Cluster(initialize_head=True,
-                      head_node_args={"num_cpus": 1, "include_dashboard": False})
+                      head_node_args={"num_cpus": 1, "resources": {"node1": 1},
+                                      "include_dashboard": False})
     cluster.add_node(num_cpus=1, resources={"node2": 1})
     ray.init(address=cluster.address, log_to_driver=False)
     try:
@@ -43,8 +44,9 @@ def test_short_fit_with_an_actor_on_each_node(two_nodes):
     cfg = TrainConfig(max_env_steps=300, num_envs=2, batch_size=16, warmup_env_steps=32,
                       eval_every=10**9, log_every=10**9, seed=1)
     recipe = ActorRecipe(model, functools.partial(make_vector_env, CARTPOLE))
+    # Both actors pinned: left to SPREAD, actor 0 may take node2's only CPU first.
     acting = RayActing(recipe, 2, cfg.num_envs,
-                       actor_options=lambda i: {"resources": {"node2": 0.5}} if i else {})
+                       actor_options=lambda i: {"resources": {f"node{i + 1}": 0.5}})
     nodes = [w["node_id"] for w in acting.workers_info]
     assert nodes[1] == two_nodes and nodes[0] != two_nodes
     assert acting.info()["nodes"] == 2
