@@ -219,6 +219,25 @@ class Loop:
                 break
         return self.state
 
+    def pretrain(self, episodes: list, updates: int, chunk: int = 20) -> int:
+        """Add `episodes` (e.g. demonstrations) to the replay and run `updates` updates on
+        it before any acting; the replay ratio then counts from here, so self-play does not
+        owe these. Pause and stop are honoured between chunks. -> updates done."""
+        for ep in episodes:
+            self.replay.add(ep)
+        c, u = self.counters, max(1, self.cfg.updates_per_call)
+        start = c.updates
+        chunk = max(u, chunk // u * u)
+        while c.updates - start < updates and self.replay.num_episodes:
+            if not self._gate():
+                self.stopped = True
+                break
+            self._learn(min(chunk, -(-(updates - (c.updates - start)) // u) * u))
+            self.control.report(updates=c.updates)
+        self._start_updates = c.updates
+        self._start_decisions = c.decisions
+        return c.updates - start
+
     def _gate(self) -> bool:
         """Wait while paused; False once stopped."""
         self.stats.begin("waiting")

@@ -2,12 +2,32 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable
 
 import jax
+import jax.numpy as jnp
 import mctx
 
 from lab.agent.types import PlanOutput, SearchConfig
+
+
+def qtransform_with_floor(tree: mctx.Tree, node_index: Any, *, floor: float) -> jax.Array:
+    """mctx's min-max Q normalisation over V(node) and its children -> [A] in [0, 1], with the
+    denominator at least ``floor * (1 + |V(node)|)``.
+
+    Plain min-max stretches any spread to [0, 1], so an untrained model's noise-level Q
+    differences (every reward -1: the same few 1e-3 in every state) win over the prior and
+    the search spends nearly all simulations on one arbitrary action in every state.
+    """
+    q = tree.qvalues(node_index)
+    visits = tree.children_visits[node_index]
+    v = tree.node_values[node_index]
+    safe = jnp.where(visits > 0, q, v)
+    lo = jnp.minimum(v, jnp.min(safe, axis=-1))
+    hi = jnp.maximum(v, jnp.max(safe, axis=-1))
+    completed = jnp.where(visits > 0, q, lo)
+    return (completed - lo) / jnp.maximum(hi - lo, jnp.maximum(floor * (1.0 + jnp.abs(v)), 1e-8))
 
 
 def run_search(
@@ -42,6 +62,8 @@ def run_search(
             pb_c_init=search.pb_c_init,
             pb_c_base=search.pb_c_base,
             temperature=temperature,
+            qtransform=(functools.partial(qtransform_with_floor, floor=search.q_floor)
+                        if search.q_floor > 0 else mctx.qtransform_by_parent_and_siblings),
         )
     else:
         out = mctx.gumbel_muzero_policy(

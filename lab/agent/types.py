@@ -83,6 +83,10 @@ class SearchConfig:
     pb_c_base: float = 19652.0
     max_num_considered_actions: int = 16
     gumbel_scale: float = 1.0
+    # muzero: Q ranges inside a node below q_floor x (1 + |V(node)|) count as ties (the prior
+    # decides) instead of being min-max stretched to [0, 1] (0 = mctx's plain min-max, which
+    # turns an untrained model's 1e-6 float noise into a full-scale preference).
+    q_floor: float = 0.01
     # Acting only (lab.agent.explore, "ez-greedy"): while acting with temperature > 0, an env
     # starts with probability explore_epsilon an option that repeats one random legal action
     # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. 0 turns it off.
@@ -95,6 +99,8 @@ class SearchConfig:
             raise AgentError(f"unknown search policy {self.policy!r} (muzero, gumbel)")
         if self.num_simulations < 1:
             raise AgentError(f"num_simulations must be >= 1, got {self.num_simulations}")
+        if not self.q_floor >= 0.0:
+            raise AgentError(f"q_floor must be >= 0, got {self.q_floor}")
         if not 0.0 <= self.explore_epsilon <= 1.0 or self.explore_max_repeat < 1:
             raise AgentError("explore_epsilon must be in [0, 1] and explore_max_repeat >= 1")
 

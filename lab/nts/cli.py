@@ -32,6 +32,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "rollouts before self-play (the lab's departure from the paper; default 0)")
     p.add_argument("--warm-start-policy", type=float, default=1.0, metavar="W",
                    help="weight of the frontier-imitation prior in the warm start (default 1)")
+    p.add_argument("--warm-start-mode", default="slam", choices=["slam", "demos"],
+                   help="slam: SLAM head + prior on baseline frames; demos: the full NTS loss "
+                   "on frontier demonstrations kept in the replay (default slam)")
+    p.add_argument("--warm-start-episodes", type=int, default=10, metavar="N",
+                   help="baseline rollouts for the warm start (default 10)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--actors", type=int, default=1,
                    help="self-play actor processes on Ray (default 1: in this process; "
@@ -65,8 +70,13 @@ def run(args: argparse.Namespace) -> int:
     try:
         if not 0 <= args.warm_start <= 100_000 or args.warm_start_policy < 0:
             raise CLIError("--warm-start must be in [0, 100000] and --warm-start-policy >= 0")
+        if not 1 <= args.warm_start_episodes <= 1000:
+            raise CLIError(f"--warm-start-episodes must be in [1, 1000], got "
+                           f"{args.warm_start_episodes}")
         config = {"name": args.config, "seed": args.seed, "warm_start_steps": args.warm_start,
-                  "warm_start_policy_weight": args.warm_start_policy}
+                  "warm_start_policy_weight": args.warm_start_policy,
+                  "warm_start_mode": args.warm_start_mode,
+                  "warm_start_episodes": args.warm_start_episodes}
         summary = train(config, out, resume=args.resume, goals=args.goals,
                         episodes=args.episodes, progress=True, max_minutes=args.max_minutes,
                         actors=args.actors, ray_address=args.ray_address)

@@ -18,6 +18,7 @@ POSE_LOSSES = ("l2", "huber_m", "heatmap")
 POSE_HEADS = ("linear", "heatmap")
 MAP_LOSSES = ("bce", "dice+bce")
 PLANNER_MAPS = ("sensor", "predicted")
+WARM_STARTS = ("slam", "demos")
 SEARCH_FIELDS = ("policy", "num_simulations", "max_considered")  # see `with_search`
 
 
@@ -76,7 +77,11 @@ class NTSConfig:
       supervised updates of the representation + SLAM head (and, with
       warm_start_policy_weight > 0, the policy prior imitating frontier goals) on
       warm_start_episodes frontier and random rollouts per driver (`lab.nts.warmstart`),
-      before self-play; never on resume.
+      before self-play; never on resume. warm_start_mode "demos" instead puts
+      warm_start_episodes frontier rollouts into the replay as demonstration episodes
+      (`lab.nts.demos`: the frontier goal as policy target, the return-to-go as value) and
+      runs warm_start_steps updates of the full NTS loss on them (dynamics, reward, value,
+      policy and the SLAM head along the unroll); they stay in the replay for self-play.
     Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
       decision), warmup_decisions, reward_scale (env reward multiplier for the supports).
     """
@@ -133,6 +138,7 @@ class NTSConfig:
     warm_start_steps: int = 0  # supervised SLAM (+ prior) updates on baseline rollouts first
     warm_start_episodes: int = 10  # rollouts per baseline driver for the warm start
     warm_start_policy_weight: float = 0.0  # frontier-imitation weight in the warm start
+    warm_start_mode: str = "slam"  # "slam": SLAM head + prior only; "demos": full loss on demos
     episodes: int = 30
     max_minutes: float = 40.0
     seed: int = 0
@@ -166,6 +172,7 @@ class NTSConfig:
             (self.pose_loss != "heatmap" or self.pose_head == "heatmap",
              'pose_loss="heatmap" needs pose_head="heatmap"'),
             (self.planner_map in PLANNER_MAPS, f"planner_map must be one of {PLANNER_MAPS}"),
+            (self.warm_start_mode in WARM_STARTS, f"warm_start_mode must be one of {WARM_STARTS}"),
             (self.input_size % self.hidden_size == 0, "input_size must be a multiple of hidden_size"),
             (self.input_size // self.hidden_size == 2 ** len(self.repr_channels),
              "input_size / hidden_size must equal 2 ** len(repr_channels)"),

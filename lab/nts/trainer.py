@@ -209,12 +209,15 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
     model = build_model(cfg) if learner is None else learner.model
     if learner is None:
         est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
+        if cfg.warm_start_mode == "demos":
+            est += cfg.warm_start_steps
         tcfg = train_config(cfg, total_updates=est)
         learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
     tcfg = learner.config
     params0 = init_params(model, cfg, cfg.seed)
     warm_s = 0.0  # the warm start's wall time counts against the run's budget
-    if cfg.warm_start_steps > 0 and not resume:
+    demos = cfg.warm_start_steps > 0 and not resume and cfg.warm_start_mode == "demos"
+    if cfg.warm_start_steps > 0 and not resume and not demos:
         t0 = time.perf_counter()
         params0 = _warm_start(params0, cfg, scenes, max_steps, log)
         warm_s = time.perf_counter() - t0
@@ -254,7 +257,25 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
                 control=control, counters=counters, log=log, on_params=on_params,
                 rng=jax.random.PRNGKey(cfg.seed + 7919 * counters.episodes),
                 t_offset=float(saved["elapsed_s"]) + warm_s)
+    if demos:
+        _demo_start(loop, cfg, scenes, max_steps, log)
     return loop, hooks
+
+
+def _demo_start(loop: Loop, cfg: NTSConfig, scenes: Any, max_steps: int,
+                log: Callable[[dict], None]) -> None:
+    """Demonstrations into the replay, then warm_start_steps updates on them (`Loop.pretrain`,
+    inside the run's wall budget and its update records); one "warm_start" record."""
+    from lab.nts.demos import demo_episodes
+
+    t0 = time.perf_counter()
+    eps = demo_episodes(cfg, scenes, episodes=cfg.warm_start_episodes, seed=cfg.seed,
+                        max_steps=max_steps)
+    collect_s = time.perf_counter() - t0
+    done = loop.pretrain(eps, cfg.warm_start_steps)
+    log({"kind": "warm_start", "mode": "demos", "episodes": len(eps),
+         "decisions": int(sum(e.length for e in eps)), "steps": done,
+         "collect_s": collect_s, "wall_s": time.perf_counter() - t0, **loop.latest_metrics()})
 
 
 def _warm_start(params: Any, cfg: NTSConfig, scenes: Any, max_steps: int,

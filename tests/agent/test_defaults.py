@@ -30,6 +30,7 @@ MUST_DOCUMENT = {
     "SearchConfig": {
         "policy",
         "num_simulations",
+        "q_floor",
         "explore_epsilon",
         "explore_mu",
         "explore_max_repeat",

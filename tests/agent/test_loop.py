@@ -89,6 +89,24 @@ def test_loop_learns_from_any_acting_and_logs_the_first_update_at_once(tiny_mode
 
 
 @pytest.mark.slow
+def test_pretrain_on_given_episodes_then_the_replay_ratio_counts_from_there(tiny_model):
+    cfg = TrainConfig(unroll_steps=3, td_steps=3, batch_size=8, replay_ratio=0.5,
+                      warmup_env_steps=4, updates_per_call=2, log_every_updates=6)
+    acting, hooks, records = ScriptedActing(), Budget(40), []
+    loop = _loop(tiny_model, cfg, acting, hooks, records)
+    rng = np.random.default_rng(1)
+    demos = [random_episode(rng, 6, 3) for _ in range(3)]
+    assert loop.pretrain(demos, 11) == 12  # whole calls of U = 2
+    assert loop.replay.num_episodes == 3 and int(loop.state.step) == 12
+    assert loop.counters.decisions == 0 and loop.backlog == 0
+    assert records and records[0]["kind"] == "update" and np.isfinite(records[0]["loss"])
+    loop.run()
+    # self-play owes its own 0.5 * (40 - 4) = 18 updates on top of the 12
+    assert loop.counters.updates == 30 and loop.counters.episodes == 5
+    assert loop.replay.num_episodes == 8
+
+
+@pytest.mark.slow
 def test_loop_stops_from_the_control_and_drops_the_rest_of_the_round(tiny_model):
     cfg = TrainConfig(unroll_steps=3, td_steps=3, batch_size=8, replay_ratio=0.0)
     control = TrainControl()

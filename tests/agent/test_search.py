@@ -92,6 +92,11 @@ def test_children_predict_from_the_new_hidden_state(policy):
 def test_recurrent_inference_uses_next_state(tiny_model):
     obs = jnp.ones((2, 4))
     params = tiny_model.init(jax.random.PRNGKey(0), obs)
+    # heads start at zero (every state predicts the same): perturb them to tell states apart
+    leaves, tree = jax.tree_util.tree_flatten(params)
+    keys = jax.random.split(jax.random.PRNGKey(3), len(leaves))
+    params = jax.tree_util.tree_unflatten(
+        tree, [x + 0.3 * jax.random.normal(k, x.shape) for x, k in zip(leaves, keys)])
     h = tiny_model.initial_inference(params, obs).hidden
     a = jnp.array([0, 2])
     out = tiny_model.recurrent_inference(params, h, a)
@@ -122,3 +127,34 @@ def test_invalid_actions_never_chosen(policy):
         np.testing.assert_allclose(np.asarray(out.weights)[invalid], 0.0, atol=1e-6)
     greedy = fn(jax.random.PRNGKey(0), 0.0, 0.0)
     np.testing.assert_array_equal(np.asarray(greedy.action), [3, 3, 2])
+
+
+def _noise_recurrent_fn(params, rng, action, embedding):
+    """Every reward 1e-6 x (1 + action): the float noise of an untrained model."""
+    del params, rng
+    b = action.shape[0]
+    return mctx.RecurrentFnOutput(
+        reward=1e-6 * (1.0 + action), discount=jnp.full(b, 0.99),
+        prior_logits=jnp.zeros((b, 3)), value=jnp.zeros(b)), embedding
+
+
+@pytest.mark.parametrize("floor, even", [(0.0, False), (0.01, True)])
+def test_q_floor_keeps_noise_level_q_from_deciding(floor, even):
+    root = mctx.RootFnOutput(prior_logits=jnp.zeros((1, 3)), value=jnp.zeros(1),
+                             embedding=jnp.zeros((1, 1)))
+    out = run_search(None, jax.random.PRNGKey(0), root, _noise_recurrent_fn,
+                     SearchConfig(num_simulations=30, q_floor=floor), dirichlet_fraction=0.0)
+    visits = np.asarray(out.tree.children_visits[0, 0])
+    assert (visits.max() - visits.min() <= 1) == even, visits  # plain min-max: 1e-6 decides
+
+
+def test_untrained_heads_give_a_uniform_prior_and_zero_value():
+    model = MuZeroModel(ModelConfig(num_actions=3), SearchConfig())
+    obs = jnp.asarray(np.random.default_rng(0).normal(size=(5, 6)), jnp.float32)
+    params = model.init(jax.random.PRNGKey(0), obs)
+    root = model.root_fn(params, obs)
+    np.testing.assert_allclose(jax.nn.softmax(root.prior_logits), 1 / 3, atol=1e-6)
+    np.testing.assert_allclose(root.value, 0.0, atol=1e-5)
+    out = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, dirichlet_fraction=0.0)
+    visits = np.asarray(out.tree.children_visits[:, 0])
+    assert np.all(visits.max(-1) - visits.min(-1) <= 1), visits  # no collapse at init

@@ -95,3 +95,23 @@ def test_warm_start_runs_first_and_counts_in_the_budget(tmp_path, monkeypatch):
     calls.clear()
     train(cfg, out, episodes=2, max_steps=40, num_envs=1, resume=True)
     assert not calls
+
+
+@pytest.mark.slow
+def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
+    cfg = {**QUICK, "warm_start_steps": 4, "warm_start_episodes": 1, "warm_start_mode": "demos"}
+    out = tmp_path / "run"
+    summary = train(cfg, out, episodes=1, max_steps=40, num_envs=1)
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    kinds = [r["kind"] for r in records]
+    warm = records[kinds.index("warm_start")]
+    assert warm["mode"] == "demos" and warm["steps"] == 4 and warm["decisions"] >= 2
+    for key in ("value_loss", "reward_loss", "policy_loss", "map_loss", "obstacle_iou"):
+        assert key in warm, key
+    assert kinds.index("update") < kinds.index("warm_start") < kinds.index("episode")
+    # self-play still owes its own updates (replay ratio 1) on top of the warm start's
+    episode = records[kinds.index("episode")]
+    assert summary["updates"] > 4 + 0 and summary["updates"] >= 4 + episode["decisions"] - 1
+    assert summary["elapsed_s"] >= warm["wall_s"]
+    with pytest.raises(Exception, match="warm_start_mode"):
+        train({**cfg, "warm_start_mode": "bogus"}, tmp_path / "bad", episodes=1, max_steps=40)
