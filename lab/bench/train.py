@@ -10,7 +10,6 @@ wall time spent acting, learning and waiting (the rest: hooks, checkpoints, logs
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import os
 import sys
@@ -43,17 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _overrides(items: list[str]) -> dict[str, Any]:
     from lab.cli_errors import CLIError
+    from lab.nts.config import ConfigError, parse_overrides
 
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise CLIError(f"--set expects KEY=VALUE, got {item!r}")
-        try:
-            out[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[key] = value
-    return out
+    try:
+        return parse_overrides(items)
+    except ConfigError as e:
+        raise CLIError(str(e)) from None
 
 
 def _diff(a: dict, b: dict) -> dict:

@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "on frontier demonstrations kept in the replay (default slam)")
     p.add_argument("--warm-start-episodes", type=int, default=10, metavar="N",
                    help="baseline rollouts for the warm start (default 10)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="any other NTS setting, e.g. --set obstacle_pos_weight=3 (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--actors", type=int, default=1,
                    help="self-play actor processes on Ray (default 1: in this process; "
@@ -49,7 +51,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from lab.agent import CheckpointError
     from lab.agent.ray_runtime import RayStartError
-    from lab.nts.config import ConfigError
+    from lab.nts.config import ConfigError, parse_overrides
     from lab.nts.trainer import train
     from lab.paths import lab_home
 
@@ -73,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
         if not 1 <= args.warm_start_episodes <= 1000:
             raise CLIError(f"--warm-start-episodes must be in [1, 1000], got "
                            f"{args.warm_start_episodes}")
-        config = {"name": args.config, "seed": args.seed, "warm_start_steps": args.warm_start,
+        config = {"name": args.config, **parse_overrides(args.overrides), "seed": args.seed,
+                  "warm_start_steps": args.warm_start,
                   "warm_start_policy_weight": args.warm_start_policy,
                   "warm_start_mode": args.warm_start_mode,
                   "warm_start_episodes": args.warm_start_episodes}

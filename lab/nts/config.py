@@ -8,6 +8,7 @@ on two CPU cores in well under an hour.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 from typing import Any
 
@@ -291,3 +292,18 @@ def config_from_dict(d: dict[str, Any]) -> NTSConfig:
         if key in kept:
             kept[key] = tuple(int(c) for c in kept[key])
     return dataclasses.replace(base, **kept).validate()
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["KEY=VALUE", ...]`` (the CLIs' ``--set``) -> {KEY: VALUE}; values are Python
+    literals where they parse as one (``3``, ``0.5``, ``(16, 8)``), else strings."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            out[key] = value
+    return out

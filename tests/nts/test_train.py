@@ -66,6 +66,10 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no checkpoint" in err and "Traceback" not in err
     assert main(["train", "--episodes", "0", "--out", str(tmp_path / "x")]) == 2
+    assert main(["train", "--set", "bogus=1", "--out", str(tmp_path / "y")]) == 2
+    assert "unknown NTS setting(s): bogus" in capsys.readouterr().err
+    assert main(["train", "--set", "novalue", "--out", str(tmp_path / "z")]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train", "--goals", "7"])
 
