@@ -76,8 +76,8 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
   SearchConfig policy="muzero" num_simulations=30 dirichlet_fraction=0.25 dirichlet_alpha=0.3
                q_floor=0.01 explore_epsilon=0.2 explore_mu=2.0 explore_max_repeat=100
       Q spreads below 1% of (1 + |V|) within a node are ties, so an untrained model's float
-      noise cannot send every simulation down one arbitrary action (heads start at zero:
-      uniform prior, value and reward 0);
+      noise cannot send every simulation down one arbitrary action (the heads' last layers
+      start 100x smaller: prior near uniform, value and reward ~0);
       while acting (temperature > 0) an env starts, with probability 0.2 a step, an option that
       repeats one random action for n ~ zeta(2) steps (ez-greedy): per-step noise cannot swing
       Acrobot up or rock MountainCar, repeated actions can. Greedy evaluation never explores.

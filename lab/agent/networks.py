@@ -50,14 +50,19 @@ def _image(obs: Any, key: str | None) -> jax.Array:
 # --- MLP -------------------------------------------------------------------------------------
 
 
-class HeadMLP(hk.Module):
-    """`hk.nets.MLP` (ELU, same parameter names) whose LAST layer starts at zero.
+LAST_LAYER_SCALE = 1e-4  # variance scale: outputs ~1% of a default layer's
 
-    A prediction head that starts at zero outputs a uniform policy and, on the symmetric
-    categorical supports, a value / reward of exactly 0. With random last layers an untrained
-    model predicts rewards of ~ +-0.2 per step, the deepest path sums the most of them, and
-    the search spends nearly every simulation on one arbitrary action in every state (fit's
-    defaults on Acrobot: 27 of 30 visits; benchmarks/search_collapse.py).
+
+class HeadMLP(hk.Module):
+    """`hk.nets.MLP` (same parameter names) whose LAST layer starts 100x smaller.
+
+    Random last layers make an untrained model predict rewards of ~ +0.2 per step (a random
+    two-hot distribution's mean), the deepest path sums the most of them, and the search
+    spends nearly every simulation on one arbitrary action in every state (fit's defaults on
+    Acrobot: 27 of 30 visits; benchmarks/search_collapse.py). Near-zero outputs (uniform
+    prior, value and reward ~0) leave the choice to `SearchConfig.q_floor` and the prior.
+    Exactly zero is worse: the hidden layers then get no gradient until the last one grows
+    (the quick CartPole test in tests/agent/test_fit.py stops learning).
     """
 
     def __init__(self, sizes: tuple[int, ...] | list[int], activation=jax.nn.elu,
@@ -68,7 +73,7 @@ class HeadMLP(hk.Module):
     def __call__(self, x: jax.Array) -> jax.Array:
         last = len(self.sizes) - 1
         for i, n in enumerate(self.sizes):
-            init = hk.initializers.Constant(0.0) if i == last else None
+            init = hk.initializers.VarianceScaling(LAST_LAYER_SCALE) if i == last else None
             x = hk.Linear(n, w_init=init, name=f"linear_{i}")(x)
             if i < last:
                 x = self.activation(x)

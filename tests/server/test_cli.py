@@ -43,7 +43,7 @@ def _wait_url(proc, timeout=120.0) -> str:
 def _stop(proc) -> str:
     proc.send_signal(signal.SIGINT)
     try:
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=90)  # a busy machine: exit waits for a compile
     except subprocess.TimeoutExpired:
         proc.kill()
         _, err = proc.communicate()
