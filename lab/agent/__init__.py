@@ -74,10 +74,9 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       rewards of any scale up to 1.6e5 fit with a relative resolution, with no tuning per task;
       discount 0.99 (horizon ~100 steps) suits episodes of a few hundred steps.
   SearchConfig policy="muzero" num_simulations=30 dirichlet_fraction=0.25 dirichlet_alpha=0.3
-               q_floor=0.01 explore_epsilon=0.2 explore_mu=2.0 explore_max_repeat=100
-      Q spreads below 1% of (1 + |V|) within a node are ties, so an untrained model's float
-      noise cannot send every simulation down one arbitrary action (the heads' last layers
-      start 100x smaller: prior near uniform, value and reward ~0);
+               q_floor=0.0 explore_epsilon=0.2 explore_mu=2.0 explore_max_repeat=100
+      q_floor > 0 makes Q spreads below q_floor x (1 + |V|) within a node ties (off: 0.01
+      slowed CartPole; benchmarks/README.md, "the search collapse at initialisation");
       while acting (temperature > 0) an env starts, with probability 0.2 a step, an option that
       repeats one random action for n ~ zeta(2) steps (ez-greedy): per-step noise cannot swing
       Acrobot up or rock MountainCar, repeated actions can. Greedy evaluation never explores.

@@ -50,36 +50,6 @@ def _image(obs: Any, key: str | None) -> jax.Array:
 # --- MLP -------------------------------------------------------------------------------------
 
 
-LAST_LAYER_SCALE = 1e-4  # variance scale: outputs ~1% of a default layer's
-
-
-class HeadMLP(hk.Module):
-    """`hk.nets.MLP` (same parameter names) whose LAST layer starts 100x smaller.
-
-    Random last layers make an untrained model predict rewards of ~ +0.2 per step (a random
-    two-hot distribution's mean), the deepest path sums the most of them, and the search
-    spends nearly every simulation on one arbitrary action in every state (fit's defaults on
-    Acrobot: 27 of 30 visits; benchmarks/search_collapse.py). Near-zero outputs (uniform
-    prior, value and reward ~0) leave the choice to `SearchConfig.q_floor` and the prior.
-    Exactly zero is worse: the hidden layers then get no gradient until the last one grows
-    (the quick CartPole test in tests/agent/test_fit.py stops learning).
-    """
-
-    def __init__(self, sizes: tuple[int, ...] | list[int], activation=jax.nn.elu,
-                 name: str | None = None):
-        super().__init__(name=name)
-        self.sizes, self.activation = tuple(sizes), activation
-
-    def __call__(self, x: jax.Array) -> jax.Array:
-        last = len(self.sizes) - 1
-        for i, n in enumerate(self.sizes):
-            init = hk.initializers.VarianceScaling(LAST_LAYER_SCALE) if i == last else None
-            x = hk.Linear(n, w_init=init, name=f"linear_{i}")(x)
-            if i < last:
-                x = self.activation(x)
-        return x
-
-
 class MLPRepresentation(hk.Module):
     def __init__(self, cfg: ModelConfig, name: str = "representation"):
         super().__init__(name=name)
@@ -92,8 +62,12 @@ class MLPRepresentation(hk.Module):
 class MLPPrediction(hk.Module):
     def __init__(self, cfg: ModelConfig, name: str = "prediction"):
         super().__init__(name=name)
-        self.policy = HeadMLP([*cfg.hidden_sizes, cfg.num_actions], name="policy")
-        self.value = HeadMLP([*cfg.hidden_sizes, 2 * cfg.value_support + 1], name="value")
+        self.policy = hk.nets.MLP(
+            [*cfg.hidden_sizes, cfg.num_actions], activation=jax.nn.elu, name="policy"
+        )
+        self.value = hk.nets.MLP(
+            [*cfg.hidden_sizes, 2 * cfg.value_support + 1], activation=jax.nn.elu, name="value"
+        )
 
     def __call__(self, h: jax.Array) -> tuple[jax.Array, jax.Array]:
         return self.policy(h), self.value(h)
@@ -106,7 +80,9 @@ class MLPDynamics(hk.Module):
         self.next = hk.nets.MLP(
             [*cfg.hidden_sizes, cfg.latent_dim], activation=jax.nn.elu, name="next"
         )
-        self.reward = HeadMLP([*cfg.hidden_sizes, 2 * cfg.reward_support + 1], name="reward")
+        self.reward = hk.nets.MLP(
+            [*cfg.hidden_sizes, 2 * cfg.reward_support + 1], activation=jax.nn.elu, name="reward"
+        )
 
     def __call__(self, h: jax.Array, action: jax.Array) -> tuple[jax.Array, jax.Array]:
         x = jnp.concatenate([h, jax.nn.one_hot(action, self.num_actions)], axis=-1)
@@ -139,7 +115,7 @@ def _conv_head(x: jax.Array, head_channels: int, hidden: int, out: int, name: st
     with hk.name_scope(name):
         y = jax.nn.relu(hk.Conv2D(head_channels, 1, name="reduce")(x))
         y = jnp.reshape(y, (y.shape[0], -1))
-        return HeadMLP([hidden, out], activation=jax.nn.relu, name="mlp")(y)
+        return hk.nets.MLP([hidden, out], name="mlp")(y)
 
 
 class ConvRepresentation(hk.Module):

@@ -85,8 +85,9 @@ class SearchConfig:
     gumbel_scale: float = 1.0
     # muzero: Q ranges inside a node below q_floor x (1 + |V(node)|) count as ties (the prior
     # decides) instead of being min-max stretched to [0, 1] (0 = mctx's plain min-max, which
-    # turns an untrained model's 1e-6 float noise into a full-scale preference).
-    q_floor: float = 0.01
+    # turns float-noise-level Q differences into a full-scale preference). Off by default:
+    # 0.01 slowed CartPole (benchmarks/README.md, "the search collapse at initialisation").
+    q_floor: float = 0.0
     # Acting only (lab.agent.explore, "ez-greedy"): while acting with temperature > 0, an env
     # starts with probability explore_epsilon an option that repeats one random legal action
     # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. 0 turns it off.

@@ -146,19 +146,3 @@ def test_q_floor_keeps_noise_level_q_from_deciding(floor, even):
                      SearchConfig(num_simulations=30, q_floor=floor), dirichlet_fraction=0.0)
     visits = np.asarray(out.tree.children_visits[0, 0])
     assert (visits.max() - visits.min() <= 1) == even, visits  # plain min-max: 1e-6 decides
-
-
-@pytest.mark.parametrize("floor, collapsed", [(0.0, True), (0.01, False)])
-def test_an_untrained_model_spreads_its_visits(floor, collapsed):
-    """Acrobot-like states, fit's default model at init: its heads start near zero (prior
-    near uniform, value and rewards ~0), and with the floor no action takes most visits."""
-    model = MuZeroModel(ModelConfig(num_actions=3), SearchConfig(q_floor=floor))
-    obs = jnp.asarray(np.random.default_rng(0).uniform(-1, 1, size=(64, 6)), jnp.float32)
-    params = model.init(jax.random.PRNGKey(0), obs)
-    root = model.root_fn(params, obs)
-    np.testing.assert_allclose(jax.nn.softmax(root.prior_logits), 1 / 3, atol=0.01)
-    np.testing.assert_allclose(root.value, 0.0, atol=0.01)
-    out = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, dirichlet_fraction=0.0)
-    visits = np.asarray(out.tree.children_visits[:, 0])
-    top_share = float((visits.max(-1) / visits.sum(-1)).mean())
-    assert (top_share > 0.7) == collapsed, top_share
