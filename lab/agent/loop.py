@@ -235,7 +235,6 @@ class Loop:
             self._learn(min(chunk, -(-(updates - (c.updates - start)) // u) * u))
             self.control.report(updates=c.updates)
         self._start_updates = c.updates
-        self._start_decisions = c.decisions
         return c.updates - start
 
     def _gate(self) -> bool:

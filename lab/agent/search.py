@@ -17,17 +17,11 @@ def qtransform_with_floor(tree: mctx.Tree, node_index: Any, *, floor: float) -> 
     denominator at least ``floor * (1 + |V(node)|)``.
 
     Plain min-max stretches any spread to [0, 1], so an untrained model's noise-level Q
-    differences (every reward -1: the same few 1e-3 in every state) win over the prior and
-    the search spends nearly all simulations on one arbitrary action in every state.
+    differences win over the prior and the search spends nearly all simulations on one
+    arbitrary action in every state.
     """
-    q = tree.qvalues(node_index)
-    visits = tree.children_visits[node_index]
-    v = tree.node_values[node_index]
-    safe = jnp.where(visits > 0, q, v)
-    lo = jnp.minimum(v, jnp.min(safe, axis=-1))
-    hi = jnp.maximum(v, jnp.max(safe, axis=-1))
-    completed = jnp.where(visits > 0, q, lo)
-    return (completed - lo) / jnp.maximum(hi - lo, jnp.maximum(floor * (1.0 + jnp.abs(v)), 1e-8))
+    eps = jnp.maximum(floor * (1.0 + jnp.abs(tree.node_values[node_index])), 1e-8)
+    return mctx.qtransform_by_parent_and_siblings(tree, node_index, epsilon=eps)
 
 
 def run_search(

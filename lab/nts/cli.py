@@ -75,11 +75,16 @@ def run(args: argparse.Namespace) -> int:
         if not 1 <= args.warm_start_episodes <= 1000:
             raise CLIError(f"--warm-start-episodes must be in [1, 1000], got "
                            f"{args.warm_start_episodes}")
-        config = {"name": args.config, **parse_overrides(args.overrides), "seed": args.seed,
-                  "warm_start_steps": args.warm_start,
-                  "warm_start_policy_weight": args.warm_start_policy,
-                  "warm_start_mode": args.warm_start_mode,
-                  "warm_start_episodes": args.warm_start_episodes}
+        flags = {"seed": args.seed, "warm_start_steps": args.warm_start,
+                 "warm_start_policy_weight": args.warm_start_policy,
+                 "warm_start_mode": args.warm_start_mode,
+                 "warm_start_episodes": args.warm_start_episodes}
+        overrides = parse_overrides(args.overrides)
+        taken = sorted(set(overrides) & (set(flags) | {"name", "goals", "episodes",
+                                                        "max_minutes"}))
+        if taken:  # the flag would silently win
+            raise CLIError(f"--set {taken[0]}: use its own option of lab train")
+        config = {"name": args.config, **overrides, **flags}
         summary = train(config, out, resume=args.resume, goals=args.goals,
                         episodes=args.episodes, progress=True, max_minutes=args.max_minutes,
                         actors=args.actors, ray_address=args.ray_address)

@@ -32,9 +32,9 @@ def return_to_go(rewards: np.ndarray, discount: float) -> np.ndarray:
 
 
 def demo_policy(action: int, legal: np.ndarray, smoothing: float) -> np.ndarray:
-    """[A] policy target: the demonstrated goal with ``smoothing`` spread over legal goals."""
-    legal = legal.copy()
-    legal[action] = True
+    """[A] policy target: the demonstrated goal with ``smoothing`` spread over the legal goals
+    and the demonstrated one (frontier may pick a goal the mask does not know reachable)."""
+    legal = legal | (np.arange(legal.size) == action)
     p = smoothing * legal / legal.sum()
     p[action] += 1.0 - smoothing
     return p.astype(np.float32)
@@ -69,11 +69,12 @@ def demo_episodes(cfg: NTSConfig, scenes: Any = "train", episodes: int = 10, see
             while True:
                 net_obs.append(preprocess(obs, info, cfg))
                 extras.append(targets_fn(info))
-                ok = goal_mask(info)
                 action = int(agent.act(obs, info).action)
+                ok = goal_mask(info).copy()  # (may be the env's own array)
+                ok[action] = True  # the demonstrated goal is legal in its own episode
                 actions.append(action)
                 policies.append(demo_policy(action, ok, smoothing))
-                legal.append(ok | (np.arange(ok.size) == action))
+                legal.append(ok)
                 obs, reward, term, trunc, info = env.step(action)
                 rewards.append(float(reward) * cfg.reward_scale)
                 if term or trunc:

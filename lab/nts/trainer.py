@@ -11,7 +11,8 @@ NTS supplies what is NTS-specific and nothing else:
 
 Out dir: ``metrics.jsonl``, ``curve.png``, ``last.npz`` (params, optimiser state, counters;
 ``resume=True`` continues from it, the replay restarts empty), ``agent.ckpt`` (params only,
-the format of the shipped checkpoints), ``config.json``, ``summary.json``.
+the format of the shipped checkpoints), ``config.json``, ``summary.json``; with the "demos"
+warm start also ``warm_start.ckpt`` (params at the end of the warm start).
 """
 
 from __future__ import annotations
@@ -216,8 +217,9 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
     tcfg = learner.config
     params0 = init_params(model, cfg, cfg.seed)
     warm_s = 0.0  # the warm start's wall time counts against the run's budget
-    demos = cfg.warm_start_steps > 0 and not resume and cfg.warm_start_mode == "demos"
-    if cfg.warm_start_steps > 0 and not resume and not demos:
+    warm = cfg.warm_start_steps > 0 and not resume
+    demos = warm and cfg.warm_start_mode == "demos"  # after the loop is built: it uses replay
+    if warm and not demos:
         t0 = time.perf_counter()
         params0 = _warm_start(params0, cfg, scenes, max_steps, log)
         warm_s = time.perf_counter() - t0
@@ -258,14 +260,15 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
                 rng=jax.random.PRNGKey(cfg.seed + 7919 * counters.episodes),
                 t_offset=float(saved["elapsed_s"]) + warm_s)
     if demos:
-        _demo_start(loop, cfg, scenes, max_steps, log)
+        _demo_start(loop, cfg, out, scenes, max_steps, log)
     return loop, hooks
 
 
-def _demo_start(loop: Loop, cfg: NTSConfig, scenes: Any, max_steps: int,
+def _demo_start(loop: Loop, cfg: NTSConfig, out: Path, scenes: Any, max_steps: int,
                 log: Callable[[dict], None]) -> None:
     """Demonstrations into the replay, then warm_start_steps updates on them (`Loop.pretrain`,
-    inside the run's wall budget and its update records); one "warm_start" record."""
+    inside the run's wall budget and its update records); one "warm_start" record and
+    ``warm_start.ckpt`` (the parameters before self-play, to compare against the end)."""
     from lab.nts.demos import demo_episodes
 
     t0 = time.perf_counter()
@@ -273,6 +276,7 @@ def _demo_start(loop: Loop, cfg: NTSConfig, scenes: Any, max_steps: int,
                         max_steps=max_steps)
     collect_s = time.perf_counter() - t0
     done = loop.pretrain(eps, cfg.warm_start_steps)
+    save_nts(out / "warm_start.ckpt", loop.state.params, cfg, counters={"updates": done})
     log({"kind": "warm_start", "mode": "demos", "episodes": len(eps),
          "decisions": int(sum(e.length for e in eps)), "steps": done,
          "collect_s": collect_s, "wall_s": time.perf_counter() - t0, **loop.latest_metrics()})

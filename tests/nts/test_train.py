@@ -70,6 +70,8 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert "unknown NTS setting(s): bogus" in capsys.readouterr().err
     assert main(["train", "--set", "novalue", "--out", str(tmp_path / "z")]) == 2
     assert "KEY=VALUE" in capsys.readouterr().err
+    assert main(["train", "--set", "seed=3", "--out", str(tmp_path / "w")]) == 2
+    assert "--set seed: use its own option" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train", "--goals", "7"])
 
@@ -117,5 +119,7 @@ def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
     episode = records[kinds.index("episode")]
     assert summary["updates"] > 4 + 0 and summary["updates"] >= 4 + episode["decisions"] - 1
     assert summary["elapsed_s"] >= warm["wall_s"]
+    warm_agent = make_agent(checkpoint=out / "warm_start.ckpt", goals=10)  # before self-play
+    assert warm_agent.cfg.warm_start_mode == "demos"
     with pytest.raises(Exception, match="warm_start_mode"):
         train({**cfg, "warm_start_mode": "bogus"}, tmp_path / "bad", episodes=1, max_steps=40)
