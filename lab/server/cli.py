@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 
@@ -106,6 +107,9 @@ def serve(args: argparse.Namespace) -> int:
         f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, agent {session.agent_name}; Ctrl+C to stop)",
         flush=True,
     )
+    # Ctrl+C must stop the lab even when it was started with SIGINT ignored (a disposition a
+    # child inherits across exec, so Python then installs no KeyboardInterrupt handler).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         while True:
             time.sleep(3600)
