@@ -1,6 +1,7 @@
 """Where NTS training time goes: one decision and one update of a config, part by part.
 
     .venv/bin/python benchmarks/train_profile.py --config small --json benchmarks/train_profile.json
+    .venv/bin/python benchmarks/train_profile.py --set slam_steps=all --set map_memory=False
 
 Decision: preprocessing, SLAM targets, a batch-1 search, a per-env batched search over N envs
 (per decision), one env step. Update (batch B): replay sampling, host->device copy, the
@@ -37,23 +38,26 @@ def main() -> None:
     p.add_argument("--decisions", type=int, default=40)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--json", default=None)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an NTS setting, e.g. --set slam_steps=all")
     args = p.parse_args()
 
     from lab.agent import Learner, MuZeroModel, ReplayBuffer
     from lab.agent.actor import Actor, EnvList
     from lab.env import ExplorationEnv
     from lab.nts import model as nts_model
-    from lab.nts.config import make_config
+    from lab.nts.config import make_config, parse_overrides
     from lab.nts.loss import make_nts_loss
     from lab.nts.preprocess import preprocess
     from lab.nts.trainer import NTSInputs, SlamTargetsFn, goal_mask
 
-    cfg = make_config(args.config)
+    overrides = parse_overrides(args.set)
+    cfg = make_config(args.config, **overrides)
     model = nts_model.build_model(cfg)
     tcfg = nts_model.train_config(cfg, 1000)
     learner = Learner(model, tcfg, make_nts_loss(model, cfg, tcfg))
     params = nts_model.init_params(model, cfg, 0)
-    out: dict = {"config": cfg.name, "backend": jax.default_backend(),
+    out: dict = {"config": cfg.name, "overrides": overrides, "backend": jax.default_backend(),
                  "load_average": round(os.getloadavg()[0], 2), "decision_ms": {}, "update_ms": {}}
 
     # -- one decision, part by part (one env, batch-1 search as the old trainer did)
@@ -140,8 +144,9 @@ def main() -> None:
     upd["write_priorities"] = _median_ms(
         lambda: replay.update_priorities(batch.index, np.asarray(prios)), args.repeats)
     upd["learner_compiles"] = learner.compiles
-    h = jnp.zeros((b * (cfg.unroll_steps + 1), cfg.hidden_size, cfg.hidden_size,
-                   cfg.hidden_channels))
+    decodes = b * (cfg.unroll_steps + 1 if cfg.slam_steps == "all" else 2)
+    h = jnp.zeros((decodes, cfg.hidden_size, cfg.hidden_size,
+                   cfg.hidden_channels + cfg.memory_channels))
 
     def head_sum(pp, hh):
         return sum(jnp.sum(x) for x in jax.tree_util.tree_leaves(
@@ -149,7 +154,8 @@ def main() -> None:
 
     head_grad = jax.jit(jax.grad(head_sum))
     upd["slam_head_grad"] = _median_ms(lambda: head_grad(params, h), args.repeats)
-    plain = MuZeroModel(model.config, model.search,
+    upd["slam_head_decodes"] = decodes
+    plain = MuZeroModel(model.config, model.search, scale_hidden=model.scale_hidden,
                         representation=lambda: nts_model.Representation(cfg),
                         prediction=lambda: nts_model.Prediction(cfg),
                         dynamics=lambda: nts_model.Dynamics(cfg),

@@ -53,6 +53,9 @@ class MuZeroModel:
         (signatures in `lab.agent.networks`).
       heads: name -> factory of a module applied to hidden states [B, ...] (e.g. a SLAM
         decoder); used by custom losses through `unroll(...).extras` or `apply_head`.
+      scale_hidden: applied to every hidden state the representation and dynamics return
+        (default: MuZero's per-sample min-max scaling to [0, 1]); a model whose hidden state
+        holds parts on a fixed scale (NTS's map memory) scales only the rest.
     """
 
     def __init__(
@@ -63,10 +66,12 @@ class MuZeroModel:
         prediction: Factory | None = None,
         dynamics: Factory | None = None,
         heads: Mapping[str, Factory] | None = None,
+        scale_hidden: Callable[[jax.Array], jax.Array] = networks.min_max_scale,
     ):
         self.config = config
         self.search = search
         self.head_names = tuple(sorted(heads or {}))
+        self.scale_hidden = scale_hidden
         factories = dict(heads or {})
 
         def forward():
@@ -80,14 +85,14 @@ class MuZeroModel:
                     head_mods[name] = factories[name]()
 
             def represent(obs):
-                return networks.min_max_scale(rep(obs))
+                return scale_hidden(rep(obs))
 
             def predict(h):
                 return pred(h)
 
             def dynamic(h, action):
                 nxt, reward_logits = dyn(h, action)
-                return networks.min_max_scale(nxt), reward_logits
+                return scale_hidden(nxt), reward_logits
 
             def head(h):
                 return {name: m(h) for name, m in head_mods.items()}
@@ -243,8 +248,12 @@ class MuZeroModel:
 
     # --- training ----------------------------------------------------------------------------
 
-    def unroll(self, params: Params, batch: Batch) -> Unrolled:
-        """Unroll K steps along batch.actions; gradients entering dynamics are halved."""
+    def unroll(self, params: Params, batch: Batch, heads: bool = True) -> Unrolled:
+        """Unroll K steps along batch.actions; gradients entering dynamics are halved.
+
+        heads=False leaves ``extras`` empty: a loss that decodes only some of the K+1 hidden
+        states applies `apply_heads` to those itself.
+        """
         h = self.represent(params, batch.obs)
         hidden, policies, values, rewards = [h], [], [], []
         p, v = self.predict(params, h)
@@ -260,7 +269,7 @@ class MuZeroModel:
             h = scale_gradient(h, 0.5)
         hidden = jnp.stack(hidden, axis=1)  # [B, K+1, ...]
         extras = {}
-        if self.head_names:
+        if self.head_names and heads:
             b, k1 = hidden.shape[:2]
             outs = self.apply_heads(params, _merge(2, hidden))
             extras = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (b, k1) + x.shape[1:]), outs)

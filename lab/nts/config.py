@@ -20,6 +20,7 @@ POSE_HEADS = ("linear", "heatmap")
 MAP_LOSSES = ("bce", "dice+bce")
 PLANNER_MAPS = ("sensor", "predicted")
 WARM_STARTS = ("slam", "demos")
+SLAM_STEPS = ("root+one", "all")
 SEARCH_FIELDS = ("policy", "num_simulations", "max_considered")  # see `with_search`
 
 
@@ -47,6 +48,14 @@ class NTSConfig:
       map_size: SLAM head output ``map_size x map_size`` over the env's square map frame.
       slam_channels: widths of the SLAM head's deconvolution stages.
       value_support, reward_support: the categorical supports are ``[-S, S]`` after h(x).
+      map_memory: (with ``inputs="rgb+map"``) the hidden state also carries the robot's own
+        obstacle, explored and frontier planes at the SLAM map's resolution, folded into
+        ``memory_channels`` extra channels of the hidden grid (space-to-depth), beside the
+        learnt ``hidden_channels``. The dynamics rewrite that memory (a learnt residual from
+        the next state), so every node of the tree carries a full-resolution imagined map,
+        and the SLAM head decodes the map as the memory plus a learnt correction. Without
+        it the 8x8x32 hidden state (2,048 numbers) must squeeze a 64x64x2 map and returns a
+        blur (obstacle IoU 0.06-0.24 on val after 3,950 updates; benchmarks/eval_table.md).
     Search: policy, num_simulations, max_considered (gumbel), temperature.
       ``small`` searches with Gumbel MuZero, 30 simulations over 4 considered root actions:
       sequential halving then gives each considered child several visits, which the
@@ -69,6 +78,13 @@ class NTSConfig:
       map_loss: ``"dice+bce"`` (default: BCE on both channels + ``dice_weight`` x soft dice
         on the obstacle channel, which rare walls cannot satisfy by predicting nothing) or
         ``"bce"`` (the shipped checkpoints' loss).
+      slam_steps: which of the K+1 unrolled hidden states the SLAM head decodes in the loss.
+        ``"root+one"`` (default): the root and ONE imagined step per sample, step
+        ``1 + (b mod K)`` for batch row b (rows are sampled at random, so every step is
+        trained equally often), weighted 1: an unbiased estimate of the mean over steps
+        1..K at a third of the decoding (with "all" the head's gradient is 145 of the 192 ms
+        of a 16-sample update on this CPU; with "root+one" 49 of 132 ms;
+        benchmarks/README.md). ``"all"``: every step, the paper's sum.
       pose_head: ``"heatmap"`` (default: the position is the soft-argmax of a spatial logit
         map over the map frame, translation-equivariant like the robot's position plane) or
         ``"linear"`` (linear layers; the shipped checkpoints). ``pose_loss="heatmap"``
@@ -104,6 +120,7 @@ class NTSConfig:
     slam_channels: tuple[int, ...] = (16, 8, 8)
     value_support: int = 10
     reward_support: int = 5
+    map_memory: bool = True
     # search
     policy: str = "gumbel"
     num_simulations: int = 30
@@ -125,6 +142,7 @@ class NTSConfig:
     map_loss: str = "dice+bce"
     dice_weight: float = 1.0
     pose_head: str = "heatmap"
+    slam_steps: str = "root+one"
     l2: float = 1e-4
     # training
     trajectories: int = 4
@@ -156,6 +174,14 @@ class NTSConfig:
     def input_channels(self) -> int:
         return 3 if self.inputs == "rgb" else 3 + MAP_PLANES
 
+    @property
+    def memory_channels(self) -> int:
+        """Hidden-state channels holding the map memory (0 without one): 3 planes x
+        (map_size / hidden_size)^2 map cells per hidden cell."""
+        if not (self.map_memory and self.inputs == "rgb+map"):
+            return 0
+        return len(MEMORY_PLANES) * (self.map_size // self.hidden_size) ** 2
+
     def validate(self) -> NTSConfig:
         """Raise ConfigError naming the first bad setting; return self."""
         checks = [
@@ -170,6 +196,7 @@ class NTSConfig:
             (self.map_loss in MAP_LOSSES, f"map_loss must be one of {MAP_LOSSES}"),
             (self.dice_weight >= 0.0, "dice_weight must be >= 0"),
             (self.pose_head in POSE_HEADS, f"pose_head must be one of {POSE_HEADS}"),
+            (self.slam_steps in SLAM_STEPS, f"slam_steps must be one of {SLAM_STEPS}"),
             (self.pose_loss != "heatmap" or self.pose_head == "heatmap",
              'pose_loss="heatmap" needs pose_head="heatmap"'),
             (self.planner_map in PLANNER_MAPS, f"planner_map must be one of {PLANNER_MAPS}"),
@@ -189,6 +216,8 @@ class NTSConfig:
             (self.replay_ratio >= 0.0, "replay_ratio must be >= 0"),
             (1 <= self.num_envs <= 64, "num_envs must be in [1, 64]"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
+            (not self.memory_channels or self.input_size % self.map_size == 0,
+             "map_memory needs input_size to be a multiple of map_size"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -205,6 +234,8 @@ class NTSConfig:
 # Map-derived input planes when inputs == "rgb+map": obstacle, explored, visited, frontier,
 # robot position, sin(heading), cos(heading).
 MAP_PLANES = 7
+# Input channels the map memory keeps (`lab.nts.preprocess`): obstacle, explored, frontier.
+MEMORY_PLANES = (3, 4, 6)
 
 PRESETS: dict[str, NTSConfig] = {
     "small": NTSConfig(),
@@ -288,6 +319,7 @@ def config_from_dict(d: dict[str, Any]) -> NTSConfig:
     kept.setdefault("pose_head", "linear")
     kept.setdefault("pose_loss", "l2")
     kept.setdefault("map_loss", "bce")
+    kept.setdefault("map_memory", False)
     for key in ("repr_channels", "slam_channels"):
         if key in kept:
             kept[key] = tuple(int(c) for c in kept[key])

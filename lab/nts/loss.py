@@ -3,7 +3,8 @@
   l = sum_k scale_k [ l_r + l_v + l_p + w_map * L_map(m^k, d_{t+k}) + w_pose * L_pose(l^k, e_{t+k}) ]
       + c ||theta||^2,
 with scale_0 = 1 and scale_k = 1/K (lab.agent's `step_scale`), importance-weighted over the
-batch.
+batch. With ``slam_steps="root+one"`` (default) the SLAM terms' sum over k = 1..K is
+estimated by one step per sample, k_b = 1 + (b mod K), weighted 1 (`slam_step_index`).
   L_map ("bce"): per-cell BCE summed over the two channels, the obstacle channel's positive
     class weighted by ``obstacle_pos_weight``; ("dice+bce", default) that + ``dice_weight``
     x soft dice loss of the obstacle channel, which scores the overlap with the few wall
@@ -123,13 +124,36 @@ def slam_terms(head_out, batch: Batch, cfg: NTSConfig):
     return map_l, pose_l, metrics
 
 
+def slam_step_index(batch_size: int, unroll_steps: int) -> jnp.ndarray:
+    """[B, 2] int: the steps the "root+one" SLAM loss decodes per row: 0 and 1 + (b mod K)."""
+    b = jnp.arange(batch_size)
+    return jnp.stack([jnp.zeros_like(b), 1 + b % unroll_steps], axis=1)
+
+
+def _take_steps(x, idx):
+    """x [B, K+1, ...], idx [B, J] -> [B, J, ...]."""
+    return jax.vmap(lambda xb, ib: xb[ib])(x, idx)
+
+
 def nts_loss(model, params, batch: Batch, cfg: NTSConfig, tcfg: TrainConfig):
     """(loss, aux): aux has every term, the SLAM metrics and "priorities" [B]."""
-    un = model.unroll(params, batch)
-    terms = muzero_loss_terms(model, un, batch, tcfg)
-    map_l, pose_l, metrics = slam_terms(un.extras[SLAM], batch, cfg)
     mask = jnp.asarray(batch.state_mask, jnp.float32)  # [B, K+1]
-    scale = step_scale(mask.shape[1])  # [K+1]
+    if cfg.slam_steps == "all":
+        un = model.unroll(params, batch)
+        head_out, scale = un.extras[SLAM], step_scale(mask.shape[1])[None, :]  # [1, K+1]
+        slam_batch = batch
+    else:
+        un = model.unroll(params, batch, heads=False)
+        b, k1 = un.hidden.shape[:2]
+        idx = slam_step_index(b, k1 - 1)  # [B, 2]
+        hidden = _take_steps(un.hidden, idx)  # [B, 2, h, h, c]
+        outs = model.apply_head(params, SLAM, hidden.reshape((2 * b,) + hidden.shape[2:]))
+        head_out = jax.tree_util.tree_map(lambda x: x.reshape((b, 2) + x.shape[1:]), outs)
+        slam_batch = batch._replace(extras={k: _take_steps(jnp.asarray(v), idx)
+                                            for k, v in batch.extras.items()})
+        mask, scale = _take_steps(mask, idx), 1.0
+    terms = muzero_loss_terms(model, un, batch, tcfg)
+    map_l, pose_l, metrics = slam_terms(head_out, slam_batch, cfg)
     map_l = jnp.sum(map_l * mask * scale, axis=1)  # [B]
     pose_l = jnp.sum(pose_l * mask * scale, axis=1)  # [B]
     total = terms.total + cfg.map_weight * map_l + cfg.pose_weight * pose_l

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import haiku as hk
 import jax
 import jax.numpy as jnp
@@ -9,7 +11,7 @@ import numpy as np
 
 from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig
 from lab.nts.config import NTSConfig
-from lab.nts.networks import Dynamics, Prediction, Representation, SlamHead
+from lab.nts.networks import Dynamics, Prediction, Representation, SlamHead, scale_hidden
 
 SLAM = "slam"  # name of the extra head: hidden [B, h, h, c] -> (map logits [B, R, R, 2], pose [B, 4])
 
@@ -128,6 +130,8 @@ def build_model(cfg: NTSConfig) -> MuZeroModel:
         prediction=lambda: Prediction(cfg),
         dynamics=lambda: Dynamics(cfg),
         heads={SLAM: lambda: _slam_head(cfg)},
+        **({"scale_hidden": functools.partial(scale_hidden, channels=cfg.hidden_channels)}
+           if cfg.memory_channels else {}),
     )
 
 

@@ -7,6 +7,9 @@ A = G*G goal cells, V / W = 2 * value_support / reward_support + 1, R SLAM map s
   Dynamics:       hidden [B, h, h, c], action [B]    -> next hidden [B, h, h, c], reward logits [B, W]
   SlamHead:       hidden [B, h, h, c]                -> map logits [B, R, R, 2], pose [B, 4],
                                                         position logits [B, R, R] or None
+With ``cfg.map_memory`` the hidden state is [B, h, h, c + M]: c learnt channels, then M =
+``cfg.memory_channels`` holding the robot's own map at the SLAM map's resolution (see
+`map_memory`); only the learnt part is min-max scaled (`scale_hidden`).
 All kernels are 3x3 (the paper's choice). `lab.agent.MuZeroModel` min-max scales every
 hidden state these modules return to [0, 1] and halves the gradient entering the dynamics. The map head's two channels are (obstacle,
 explored) over the env's square map frame, row 0 = lowest y, like the env's obs map. The
@@ -22,9 +25,56 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from lab.nts.config import NTSConfig
+from lab.nts.config import MEMORY_PLANES, NTSConfig
 
 K3 = (3, 3)
+K1 = (1, 1)
+
+
+def space_to_depth(x: jnp.ndarray, s: int) -> jnp.ndarray:
+    """[B, H, W, C] -> [B, H/s, W/s, s*s*C]: each s x s patch becomes one cell's channels."""
+    b, hh, ww, c = x.shape
+    x = x.reshape(b, hh // s, s, ww // s, s, c).transpose(0, 1, 3, 2, 4, 5)
+    return x.reshape(b, hh // s, ww // s, s * s * c)
+
+
+def depth_to_space(x: jnp.ndarray, s: int) -> jnp.ndarray:
+    """The inverse of `space_to_depth`: [B, h, w, s*s*C] -> [B, h*s, w*s, C]."""
+    b, hh, ww, d = x.shape
+    c = d // (s * s)
+    x = x.reshape(b, hh, ww, s, s, c).transpose(0, 1, 3, 2, 4, 5)
+    return x.reshape(b, hh * s, ww * s, c)
+
+
+def map_memory(obs: jnp.ndarray, cfg: NTSConfig) -> jnp.ndarray:
+    """Network input [B, S, S, C] in [0, 1] -> map memory [B, h, h, M] in [0, 1].
+
+    The obstacle, explored and frontier planes, average-pooled from the input size to the
+    SLAM map's R x R, then folded into the hidden grid (R/h x R/h map cells per hidden cell).
+    """
+    planes = obs[..., list(MEMORY_PLANES)]  # [B, S, S, 3]
+    b, r, p = planes.shape[0], cfg.map_size, cfg.input_size // cfg.map_size
+    if p > 1:
+        planes = planes.reshape(b, r, p, r, p, len(MEMORY_PLANES)).mean(axis=(2, 4))
+    return space_to_depth(planes, cfg.map_size // cfg.hidden_size)
+
+
+def split_hidden(hidden: jnp.ndarray, cfg: NTSConfig) -> tuple[jnp.ndarray, jnp.ndarray | None]:
+    """hidden [B, h, h, c + M] -> (learnt [B, h, h, c], memory [B, h, h, M] or None)."""
+    if not cfg.memory_channels:
+        return hidden, None
+    return hidden[..., :cfg.hidden_channels], hidden[..., cfg.hidden_channels:]
+
+
+def scale_hidden(hidden: jnp.ndarray, channels: int) -> jnp.ndarray:
+    """Min-max scale each sample's first ``channels`` channels to [0, 1] (MuZero's scaling);
+    the map memory after them is already a fraction in [0, 1] and keeps its meaning."""
+    axes = (1, 2, 3)
+    latent, memory = hidden[..., :channels], hidden[..., channels:]
+    lo = jnp.min(latent, axis=axes, keepdims=True)
+    hi = jnp.max(latent, axis=axes, keepdims=True)
+    latent = (latent - lo) / jnp.maximum(hi - lo, 1e-5)
+    return jnp.concatenate([latent, jnp.clip(memory, 0.0, 1.0)], axis=-1)
 
 
 def action_planes(cfg: NTSConfig) -> np.ndarray:
@@ -82,7 +132,8 @@ class Representation(hk.Module):
 
     With ``inputs="rgb+map"`` the egocentric RGB frame and the allocentric map planes go
     through separate towers (their pixels are unrelated) and meet at the hidden grid, which
-    stays aligned with the map frame, hence with the goal grid.
+    stays aligned with the map frame, hence with the goal grid. With a map memory, it is
+    appended after the learnt channels.
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "representation"):
@@ -99,6 +150,8 @@ class Representation(hk.Module):
         x = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K3)(x))
         for i in range(cfg.repr_blocks):
             x = ResBlock(cfg.hidden_channels, name=f"block_{i}")(x)
+        if cfg.memory_channels:
+            x = jnp.concatenate([x, map_memory(obs, cfg)], axis=-1)
         return x
 
 
@@ -155,7 +208,9 @@ class Dynamics(hk.Module):
 
     The action enters as one extra plane (`action_planes`). The reward head also sees the
     input features averaged over the goal cell's region (always the spatial region, whatever
-    the encoding) and the output features averaged over the grid.
+    the encoding) and the output features averaged over the grid. A map memory enters
+    through a 1x1 convolution to c channels and leaves as itself plus a learnt 1x1 residual
+    of the next state (zero at initialisation: an untrained model imagines an unchanged map).
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "dynamics"):
@@ -170,14 +225,21 @@ class Dynamics(hk.Module):
         plane = self.planes[a][..., None]  # [B, h, h, 1]
         region = self.regions[a]  # [B, h, h]
         region = region / jnp.maximum(jnp.sum(region, axis=(1, 2), keepdims=True), 1e-6)
-        at_goal = jnp.einsum("bij,bijc->bc", region, hidden)  # [B, c]
-        x = jnp.concatenate([hidden, plane.astype(hidden.dtype)], axis=-1)
+        at_goal = jnp.einsum("bij,bijc->bc", region, hidden)  # [B, c (+ M)]
+        latent, memory = split_hidden(hidden, cfg)
+        parts = [latent, plane.astype(hidden.dtype)]
+        if memory is not None:
+            parts.insert(1, jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K1, name="memory_in")(memory)))
+        x = jnp.concatenate(parts, axis=-1)
         x = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K3)(x))
         for i in range(cfg.dynamics_blocks):
             x = ResBlock(cfg.hidden_channels, name=f"block_{i}")(x)
         pooled = jnp.concatenate([at_goal, jnp.mean(x, axis=(1, 2))], axis=-1)
         reward = _flat_head(x, cfg.head_channels, 2 * cfg.reward_support + 1, 64, "reward",
                             pooled=pooled)
+        if memory is not None:
+            delta = hk.Conv2D(cfg.memory_channels, K1, w_init=jnp.zeros, name="memory_update")(x)
+            x = jnp.concatenate([x, jnp.clip(memory + delta, 0.0, 1.0)], axis=-1)
         return x, reward
 
 
@@ -205,6 +267,10 @@ class SlamHead(hk.Module):
         (sin, cos) is linear in the grid-mean features (the heading planes are constant);
       pose_head="linear": stride-2 convolutions over the decoded map (and deconv features)
         and linear layers (the shipped checkpoints); its position logits are None.
+    With a map memory, the map logits are the memory's (obstacle, explored) planes through a
+    per-channel gain and bias, plus the 3x3 conv over the deconvolved features and the
+    memory: the head starts from the robot's own map (gain 20, bias -1: a cell is marked
+    once 5% of it is) and learns the correction. The pose reads only the learnt channels.
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "slam"):
@@ -213,11 +279,20 @@ class SlamHead(hk.Module):
 
     def __call__(self, hidden: jnp.ndarray):
         cfg = self.cfg
-        x, feats = hidden, []
+        latent, memory = split_hidden(hidden, cfg)
+        x, feats = latent, []
         for c in cfg.slam_channels:
             x = jax.nn.relu(hk.Conv2DTranspose(c, K3, stride=2)(x))
             feats.append(x)
-        map_logits = hk.Conv2D(2, K3, name="map_out")(x)  # [B, R, R, 2]
+        if memory is None:
+            map_logits = hk.Conv2D(2, K3, name="map_out")(x)  # [B, R, R, 2]
+        else:
+            img = depth_to_space(memory, cfg.map_size // cfg.hidden_size)  # [B, R, R, 3]
+            gain = hk.get_parameter("memory_gain", (2,), init=hk.initializers.Constant(20.0))
+            bias = hk.get_parameter("memory_bias", (2,), init=hk.initializers.Constant(-1.0))
+            map_logits = (hk.Conv2D(2, K3, name="map_out")(jnp.concatenate([x, img], -1))
+                          + img[..., :2] * gain + bias)
+        hidden = latent  # the pose estimators below read the learnt channels only
         if cfg.pose_head == "heatmap":
             # its own deconvolutions: sharing the map's, the position's sharp cross-entropy
             # starved the map of features (explored IoU 0 after 300 warm-start updates)

@@ -19,7 +19,9 @@ usually the one chosen. Grey cells cannot be reached.
 **The two maps.** *Ground truth* is the real room (light = explorable floor, dark = obstacle,
 bright = already seen). The *sensor map* is what the robot has built from its depth camera.
 The *predicted map* is what the agent's learned model (the SLAM head, decoded from its hidden
-state) believes: it can fill in walls it has not seen yet, or get them wrong. Switch the floor
+state) believes. The hidden state carries the robot's own map at full resolution beside its
+learnt features, so the head starts from what the robot has seen and corrects it; deeper in
+the tree the model rewrites that map as it imagines the robot moving. Switch the floor
 overlay under *Display*.
 
 **The tree.** Each dot is a node of the last search: the root on top, then the goal cells it

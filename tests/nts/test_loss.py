@@ -16,6 +16,7 @@ from lab.nts.loss import (
     make_nts_loss,
     map_loss,
     nts_loss,
+    slam_step_index,
     slam_terms,
     soft_dice_loss,
 )
@@ -155,3 +156,35 @@ def test_paper_config_trains_a_couple_of_updates():
         state, m = learner.update(state, batch)
     assert int(state.step) == 2
     assert all(np.isfinite(float(m[k])) for k in TERMS)
+
+
+def test_slam_step_index_covers_every_imagined_step_equally():
+    idx = np.asarray(slam_step_index(10, 5))
+    assert idx.shape == (10, 2)
+    assert (idx[:, 0] == 0).all()
+    assert sorted(idx[:, 1].tolist()) == [1, 1, 2, 2, 3, 3, 4, 4, 5, 5]
+
+
+def test_root_plus_one_slam_loss_is_the_root_and_the_sampled_step(tiny_cfg):
+    """"root+one" = the per-step SLAM losses of "all" at step 0 and step 1 + (b mod K),
+    weighted 1 (the all-steps loss weighs step k >= 1 by 1/K), on the same parameters."""
+    cfg_all = dataclasses.replace(tiny_cfg, slam_steps="all")
+    cfg_one = dataclasses.replace(tiny_cfg, slam_steps="root+one")
+    model = build_model(cfg_all)  # the parameters do not depend on slam_steps
+    params = init_params(model, cfg_all)
+    tcfg = train_config(cfg_all)
+    batch = fixed_batch(cfg_all)
+    un = model.unroll(params, batch)
+    map_l, pose_l, _ = slam_terms(un.extras["slam"], batch, cfg_all)  # [B, K+1]
+    mask = np.asarray(batch.state_mask, np.float32)
+    b, k1 = mask.shape
+    rows = np.arange(b)
+    k = 1 + rows % (k1 - 1)
+    want_map = np.mean(np.asarray(map_l)[:, 0] * mask[:, 0] + np.asarray(map_l)[rows, k] * mask[rows, k])
+    want_pose = np.mean(np.asarray(pose_l)[:, 0] * mask[:, 0] + np.asarray(pose_l)[rows, k] * mask[rows, k])
+    one = nts_loss(model, params, batch, cfg_one, tcfg)[1]
+    every = nts_loss(model, params, batch, cfg_all, tcfg)[1]
+    np.testing.assert_allclose(float(one["map_loss"]), want_map, rtol=1e-4)
+    np.testing.assert_allclose(float(one["pose_loss"]), want_pose, rtol=1e-4)
+    for key in ("value_loss", "reward_loss", "policy_loss", "obstacle_iou"):
+        np.testing.assert_allclose(float(one[key]), float(every[key]), rtol=1e-5)

@@ -10,7 +10,16 @@ import pytest
 
 from lab.nts.config import ConfigError, make_config
 from lab.nts.model import SLAM, build_model, example_obs
-from lab.nts.networks import Dynamics, Prediction, Representation, SlamHead, action_planes
+from lab.nts.networks import (
+    Dynamics,
+    Prediction,
+    Representation,
+    SlamHead,
+    action_planes,
+    depth_to_space,
+    map_memory,
+    space_to_depth,
+)
 
 
 @pytest.mark.parametrize("name", ["small", "paper"])
@@ -30,7 +39,9 @@ def test_module_shapes(name):
     act = jax.ShapeDtypeStruct((b,), jnp.int32)
     params = jax.eval_shape(f.init, jax.random.PRNGKey(0), obs, act)
     out = jax.eval_shape(f.apply, params, obs, act)
-    h, c, a = cfg.hidden_size, cfg.hidden_channels, cfg.num_actions
+    h, a = cfg.hidden_size, cfg.num_actions
+    c = cfg.hidden_channels + cfg.memory_channels
+    assert cfg.memory_channels == 3 * (cfg.map_size // h) ** 2
     assert out[0].shape == (b, h, h, c)
     assert out[1].shape == (b, a)
     assert out[2].shape == (b, 2 * cfg.value_support + 1)
@@ -110,3 +121,49 @@ def test_rgb_only_input_has_three_channels():
     params = jax.eval_shape(model.init, jax.random.PRNGKey(0), example_obs(cfg))
     assert not any("map_tower" in k for k in params)
     assert any("rgb_tower" in k for k in params)
+
+
+def test_space_to_depth_round_trips():
+    x = jnp.asarray(np.random.default_rng(0).random((2, 16, 16, 3)), jnp.float32)
+    y = space_to_depth(x, 4)
+    assert y.shape == (2, 4, 4, 48)
+    np.testing.assert_array_equal(np.asarray(y[0, 1, 2, :3]), np.asarray(x[0, 4, 8]))
+    np.testing.assert_array_equal(np.asarray(depth_to_space(y, 4)), np.asarray(x))
+
+
+@pytest.mark.parametrize("name", ["small", "paper"])
+def test_map_memory_carries_the_robots_map_at_map_resolution(name):
+    """The hidden state's memory decodes back to the input's obstacle/explored/frontier
+    planes, pooled to map_size; the untrained dynamics keep it, the head starts from it."""
+    cfg = make_config(name)
+    model = build_model(cfg)
+    obs = np.zeros(example_obs(cfg, 1).shape, np.uint8)
+    s = cfg.input_size
+    obs[0, : s // 2, :, 3] = 255  # obstacle over the lower half of the frame
+    obs[0, :, : s // 4, 4] = 255  # explored: the left quarter
+    params = model.init(jax.random.PRNGKey(0), obs)
+    h = model.represent(params, obs)
+    mem = depth_to_space(h[..., cfg.hidden_channels:], cfg.map_size // cfg.hidden_size)
+    r = cfg.map_size
+    want = np.zeros((r, r, 3), np.float32)
+    want[: r // 2, :, 0] = 1.0
+    want[:, : r // 4, 1] = 1.0
+    np.testing.assert_allclose(np.asarray(mem[0]), want, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(map_memory(jnp.asarray(obs, jnp.float32) / 255.0, cfg)),
+                               np.asarray(h[..., cfg.hidden_channels:]), atol=1e-6)
+    nxt, _ = model.dynamics(params, h, jnp.array([3]))
+    np.testing.assert_allclose(np.asarray(nxt[..., cfg.hidden_channels:]),
+                               np.asarray(h[..., cfg.hidden_channels:]), atol=1e-6)
+    map_logits = np.asarray(model.apply_head(params, SLAM, h)[0][0])
+    assert (map_logits[: r // 2, :, 0] > 0).mean() > 0.95  # the given obstacles
+    assert (map_logits[r // 2:, :, 0] < 0).mean() > 0.95
+    assert (map_logits[:, : r // 4, 1] > 0).mean() > 0.95
+
+
+def test_rgb_only_and_old_configs_have_no_memory():
+    assert make_config("small", inputs="rgb").memory_channels == 0
+    assert make_config("small", map_memory=False).memory_channels == 0
+    from lab.nts.config import config_from_dict
+    old = make_config("small").to_dict()
+    del old["map_memory"]  # a checkpoint from before the setting
+    assert config_from_dict(old).memory_channels == 0

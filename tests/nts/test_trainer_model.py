@@ -36,7 +36,8 @@ def test_slam_head_in_the_model_is_unchanged(tiny_cfg):
     params = init_params(model, tiny_cfg, 0)
     plain = hk.without_apply_rng(hk.transform(lambda h: SlamHead(tiny_cfg, name="slam")(h)))
     h = jax.random.uniform(jax.random.PRNGKey(2), (2, tiny_cfg.hidden_size, tiny_cfg.hidden_size,
-                                                   tiny_cfg.hidden_channels))
+                                                   tiny_cfg.hidden_channels
+                                                   + tiny_cfg.memory_channels))
     prefix = f"head_{SLAM}/"
     head_params = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
     want = plain.apply(head_params, h)

@@ -34,6 +34,34 @@ def test_shipped_agent_tree_has_depth_on_a_fixed_val_decision():
     assert int(decision.tree.depth[decision.tree.visits > 0].max()) == decision.extras["tree_depth"]
 
 
+@pytest.mark.slow
+def test_shipped_agent_imagines_the_map_growing_down_its_favourite_branch():
+    """Walking down the most visited branch (the Tree tab's "Best child"), the decoded
+    imagined map covers more explored cells at every depth than at the root."""
+    from lab.env.exploration import ExplorationEnv
+    from lab.scenes import split_scene
+
+    agent = make_agent(goals=10, search=LAB_SEARCH, seed=0)
+    env = ExplorationEnv(scenes=split_scene("val", 3), goals=10, max_steps=1000,
+                         **agent.env_kwargs)
+    obs, info = env.reset(seed=3)
+    agent.reset(obs, info, seed=3)
+    for _ in range(3):
+        obs, *_, info = env.step(agent.act(obs, info).action)
+    tree = agent.act(obs, info).tree
+    env.close()
+    node, explored = 0, []
+    while True:
+        explored.append(int((agent.decode(node)["map"][1] > 0.5).sum()))
+        kids = list(tree.children(node))
+        if not kids:
+            break
+        node = max(kids, key=lambda c: tree.visits[c])
+    assert len(explored) >= 3, explored
+    assert min(explored[1:]) > explored[0], explored
+    assert explored[-1] > explored[0] * 1.02, explored
+
+
 def test_with_search_replaces_only_search_settings():
     cfg = make_config("small", num_simulations=16, max_considered=16)
     out = with_search(cfg, {"num_simulations": 40, "max_considered": 2, "policy": "muzero"})
