@@ -60,8 +60,9 @@ class NTSConfig:
       ``small`` searches with Gumbel MuZero, 30 simulations over 4 considered root actions:
       sequential halving then gives each considered child several visits, which the
       deterministic non-root selection spends one level deeper each time, so the tree has
-      depth (median 3 over a val episode with the shipped NTS-10, against 1 for 16 over 16;
-      benchmarks/README.md, "Search shape").
+      depth (median 3 over a val episode with the second session's NTS-10, against 1 for 16
+      over 16; benchmarks/README.md, "Search shape"; 11 over 20 val episodes with today's
+      shipped NTS-10, benchmarks/eval_table.md).
     Loss: unroll_steps (K), td_steps (n), discount, weights, l2.
       obstacle_pos_weight: weight of the positive (obstacle) class in the obstacle channel's
         BCE; obstacles are a few percent of the map, so 1.0 (plain BCE) learns "no obstacle".
