@@ -78,7 +78,7 @@ class NTSConfig:
       These figures predate the occupancy targets and the settings below.
       map_loss: ``"dice+bce"`` (default: BCE on both channels + ``dice_weight`` x soft dice
         on the obstacle channel, which rare walls cannot satisfy by predicting nothing) or
-        ``"bce"`` (the shipped checkpoints' loss).
+        ``"bce"`` (the v1 checkpoints' loss).
       slam_steps: which of the K+1 unrolled hidden states the SLAM head decodes in the loss.
         ``"root+one"`` (default): the root and ONE imagined step per sample, step
         ``1 + (b mod K)`` for batch row b (rows are sampled at random, so every step is
@@ -88,7 +88,7 @@ class NTSConfig:
         benchmarks/README.md). ``"all"``: every step, the paper's sum.
       pose_head: ``"heatmap"`` (default: the position is the soft-argmax of a spatial logit
         map over the map frame, translation-equivariant like the robot's position plane) or
-        ``"linear"`` (linear layers; the shipped checkpoints). ``pose_loss="heatmap"``
+        ``"linear"`` (linear layers; the v1 checkpoints). ``pose_loss="heatmap"``
         (needs that head): cross-entropy of the logit map against the true pose's cell plus
         the squared sin/cos error.
     Warm start (the lab's departure from the paper, off by default): warm_start_steps

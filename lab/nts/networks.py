@@ -266,7 +266,7 @@ class SlamHead(hk.Module):
         (the input's position plane), at any offset, sub-cell by interpolation; the heading
         (sin, cos) is linear in the grid-mean features (the heading planes are constant);
       pose_head="linear": stride-2 convolutions over the decoded map (and deconv features)
-        and linear layers (the shipped checkpoints); its position logits are None.
+        and linear layers (the v1 checkpoints); its position logits are None.
     With a map memory, the map logits are the memory's (obstacle, explored) planes through a
     per-channel gain and bias, plus the 3x3 conv over the deconvolved features and the
     memory: the head starts from the robot's own map (gain 20, bias -1: a cell is marked
