@@ -47,7 +47,7 @@ def main() -> None:
     from lab.env import ExplorationEnv
     from lab.nts import model as nts_model
     from lab.nts.config import make_config, parse_overrides
-    from lab.nts.loss import make_nts_loss
+    from lab.nts.loss import make_nts_loss, slam_step_index
     from lab.nts.preprocess import preprocess
     from lab.nts.trainer import NTSInputs, SlamTargetsFn, goal_mask
 
@@ -144,7 +144,7 @@ def main() -> None:
     upd["write_priorities"] = _median_ms(
         lambda: replay.update_priorities(batch.index, np.asarray(prios)), args.repeats)
     upd["learner_compiles"] = learner.compiles
-    decodes = b * (cfg.unroll_steps + 1 if cfg.slam_steps == "all" else 2)
+    decodes = int(slam_step_index(b, cfg.unroll_steps, cfg.slam_steps).size)
     h = jnp.zeros((decodes, cfg.hidden_size, cfg.hidden_size,
                    cfg.hidden_channels + cfg.memory_channels))
 

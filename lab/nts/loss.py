@@ -124,9 +124,12 @@ def slam_terms(head_out, batch: Batch, cfg: NTSConfig):
     return map_l, pose_l, metrics
 
 
-def slam_step_index(batch_size: int, unroll_steps: int) -> jnp.ndarray:
-    """[B, 2] int: the steps the "root+one" SLAM loss decodes per row: 0 and 1 + (b mod K)."""
+def slam_step_index(batch_size: int, unroll_steps: int, kind: str = "root+one") -> jnp.ndarray:
+    """[B, J] int: the unrolled steps the SLAM loss decodes per row; "root+one": 0 and
+    1 + (b mod K) (J = 2), "all": 0..K (J = K+1)."""
     b = jnp.arange(batch_size)
+    if kind == "all":
+        return jnp.broadcast_to(jnp.arange(unroll_steps + 1), (batch_size, unroll_steps + 1))
     return jnp.stack([jnp.zeros_like(b), 1 + b % unroll_steps], axis=1)
 
 
@@ -137,21 +140,18 @@ def _take_steps(x, idx):
 
 def nts_loss(model, params, batch: Batch, cfg: NTSConfig, tcfg: TrainConfig):
     """(loss, aux): aux has every term, the SLAM metrics and "priorities" [B]."""
-    mask = jnp.asarray(batch.state_mask, jnp.float32)  # [B, K+1]
-    if cfg.slam_steps == "all":
-        un = model.unroll(params, batch)
-        head_out, scale = un.extras[SLAM], step_scale(mask.shape[1])[None, :]  # [1, K+1]
-        slam_batch = batch
-    else:
-        un = model.unroll(params, batch, heads=False)
-        b, k1 = un.hidden.shape[:2]
-        idx = slam_step_index(b, k1 - 1)  # [B, 2]
-        hidden = _take_steps(un.hidden, idx)  # [B, 2, h, h, c]
-        outs = model.apply_head(params, SLAM, hidden.reshape((2 * b,) + hidden.shape[2:]))
-        head_out = jax.tree_util.tree_map(lambda x: x.reshape((b, 2) + x.shape[1:]), outs)
-        slam_batch = batch._replace(extras={k: _take_steps(jnp.asarray(v), idx)
-                                            for k, v in batch.extras.items()})
-        mask, scale = _take_steps(mask, idx), 1.0
+    un = model.unroll(params, batch, heads=False)  # the SLAM head decodes only idx's steps
+    b, k1 = un.hidden.shape[:2]
+    idx = slam_step_index(b, k1 - 1, cfg.slam_steps)  # [B, J]
+    j = idx.shape[1]
+    hidden = _take_steps(un.hidden, idx)  # [B, J, h, h, c]
+    outs = model.apply_head(params, SLAM, hidden.reshape((b * j,) + hidden.shape[2:]))
+    head_out = jax.tree_util.tree_map(lambda x: x.reshape((b, j) + x.shape[1:]), outs)
+    slam_batch = batch._replace(extras={k: _take_steps(jnp.asarray(v), idx)
+                                        for k, v in batch.extras.items()})
+    mask = _take_steps(jnp.asarray(batch.state_mask, jnp.float32), idx)  # [B, J]
+    # "all" weighs the steps as the MuZero terms do; "root+one"'s one step stands for their mean
+    scale = step_scale(k1)[None, :] if cfg.slam_steps == "all" else 1.0
     terms = muzero_loss_terms(model, un, batch, tcfg)
     map_l, pose_l, metrics = slam_terms(head_out, slam_batch, cfg)
     map_l = jnp.sum(map_l * mask * scale, axis=1)  # [B]

@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from lab.agent.networks import min_max_scale
 from lab.nts.config import MEMORY_PLANES, NTSConfig
 
 K3 = (3, 3)
@@ -69,12 +70,8 @@ def split_hidden(hidden: jnp.ndarray, cfg: NTSConfig) -> tuple[jnp.ndarray, jnp.
 def scale_hidden(hidden: jnp.ndarray, channels: int) -> jnp.ndarray:
     """Min-max scale each sample's first ``channels`` channels to [0, 1] (MuZero's scaling);
     the map memory after them is already a fraction in [0, 1] and keeps its meaning."""
-    axes = (1, 2, 3)
-    latent, memory = hidden[..., :channels], hidden[..., channels:]
-    lo = jnp.min(latent, axis=axes, keepdims=True)
-    hi = jnp.max(latent, axis=axes, keepdims=True)
-    latent = (latent - lo) / jnp.maximum(hi - lo, 1e-5)
-    return jnp.concatenate([latent, jnp.clip(memory, 0.0, 1.0)], axis=-1)
+    latent = min_max_scale(hidden[..., :channels])
+    return jnp.concatenate([latent, jnp.clip(hidden[..., channels:], 0.0, 1.0)], axis=-1)
 
 
 def action_planes(cfg: NTSConfig) -> np.ndarray:

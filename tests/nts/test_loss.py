@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from lab.agent import Learner
+from lab.agent.loss import step_scale
 from lab.nts.config import make_config
 from lab.nts.loss import (
     bilinear_cells,
@@ -166,8 +167,9 @@ def test_slam_step_index_covers_every_imagined_step_equally():
 
 
 def test_root_plus_one_slam_loss_is_the_root_and_the_sampled_step(tiny_cfg):
-    """"root+one" = the per-step SLAM losses of "all" at step 0 and step 1 + (b mod K),
-    weighted 1 (the all-steps loss weighs step k >= 1 by 1/K), on the same parameters."""
+    """"root+one" = the per-step SLAM losses at step 0 and step 1 + (b mod K), weighted 1;
+    "all" = every step, weighted like the MuZero terms (step k >= 1 by 1/K); both against
+    the heads applied by `unroll` on the same parameters."""
     cfg_all = dataclasses.replace(tiny_cfg, slam_steps="all")
     cfg_one = dataclasses.replace(tiny_cfg, slam_steps="root+one")
     model = build_model(cfg_all)  # the parameters do not depend on slam_steps
@@ -184,6 +186,11 @@ def test_root_plus_one_slam_loss_is_the_root_and_the_sampled_step(tiny_cfg):
     want_pose = np.mean(np.asarray(pose_l)[:, 0] * mask[:, 0] + np.asarray(pose_l)[rows, k] * mask[rows, k])
     one = nts_loss(model, params, batch, cfg_one, tcfg)[1]
     every = nts_loss(model, params, batch, cfg_all, tcfg)[1]
+    weights = mask * np.asarray(step_scale(k1))[None, :]  # "all": the MuZero terms' weights
+    np.testing.assert_allclose(float(every["map_loss"]),
+                               np.mean(np.sum(np.asarray(map_l) * weights, axis=1)), rtol=1e-4)
+    np.testing.assert_allclose(float(every["pose_loss"]),
+                               np.mean(np.sum(np.asarray(pose_l) * weights, axis=1)), rtol=1e-4)
     np.testing.assert_allclose(float(one["map_loss"]), want_map, rtol=1e-4)
     np.testing.assert_allclose(float(one["pose_loss"]), want_pose, rtol=1e-4)
     for key in ("value_loss", "reward_loss", "policy_loss", "obstacle_iou"):
