@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 AGENTS = ("nts10", "nts10-nostale", "nts4", "nts4-nostale", "frontier", "random")
 KEYS = ("coverage_ratio", "auc_ratio", "obstacle_iou", "explored_iou", "pose_error_m",
-        "sensor_pose_error_m", "tree_depth", "simulations")
+        "sensor_pose_error_m", "odometry_pose_error_m", "tree_depth", "simulations")
 
 
 def _agent(name: str, nts10: str | None, nts4: str | None):
@@ -60,13 +60,15 @@ def _cell(row: dict, key: str, digits: int = 3) -> str:
 
 def table(rows: list[dict], title: str) -> str:
     head = ("| agent | episodes | coverage ratio @1000 | auc_ratio | obstacle IoU | explored IoU "
-            "| pose error (m) | sensor pose error (m) | tree depth | simulations |")
-    lines = [f"### {title}", "", head, "|---" * 10 + "|"]
+            "| pose error (m) | sensor pose error (m) | odometry pose error (m) | tree depth "
+            "| simulations |")
+    lines = [f"### {title}", "", head, "|---" * 11 + "|"]
     for r in rows:
         lines.append(
             f"| {r['agent']} | {r['episodes']} | {_cell(r, 'coverage_ratio')} "
             f"| {_cell(r, 'auc_ratio')} | {_cell(r, 'obstacle_iou')} | {_cell(r, 'explored_iou')} "
             f"| {_cell(r, 'pose_error_m', 2)} | {_cell(r, 'sensor_pose_error_m', 2)} "
+            f"| {_cell(r, 'odometry_pose_error_m', 2)} "
             f"| {_cell(r, 'tree_depth', 1)} | {_cell(r, 'simulations', 0)} |")
     return "\n".join(lines) + "\n"
 
@@ -75,12 +77,15 @@ def run(args: argparse.Namespace) -> dict:
     from lab.evaluation import evaluate
 
     suite = "val, noise" if args.noise else "val"
+    if args.noise and args.pose_estimator:
+        suite += ", pose estimator"
     out: dict = {"commands": ["benchmarks/nts_eval.py " + " ".join(args.argv)],
                  "seed": args.seed, "episodes": args.episodes, "suites": {suite: {}}}
     for name in args.agents:
         t0 = time.perf_counter()
         result = evaluate(_agent(name, args.nts10, args.nts4), "val", episodes=args.episodes,
-                          seed=args.seed, env_kwargs={"noise": bool(args.noise)})
+                          seed=args.seed, env_kwargs={"noise": bool(args.noise),
+                                      "pose_estimator": bool(args.pose_estimator)})
         out["suites"][suite][name] = {"row": _row(name, result), "result": result}
         print(f"[{suite}] {name}: {result['mean_coverage_ratio']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
@@ -107,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
+    p.add_argument("--pose-estimator", action="store_true",
+                   help="with --noise: the env's scan-matching pose estimator (lab.sim.scanmatch)")
     p.add_argument("--nts10", default=None, help="NTS-10 checkpoint (default: the shipped one)")
     p.add_argument("--nts4", default=None, help="NTS-4 checkpoint (default: the shipped one)")
     p.add_argument("--merge", nargs="*", type=Path, default=[],

@@ -19,6 +19,7 @@ arrays of any shape, as the exploration env's do).
 from __future__ import annotations
 
 import functools
+import time
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -321,26 +322,67 @@ class Rollout(NamedTuple):
 
 
 class LocalActing:
-    """The in-process transport of `lab.agent.loop.Loop`: one `Actor` stepped in the loop's
-    thread, one round per `collect`, always with the newest published parameters."""
+    """The in-process transport of `lab.agent.loop.Loop`: one `Actor` stepped in this process,
+    one round per `collect`.
 
-    def __init__(self, actor: Actor, dirichlet_fraction: float | None = None):
+    overlap=False: the round runs inside `collect`, with the newest published parameters.
+    overlap=True: each `collect` returns the round that ran in a background thread since the
+    previous call, and starts the next one with the parameters published by then (a host copy,
+    as the learner's update donates its buffers: a device copy), the given key and temperature. So the
+    learner's updates, which release the GIL inside XLA, run while the envs step, as on Ray
+    with one actor; acting lags the learner by one round of updates, deterministically.
+    """
+
+    def __init__(self, actor: Actor, dirichlet_fraction: float | None = None,
+                 overlap: bool = False):
         self.actor = actor
         self.num_envs = actor.num_envs
         self.dirichlet_fraction = dirichlet_fraction
+        self.overlap = bool(overlap)
         self._params: Params = None
         self.version = -1
+        self._pool = None
+        self._pending = None
+        self.busy_s = 0.0  # wall time spent in rounds (in the background with overlap)
 
     def publish(self, params: Params, version: int) -> None:
+        if self.overlap:
+            params = jax.tree_util.tree_map(jnp.copy, params)
         self._params, self.version = params, int(version)
+
+    def _round(self, params: Params, rng: jax.Array, temperature: float) -> Rollout:
+        t0 = time.perf_counter()
+        episodes = self.actor.step(params, rng, temperature, self.dirichlet_fraction)
+        out = Rollout(episodes, list(self.actor.finished), self.actor.num_envs)
+        self.busy_s += time.perf_counter() - t0
+        return out
 
     def collect(self, rng: jax.Array, temperature: float) -> Rollout:
         if self._params is None:
             raise AgentError("LocalActing.collect before any publish(params)")
-        episodes = self.actor.step(self._params, rng, temperature, self.dirichlet_fraction)
-        return Rollout(episodes, list(self.actor.finished), self.actor.num_envs)
+        if not self.overlap:
+            return self._round(self._params, rng, temperature)
+        from concurrent.futures import ThreadPoolExecutor
+
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="lab-acting")
+        if self._pending is None:  # the first round: nothing ran ahead yet
+            rollout = self._round(self._params, jax.random.fold_in(rng, 1), temperature)
+        else:
+            rollout = self._pending.result()
+        self._pending = self._pool.submit(self._round, self._params, rng, temperature)
+        return rollout
 
     def close(self) -> None:
+        if self._pending is not None:
+            try:
+                self._pending.result()  # the round in flight is dropped, not cut short
+            except Exception:  # noqa: BLE001 - its error already reached collect or is moot
+                pass
+            self._pending = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
         self.actor.close()
 
 

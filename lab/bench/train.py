@@ -94,8 +94,10 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
             if finished.is_set():
                 return
             window["start"] = loop.stats.snapshot()
+            window["busy0"] = getattr(loop.acting, "busy_s", None)
             if not finished.wait(seconds):
                 window["end"] = loop.stats.snapshot()
+                window["busy1"] = getattr(loop.acting, "busy_s", None)
             control.stop()
 
         watcher = threading.Thread(target=watch, daemon=True)
@@ -113,7 +115,13 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
     if "end" not in window:
         raise RuntimeError("the training loop ended before the measured window did")
     row = pace(_diff(window["start"], window["end"]), learner_batch=cfg.batch_size)
-    row.update(learning=learning, num_envs=loop.acting.num_envs, batch_size=cfg.batch_size,
+    overlap = bool(getattr(loop.acting, "overlap", False))
+    if overlap and window.get("busy1") is not None:
+        # the envs stepped in a background thread meanwhile (acting_share is then the time
+        # the learner waited for a round)
+        row["background_acting_share"] = round(
+            (window["busy1"] - window["busy0"]) / max(row["wall_s"], 1e-9), 4)
+    row.update(learning=learning, overlap_acting=overlap, num_envs=loop.acting.num_envs, batch_size=cfg.batch_size,
                updates_per_call=loop.cfg.updates_per_call, compiles=loop.learner.compiles)
     return row
 
@@ -149,6 +157,9 @@ def run(args: argparse.Namespace) -> dict:
         "batch_size": row["batch_size"],
         "updates_per_call": row["updates_per_call"],
         "learner_compiles": row["compiles"],
+        "overlap_acting": row["overlap_acting"],
+        **({"background_acting_share": row["background_acting_share"]}
+           if "background_acting_share" in row else {}),
         "seconds": round(float(row["wall_s"]), 2),
         "load_average": [round(load_before, 2), round(os.getloadavg()[0], 2)],
         "cpu_count": os.cpu_count(),

@@ -3,7 +3,7 @@
 ``import lab.env`` registers ``lab/Exploration-v0`` (kwargs are `ExplorationEnv`'s).
 
 `ExplorationEnv(scenes="train", goals=10, frame_size=128, map_size=240, mode="goal",
-noise=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_step=False,
+noise=False, pose_estimator=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_step=False,
 vector_info=False)`
 
 - ``reset(seed=None, options={"scene": Scene | name, "start_pose": (x, y, heading)})``.
@@ -36,8 +36,13 @@ vector_info=False)`
   ``map_frame`` = (x0, y0, side_m). Added keys: ``map_collision`` and ``traversible``
   (the planner's maps), ``end_reason`` ("reached", "steps", "blocked", "stuck", "unreachable",
   "episode_end", "motion", "reset"), ``collisions`` (count so far), ``grid_origin`` (x, y)
-  and ``resolution`` of the scene grid, and ``frames [n, S, S, 3] uint8`` (RGB after each
-  step) when ``render_rgb_every_step``.
+  and ``resolution`` of the scene grid, ``pose_noise`` and ``pose_estimator`` (bools),
+  ``odometry_pose [3]`` (the odometry chain alone: ``sensor_pose`` unless the pose estimator
+  refines it), and ``frames [n, S, S, 3] uint8`` (RGB after each step) when
+  ``render_rgb_every_step``.
+- ``pose_estimator=True`` (with noise): the robot's pose is refined at every step by
+  scan-to-map matching (`lab.sim.scanmatch`) before its maps are built, so ``sensor_pose``
+  and the observation's ``pose`` are the refined pose.
 
 Vector envs: `make_vector_env(num_envs, mode="sync" | "async", **env_kwargs)`. Gymnasium's
 vector envs batch an array info only if its shape never varies, so they need

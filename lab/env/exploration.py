@@ -43,6 +43,8 @@ class ExplorationEnv(gym.Env):
       mode: "goal" (action = goal cell, up to `local_steps` planner steps) or "motion"
         (action = 0 left 10 deg, 1 right 10 deg, 2 forward 0.25 m).
       noise: ANS's actuation and pose-sensor noise (True, or a `NoiseModel`).
+      pose_estimator: under noise, refine the odometry by scan-to-map matching at every step
+        (`lab.sim.scanmatch`), so that the robot's maps and plans use the refined pose.
       max_steps: low-level steps per episode (then truncated).
       local_steps: low-level steps per goal decision at most.
       render_mode: None or "rgb_array" (`render()` returns the current RGB frame).
@@ -63,6 +65,7 @@ class ExplorationEnv(gym.Env):
         map_size: int = 240,
         mode: str = "goal",
         noise: bool | NoiseModel = False,
+        pose_estimator: bool = False,
         max_steps: int = 1000,
         local_steps: int = 25,
         render_mode: str | None = None,
@@ -92,6 +95,9 @@ class ExplorationEnv(gym.Env):
         self.noise_model = (
             noise if isinstance(noise, NoiseModel) else (NoiseModel() if noise else None)
         )
+        if not isinstance(pose_estimator, (bool, np.bool_)):
+            raise EnvError(f"pose_estimator must be True or False, got {pose_estimator!r}")
+        self.pose_estimator = bool(pose_estimator)
         self.max_steps = int(max_steps)
         self.local_steps = int(local_steps)
         self.render_mode = render_mode
@@ -189,7 +195,8 @@ class ExplorationEnv(gym.Env):
             )
         noise_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
         sim = Simulator(
-            scene, self.frame_size, self.noise_model, noise_rng, self.render_rgb_every_step
+            scene, self.frame_size, self.noise_model, noise_rng, self.render_rgb_every_step,
+            pose_estimator=self.pose_estimator,
         )
         try:
             sim.reset(start)
@@ -373,6 +380,8 @@ class ExplorationEnv(gym.Env):
             "end_reason": reason,
             "collisions": int(sim.collisions),
             "pose_noise": self.noise_model is not None,
+            "odometry_pose": np.asarray(sim.odometry_pose, np.float32),
+            "pose_estimator": sim.matcher is not None,
         }
         if self.vector_info:
             for key in ("curve", "path", "planned_path", "goal_xy"):

@@ -30,6 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
     p.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
     p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
+    p.add_argument("--pose-estimator", action="store_true",
+                   help="with --noise: refine the odometry by scan matching at every step")
     p.add_argument("--json", dest="json_path", type=Path, default=None, help="write the JSON here")
     p.add_argument("--plot", type=Path, default=None, help="write the coverage-curve PNG here")
     p.set_defaults(func=run)
@@ -44,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
     if args.max_steps < 1:
         raise ValueError(f"--max-steps must be at least 1, got {args.max_steps}")
+    if args.pose_estimator and not args.noise:
+        raise ValueError("--pose-estimator only has a drifting pose to refine with --noise")
     if args.goals is not None and args.goals < 1:
         raise ValueError(f"--goals must be at least 1, got {args.goals}")
     agent = make_agent(args.agent, goals=args.goals, seed=args.seed, checkpoint=args.checkpoint)
@@ -57,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         seed=args.seed,
         max_steps=args.max_steps,
-        env_kwargs={"noise": bool(args.noise)},
+        env_kwargs={"noise": bool(args.noise), "pose_estimator": bool(args.pose_estimator)},
         progress=progress,
     )
     print(file=sys.stderr)

@@ -5,6 +5,8 @@ Per episode and as means over episodes (``mean_<key>``, ``std_<key>``):
     every CURVE_EVERY steps), so an agent that covers early scores higher;
   sensor_pose_error_m (every agent, with pose noise): the robot's own pose error (m) at each
     decision, averaged over the episode;
+  odometry_pose_error_m (with pose noise and the env's pose estimator): the same for the
+    odometry alone, beside the estimator's refined pose above;
   obstacle_iou, explored_iou, pose_error_m (agents with a SLAM head, e.g. NTS): the metrics
     of the decision's root decoding (`lab.nts.slam_metrics`), averaged over the decisions;
   tree_depth, simulations (agents that search): the median over decisions of each tree's
@@ -25,7 +27,8 @@ from lab.scenes.scene import Scene
 # per-decision metrics an agent may put in `Decision.extras` (averaged per episode)
 SLAM_KEYS = ("obstacle_iou", "explored_iou", "pose_error_m")
 # episode metrics summarised as mean/std over the episodes that have them
-EPISODE_KEYS = ("auc_ratio", "sensor_pose_error_m", *SLAM_KEYS, "tree_depth", "simulations")
+EPISODE_KEYS = ("auc_ratio", "sensor_pose_error_m", "odometry_pose_error_m", *SLAM_KEYS,
+                "tree_depth", "simulations")
 
 
 def auc_ratio(curve: Sequence[float], explorable_m2: float, final_ratio: float) -> float:
@@ -99,6 +102,10 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
         if info.get("pose_noise"):
             err = np.hypot(*(np.asarray(info["sensor_pose"][:2]) - np.asarray(info["pose"][:2])))
             per_decision.setdefault("sensor_pose_error_m", []).append(float(err))
+            if info.get("pose_estimator"):
+                err = np.hypot(*(np.asarray(info["odometry_pose"][:2])
+                                 - np.asarray(info["pose"][:2])))
+                per_decision.setdefault("odometry_pose_error_m", []).append(float(err))
         stats = _tree_stats(decision.tree)
         if stats is not None:
             trees.append(stats)

@@ -70,8 +70,9 @@ class NTSAgent:
         decision carries the SLAM head's obstacle map for the planner, the paper's choice).
       temperature: search temperature (gumbel: noise scale; 0 = greedy, the default).
       seed: base seed of the search keys (re-seeded by `reset(seed=...)`).
-      pose_correction: "auto" (hand the env a corrected pose when ``info["pose_noise"]`` and
-        the config has the heatmap pose head; the shipped linear heads never learnt a pose),
+      pose_correction: "auto" (hand the env a corrected pose when ``info["pose_noise"]``, the
+        env runs no pose estimator of its own and the config has the heatmap pose head; the
+        shipped linear heads never learnt a pose),
         "on" (always) or "off" (never).
     """
 
@@ -167,7 +168,8 @@ class NTSAgent:
         extras.update(self._slam_metrics(decoded, info))
         if self.pose_correction == "on" or (self.pose_correction == "auto"
                                             and cfg.pose_head == "heatmap"
-                                            and bool(info.get("pose_noise", False))):
+                                            and bool(info.get("pose_noise", False))
+                                            and not info.get("pose_estimator", False)):
             extras["corrected_pose"] = bounded_correction(np.asarray(obs["pose"]),
                                                           decoded["pose"])
         if self.planner_map == "predicted" and "grid_origin" in info:

@@ -101,7 +101,9 @@ class NTSConfig:
       runs warm_start_steps updates of the full NTS loss on them (dynamics, reward, value,
       policy and the SLAM head along the unroll); they stay in the replay for self-play.
     Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
-      decision), warmup_decisions, reward_scale (env reward multiplier for the supports).
+      decision), warmup_decisions, reward_scale (env reward multiplier for the supports),
+      overlap_acting (local self-play steps its envs in a background thread during the
+      learner's updates, one round of parameters behind; `lab.agent.actor.LocalActing`).
     """
 
     name: str = "small"
@@ -154,6 +156,8 @@ class NTSConfig:
     replay_ratio: float = 0.5
     warmup_decisions: int = 40
     num_envs: int = 8  # self-play envs, one batched search per decision round
+    # local self-play runs its next round in a thread while the learner updates (LocalActing)
+    overlap_acting: bool = True
     reward_scale: float = 10.0
     warm_start_steps: int = 0  # supervised SLAM (+ prior) updates on baseline rollouts first
     warm_start_episodes: int = 10  # rollouts per baseline driver for the warm start
@@ -216,6 +220,7 @@ class NTSConfig:
             (1 <= self.episodes <= 1000, "episodes must be in [1, 1000]"),
             (self.replay_ratio >= 0.0, "replay_ratio must be >= 0"),
             (1 <= self.num_envs <= 64, "num_envs must be in [1, 64]"),
+            (isinstance(self.overlap_acting, bool), "overlap_acting must be True or False"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
             (not self.memory_channels or self.input_size % self.map_size == 0,
              "map_memory needs input_size to be a multiple of map_size"),

@@ -249,7 +249,8 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
                                 actors, n, address=ray_address)
     else:
         acting = LocalActing(Actor(model, _make_envs(cfg, n, scenes, max_steps), seed=seed,
-                                   targets_fn=SlamTargetsFn(cfg), mask_fn=goal_mask))
+                                   targets_fn=SlamTargetsFn(cfg), mask_fn=goal_mask),
+                             overlap=cfg.overlap_acting)
     replay = ReplayBuffer(cfg.num_actions, cfg.unroll_steps, cfg.td_steps, cfg.discount,
                           capacity=REPLAY_CAPACITY, seed=cfg.seed + counters.episodes)
     bar = tqdm(total=cfg.episodes, initial=counters.episodes, disable=not progress,

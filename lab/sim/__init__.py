@@ -23,6 +23,7 @@ from lab.sim.motion import (
 from lab.sim.noise import NoiseModel
 from lab.sim.planner import Planner, PlanStep, footprint_offsets, nearest_in
 from lab.sim.raycast import MAX_DEPTH, raycast_heightfield
+from lab.sim.scanmatch import ScanMatcher
 from lab.sim.simulator import NavResult, Simulator
 
 __all__ = [
@@ -47,6 +48,7 @@ __all__ = [
     "NoiseModel",
     "PlanStep",
     "Planner",
+    "ScanMatcher",
     "Simulator",
     "apply_motion",
     "coverage_m2",

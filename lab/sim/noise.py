@@ -50,6 +50,12 @@ class NoiseModel:
             sign * rng.normal(self.turn_mean, self.turn_std),
         )
 
+    def sensor_std(self, action: int) -> tuple[float, float]:
+        """(xy m, heading rad) std of the pose sensor's error for one step of `action`."""
+        if action == FORWARD:
+            return self.sensor_fwd_xy_std, self.sensor_fwd_turn_std
+        return self.sensor_turn_xy_std, self.sensor_turn_turn_std
+
     def sensor(self, action: int, rng: np.random.Generator) -> tuple[float, float, float]:
         """Robot-frame (forward, left, turn) error the pose sensor adds to the true motion."""
         if action == FORWARD:

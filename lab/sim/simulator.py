@@ -20,6 +20,7 @@ from lab.sim.mapping import DU_SCALE, Mapper
 from lab.sim.motion import FORWARD, TURN_LEFT, apply_motion, commanded_delta, disk_clear
 from lab.sim.noise import NoiseModel, compose, relative_motion
 from lab.sim.planner import Planner
+from lab.sim.scanmatch import ScanMatcher
 
 COLLISION_THRESHOLD = 0.20  # a forward step shorter than this is a collision (ANS)
 STUCK_COLLISIONS = 3  # consecutive collisions that give up a goal
@@ -68,7 +69,10 @@ class Simulator:
     """Robot + camera + mapper + planner over one scene.
 
     Attributes:
-      true_pose, sensor_pose: (x, y, heading).
+      true_pose, sensor_pose: (x, y, heading). The sensor pose is the robot's own estimate,
+        which its maps and plans use: odometry, refined by scan matching with `pose_estimator`.
+      odometry_pose: the odometry chain alone, for reports (sensor_pose without a pose
+        estimator).
       steps: low-level steps taken this episode.
       curve: coverage m^2 after every CURVE_EVERY steps.
       visited: ``[H, W] bool`` cells the sensor pose passed through.
@@ -81,17 +85,21 @@ class Simulator:
         noise: NoiseModel | None = None,
         rng: np.random.Generator | None = None,
         render_rgb_every_step: bool = False,
+        pose_estimator: bool = False,
     ):
         self.scene = scene
         self.camera = Camera(scene, frame_size)
         self.noise = noise
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.render_rgb_every_step = bool(render_rgb_every_step)
+        # only noise makes the sensor pose wrong, so only then is there anything to refine
+        self.matcher = ScanMatcher() if pose_estimator and noise is not None else None
+        self._prior_std = (0.0, 0.0)
         self.solid = np.ascontiguousarray(scene.grid != FREE)
         self.explorable = np.ascontiguousarray(scene.explorable, bool)
         self.explorable_cells = int(self.explorable.sum())
         self.res = scene.resolution
-        self.timing = {"render": 0.0, "mapping": 0.0, "planning": 0.0}
+        self.timing = {"render": 0.0, "mapping": 0.0, "planning": 0.0, "matching": 0.0}
 
     # -- episode -------------------------------------------------------------------------
     def reset(self, start_pose: tuple[float, float, float]) -> None:
@@ -109,6 +117,7 @@ class Simulator:
         shape = self.scene.shape
         self.true_pose = (x, y, th)
         self.sensor_pose = (x, y, th)
+        self.odometry_pose = (x, y, th)
         self.steps = 0
         self.mapper = Mapper(shape, self.scene.origin, self.res, self.explorable)
         # coverage uses the true pose (as ANS); without noise it is the robot's own map
@@ -116,6 +125,8 @@ class Simulator:
             Mapper(shape, self.scene.origin, self.res, self.explorable) if self.noise else None
         )
         self.planner = Planner(shape, self.scene.origin, self.res)
+        if self.matcher is not None:
+            self.matcher.reset((shape[1] * self.res, shape[0] * self.res), self.scene.origin)
         self._decision_planner: Planner | None = None  # planning on a given map (one decision)
         self.visited = np.zeros(shape, bool)
         self.collisions = 0
@@ -156,6 +167,13 @@ class Simulator:
             self._depth_full = False
         t1 = time.perf_counter()
         self.last_rgb = frame if rgb else None
+        if self.matcher is not None:
+            if self.steps > 0:
+                self.sensor_pose = self.matcher.refine(depth, self.sensor_pose, self._prior_std)
+            self.matcher.add(depth, self.sensor_pose)
+            t1b = time.perf_counter()
+            self.timing["matching"] += t1b - t1
+            t1 = t1b
         new_obs = self.mapper.integrate(depth, self.sensor_pose)
         if self.truth is not None:
             self.truth.integrate(depth, self.true_pose)
@@ -223,7 +241,9 @@ class Simulator:
         if self.noise:
             e = self.noise.sensor(action, self.rng)
             rel = (rel[0] + e[0], rel[1] + e[1], rel[2] + e[2])
+            self._prior_std = self.noise.sensor_std(action)
         s1 = compose(s0, rel)
+        self.odometry_pose = compose(self.odometry_pose, rel) if self.matcher else s1
         self.true_pose, self.sensor_pose = p1, s1
         self.steps += 1
         collided = False
@@ -237,9 +257,13 @@ class Simulator:
                 collided = True
                 self.collisions += 1
                 self._mark_collision(s0)
-        self._mark_visited(s0, s1)
         want = self.render_rgb_every_step if rgb is None else rgb
-        self._sense(rgb=want, full=want)
+        if self.matcher is None:
+            self._mark_visited(s0, s1)
+            self._sense(rgb=want, full=want)
+        else:  # the step's path is marked with the refined pose
+            self._sense(rgb=want, full=want)
+            self._mark_visited(s0, self.sensor_pose)
         if self.steps % CURVE_EVERY == 0:
             self.curve.append(self.coverage_m2)
         return collided

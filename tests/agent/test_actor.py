@@ -201,3 +201,50 @@ def test_batched_actor_gives_the_episodes_of_single_actors():
             np.testing.assert_allclose(a.values, b.values, atol=1e-5)
     # and the envs differ from each other (distinct seed streams)
     assert not np.array_equal(batched[0][0].obs[0], batched[1][0].obs[0])
+
+
+def _rollouts(overlap: bool, params_seq, keys) -> list:
+    """Rollouts of a LocalActing over 2 CartPole envs: publish params_seq[i], collect keys[i]."""
+    from lab.agent.actor import LocalActing
+
+    model = MuZeroModel(
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
+        SearchConfig(num_simulations=4),
+    )
+    envs = make_vector_env(lambda: gym.make("CartPole-v1", max_episode_steps=12), 2)
+    acting = LocalActing(Actor(model, envs, seed=7), overlap=overlap)
+    out = []
+    try:
+        for i, (p, k) in enumerate(zip(params_seq, keys)):
+            acting.publish(p, i)
+            r = acting.collect(k, 1.0)
+            out.append([(ep.actions.copy(), ep.obs.copy()) for ep in r.episodes])
+    finally:
+        acting.close()
+    return out
+
+
+@pytest.mark.slow
+def test_overlapped_local_acting_is_the_plain_one_a_round_late():
+    model = MuZeroModel(
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
+        SearchConfig(num_simulations=4),
+    )
+    a = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
+    b = model.init(jax.random.PRNGKey(1), jnp.zeros((1, 4)))
+    keys = list(jax.random.split(jax.random.PRNGKey(3), 24))
+    params = [a] * 12 + [b] * 12
+    got = _rollouts(True, params, keys)
+    # round 1 runs at once (key folded); round r > 1 ran in the background with the key
+    # and the parameters of call r - 1
+    want = _rollouts(False, [a] + params[:-1], [jax.random.fold_in(keys[0], 1)] + keys[:-1])
+    assert sum(len(r) for r in got) >= 3  # episodes finished along the way
+    for g, w in zip(got, want):
+        assert len(g) == len(w)
+        for (ga, go), (wa, wo) in zip(g, w):
+            np.testing.assert_array_equal(ga, wa)
+            np.testing.assert_allclose(go, wo)
+    # and the lag matters: without it the rounds after the switch differ
+    plain = _rollouts(False, params, keys)
+    assert any(len(g) != len(p) or any(not np.array_equal(x[0], y[0]) for x, y in zip(g, p))
+               for g, p in zip(got, plain))

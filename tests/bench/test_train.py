@@ -24,6 +24,9 @@ def test_bench_train_writes_every_key(tmp_path, capsys):
     assert result["samples_per_min"] == pytest.approx(2 * result["updates_per_min"], rel=1e-3)
     shares = [result[k] for k in ("acting_share", "learning_share", "waiting_share")]
     assert all(0.0 <= s <= 1.0 for s in shares) and sum(shares) <= 1.0 + 1e-6
+    # small's local self-play overlaps the learner, and says how busy its thread was
+    assert result["overlap_acting"] is True
+    assert 0.0 < result["background_acting_share"] <= 1.0 + 1e-6
 
 
 def test_bench_train_rejects_bad_settings(capsys):

@@ -35,6 +35,9 @@ INFO_KEYS = {
     "valid_goals",
     "scene_name",
     "map_frame",
+    "pose_noise",
+    "pose_estimator",
+    "odometry_pose",
 }
 
 
@@ -130,6 +133,33 @@ def test_noise_makes_sensor_pose_drift(scene):
         _, _, _, _, info = env.step([2, 0, 2, 1][k % 4])
     err = np.hypot(*(info["pose"][:2] - info["sensor_pose"][:2]))
     assert 0.0 < err < 1.0
+
+
+def test_pose_estimator_keeps_the_robot_pose_near_the_truth(scene):
+    """Random goals under noise: the refined pose the maps are built with stays closer to
+    the truth than the odometry chain beside it; without the estimator they are one."""
+    def run(pe):
+        env = ExplorationEnv(scenes=scene, noise=True, pose_estimator=pe, frame_size=128,
+                             map_size=48, max_steps=300)
+        env.reset(seed=1)
+        rng = np.random.default_rng(1)
+        est, odo = [], []
+        done = False
+        while not done:
+            _, _, term, trunc, info = env.step(int(rng.integers(100)))
+            est.append(np.hypot(*(info["pose"][:2] - info["sensor_pose"][:2])))
+            odo.append(np.hypot(*(info["pose"][:2] - info["odometry_pose"][:2])))
+            done = term or trunc
+        return float(np.mean(est)), float(np.mean(odo)), info
+
+    est, odo, info = run(True)
+    assert info["pose_estimator"] is True and info["pose_noise"] is True
+    assert est < 0.6 * odo, (est, odo)
+    est0, odo0, info0 = run(False)
+    assert info0["pose_estimator"] is False
+    assert est0 == odo0
+    with pytest.raises(EnvError, match="pose_estimator"):
+        ExplorationEnv(scenes=scene, noise=True, pose_estimator="yes")
 
 
 @pytest.mark.parametrize("mode", ["sync", "async"])

@@ -144,3 +144,21 @@ def test_a_corrected_pose_reaches_the_env_under_noise():
     fixed = evaluate(_SlamOracle(correct=True), [SMALL_SCENE], **kw)["mean_sensor_pose_error_m"]
     assert fixed < drift  # re-anchored on the truth every decision
     assert fixed < 0.15
+
+
+def test_the_env_pose_estimator_is_reported_beside_the_odometry():
+    kw = {"episodes": 1, "seed": 1, "max_steps": 300,
+          "env_kwargs": {"frame_size": 128, "map_size": 32, "noise": True,
+                         "pose_estimator": True}}
+    res = evaluate(make_agent("frontier", goals=4), [SMALL_SCENE], **kw)
+    assert res["mean_sensor_pose_error_m"] < res["mean_odometry_pose_error_m"]
+    kw["env_kwargs"]["pose_estimator"] = False
+    res = evaluate(make_agent("frontier", goals=4), [SMALL_SCENE], **kw)
+    assert "mean_odometry_pose_error_m" not in res
+
+
+def test_eval_cli_refuses_a_pose_estimator_without_noise(capsys):
+    from lab.cli import main
+
+    assert main(["eval", "--agent", "random", "--pose-estimator", "--episodes", "1"]) != 0
+    assert "--noise" in capsys.readouterr().err
