@@ -47,7 +47,9 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
   Acting:  Actor(model, vector_env | EnvList, seed, obs_fn, targets_fn, mask_fn, env_offset)
            .step(params, rng, temperature) -> [Episode] (one batched search per round, per-env
            seeds and keys); evaluate(model, params, env_fn, episodes, ...) -> returns;
-           make_vector_env(env_fn, n); LocalActing(actor): the in-process transport
+           make_vector_env(env_fn, n); LocalActing(actor, overlap=False): the in-process
+           transport (overlap=True steps the next round in a thread while the learner
+           updates, one round of parameters behind)
   Loop (lab.agent.loop): Loop(acting, learner, replay, state, cfg, LoopHooks).run() -- the
            one act -> replay -> learn loop; acting = anything with num_envs,
            publish(params, version), collect(rng, temperature) -> Rollout, close()

@@ -94,8 +94,11 @@ class Explorer:
 
     def __call__(self, actions, invalid, search, temperature: float) -> np.ndarray:
         """actions [E] -> [E]; invalid: [E, A] bool (True = not allowed) or None; search: the
-        SearchConfig (explore_epsilon, explore_mu, explore_max_repeat)."""
+        SearchConfig (explore_epsilon, explore_mu, explore_max_repeat, explore_anneal:
+        epsilon x temperature)."""
         epsilon = search.explore_epsilon if temperature > 0 else 0.0  # 0: greedy evaluation
+        if getattr(search, "explore_anneal", False):
+            epsilon *= min(float(temperature), 1.0)
         if epsilon <= 0.0 and not self.state.remaining.any():
             return np.asarray(actions)
         per_env = [

@@ -91,9 +91,12 @@ class SearchConfig:
     # Acting only (lab.agent.explore, "ez-greedy"): while acting with temperature > 0, an env
     # starts with probability explore_epsilon an option that repeats one random legal action
     # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. 0 turns it off.
+    # explore_anneal: scale epsilon by the acting temperature, so that options fade with the
+    # temperature schedule (TrainConfig.temperature_schedule) instead of staying at full rate.
     explore_epsilon: float = 0.2
     explore_mu: float = 2.0
     explore_max_repeat: int = 100
+    explore_anneal: bool = False
 
     def __post_init__(self) -> None:
         if self.policy not in ("muzero", "gumbel"):

@@ -174,14 +174,14 @@ class ScanMatcher:
 
     def __post_init__(self):
         self._points = np.zeros((_MAX_POINTS, 2), np.float64)
-        self.field = np.zeros((0, 0), np.float64)  # log-likelihood
+        self.field = np.zeros((0, 0), np.float32)  # log-likelihood (up to ~30 MB: limits)
         self._origin = (0.0, 0.0)
 
     def reset(self, extent: tuple[float, float], origin: tuple[float, float]) -> None:
         """A blank field over a scene of `extent` (width, height) metres from `origin`."""
         w = int(math.ceil(extent[0] / FIELD_RES)) + 1
         h = int(math.ceil(extent[1] / FIELD_RES)) + 1
-        self.field = np.full((h, w), math.log(self.miss), np.float64)
+        self.field = np.full((h, w), math.log(self.miss), np.float32)
         self._origin = (float(origin[0]), float(origin[1]))
 
     def _scan(self, depth: np.ndarray) -> int:

@@ -103,3 +103,18 @@ def test_repeated_actions_find_acrobots_goal_where_per_step_noise_does_not():
     steps; zeta-distributed repeats do (the reason fit's default acting uses them)."""
     assert _acrobot_successes(1.0, max_repeat=1) == 0
     assert _acrobot_successes(1.0, max_repeat=100) >= 2
+
+
+def test_annealed_options_fade_with_the_temperature():
+    def started(temperature: float, anneal: bool) -> int:
+        search = SearchConfig(explore_epsilon=0.5, explore_max_repeat=1, explore_anneal=anneal)
+        ex = Explorer(3, seed=1, env_ids=range(64))
+        n = 0
+        for _ in range(20):  # one-step options: every random action is a fresh start
+            n += int((ex(np.full(64, -1), None, search, temperature) >= 0).sum())
+        return n
+
+    full, half = started(0.5, False), started(0.5, True)
+    assert 0.4 * 1280 < full < 0.6 * 1280  # epsilon 0.5 whatever the temperature
+    assert 0.17 * 1280 < half < 0.33 * 1280  # 0.5 x 0.5
+    assert started(1.0, True) == started(1.0, False)
