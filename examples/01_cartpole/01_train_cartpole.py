@@ -2,10 +2,12 @@
 
 Only the task's facts are given: two actions, the solve score (475) and a budget. Everything
 else is the toolkit's default (see `lab.agent`'s docstring): symlog two-hot value and reward
-supports that fit any return scale, a search with temporally-extended exploration, and
-n-step targets with reanalysis. The same defaults learn Acrobot-v1 and MountainCar-v0
-(`benchmarks/classic_control.py`). fit evaluates greedily every 1,000 steps and stops once 20
-greedy episodes average 475. Checkpoints and metrics.jsonl go to --out.
+supports that fit any return scale, a search that explores by root noise and temperature
+(ez-greedy options are one setting away: `SearchConfig(explore_epsilon=0.2)`), n-step targets
+with reanalysis and one update per env step. `benchmarks/classic_control.py` runs the same
+defaults on Acrobot-v1 and MountainCar-v0 (what they reach: `benchmarks/README.md`). fit
+evaluates greedily every 1,000 steps and stops once 20 greedy episodes average 475.
+Checkpoints and metrics.jsonl go to --out.
 
     .venv/bin/python examples/01_cartpole/01_train_cartpole.py --out runs/cartpole
 """

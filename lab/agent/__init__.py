@@ -76,17 +76,22 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       rewards of any scale up to 1.6e5 fit with a relative resolution, with no tuning per task;
       discount 0.99 (horizon ~100 steps) suits episodes of a few hundred steps.
   SearchConfig policy="muzero" num_simulations=30 dirichlet_fraction=0.25 dirichlet_alpha=0.3
-               q_floor=0.0 explore_epsilon=0.2 explore_mu=2.0 explore_max_repeat=100
+               q_floor=0.0 explore_epsilon=0.0 explore_mu=2.0 explore_max_repeat=100
       q_floor > 0 makes Q spreads below q_floor x (1 + |V|) within a node ties (off: 0.01
       slowed CartPole; benchmarks/README.md, "the search collapse at initialisation");
-      while acting (temperature > 0) an env starts, with probability 0.2 a step, an option that
-      repeats one random action for n ~ zeta(2) steps (ez-greedy): per-step noise cannot swing
-      Acrobot up or rock MountainCar, repeated actions can. Greedy evaluation never explores.
+      an explore_epsilon of 0.2 makes an env start, with that probability a step while
+      acting, an option that repeats one random action for n ~ zeta(2) steps (ez-greedy):
+      per-step noise cannot swing Acrobot up or rock MountainCar, repeated actions can. Off
+      by default: it cost CartPole its solves (5 seeds), and with it (at 0.5 updates per
+      step) the agent learnt neither Acrobot nor MountainCar; without it, at 1.0, Acrobot
+      beats random on 2 of 3 seeds. explore_anneal (True) fades it with the temperature.
+      Greedy evaluation never explores.
   TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
-               replay_ratio=0.5 reanalyse_fraction=0.5 num_envs=8 warmup_env_steps=1000
+               replay_ratio=1.0 reanalyse_fraction=0.5 num_envs=8 warmup_env_steps=1000
                temperature_schedule=((0.0,1.0),(0.5,0.5),(0.75,0.25))
       50-step targets carry a rare success's return 50 steps back at once; half of each batch
-      has its bootstrap values recomputed with the latest parameters (reanalysis).
+      has its bootstrap values recomputed with the latest parameters (reanalysis); one update
+      per env step (0.5 solved no CartPole seed, benchmarks/README.md).
 
 A custom loss with an extra head and extra per-step targets (targets_fn(info) returned
 {"pose_target": [3]}; the batch carries it as extras["pose_target"] [B, K+1, 3]):

@@ -90,10 +90,12 @@ class SearchConfig:
     q_floor: float = 0.0
     # Acting only (lab.agent.explore, "ez-greedy"): while acting with temperature > 0, an env
     # starts with probability explore_epsilon an option that repeats one random legal action
-    # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. 0 turns it off.
+    # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. Off (0) by default: at 0.2
+    # it cost CartPole its solves (benchmarks/README.md); 0.2 is the setting to try where a
+    # per-step random policy never reaches the reward.
     # explore_anneal: scale epsilon by the acting temperature, so that options fade with the
     # temperature schedule (TrainConfig.temperature_schedule) instead of staying at full rate.
-    explore_epsilon: float = 0.2
+    explore_epsilon: float = 0.0
     explore_mu: float = 2.0
     explore_max_repeat: int = 100
     explore_anneal: bool = False
@@ -132,7 +134,7 @@ class TrainConfig:
     reanalyse_fraction: float = 0.5  # share of sampled windows with recomputed bootstrap values
     num_envs: int = 8
     async_envs: bool = False
-    replay_ratio: float = 0.5  # gradient updates per environment step
+    replay_ratio: float = 1.0  # gradient updates per environment step
     warmup_env_steps: int = 1_000  # acting before the first update
     max_env_steps: int = 100_000
     temperature_schedule: tuple[tuple[float, float], ...] = ((0.0, 1.0), (0.5, 0.5), (0.75, 0.25))

@@ -1,5 +1,5 @@
 """fit's defaults: documented in lab.agent's docstring exactly as the dataclasses set them,
-scale-free supports and exploration on, and old checkpoints keep their h(x) supports."""
+scale-free supports, options opt-in, and old checkpoints keep their h(x) supports."""
 
 import ast
 import dataclasses
@@ -82,11 +82,15 @@ def test_documented_defaults_parser_catches_a_wrong_value():
     assert defaults["discount"] != 0.5
 
 
-def test_defaults_are_scale_free_and_explore():
+def test_defaults_are_scale_free_and_options_are_opt_in():
     m = ModelConfig(num_actions=3)
     assert m.value_transform == "symlog" and m.support_bound >= 10.0
-    assert SearchConfig().explore_epsilon > 0.0
     assert 0.95 <= m.discount < 1.0
+    # ez-greedy options are off by default (they cost CartPole, benchmarks/README.md) and
+    # one switch away for tasks whose reward needs momentum
+    assert SearchConfig().explore_epsilon == 0.0
+    assert SearchConfig(explore_epsilon=0.2, explore_anneal=True).explore_epsilon == 0.2
+    assert TrainConfig().replay_ratio == 1.0
 
 
 def test_old_checkpoint_configs_keep_h_supports():

@@ -42,6 +42,7 @@ def _model() -> MuZeroModel:
 
 def _config(steps: int = 400, **kw) -> TrainConfig:
     base = {"max_env_steps": steps, "num_envs": 4, "batch_size": 16, "warmup_env_steps": 64,
+            "replay_ratio": 0.5,
             "eval_every": 10**9, "log_every": 10**9, "log_every_updates": 5, "seed": 3}
     base.update(kw)
     return TrainConfig(**base)

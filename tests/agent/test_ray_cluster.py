@@ -42,6 +42,7 @@ def test_short_fit_with_an_actor_on_each_node(two_nodes):
     model = MuZeroModel(ModelConfig(num_actions=2, latent_dim=16, hidden_sizes=(32,)),
                         SearchConfig(num_simulations=4))
     cfg = TrainConfig(max_env_steps=300, num_envs=2, batch_size=16, warmup_env_steps=32,
+                      replay_ratio=0.5,
                       eval_every=10**9, log_every=10**9, seed=1)
     recipe = ActorRecipe(model, functools.partial(make_vector_env, CARTPOLE))
     # Both actors pinned: left to SPREAD, actor 0 may take node2's only CPU first.
