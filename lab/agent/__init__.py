@@ -82,9 +82,9 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       an explore_epsilon of 0.2 makes an env start, with that probability a step while
       acting, an option that repeats one random action for n ~ zeta(2) steps (ez-greedy):
       per-step noise cannot swing Acrobot up or rock MountainCar, repeated actions can. Off
-      by default: it cost CartPole its solves (5 seeds), and with it (at 0.5 updates per
-      step) the agent learnt neither Acrobot nor MountainCar; without it, at 1.0, Acrobot
-      beats random on 2 of 3 seeds. explore_anneal (True) fades it with the temperature.
+      by default: it cost CartPole its solves (5 seeds); on Acrobot (seed 0, 50k steps) it
+      learns with or without it, and MountainCar is never solved either way.
+      explore_anneal (True) fades it with the temperature.
       Greedy evaluation never explores.
   TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
                replay_ratio=1.0 reanalyse_fraction=0.5 num_envs=8 warmup_env_steps=1000
