@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
 import gymnasium as gym
@@ -327,8 +328,8 @@ class LocalActing:
 
     overlap=False: the round runs inside `collect`, with the newest published parameters.
     overlap=True: each `collect` returns the round that ran in a background thread since the
-    previous call, and starts the next one with the parameters published by then (a host copy,
-    as the learner's update donates its buffers: a device copy), the given key and temperature. So the
+    previous call, and starts the next one with the parameters published by then (a device
+    copy, as the learner's update donates its buffers), the given key and temperature. So the
     learner's updates, which release the GIL inside XLA, run while the envs step, as on Ray
     with one actor; acting lags the learner by one round of updates, deterministically.
     """
@@ -362,8 +363,6 @@ class LocalActing:
             raise AgentError("LocalActing.collect before any publish(params)")
         if not self.overlap:
             return self._round(self._params, rng, temperature)
-        from concurrent.futures import ThreadPoolExecutor
-
         if self._pool is None:
             self._pool = ThreadPoolExecutor(1, thread_name_prefix="lab-acting")
         if self._pending is None:  # the first round: nothing ran ahead yet

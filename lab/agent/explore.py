@@ -97,7 +97,7 @@ class Explorer:
         SearchConfig (explore_epsilon, explore_mu, explore_max_repeat, explore_anneal:
         epsilon x temperature)."""
         epsilon = search.explore_epsilon if temperature > 0 else 0.0  # 0: greedy evaluation
-        if getattr(search, "explore_anneal", False):
+        if search.explore_anneal:
             epsilon *= min(float(temperature), 1.0)
         if epsilon <= 0.0 and not self.state.remaining.any():
             return np.asarray(actions)

@@ -121,8 +121,9 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
         # the learner waited for a round)
         row["background_acting_share"] = round(
             (window["busy1"] - window["busy0"]) / max(row["wall_s"], 1e-9), 4)
-    row.update(learning=learning, overlap_acting=overlap, num_envs=loop.acting.num_envs, batch_size=cfg.batch_size,
-               updates_per_call=loop.cfg.updates_per_call, compiles=loop.learner.compiles)
+    row.update(learning=learning, overlap_acting=overlap, num_envs=loop.acting.num_envs,
+               batch_size=cfg.batch_size, updates_per_call=loop.cfg.updates_per_call,
+               compiles=loop.learner.compiles)
     return row
 
 

@@ -3,8 +3,8 @@
 ``import lab.env`` registers ``lab/Exploration-v0`` (kwargs are `ExplorationEnv`'s).
 
 `ExplorationEnv(scenes="train", goals=10, frame_size=128, map_size=240, mode="goal",
-noise=False, pose_estimator=False, max_steps=1000, local_steps=25, render_mode=None, render_rgb_every_step=False,
-vector_info=False)`
+noise=False, pose_estimator=False, max_steps=1000, local_steps=25, render_mode=None,
+render_rgb_every_step=False, vector_info=False)`
 
 - ``reset(seed=None, options={"scene": Scene | name, "start_pose": (x, y, heading)})``.
 - Observation (Dict): ``rgb [S, S, 3] uint8``; ``depth [S, S, 1] float32`` z-depth in metres

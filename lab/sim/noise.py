@@ -58,10 +58,7 @@ class NoiseModel:
 
     def sensor(self, action: int, rng: np.random.Generator) -> tuple[float, float, float]:
         """Robot-frame (forward, left, turn) error the pose sensor adds to the true motion."""
-        if action == FORWARD:
-            s, st = self.sensor_fwd_xy_std, self.sensor_fwd_turn_std
-        else:
-            s, st = self.sensor_turn_xy_std, self.sensor_turn_turn_std
+        s, st = self.sensor_std(action)
         return rng.normal(0.0, s), rng.normal(0.0, s), rng.normal(0.0, st)
 
 

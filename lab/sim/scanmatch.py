@@ -96,12 +96,11 @@ def _score(points, n, field, floor, fx0, fy0, res, x, y, th):
 
 
 @numba.njit(cache=True, nogil=True)
-def grid_search(points, n, field, fx0, fy0, res, x, y, th, weight,
+def grid_search(points, n, field, floor, fx0, fy0, res, x, y, th, weight,
                 sxy, sth, span_xy, span_th, steps):
     """Best (x, y, th) around the guess: weight x mean log-likelihood + log prior, on a
     ``(2 steps + 1)^3`` grid of half-widths (span_xy, span_th), then again on a grid 1/steps
-    as wide around the winner."""
-    floor = field.min()
+    as wide around the winner. A point off the field scores `floor`."""
     bx, by, bth = x, y, th
     best = -1e300
     cx, cy, cth = x, y, th
@@ -117,7 +116,8 @@ def grid_search(points, n, field, fx0, fy0, res, x, y, th, weight,
                     ty = oy + hx * e / steps
                     lp = -0.5 * (((tx - x) ** 2 + (ty - y) ** 2) / (sxy * sxy)
                                  + ((tth - th) / sth) ** 2)
-                    v = weight * _score(points, n, field, floor, fx0, fy0, res, tx, ty, tth) / n + lp
+                    ll = _score(points, n, field, floor, fx0, fy0, res, tx, ty, tth)
+                    v = weight * ll / n + lp
                     if v > best:
                         best = v
                         bx, by, bth = tx, ty, tth
@@ -188,22 +188,12 @@ class ScanMatcher:
         return scan_points(depth, DU_SCALE, CAMERA_HEIGHT, OBSTACLE_BAND[0], OBSTACLE_BAND[1],
                            VISION_RANGE_M, self._points)
 
-    def add(self, depth: np.ndarray, pose: tuple[float, float, float]) -> None:
-        """Stamp the frame's points, seen from `pose`, into the field."""
-        n = self._scan(depth)
+    def _stamp(self, n: int, pose: tuple[float, float, float]) -> None:
         stamp(self._points, n, self.field, self._origin[0], self._origin[1], FIELD_RES,
               float(pose[0]), float(pose[1]), float(pose[2]), self.sigma, self.hit, self.miss)
 
-    def refine(self, depth: np.ndarray, guess: tuple[float, float, float],
-               prior_std: tuple[float, float]) -> tuple[float, float, float]:
-        """The pose near `guess` that best explains `depth` on the earlier frames.
-
-        Args:
-          depth: ``[S, S] float32`` z-depth (every DU_SCALE-th pixel is read).
-          guess: (x, y, heading) from odometry.
-          prior_std: (xy m, heading rad) std of this step's odometry error.
-        """
-        n = self._scan(depth)
+    def _refine(self, n: int, guess: tuple[float, float, float],
+                prior_std: tuple[float, float]) -> tuple[float, float, float]:
         if n < self.min_points or self.field.size == 0:
             return guess
         half = int(math.ceil((VISION_RANGE_M + self.span_xy) / FIELD_RES)) + 2
@@ -214,12 +204,37 @@ class ScanMatcher:
         j0, j1 = max(cj - half, 0), min(cj + half + 1, W)
         if i1 - i0 < 2 or j1 - j0 < 2:
             return guess
-        crop = self.field[i0:i1, j0:j1]
+        # the field starts at log(miss) and is only ever raised: that is its floor
+        floor = float(np.float32(math.log(self.miss)))
         x, y, th = grid_search(
-            self._points, n, crop, self._origin[0] + j0 * FIELD_RES,
-            self._origin[1] + i0 * FIELD_RES, FIELD_RES,
+            self._points, n, self.field[i0:i1, j0:j1], floor,
+            self._origin[0] + j0 * FIELD_RES, self._origin[1] + i0 * FIELD_RES, FIELD_RES,
             float(guess[0]), float(guess[1]), float(guess[2]), self.weight,
             max(float(prior_std[0]), 1e-4), max(float(prior_std[1]), 1e-5),
             self.span_xy, self.span_th, self.steps)
         th = (th + math.pi) % (2 * math.pi) - math.pi
         return float(x), float(y), float(th)
+
+    def add(self, depth: np.ndarray, pose: tuple[float, float, float]) -> None:
+        """Stamp the frame's points, seen from `pose`, into the field."""
+        self._stamp(self._scan(depth), pose)
+
+    def refine(self, depth: np.ndarray, guess: tuple[float, float, float],
+               prior_std: tuple[float, float]) -> tuple[float, float, float]:
+        """The pose near `guess` that best explains `depth` on the earlier frames.
+
+        Args:
+          depth: ``[S, S] float32`` z-depth (every DU_SCALE-th pixel is read).
+          guess: (x, y, heading) from odometry.
+          prior_std: (xy m, heading rad) std of this step's odometry error.
+        """
+        return self._refine(self._scan(depth), guess, prior_std)
+
+    def update(self, depth: np.ndarray, guess: tuple[float, float, float],
+               prior_std: tuple[float, float] | None) -> tuple[float, float, float]:
+        """One step: `refine` (skipped with prior_std None: the first frame is the origin),
+        then `add` the frame at the result, reading the frame once. -> the pose."""
+        n = self._scan(depth)
+        pose = guess if prior_std is None else self._refine(n, guess, prior_std)
+        self._stamp(n, pose)
+        return pose

@@ -168,9 +168,8 @@ class Simulator:
         t1 = time.perf_counter()
         self.last_rgb = frame if rgb else None
         if self.matcher is not None:
-            if self.steps > 0:
-                self.sensor_pose = self.matcher.refine(depth, self.sensor_pose, self._prior_std)
-            self.matcher.add(depth, self.sensor_pose)
+            self.sensor_pose = self.matcher.update(
+                depth, self.sensor_pose, self._prior_std if self.steps > 0 else None)
             t1b = time.perf_counter()
             self.timing["matching"] += t1b - t1
             t1 = t1b
