@@ -120,6 +120,21 @@ def main() -> None:
     upd["sample"] = _median_ms(lambda: replay.sample(b), args.repeats)
     upd[f"sample_many_{u}_per_update"] = round(_median_ms(lambda: replay.sample_many(u, b),
                                                           args.repeats) / u, 2)
+    value_fn = lambda o: model.value(params, o)  # noqa: E731
+    frac = tcfg.reanalyse_fraction
+    upd[f"sample_many_{u}_reanalysed_{frac}_per_update"] = round(_median_ms(
+        lambda: replay.sample_many(u, b, value_fn, frac), args.repeats) / u, 2)
+    # the share of the first R windows' bootstrap positions that exist and are distinct: what
+    # reanalysing those windows alone (the code before the sixth session) refreshed per slot
+    k1, r = cfg.unroll_steps + 1, round(frac * b)
+    shares = []
+    for _ in range(50):
+        ix = replay.sample(b).index[:r]
+        pos = {(int(e), int(i)) for e, t in ix
+               for i in replay._store[int(e)].boot[t:t + k1]
+               if i < replay._store[int(e)].episode.length}
+        shares.append(len(pos) / (r * k1))
+    out["reanalysis_useful_share_first_R_windows"] = round(float(np.mean(shares)), 3)
     upd["host_to_device"] = _median_ms(lambda: jax.device_put(batch._replace(index=None)),
                                        args.repeats)
     loss_grad = jax.jit(jax.grad(lambda p, x: learner.loss_fn(p, x)[0]))

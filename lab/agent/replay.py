@@ -218,13 +218,11 @@ class ReplayBuffer:
         starts = picks - offsets[ep_idx]
         chosen = [self._store[uids[e]] for e in ep_idx]
         k1 = self.k + 1
-        values = [s.targets(int(t), k1) for s, t in zip(chosen, starts)]
         n_re = round(reanalyse_fraction * batch_size) if value_fn is not None else 0
         if n_re:
             rows = (np.arange(num_batches)[:, None] * batch_size + np.arange(n_re)).ravel()
-            fresh = self._reanalyse([chosen[r] for r in rows], starts[rows], value_fn)
-            for r, v in zip(rows, fresh):
-                values[r] = v
+            self._reanalyse(chosen, starts, rows, value_fn)
+        values = [s.targets(int(t), k1) for s, t in zip(chosen, starts)]
         lengths = np.array([s.episode.length for s in chosen])
         pos = starts[:, None] + np.arange(k1)  # [n, K+1]
         names = sorted(chosen[0].extras)
@@ -253,23 +251,47 @@ class ReplayBuffer:
         lead = (batch_size,) if _squeeze else (num_batches, batch_size)
         return jax.tree_util.tree_map(lambda x: x.reshape(lead + x.shape[1:]), batch)
 
-    def _reanalyse(self, chosen, starts, value_fn) -> list[np.ndarray]:
+    def _reanalyse(self, chosen, starts, rows, value_fn) -> None:
+        """Recompute stored bootstrap values in place, S = len(rows) x (K+1) observations at
+        once (a fixed shape: no recompiles): the distinct bootstrap positions that exist (before
+        the episode's end, whose final value stays) of the windows in ``rows``, then of the other
+        windows in order until S are found, so no slot goes to a clipped or repeated position;
+        repeats of the first fill any rest. Every window sampled after sees the fresh values."""
         k1 = self.k + 1
-        idx = [np.minimum(s.boot[t : t + k1], s.episode.length) for s, t in zip(chosen, starts)]
-        obs = [
-            jax.tree_util.tree_map(lambda x, i=i: x[i], s.episode.obs) for s, i in zip(chosen, idx)
-        ]
+        slots = len(rows) * k1
+        picked: dict[int, tuple[_Stored, list[int]]] = {}  # id(store) -> (store, positions)
+        seen: set[tuple[int, int]] = set()
+        found = 0
+        rest = np.setdiff1d(np.arange(len(chosen)), rows)
+        for r in np.concatenate([rows, rest]):
+            s, t = chosen[r], int(starts[r])
+            for i in s.boot[t : t + k1]:
+                key = (id(s), int(i))
+                if i >= s.episode.length or key in seen:
+                    continue
+                seen.add(key)
+                picked.setdefault(id(s), (s, []))[1].append(int(i))
+                found += 1
+                if found == slots:
+                    break
+            if found == slots:
+                break
+        if not found:
+            return
+        groups = list(picked.values())
+        obs = [jax.tree_util.tree_map(lambda x, i=np.asarray(i): x[i], s.episode.obs)
+               for s, i in groups]
         stacked = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *obs)
-        fresh = np.asarray(value_fn(stacked), np.float64).reshape(len(chosen), k1)
-        out = []
-        for s, t, i, f in zip(chosen, starts, idx, fresh):
-            t_len = s.episode.length
-            keep = i < t_len  # the final bootstrap stays (0 after termination)
+        if found < slots:
+            stacked = jax.tree_util.tree_map(
+                lambda x: np.concatenate([x, np.repeat(x[:1], slots - found, axis=0)]), stacked)
+        fresh = np.asarray(value_fn(stacked), np.float64).reshape(slots)
+        at = 0
+        for s, idx in groups:
             vals = s.episode.values.astype(np.float64)
-            vals[i[keep]] = f[keep]
+            vals[idx] = fresh[at : at + len(idx)]
             s.episode.values = vals.astype(np.float32)
-            out.append(s.targets(int(t), k1))
-        return out
+            at += len(idx)
 
     def update_priorities(self, index: np.ndarray, priorities: np.ndarray) -> None:
         """index [..., 2] (episode id, start) from a Batch; priorities [...] = |v - z|."""

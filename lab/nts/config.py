@@ -101,7 +101,9 @@ class NTSConfig:
       runs warm_start_steps updates of the full NTS loss on them (dynamics, reward, value,
       policy and the SLAM head along the unroll); they stay in the replay for self-play.
     Training: batch (= trajectories x samples), learning_rate, replay_ratio (updates per
-      decision), warmup_decisions, reward_scale (env reward multiplier for the supports),
+      decision), reanalyse_fraction (each batch's bootstrap values recomputed with the
+      latest parameters: round(f x B) x (K+1) distinct positions, `ReplayBuffer.sample`),
+      warmup_decisions, reward_scale (env reward multiplier for the supports),
       overlap_acting (local self-play steps its envs in a background thread during the
       learner's updates, one round of parameters behind; `lab.agent.actor.LocalActing`).
     """
@@ -154,6 +156,7 @@ class NTSConfig:
     warmup_updates: int = 50
     max_grad_norm: float = 5.0
     replay_ratio: float = 0.5
+    reanalyse_fraction: float = 0.375
     warmup_decisions: int = 40
     num_envs: int = 8  # self-play envs, one batched search per decision round
     # local self-play runs its next round in a thread while the learner updates (LocalActing)
@@ -219,6 +222,7 @@ class NTSConfig:
             (self.max_considered >= 1, "max_considered must be >= 1"),
             (1 <= self.episodes <= 1000, "episodes must be in [1, 1000]"),
             (self.replay_ratio >= 0.0, "replay_ratio must be >= 0"),
+            (0.0 <= self.reanalyse_fraction <= 1.0, "reanalyse_fraction must be in [0, 1]"),
             (1 <= self.num_envs <= 64, "num_envs must be in [1, 64]"),
             (isinstance(self.overlap_acting, bool), "overlap_acting must be True or False"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),

@@ -52,6 +52,7 @@ def train_config(cfg: NTSConfig, total_updates: int = 10_000) -> TrainConfig:
         value_weight=cfg.value_weight,
         reward_weight=cfg.reward_weight,
         policy_weight=cfg.policy_weight,
+        reanalyse_fraction=cfg.reanalyse_fraction,
         seed=cfg.seed,
     )
 

@@ -100,6 +100,37 @@ def test_reanalysis_recomputes_bootstrap_values():
         np.testing.assert_allclose(batch.values[b], [z[t], z[t + 1]])
 
 
+def test_reanalysis_slots_go_to_distinct_positions_that_exist():
+    """R x (K+1) slots, none spent on a clipped or repeated bootstrap position; the windows
+    outside the first R then get fresh values too, and the value_fn shape never changes."""
+    buf = ReplayBuffer(2, unroll_steps=2, td_steps=2, discount=1.0, seed=0)
+    n = 6
+    ep = Episode(obs=np.arange(n + 1, dtype=np.float32)[:, None], actions=np.zeros(n, int),
+                 rewards=np.zeros(n, np.float32), policies=np.full((n, 2), 0.5, np.float32),
+                 values=np.zeros(n + 1, np.float32), terminated=True)
+    buf.add(ep)
+    calls = []
+
+    def value_fn(obs):
+        calls.append(obs[:, 0].astype(int))
+        return obs[:, 0] + 100.0  # value of observation i: 100 + i
+
+    batch = buf.sample_many(2, 8, value_fn=value_fn, reanalyse_fraction=0.25)
+    slots = 2 * 2 * 3  # R = 2 windows per batch x 2 batches x (K + 1)
+    (seen,) = calls
+    assert seen.shape == (slots,)
+    exist = np.arange(2, n)  # bootstrap positions 2..5; 6 = T is the terminal 0
+    distinct = np.unique(seen)
+    assert set(distinct) <= set(exist)
+    assert set(distinct) == set(exist)  # 4 positions exist, so all are refreshed ...
+    assert np.all(np.isin(seen[len(distinct):], seen[:1]))  # ... and the rest repeat the first
+    for b, t in enumerate(batch.index.reshape(-1, 2)[:, 1]):
+        for j in range(3):
+            i = min(t + j + 2, n)
+            expect = 0.0 if i == n else 100.0 + i
+            assert batch.values.reshape(-1, 3)[b, j] == expect
+
+
 def test_bad_episode_rejected():
     buf = ReplayBuffer(2, 1, 1, 1.0)
     ep = _episode(True)
