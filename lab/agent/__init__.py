@@ -87,11 +87,15 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       explore_anneal (True) fades it with the temperature.
       Greedy evaluation never explores.
   TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
-               replay_ratio=1.0 reanalyse_fraction=0.5 num_envs=8 warmup_env_steps=1000
-               temperature_schedule=((0.0,1.0),(0.5,0.5),(0.75,0.25))
-      50-step targets carry a rare success's return 50 steps back at once; half of each batch
-      has its bootstrap values recomputed with the latest parameters (reanalysis); one update
-      per env step (0.5 solved no CartPole seed, benchmarks/README.md).
+               replay_ratio=1.0 reanalyse_fraction=0.5 priority_alpha=0.6 num_envs=8
+               warmup_env_steps=1000 temperature_schedule=((0.0,1.0),(0.5,0.5),(0.75,0.25))
+      50-step targets carry a rare success's return 50 steps back at once; B/2 x (K+1)
+      distinct bootstrap values of each batch are recomputed with the latest parameters
+      (reanalysis: half the windows' worth, spread over more windows where some reach past
+      their episode's end); one update
+      per env step (0.5 solved no CartPole seed, benchmarks/README.md); priorities
+      |v - z|^0.6, prioritised replay's published exponent (CartPole, 5 seeds: two stay
+      solved with 0.6 or 1.0; median first solve 9,000 env steps against 10,000).
 
 A custom loss with an extra head and extra per-step targets (targets_fn(info) returned
 {"pose_target": [3]}; the batch carries it as extras["pose_target"] [B, K+1, 3]):

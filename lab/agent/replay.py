@@ -185,8 +185,9 @@ class ReplayBuffer:
         """A prioritised batch of windows.
 
         value_fn: obs pytree [R*(K+1), ...] -> values [R*(K+1)] with recent params; when given,
-        the bootstrap values of R = round(reanalyse_fraction * B) windows are recomputed
-        (reanalysis) and also written back into the stored episodes.
+        R*(K+1) distinct bootstrap values, R = round(reanalyse_fraction * B), are recomputed
+        (reanalysis: those of the first R windows, then of the next ones, `_reanalyse`) and
+        written back into the stored episodes before the batch's targets are read.
         """
         return self.sample_many(1, batch_size, value_fn, reanalyse_fraction, _squeeze=True)
 
@@ -201,8 +202,8 @@ class ReplayBuffer:
     ) -> Batch:
         """U = num_batches prioritised batches at once, leaves [U, B, ...] (index [U, B, 2]),
         for `Learner.update_many`. Every batch is drawn from the same priorities, and its
-        importance weights are normalised by its own maximum. Reanalysis as in `sample`, on
-        the first R windows of each batch."""
+        importance weights are normalised by its own maximum. Reanalysis as in `sample`, with
+        U*R*(K+1) values in one value_fn call, starting from the first R windows of each batch."""
         if not self._store:
             raise AgentError("cannot sample from an empty replay buffer")
         if num_batches < 1 or batch_size < 1:

@@ -129,9 +129,10 @@ class TrainConfig:
     reward_weight: float = 1.0
     policy_weight: float = 1.0
     buffer_capacity: int = 100_000  # steps
-    priority_alpha: float = 1.0
+    priority_alpha: float = 0.6  # prioritised replay's published exponent
     priority_beta: float = 1.0
-    reanalyse_fraction: float = 0.5  # share of sampled windows with recomputed bootstrap values
+    # f: each batch recomputes round(f x B) x (K+1) distinct bootstrap values (reanalysis)
+    reanalyse_fraction: float = 0.5
     num_envs: int = 8
     async_envs: bool = False
     replay_ratio: float = 1.0  # gradient updates per environment step

@@ -40,6 +40,7 @@ MUST_DOCUMENT = {
         "unroll_steps",
         "replay_ratio",
         "reanalyse_fraction",
+        "priority_alpha",
         "temperature_schedule",
         "value_weight",
     },

@@ -48,3 +48,13 @@ def test_slam_head_in_the_model_is_unchanged(tiny_cfg):
             assert b is None
         else:
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-5)
+
+
+def test_reanalyse_fraction_reaches_the_learner_and_is_checked():
+    from lab.nts.config import ConfigError, make_config
+    from lab.nts.model import train_config
+
+    assert train_config(make_config("small")).reanalyse_fraction == 0.375
+    assert train_config(make_config("small", reanalyse_fraction=0.0)).reanalyse_fraction == 0.0
+    with pytest.raises(ConfigError, match="reanalyse_fraction"):
+        make_config("small", reanalyse_fraction=1.5)
