@@ -92,10 +92,10 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       50-step targets carry a rare success's return 50 steps back at once; B/2 x (K+1)
       distinct bootstrap values of each batch are recomputed with the latest parameters
       (reanalysis: half the windows' worth, spread over more windows where some reach past
-      their episode's end); one update
-      per env step (0.5 solved no CartPole seed, benchmarks/README.md); priorities
-      |v - z|^0.6, prioritised replay's published exponent (CartPole, 5 seeds: two stay
-      solved with 0.6 or 1.0; median first solve 9,000 env steps against 10,000).
+      their episode's end); one update per env step (0.5 solved no CartPole seed,
+      benchmarks/README.md); priorities |v - z|^0.6, prioritised replay's published exponent
+      (CartPole, 5 seeds: two stay solved with 0.6 or 1.0; median first solve 9,000 env
+      steps against 10,000).
 
 A custom loss with an extra head and extra per-step targets (targets_fn(info) returned
 {"pose_target": [3]}; the batch carries it as extras["pose_target"] [B, K+1, 3]):
