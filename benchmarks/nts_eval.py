@@ -2,7 +2,8 @@
 
 Usage (each agent can run in its own process; `--merge` joins their JSON into one table):
   .venv/bin/python benchmarks/nts_eval.py --agents nts10 frontier [--episodes 20] [--seed 0]
-      [--noise] [--nts10 CKPT] [--nts4 CKPT] [--json OUT.json] [--table OUT.md]
+      [--noise] [--nts10 CKPT] [--nts4 CKPT] [--search KEY=VALUE ...] [--json OUT.json]
+      [--table OUT.md]
   .venv/bin/python benchmarks/nts_eval.py --merge a.json b.json ... --json all.json --table t.md
 
 Every agent runs `lab.evaluation.evaluate` on the same scenes and seeds: the first
@@ -27,7 +28,7 @@ KEYS = ("coverage_ratio", "auc_ratio", "obstacle_iou", "explored_iou", "pose_err
         "sensor_pose_error_m", "odometry_pose_error_m", "tree_depth", "simulations")
 
 
-def _agent(name: str, nts10: str | None, nts4: str | None):
+def _agent(name: str, nts10: str | None, nts4: str | None, search: dict | None = None):
     from lab.evaluation import make_agent
     from lab.nts import make_agent as make_nts
 
@@ -35,7 +36,7 @@ def _agent(name: str, nts10: str | None, nts4: str | None):
         goals = 10 if name.startswith("nts10") else 4
         stale = 0 if name.endswith("-nostale") else 4
         return make_nts(checkpoint=nts10 if goals == 10 else nts4, goals=goals,
-                        stale_window=stale)
+                        stale_window=stale, search=search)
     return make_agent(name, goals=10, seed=0)
 
 
@@ -83,8 +84,9 @@ def run(args: argparse.Namespace) -> dict:
                  "seed": args.seed, "episodes": args.episodes, "suites": {suite: {}}}
     for name in args.agents:
         t0 = time.perf_counter()
-        result = evaluate(_agent(name, args.nts10, args.nts4), "val", episodes=args.episodes,
-                          seed=args.seed, env_kwargs={"noise": bool(args.noise),
+        agent = _agent(name, args.nts10, args.nts4, args.search)
+        result = evaluate(agent, "val", episodes=args.episodes, seed=args.seed,
+                          env_kwargs={"noise": bool(args.noise),
                                       "pose_estimator": bool(args.pose_estimator)})
         out["suites"][suite][name] = {"row": _row(name, result), "result": result}
         print(f"[{suite}] {name}: {result['mean_coverage_ratio']:.3f} "
@@ -116,6 +118,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="with --noise: the env's scan-matching pose estimator (lab.sim.scanmatch)")
     p.add_argument("--nts10", default=None, help="NTS-10 checkpoint (default: the shipped one)")
     p.add_argument("--nts4", default=None, help="NTS-4 checkpoint (default: the shipped one)")
+    p.add_argument("--search", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="NTS search settings replacing the checkpoint's, e.g. num_simulations=60")
     p.add_argument("--merge", nargs="*", type=Path, default=[],
                    help="JSON outputs of earlier runs to join into one table")
     p.add_argument("--json", type=Path, required=True)
@@ -124,6 +128,10 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = list(argv if argv is not None else sys.argv[1:])
     if not args.agents and not args.merge:
         p.error("give --agents or --merge")
+    if any("=" not in kv for kv in args.search):
+        p.error("--search takes KEY=VALUE pairs, e.g. num_simulations=60")
+    args.search = {k: int(v) if v.isdigit() else v
+                   for k, v in (kv.split("=", 1) for kv in args.search)}
     out = merge(args.merge) if args.merge else run(args)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")

@@ -37,6 +37,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "on frontier demonstrations kept in the replay (default slam)")
     p.add_argument("--warm-start-episodes", type=int, default=10, metavar="N",
                    help="baseline rollouts for the warm start (default 10)")
+    p.add_argument("--noise", action="store_true",
+                   help="train under ANS's actuation and pose-sensor noise (the SLAM head "
+                   "learns the true pose from the drifting sensor)")
+    p.add_argument("--pose-estimator", action="store_true",
+                   help="with --noise: the env's scan-matching pose estimator (lab.sim.scanmatch)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="any other NTS setting, e.g. --set obstacle_pos_weight=3 (repeatable)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
@@ -69,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or lab_home() / "runs" / f"nts{args.goals}-{args.config}"
     if args.resume and not (Path(out) / "last.npz").is_file():
         raise CLIError(f"--resume: no checkpoint {Path(out) / 'last.npz'} to resume from")
+    if args.pose_estimator and not args.noise:
+        raise CLIError("--pose-estimator refines a noisy pose: add --noise")
     try:
         if not 0 <= args.warm_start <= 100_000 or args.warm_start_policy < 0:
             raise CLIError("--warm-start must be in [0, 100000] and --warm-start-policy >= 0")
@@ -78,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
         flags = {"seed": args.seed, "warm_start_steps": args.warm_start,
                  "warm_start_policy_weight": args.warm_start_policy,
                  "warm_start_mode": args.warm_start_mode,
-                 "warm_start_episodes": args.warm_start_episodes}
+                 "warm_start_episodes": args.warm_start_episodes, "noise": bool(args.noise),
+                 "pose_estimator": bool(args.pose_estimator)}
         overrides = parse_overrides(args.overrides)
         taken = sorted(set(overrides) & (set(flags) | {"name", "goals", "episodes",
                                                         "max_minutes"}))

@@ -105,7 +105,10 @@ class NTSConfig:
       latest parameters: round(f x B) x (K+1) distinct positions, `ReplayBuffer.sample`),
       warmup_decisions, reward_scale (env reward multiplier for the supports),
       overlap_acting (local self-play steps its envs in a background thread during the
-      learner's updates, one round of parameters behind; `lab.agent.actor.LocalActing`).
+      learner's updates, one round of parameters behind; `lab.agent.actor.LocalActing`),
+      noise and pose_estimator (self-play, demonstrations and warm-start rollouts in the env
+      with ANS's actuation and pose-sensor noise, and its scan-matching pose estimator; the
+      pose target stays the true pose, so the SLAM head learns to correct the sensor's).
     """
 
     name: str = "small"
@@ -161,6 +164,8 @@ class NTSConfig:
     num_envs: int = 8  # self-play envs, one batched search per decision round
     # local self-play runs its next round in a thread while the learner updates (LocalActing)
     overlap_acting: bool = True
+    noise: bool = False  # train under ANS noise (ExplorationEnv(noise=...))
+    pose_estimator: bool = False  # with noise: the env's scan-matching pose estimator
     reward_scale: float = 10.0
     warm_start_steps: int = 0  # supervised SLAM (+ prior) updates on baseline rollouts first
     warm_start_episodes: int = 10  # rollouts per baseline driver for the warm start
@@ -225,6 +230,9 @@ class NTSConfig:
             (0.0 <= self.reanalyse_fraction <= 1.0, "reanalyse_fraction must be in [0, 1]"),
             (1 <= self.num_envs <= 64, "num_envs must be in [1, 64]"),
             (isinstance(self.overlap_acting, bool), "overlap_acting must be True or False"),
+            (isinstance(self.noise, bool) and isinstance(self.pose_estimator, bool),
+             "noise and pose_estimator must be True or False"),
+            (self.noise or not self.pose_estimator, "pose_estimator needs noise"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
             (not self.memory_channels or self.input_size % self.map_size == 0,
              "map_memory needs input_size to be a multiple of map_size"),

@@ -49,15 +49,13 @@ def demo_episodes(cfg: NTSConfig, scenes: Any = "train", episodes: int = 10, see
     (the targets self-play stores, `lab.nts.trainer.SlamTargetsFn`).
     """
     from lab.baselines import FrontierAgent
-    from lab.env import ExplorationEnv
-    from lab.nts.trainer import SlamTargetsFn, goal_mask
+    from lab.nts.trainer import SlamTargetsFn, goal_mask, make_env
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if not 0.0 <= smoothing < 1.0:
         raise ValueError(f"smoothing must be in [0, 1), got {smoothing}")
-    env = ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
-                         max_steps=max_steps)
+    env = make_env(cfg, scenes, max_steps)  # cfg's noise and pose estimator too
     targets_fn = SlamTargetsFn(cfg)
     out = []
     try:

@@ -191,11 +191,18 @@ class NTSHooks(LoopHooks):
         save_nts(self.out / "agent.ckpt", loop.state.params, self.cfg, counters=counters)
 
 
-def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
+def make_env(cfg: NTSConfig, scenes: Any, max_steps: int) -> Any:
+    """The ExplorationEnv that training acts in: cfg's goals, frame size, noise and pose
+    estimator (self-play, demonstrations and warm-start rollouts alike)."""
     from lab.env import ExplorationEnv  # the env is heavy; only training needs it
 
-    return EnvList([NTSInputs(ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
-                                             max_steps=max_steps), cfg) for _ in range(n)])
+    return ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
+                          max_steps=max_steps, noise=cfg.noise,
+                          pose_estimator=cfg.pose_estimator)
+
+
+def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
+    return EnvList([NTSInputs(make_env(cfg, scenes, max_steps), cfg) for _ in range(n)])
 
 
 def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable[[dict], None],
@@ -290,7 +297,8 @@ def _warm_start(params: Any, cfg: NTSConfig, scenes: Any, max_steps: int,
 
     t0 = time.perf_counter()
     frames = collect_frames(cfg, scenes, episodes=cfg.warm_start_episodes, seed=cfg.seed,
-                            max_steps=max_steps)
+                            max_steps=max_steps, noise=cfg.noise,
+                            pose_estimator=cfg.pose_estimator)
     params, wlog = warm_start_slam(params, cfg, frames=frames, steps=cfg.warm_start_steps,
                                    policy_weight=cfg.warm_start_policy_weight, seed=cfg.seed)
     log({"kind": "warm_start", "frames": len(frames), "steps": cfg.warm_start_steps,

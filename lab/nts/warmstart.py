@@ -55,7 +55,7 @@ class SlamFrames(NamedTuple):
 
 def collect_frames(cfg: NTSConfig, scenes: Any = "train", episodes: int = 4, seed: int = 0,
                    max_steps: int = 1000, drivers: tuple[str, ...] = DRIVERS,
-                   noise: bool = False) -> SlamFrames:
+                   noise: bool = False, pose_estimator: bool = False) -> SlamFrames:
     """Roll out ``episodes`` episodes per driver ("frontier", "random") on ``scenes``.
 
     Episode i of driver d uses env seed ``seed + i`` (so the drivers see the same scenes and
@@ -70,7 +70,7 @@ def collect_frames(cfg: NTSConfig, scenes: Any = "train", episodes: int = 4, see
     if bad or not drivers:
         raise ValueError(f"drivers must be a non-empty subset of {DRIVERS}, got {drivers!r}")
     env = ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
-                         max_steps=max_steps, noise=noise)
+                         max_steps=max_steps, noise=noise, pose_estimator=pose_estimator)
     targets = SlamTargets(cfg.map_size)
     out: dict[str, list] = {k: [] for k in SlamFrames._fields}
 

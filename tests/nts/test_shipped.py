@@ -8,16 +8,23 @@ import pytest
 from lab.evaluation import evaluate
 from lab.nts import make_agent, shipped_checkpoint
 
+NOISE_CHECKPOINT = shipped_checkpoint(10).with_name("nts10-noise.ckpt")
+
 
 def test_shipped_checkpoints_are_small():
     total = 0
-    for goals in (10, 4):
-        path = shipped_checkpoint(goals)
+    for path in (shipped_checkpoint(10), shipped_checkpoint(4), NOISE_CHECKPOINT):
         assert path.is_file(), f"missing shipped checkpoint {path}"
         size = path.stat().st_size
         assert size <= 20 * 2**20, f"{path} is {size / 2**20:.1f} MB"
         total += size
     assert total <= 20 * 2**20
+
+
+def test_the_noise_trained_agent_says_how_it_was_trained():
+    agent = make_agent(checkpoint=NOISE_CHECKPOINT, goals=10)
+    assert agent.cfg.noise and agent.cfg.pose_estimator
+    assert not make_agent(goals=10).cfg.noise  # the default NTS-10 was trained noise-free
 
 
 @pytest.mark.slow

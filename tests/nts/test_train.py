@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 
+import numpy as np
 import pytest
 
 from lab.agent import TrainControl
@@ -72,6 +73,8 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert "KEY=VALUE" in capsys.readouterr().err
     assert main(["train", "--set", "seed=3", "--out", str(tmp_path / "w")]) == 2
     assert "--set seed: use its own option" in capsys.readouterr().err
+    assert main(["train", "--pose-estimator", "--out", str(tmp_path / "v")]) == 2
+    assert "add --noise" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train", "--goals", "7"])
 
@@ -123,3 +126,24 @@ def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
     assert warm_agent.cfg.warm_start_mode == "demos"
     with pytest.raises(Exception, match="warm_start_mode"):
         train({**cfg, "warm_start_mode": "bogus"}, tmp_path / "bad", episodes=1, max_steps=40)
+
+
+def test_training_envs_follow_the_config_noise_and_target_the_true_pose():
+    from lab.nts.config import ConfigError, make_config
+    from lab.nts.targets import pose_target
+    from lab.nts.trainer import SlamTargetsFn, make_env
+    from lab.scenes import SMALL_SCENE
+
+    cfg = make_config(TINY, frame_size=64, noise=True, pose_estimator=True)
+    env = make_env(cfg, SMALL_SCENE, 200)
+    obs, info = env.reset(seed=1)
+    assert info["pose_noise"] and info["pose_estimator"]
+    for _ in range(3):
+        obs, _, _, _, info = env.step(int(np.flatnonzero(info["valid_goals"])[-1]))
+    assert np.hypot(*(info["sensor_pose"][:2] - info["pose"][:2])) > 1e-4  # the sensor drifts
+    target = SlamTargetsFn(cfg)(info)["pose"]
+    np.testing.assert_allclose(target, pose_target(info["pose"], info["map_frame"]), atol=1e-6)
+    _, plain = make_env(make_config(TINY, frame_size=64), SMALL_SCENE, 200).reset(seed=1)
+    assert not plain["pose_noise"] and not plain["pose_estimator"]
+    with pytest.raises(ConfigError, match="pose_estimator needs noise"):
+        make_config(TINY, pose_estimator=True)
