@@ -49,8 +49,8 @@ class ModelConfig:
     # return scale needs tuning; "h" is MuZero's h(x) on the integers [-S, S].
     value_transform: str = "symlog"
     support_bound: float = 12.0
-    # 121 value bins: 481 (or 241) kept CartPole solved on more seeds but stopped Acrobot
-    # learning (benchmarks/README.md, seventh session)
+    # 121 value bins: 481 kept CartPole solved on 4 of 5 seeds (121: 2 of 5) but stopped
+    # Acrobot learning, as did 241 (benchmarks/README.md, seventh session)
     value_support: int = 60
     reward_support: int = 60
     discount: float = 0.99  # horizon ~100 steps: suits classic control's 200-500-step caps
