@@ -160,7 +160,7 @@ def run(args: argparse.Namespace) -> dict:
         ],
         "overrides": parse_overrides(args.overrides),
         "config": {
-            "model": dataclasses.asdict(model_cfg),
+            "model": dataclasses.asdict(model.config),  # with the bound fit sized
             "search": dataclasses.asdict(search_cfg),
             "train": dataclasses.asdict(train_cfg),
         },

@@ -100,8 +100,9 @@ def run_one(
             print(json.dumps(brief), file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
+    model = MuZeroModel(model_cfg, search_cfg)
     result = fit(
-        MuZeroModel(model_cfg, search_cfg),
+        model,
         lambda: gym.make(task),
         train_cfg,
         progress=False,
@@ -118,6 +119,7 @@ def run_one(
         "eval_every": eval_every,
         "updates": result.updates,
         "wall_time_s": round(time.perf_counter() - t0, 1),
+        "support_bound": model.config.support_bound,  # as fit sized it
         "evaluations": result.history,
         "train_curve": [
             {k: r.get(k) for k in ("env_steps", "train_return", "loss")} for r in train_log

@@ -8,7 +8,7 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
                 support_bound, value_support, reward_support, discount)
     SearchConfig(policy="muzero"|"gumbel", num_simulations, max_depth, dirichlet_fraction,
                  dirichlet_alpha, pb_c_init, pb_c_base, max_num_considered_actions, gumbel_scale,
-                 explore_epsilon, explore_mu, explore_max_repeat)
+                 explore_epsilon, explore_when_flat, explore_mu, explore_max_repeat)
     TrainConfig(unroll_steps, td_steps, batch_size, learning_rate, ..., replay_ratio,
                 num_envs, max_env_steps, eval_every, eval_episodes, solve_score, seed)
     TrainState(params, opt_state, step); Batch (see its docstring: obs, actions [B,K],
@@ -32,7 +32,9 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            decode_node(model, params, tree, node, head_name, batch_index=0)
   Supports: h_transform, h_inverse, symlog, symexp, two_hot, from_two_hot,
            scalar_to_support(x, S, transform, bound), logits_to_scalar(logits, S, transform,
-           bound); model.to_support / model.to_scalar use the ModelConfig's transform
+           bound), auto_bound(reward_scale, discount); model.to_support / model.to_scalar use
+           the ModelConfig's transform and bound (config.bound()); model.adapt_support(scale)
+           fixes an auto bound (fit calls it with reward_scale(env_fn), before training)
   Exploration (`lab.agent.explore`): extended_epsilon(state, draws, actions, epsilon, legal),
            Explorer(num_actions, seed, env_ids) (the actor's; off when temperature is 0)
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
@@ -73,10 +75,16 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
   ModelConfig  value_transform="symlog" support_bound=12.0 value_support=60 reward_support=60
                discount=0.99
       symlog two-hot supports (DreamerV3): 121 bins over symlog(x) in [-12, 12], so values and
-      rewards of any scale up to 1.6e5 fit with a relative resolution, with no tuning per task;
+      rewards of any scale up to 1.6e5 fit with a relative resolution, with no tuning per task.
+      A support_bound of None sizes the bound to the task instead: fit sets it before training to
+      ceil(symlog(4 r / (1 - discount))), r the largest |reward| of 1,000 random steps
+      (support.auto_bound: 6 for rewards up to 1, 13 up to 1000). Opt-in: with it CartPole
+      stays solved on 3 seeds of 5 (median 15,000 env steps; 12: 2 of 5) but Acrobot learns on
+      1 seed of 3 (12: all 3 beat random; benchmarks/README.md, eighth session);
       discount 0.99 (horizon ~100 steps) suits episodes of a few hundred steps.
   SearchConfig policy="muzero" num_simulations=30 dirichlet_fraction=0.25 dirichlet_alpha=0.3
-               q_floor=0.0 explore_epsilon=0.0 explore_mu=2.0 explore_max_repeat=100
+               q_floor=0.0 explore_epsilon=0.0 explore_when_flat=0.0 explore_mu=2.0
+               explore_max_repeat=100
       q_floor > 0 makes Q spreads below q_floor x (1 + |V|) within a node ties (off: 0.01
       slowed CartPole; benchmarks/README.md, "the search collapse at initialisation");
       an explore_epsilon of 0.2 makes an env start, with that probability a step while
@@ -84,7 +92,11 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       per-step noise cannot swing Acrobot up or rock MountainCar, repeated actions can. Off
       by default: it cost CartPole its solves (5 seeds); on Acrobot (seed 0, 50k steps) it
       learns with or without it, and MountainCar is never solved either way.
-      explore_anneal (True) fades it with the temperature.
+      explore_anneal (True) fades it with the temperature. explore_when_flat is the option
+      rate while an actor's last 20 finished episodes all returned the same (no reward signal
+      yet: Acrobot and MountainCar time out at their worst return until the goal is reached
+      once); CartPole's returns differ from its first episodes, so it never explores this way.
+      Off by default: at 1.0 Acrobot's training reached the goal but no seed of 2 learned.
       Greedy evaluation never explores.
   TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
                replay_ratio=1.0 reanalyse_fraction=0.5 priority_alpha=0.6 num_envs=8
@@ -130,6 +142,7 @@ from lab.agent.networks import min_max_scale
 from lab.agent.replay import ReplayBuffer, importance_weights, n_step_targets
 from lab.agent.search import run_search
 from lab.agent.support import (
+    auto_bound,
     from_two_hot,
     h_inverse,
     h_transform,
@@ -184,6 +197,7 @@ __all__ = [
     "config_to_dict",
     "decode_node",
     "evaluate",
+    "auto_bound",
     "fit",
     "from_two_hot",
     "h_inverse",

@@ -161,9 +161,10 @@ class _Builder:
 
 
 @functools.lru_cache(maxsize=32)
-def _per_env_plan(model: Any, search: SearchConfig) -> Callable:
+def _per_env_plan(model: Any, search: SearchConfig, config: Any) -> Callable:
     """jit(vmap(search of one env)): params, keys [N], obs [N, ...], invalid [N, A] bool,
-    temperature, dirichlet -> (action [N], weights [N, A], root value [N]).
+    temperature, dirichlet -> (action [N], weights [N, A], root value [N]). `config` (the
+    model's) is part of the cache key: `MuZeroModel.adapt_support` replaces it.
 
     Each env gets its own key, so its search does not depend on the other envs (mctx draws
     the root noise of a batch from one key)."""
@@ -214,7 +215,7 @@ class Actor:
         self._seeds = [np.random.default_rng([int(seed), int(e)]) for e in self.env_ids]
         self.env_steps = 0
         self.episodes_done = 0
-        self._plan = _per_env_plan(model, self.search)
+        self._plan = _per_env_plan(model, self.search, model.config)
         self._explorer = Explorer(model.config.num_actions, seed, self.env_ids)  # explore.py
         obs, infos = self.envs.reset([self._new_seed(i) for i in range(self.num_envs)])
         self._obs, self._infos = obs, infos
@@ -277,6 +278,7 @@ class Actor:
             trunc = trunc | (lengths >= self.max_episode_steps)
         done = term | trunc
         finished = self._finish(done, term, obs, infos, params) if done.any() else []
+        self._explorer.observe([e.ret for e in self.finished])
         if done.any():
             new_obs, new_infos = self.envs.reset(
                 [self._new_seed(i) if d else None for i, d in enumerate(done)]

@@ -10,13 +10,22 @@ in 0/30 episodes with one action per step, 16-18/30 when each action is held 4-8
 The search's action is kept whenever no option runs, so the agent acts greedily on what it has
 learned between bursts of consistent exploration. Greedy acting (temperature 0, as in
 evaluation) never explores.
+
+Options at `SearchConfig.explore_epsilon` run always; at `explore_when_flat` only while an
+actor's returns are *flat*: its last FLAT_WINDOW finished episodes (at least one per env) all
+returned the same, i.e. the task has shown no reward signal yet (Acrobot and MountainCar time
+out at their worst return until the goal is reached once). CartPole's returns differ from its
+first episodes, so it never explores this way.
 """
 
 from __future__ import annotations
 
+import collections
 from typing import NamedTuple
 
 import numpy as np
+
+FLAT_WINDOW = 20  # finished episodes an actor looks back on for a reward signal
 
 
 class ExploreState(NamedTuple):
@@ -91,12 +100,27 @@ class Explorer:
         self.num_actions = num_actions
         self.state = initial_state(len(env_ids))
         self.rngs = [np.random.default_rng([int(seed), int(i), 0x5EED]) for i in env_ids]
+        self.returns: collections.deque = collections.deque(maxlen=FLAT_WINDOW)
+
+    def observe(self, returns) -> None:
+        """Record the returns of episodes that just finished."""
+        self.returns.extend(float(r) for r in returns)
+
+    @property
+    def flat(self) -> bool:
+        """No reward signal yet: the last FLAT_WINDOW (or, earlier, >= one per env) finished
+        episodes all returned the same."""
+        n = len(self.returns)
+        return n >= min(len(self.rngs), FLAT_WINDOW) and max(self.returns) == min(self.returns)
 
     def __call__(self, actions, invalid, search, temperature: float) -> np.ndarray:
         """actions [E] -> [E]; invalid: [E, A] bool (True = not allowed) or None; search: the
-        SearchConfig (explore_epsilon, explore_mu, explore_max_repeat, explore_anneal:
-        epsilon x temperature)."""
-        epsilon = search.explore_epsilon if temperature > 0 else 0.0  # 0: greedy evaluation
+        SearchConfig (explore_epsilon, explore_when_flat while `flat`, explore_mu,
+        explore_max_repeat, explore_anneal: epsilon x temperature)."""
+        epsilon = search.explore_epsilon
+        if self.flat:
+            epsilon = max(epsilon, search.explore_when_flat)
+        epsilon = epsilon if temperature > 0 else 0.0  # 0: greedy evaluation
         if search.explore_anneal:
             epsilon *= min(float(temperature), 1.0)
         if epsilon <= 0.0 and not self.state.remaining.any():

@@ -57,6 +57,30 @@ class JsonLog:
             self.on_metrics(record)
 
 
+PROBE_STEPS = 1_000
+
+
+def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: int = 0,
+                 mask_fn: Callable | None = None) -> float:
+    """The largest |reward| of `steps` uniform-random (valid) actions, or 1 if all are 0."""
+    env = env_fn()
+    rng = np.random.default_rng(seed)
+    largest = 0.0
+    try:
+        _, info = env.reset(seed=seed)
+        for _ in range(steps):
+            valid = np.flatnonzero(mask_fn(info)) if mask_fn is not None else None
+            n = int(env.action_space.n)
+            action = int(rng.choice(valid)) if valid is not None and len(valid) else int(rng.integers(n))
+            _, r, term, trunc, info = env.step(action)
+            largest = max(largest, abs(float(r)))
+            if term or trunc:
+                _, info = env.reset()
+    finally:
+        env.close()
+    return largest if largest > 0.0 else 1.0
+
+
 def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> tuple:
     env = env_fn()
     try:
@@ -176,6 +200,8 @@ def fit(
     """Train `model` on `env_fn()` environments.
 
     out_dir: where best.npz, last.npz and metrics.jsonl go (None: nothing written).
+    An auto `support_bound` (None) is fixed first from the largest reward of 1,000 random
+    steps (`MuZeroModel.adapt_support`), so the model's config holds it from then on.
     resume: a checkpoint to continue from (params, optimiser state and counters; the replay
       restarts empty). Hooks: see `lab.agent.actor`. on_params(params) gets a host copy of
       the parameters after each round of updates; on_metrics(record) every logged record.
@@ -189,10 +215,17 @@ def fit(
         raise AgentError(f"actors must be >= 1, got {actors}")
     t0 = time.perf_counter()
     control = control or TrainControl()
+    scale = None
+    if model.config.support_bound is None and model.config.value_transform == "symlog":
+        # An auto bound fits the task's rewards; set before anything is compiled or pickled.
+        scale = reward_scale(env_fn, seed=cfg.seed, mask_fn=mask_fn)
+        model.adapt_support(scale)
     learner = learner or Learner(model, cfg, loss_fn)
     out = Path(out_dir) if out_dir is not None else None
     log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
     state, saved = _init_state(learner, env_fn, obs_fn, cfg, resume)
+    if scale is not None:
+        log({"reward_scale": scale, "support_bound": model.config.support_bound})
     counters = Counters(saved.get("env_steps", 0), saved.get("updates", 0),
                         saved.get("episodes", 0))
     meta = config_to_dict(model.config, model.search, cfg)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import Any, Callable, Mapping, NamedTuple
 
@@ -160,14 +161,24 @@ class MuZeroModel:
     def to_scalar(self, logits: jax.Array, support_size: int) -> jax.Array:
         """Support logits [..., 2S+1] -> raw scalars [...] under the config's transform."""
         cfg = self.config
-        return support.logits_to_scalar(
-            logits, support_size, cfg.value_transform, cfg.support_bound
-        )
+        return support.logits_to_scalar(logits, support_size, cfg.value_transform, cfg.bound())
 
     def to_support(self, x: jax.Array, support_size: int) -> jax.Array:
         """Raw scalars [...] -> two-hot targets [..., 2S+1] under the config's transform."""
         cfg = self.config
-        return support.scalar_to_support(x, support_size, cfg.value_transform, cfg.support_bound)
+        return support.scalar_to_support(x, support_size, cfg.value_transform, cfg.bound())
+
+    def adapt_support(self, reward_scale: float) -> float:
+        """Fix an auto (None) symlog bound from the task's reward scale; returns the bound.
+
+        Replaces `config` and drops every compiled search, so call it before training (fit
+        does). A set bound, or the h transform, is left as it is."""
+        cfg = self.config
+        if cfg.support_bound is None and cfg.value_transform == "symlog":
+            self.config = dataclasses.replace(cfg, support_bound=cfg.bound(reward_scale))
+            self._plan_cache.clear()
+            self.value = jax.jit(self._value)
+        return self.config.bound()
 
     def _value(self, params: Params, obs: Any) -> jax.Array:
         return self.initial_inference(params, obs).value  # [B]

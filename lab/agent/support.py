@@ -2,10 +2,11 @@
 
 Two transforms (`ModelConfig.value_transform`):
   "symlog" (default): y = sign(x) log(1 + |x|) (DreamerV3), bins evenly spaced on
-      [-bound, bound] in y. A fixed bound of 12 covers |x| up to e^12 - 1 = 1.6e5, so returns
-      of any scale a discrete Gymnasium task produces fit without tuning, and the resolution is
-      relative (a bin is ~20% of |x| wherever |x| > 1), so small and large returns are learned
-      alike.
+      [-bound, bound] in y, so the resolution is relative and small and large returns are
+      learned alike. The default bound of 12 covers |x| up to e^12 - 1 = 1.6e5 without tuning;
+      `auto_bound` sizes it to the task instead (symlog of 4x the largest discounted return
+      its rewards can give; `lab.agent.fit` measures the rewards when support_bound is None),
+      so the bins are spent on values the task can produce.
   "h": h(x) = sign(x) (sqrt(|x| + 1) - 1) + eps x (MuZero appendix F) on the integer bins
       [-S, S] (the bound is ignored); |x| beyond ~S^2 is clipped.
 Either way a scalar becomes a two-hot distribution over 2S+1 bins, and logits decode to
@@ -14,11 +15,22 @@ transform^-1(E[bin]).
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 
 EPS = 1e-3
 TRANSFORMS = ("symlog", "h")
+HEADROOM = 4.0  # values up to 4x r_max / (1 - discount) fit in an auto bound
+
+
+def auto_bound(reward_scale: float, discount: float) -> float:
+    """symlog bound for rewards up to `reward_scale` under `discount`: ceil(symlog(4 r / (1 -
+    discount))), at least 1 (discount 1 counts as a 10^4-step horizon). Rounded up to a whole
+    unit so tasks of about the same scale share one support (|r| <= 1, discount 0.99: 6)."""
+    horizon = 1.0 / max(1.0 - float(discount), 1e-4)
+    return float(max(1.0, math.ceil(math.log1p(HEADROOM * abs(float(reward_scale)) * horizon))))
 
 
 def h_transform(x: jax.Array, eps: float = EPS) -> jax.Array:

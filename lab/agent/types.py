@@ -11,6 +11,8 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
+from lab.agent.support import auto_bound
+
 Params = Any  # haiku params: dict[str, dict[str, Array]]
 PyTree = Any
 
@@ -45,12 +47,15 @@ class ModelConfig:
     action_channels: int = 8  # conv: channels of the broadcast action embedding
     image_key: str | None = None  # conv: which leaf of a dict observation is the image
     # Supports (lab.agent.support): 2S+1 two-hot bins after a squashing transform. "symlog"
-    # bins span [-support_bound, support_bound] (|x| up to e^12 - 1 = 1.6e5), so no task's
-    # return scale needs tuning; "h" is MuZero's h(x) on the integers [-S, S].
+    # bins span [-support_bound, support_bound] (12: |x| up to 1.6e5). None sizes the bound to
+    # the task (support.auto_bound, from the rewards fit measures in 1,000 random steps: 6
+    # for |r| <= 1): CartPole then stays solved on 3 seeds of 5 (12: 2 of 5) but Acrobot
+    # learns on 1 of 3 (12: 3 of 3), so it is opt-in (benchmarks/README.md, eighth session).
+    # "h" is MuZero's h(x) on the integers [-S, S] (no bound).
     value_transform: str = "symlog"
-    support_bound: float = 12.0
-    # 121 value bins: 481 kept CartPole solved on 4 of 5 seeds (121: 2 of 5) but stopped
-    # Acrobot learning, as did 241 (benchmarks/README.md, seventh session)
+    support_bound: float | None = 12.0
+    # 121 value bins: over a bound of 12, 481 kept CartPole solved on 4 of 5 seeds (121: 2 of
+    # 5) but stopped Acrobot learning, as did 241 (benchmarks/README.md, seventh session)
     value_support: int = 60
     reward_support: int = 60
     discount: float = 0.99  # horizon ~100 steps: suits classic control's 200-500-step caps
@@ -58,7 +63,8 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.value_transform not in ("symlog", "h"):
             raise AgentError(f"unknown value_transform {self.value_transform!r} (symlog, h)")
-        if self.value_support < 1 or self.reward_support < 1 or not self.support_bound > 0:
+        bound_ok = self.support_bound is None or self.support_bound > 0
+        if self.value_support < 1 or self.reward_support < 1 or not bound_ok:
             raise AgentError("value_support, reward_support and support_bound must be > 0")
         if self.num_actions < 1:
             raise AgentError(f"num_actions must be >= 1, got {self.num_actions}")
@@ -66,6 +72,12 @@ class ModelConfig:
             raise AgentError(f"unknown backbone {self.backbone!r} (mlp, resnet, efficientzero)")
         if not 0.0 < self.discount <= 1.0:
             raise AgentError(f"discount must be in (0, 1], got {self.discount}")
+
+    def bound(self, reward_scale: float = 1.0) -> float:
+        """The symlog bins' bound: support_bound, or auto_bound(reward_scale, discount)."""
+        if self.support_bound is not None:
+            return float(self.support_bound)
+        return auto_bound(reward_scale, self.discount)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,6 +110,11 @@ class SearchConfig:
     # explore_anneal: scale epsilon by the acting temperature, so that options fade with the
     # temperature schedule (TrainConfig.temperature_schedule) instead of staying at full rate.
     explore_epsilon: float = 0.0
+    # options at this rate while an actor's last 20 returns are all equal: no reward signal
+    # yet (Acrobot / MountainCar time out at their worst return until the goal is first
+    # reached). Off by default: at 1.0 it found Acrobot's goal in training but no seed of 2
+    # learned from it in 40k steps (benchmarks/README.md, eighth session)
+    explore_when_flat: float = 0.0
     explore_mu: float = 2.0
     explore_max_repeat: int = 100
     explore_anneal: bool = False
@@ -111,6 +128,8 @@ class SearchConfig:
             raise AgentError(f"q_floor must be >= 0, got {self.q_floor}")
         if not 0.0 <= self.explore_epsilon <= 1.0 or self.explore_max_repeat < 1:
             raise AgentError("explore_epsilon must be in [0, 1] and explore_max_repeat >= 1")
+        if not 0.0 <= self.explore_when_flat <= 1.0:
+            raise AgentError(f"explore_when_flat must be in [0, 1], got {self.explore_when_flat}")
 
 
 @dataclasses.dataclass(frozen=True)

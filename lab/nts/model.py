@@ -34,8 +34,10 @@ def search_config(cfg: NTSConfig) -> SearchConfig:
         num_simulations=cfg.num_simulations,
         max_num_considered_actions=min(cfg.max_considered, cfg.num_actions),
         # NTS explores through the search's Gumbel noise and temperature; lab.agent's
-        # ez-greedy options (a random goal held for many decisions) stay off.
+        # ez-greedy options (a random goal held for many decisions) stay off, flat returns
+        # or not (coverage returns are never flat).
         explore_epsilon=0.0,
+        explore_when_flat=0.0,
     )
 
 

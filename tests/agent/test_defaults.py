@@ -32,6 +32,7 @@ MUST_DOCUMENT = {
         "num_simulations",
         "q_floor",
         "explore_epsilon",
+        "explore_when_flat",
         "explore_mu",
         "explore_max_repeat",
     },
@@ -85,7 +86,10 @@ def test_documented_defaults_parser_catches_a_wrong_value():
 
 def test_defaults_are_scale_free_and_options_are_opt_in():
     m = ModelConfig(num_actions=3)
-    assert m.value_transform == "symlog" and m.support_bound >= 10.0
+    assert m.value_transform == "symlog" and m.support_bound == m.bound(1e3) >= 10.0
+    # an auto bound (None) is sized to the task's rewards: 6 for |r| <= 1
+    auto = dataclasses.replace(m, support_bound=None)
+    assert auto.bound() == 6.0 and auto.bound(1e3) == 13.0
     assert 0.95 <= m.discount < 1.0
     # ez-greedy options are off by default (they cost CartPole, benchmarks/README.md) and
     # one switch away for tasks whose reward needs momentum

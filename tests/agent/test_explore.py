@@ -118,3 +118,52 @@ def test_annealed_options_fade_with_the_temperature():
     assert 0.4 * 1280 < full < 0.6 * 1280  # epsilon 0.5 whatever the temperature
     assert 0.17 * 1280 < half < 0.33 * 1280  # 0.5 x 0.5
     assert started(1.0, True) == started(1.0, False)
+
+
+def test_options_run_while_the_returns_are_flat_and_stop_at_a_reward_signal():
+    """explore_when_flat: no options until every env has finished an episode with the same
+    return as all others (no reward signal yet), none once a return differs, none greedy."""
+    # one-step options at 0.2 while flat: every start is visible at once
+    search = SearchConfig(explore_max_repeat=1, explore_when_flat=0.2)
+    assert SearchConfig().explore_epsilon == 0.0 == SearchConfig().explore_when_flat  # opt-in
+    ex = Explorer(3, seed=2, env_ids=range(8))
+
+    def explored(temperature: float = 1.0) -> int:
+        return sum(int((ex(np.full(8, -1), None, search, temperature) >= 0).sum())
+                   for _ in range(50))
+
+    assert explored() == 0  # nothing finished yet
+    ex.observe([-500.0] * 7)
+    assert not ex.flat and explored() == 0  # fewer episodes than envs
+    ex.observe([-500.0])
+    assert ex.flat and 0.1 * 400 < explored() < 0.3 * 400
+    assert explored(temperature=0.0) == 0
+    ex.observe([-431.0])  # the goal was reached once
+    assert not ex.flat and explored() == 0
+    ex.observe([-500.0] * 19)
+    assert not ex.flat  # still in the window
+    ex.observe([-500.0])
+    assert ex.flat  # 20 timeouts in a row: explore again
+    varied = Explorer(2, seed=0, env_ids=range(8))
+    varied.observe([12.0, 30.0, 9.0, 17.0, 12.0, 44.0, 21.0, 15.0])  # CartPole-like
+    assert not varied.flat
+
+
+def test_the_actor_reports_finished_returns_to_its_explorer():
+    from lab.agent import ModelConfig, MuZeroModel
+    from lab.agent.actor import Actor, make_vector_env
+
+    import jax
+
+    model = MuZeroModel(ModelConfig(num_actions=3, latent_dim=8, hidden_sizes=(8,),
+                                    value_support=5, reward_support=3),
+                        SearchConfig(num_simulations=2))
+    envs = make_vector_env(lambda: gym.make("MountainCar-v0"), 2)
+    try:
+        actor = Actor(model, envs, seed=0, max_episode_steps=3)
+        params = model.init(jax.random.PRNGKey(0), np.zeros((1, 2), np.float32))
+        for t in range(3):
+            actor.step(params, jax.random.PRNGKey(t))
+        assert list(actor._explorer.returns) == [-3.0, -3.0] and actor._explorer.flat
+    finally:
+        envs.close()

@@ -1,5 +1,6 @@
 """fit: pause / resume / stop from another thread, resume from a checkpoint, CartPole learns."""
 
+import dataclasses
 import json
 import threading
 import time
@@ -147,3 +148,22 @@ def test_cartpole_beats_random_quickly():
     r = fit(model, _cartpole, cfg, progress=False)
     random_mean = 22.0
     assert r.best_score > 3 * random_mean, r.history
+
+
+def test_fit_sizes_an_auto_support_bound_to_the_task_rewards(tmp_path):
+    """CartPole with rewards x50: fit measures |r| = 50 and fixes the bound before training;
+    the checkpoint and the log record it."""
+    from lab.agent.support import auto_bound
+
+    def scaled():
+        return gym.wrappers.TransformReward(gym.make("CartPole-v1"), lambda r: 50.0 * r)
+
+    model = _model()
+    model = MuZeroModel(dataclasses.replace(model.config, support_bound=None), model.search)
+    fit(model, scaled, _small(max_env_steps=40), out_dir=tmp_path, progress=False)
+    assert model.config.support_bound == auto_bound(50.0, model.config.discount) > auto_bound(
+        1.0, model.config.discount)
+    ckpt = load_checkpoint(tmp_path / "last.npz")
+    assert ckpt.config["model"]["support_bound"] == model.config.support_bound
+    first = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[0])
+    assert first == {"reward_scale": 50.0, "support_bound": model.config.support_bound}

@@ -105,3 +105,38 @@ def test_tree_view_consistency_and_decode_node():
     np.testing.assert_allclose(pose, expect, rtol=1e-5)
     with pytest.raises(AgentError):
         model.apply_head(params, "map", out.tree.embeddings[1, :1])
+
+
+def test_adapt_support_fixes_an_auto_bound_and_recompiles():
+    import gymnasium as gym
+
+    from lab.agent.actor import Actor, _per_env_plan, make_vector_env
+    from lab.agent.support import auto_bound
+
+    model = MuZeroModel(ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,),
+                                    support_bound=None), SearchConfig(num_simulations=4))
+    assert model.config.support_bound is None and model.config.bound() == auto_bound(1.0, 0.99)
+    obs = jnp.ones((2, 4))
+    params = model.init(jax.random.PRNGKey(0), obs)
+    before = model.value(params, obs)  # compiled with the unit-reward bound
+    plan_before = model.plan(params, jax.random.PRNGKey(1), obs).value
+    stale_actor_plan = _per_env_plan(model, model.search, model.config)
+    assert model.adapt_support(1e3) == auto_bound(1e3, 0.99) == model.config.support_bound
+    logits = model.initial_inference(params, obs).value_logits
+    expected = model.to_scalar(logits, model.config.value_support)
+    np.testing.assert_allclose(model.value(params, obs), expected, rtol=1e-5)
+    assert not np.allclose(model.value(params, obs), before)
+    assert not np.allclose(model.plan(params, jax.random.PRNGKey(1), obs).value, plan_before)
+    envs = make_vector_env(lambda: gym.make("CartPole-v1"), 1)
+    try:  # an actor built after the change compiles its own search
+        assert Actor(model, envs, seed=0)._plan is not stale_actor_plan
+    finally:
+        envs.close()
+    # a set bound, or the h transform, stays as it is
+    fixed = MuZeroModel(ModelConfig(num_actions=2))  # the default 12
+    assert fixed.adapt_support(1e3) == 12.0
+    fixed = MuZeroModel(ModelConfig(num_actions=2, support_bound=9.0))
+    assert fixed.adapt_support(1e3) == 9.0
+    h = MuZeroModel(ModelConfig(num_actions=2, value_transform="h", support_bound=None))
+    h.adapt_support(1e3)
+    assert h.config.support_bound is None

@@ -44,3 +44,15 @@ def test_scalar_support_round_trip_through_logits():
     x = jnp.array([-40.0, -1.0, 0.0, 7.5, 100.0])
     logits = jnp.log(scalar_to_support(x, 20) + 1e-12)
     np.testing.assert_allclose(logits_to_scalar(logits, 20), x, rtol=1e-3, atol=1e-3)
+
+
+def test_auto_bound_holds_four_times_the_largest_return():
+    from lab.agent.support import auto_bound, symlog
+
+    assert auto_bound(1.0, 0.99) == 6.0  # classic control: |r| <= 1, horizon 100
+    for scale, discount in [(1.0, 0.99), (50.0, 0.99), (0.01, 0.9), (3.0, 0.997), (1.0, 1.0)]:
+        b = auto_bound(scale, discount)
+        largest = scale / max(1.0 - discount, 1e-4)
+        assert b == int(b) and b >= 1.0
+        assert float(symlog(jnp.float32(4 * largest))) <= b < float(symlog(jnp.float32(4 * largest))) + 1
+    assert auto_bound(1e3, 0.99) > auto_bound(1.0, 0.99) > auto_bound(0.01, 0.99)

@@ -1,5 +1,7 @@
-"""The default symlog supports adapt to any return scale: targets of scale 1e-2 .. 5e4 are
-represented, learned and decoded alike, where MuZero's h(x) on 20 bins clips beyond ~400."""
+"""The symlog supports adapt to any return scale: with the default bound of 12, or with the
+bound sized to the scale (support.auto_bound, as fit does from the task's rewards), targets of
+scale 1e-2 .. 5e4 are represented, learned and decoded alike, where MuZero's h(x) on 20 bins
+clips beyond ~400."""
 
 import jax
 import jax.numpy as jnp
@@ -9,10 +11,15 @@ import pytest
 
 from lab.agent import ModelConfig, logits_to_scalar, scalar_to_support
 from lab.agent.loss import cross_entropy
-from lab.agent.support import symexp, symlog, two_hot
+from lab.agent.support import auto_bound, symexp, symlog, two_hot
 
-S, BOUND = ModelConfig.value_support, ModelConfig.support_bound
+S, BOUND = ModelConfig.value_support, 12.0
 SCALES = [1e-2, 1.0, 1e2, 1e4, 5e4]  # x 2 stays inside e^12 - 1 = 1.6e5
+
+
+def bound_for(scale: float) -> float:
+    """The auto bound of a task whose returns reach 2 x scale (discount 0.99: rewards 1/100)."""
+    return auto_bound(2 * scale / 100, 0.99)
 
 
 def test_symlog_inverse_and_bins():
@@ -67,9 +74,10 @@ def _fit_relative_error(scale: float, transform: str, size: int, bound: float | 
 def test_value_learning_is_scale_invariant():
     """Same data, same optimiser, targets 1e-2 .. 5e4: every scale is learned to a few percent
     and the relative errors stay within a small factor of each other."""
-    errs = [_fit_relative_error(s, "symlog", S, BOUND) for s in SCALES]
-    assert max(errs) < 0.05, errs
-    assert max(errs) < 10 * min(errs) + 1e-3, errs
+    for bound in (lambda s: BOUND, bound_for):  # the default 12, and the auto bound
+        errs = [_fit_relative_error(s, "symlog", S, bound(s)) for s in SCALES]
+        assert max(errs) < 0.05, errs
+        assert max(errs) < 10 * min(errs) + 1e-3, errs
 
 
 def test_h_support_is_not_scale_invariant():
@@ -83,7 +91,7 @@ def test_value_loss_gradient_is_bounded_at_any_scale():
     logits = jnp.zeros((1, 2 * S + 1))
     norms = []
     for scale in SCALES:
-        probs = scalar_to_support(jnp.array([scale]), S, "symlog", BOUND)
+        probs = scalar_to_support(jnp.array([scale]), S, "symlog", bound_for(scale))
         g = jax.grad(lambda lg, p=probs: cross_entropy(p, lg).sum())(logits)
         norms.append(float(jnp.linalg.norm(g)))
     assert max(norms) <= np.sqrt(2) + 1e-6
