@@ -185,7 +185,8 @@ class Actor:
     Env i (0 <= i < N) has the env id ``env_offset + i``: its reset seeds come from a numpy
     Generator seeded with (seed, env id) and its search key each round is
     ``fold_in(rng, env id)``; so runs are reproducible, no two envs share a seed stream, and
-    the episodes do not depend on how the envs are grouped into actors.
+    the episodes do not depend on how the envs are grouped into actors (except through
+    `SearchConfig.explore_when_flat`, whose test of flat returns pools an actor's envs).
     """
 
     def __init__(

@@ -11,11 +11,13 @@ The search's action is kept whenever no option runs, so the agent acts greedily 
 learned between bursts of consistent exploration. Greedy acting (temperature 0, as in
 evaluation) never explores.
 
-Options at `SearchConfig.explore_epsilon` run always; at `explore_when_flat` only while an
-actor's returns are *flat*: its last FLAT_WINDOW finished episodes (at least one per env) all
-returned the same, i.e. the task has shown no reward signal yet (Acrobot and MountainCar time
-out at their worst return until the goal is reached once). CartPole's returns differ from its
-first episodes, so it never explores this way.
+Options at `SearchConfig.explore_epsilon` run always; those at `explore_when_flat` only while
+an actor's returns are *flat*: of its last FLAT_WINDOW finished episodes (at least one per env),
+the share that returned more than the worst return it has ever seen (the reward signal) is
+below 1/2, the rate falling linearly from explore_when_flat at no signal to 0 at 1/2. Acrobot
+and MountainCar time out at their worst return until the goal is reached, so they explore until
+the agent reaches it in half its episodes; CartPole's returns beat its first, short episodes,
+so it never does (not even once every episode lasts the full 500 steps).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 FLAT_WINDOW = 20  # finished episodes an actor looks back on for a reward signal
+SIGNAL_ENOUGH = 0.5  # share of them beating the worst return at which flat options stop
 
 
 class ExploreState(NamedTuple):
@@ -94,32 +97,49 @@ def extended_epsilon(
 
 class Explorer:
     """One actor's `ExploreState` and a numpy Generator per env, seeded with (seed, env id),
-    so an env's exploration does not depend on how envs are grouped into actors."""
+    so an env's exploration does not depend on how envs are grouped into actors, except that
+    `flat_rate` reads the returns of all the actor's envs."""
 
     def __init__(self, num_actions: int, seed: int, env_ids) -> None:
         self.num_actions = num_actions
         self.state = initial_state(len(env_ids))
         self.rngs = [np.random.default_rng([int(seed), int(i), 0x5EED]) for i in env_ids]
         self.returns: collections.deque = collections.deque(maxlen=FLAT_WINDOW)
+        self.worst = np.inf  # the lowest return any finished episode had
 
     def observe(self, returns) -> None:
         """Record the returns of episodes that just finished."""
-        self.returns.extend(float(r) for r in returns)
+        for r in returns:
+            self.returns.append(float(r))
+            self.worst = min(self.worst, float(r))
+
+    @property
+    def signal(self) -> float | None:
+        """The share of the last FLAT_WINDOW finished episodes that returned more than the
+        worst return seen; None until at least one per env (or FLAT_WINDOW) have finished."""
+        n = len(self.returns)
+        if n < min(len(self.rngs), FLAT_WINDOW):
+            return None
+        return sum(r > self.worst for r in self.returns) / n
 
     @property
     def flat(self) -> bool:
-        """No reward signal yet: the last FLAT_WINDOW (or, earlier, >= one per env) finished
-        episodes all returned the same."""
-        n = len(self.returns)
-        return n >= min(len(self.rngs), FLAT_WINDOW) and max(self.returns) == min(self.returns)
+        """No reward signal: every recent episode returned the worst return seen."""
+        return self.signal == 0.0
+
+    def flat_rate(self, search) -> float:
+        """explore_when_flat x (1 - signal / SIGNAL_ENOUGH), at least 0 (0 before a signal
+        can be measured)."""
+        s = self.signal
+        if s is None or search.explore_when_flat <= 0.0:
+            return 0.0
+        return search.explore_when_flat * max(0.0, 1.0 - s / SIGNAL_ENOUGH)
 
     def __call__(self, actions, invalid, search, temperature: float) -> np.ndarray:
         """actions [E] -> [E]; invalid: [E, A] bool (True = not allowed) or None; search: the
-        SearchConfig (explore_epsilon, explore_when_flat while `flat`, explore_mu,
+        SearchConfig (explore_epsilon, explore_when_flat by `flat_rate`, explore_mu,
         explore_max_repeat, explore_anneal: epsilon x temperature)."""
-        epsilon = search.explore_epsilon
-        if self.flat:
-            epsilon = max(epsilon, search.explore_when_flat)
+        epsilon = max(search.explore_epsilon, self.flat_rate(search))
         epsilon = epsilon if temperature > 0 else 0.0  # 0: greedy evaluation
         if search.explore_anneal:
             epsilon *= min(float(temperature), 1.0)

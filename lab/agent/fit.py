@@ -69,9 +69,9 @@ def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: 
     try:
         _, info = env.reset(seed=seed)
         for _ in range(steps):
-            valid = np.flatnonzero(mask_fn(info)) if mask_fn is not None else None
+            valid = np.flatnonzero(mask_fn(info)) if mask_fn is not None else np.array([])
             n = int(env.action_space.n)
-            action = int(rng.choice(valid)) if valid is not None and len(valid) else int(rng.integers(n))
+            action = int(rng.choice(valid)) if len(valid) else int(rng.integers(n))
             _, r, term, trunc, info = env.step(action)
             largest = max(largest, abs(float(r)))
             if term or trunc:
@@ -224,10 +224,11 @@ def fit(
     out = Path(out_dir) if out_dir is not None else None
     log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
     state, saved = _init_state(learner, env_fn, obs_fn, cfg, resume)
-    if scale is not None:
-        log({"reward_scale": scale, "support_bound": model.config.support_bound})
     counters = Counters(saved.get("env_steps", 0), saved.get("updates", 0),
                         saved.get("episodes", 0))
+    if scale is not None:
+        log({"env_steps": counters.decisions, "updates": counters.updates,
+             "reward_scale": scale, "support_bound": model.config.support_bound})
     meta = config_to_dict(model.config, model.search, cfg)
     buffer = ReplayBuffer(
         model.config.num_actions,

@@ -3,10 +3,10 @@
 Two transforms (`ModelConfig.value_transform`):
   "symlog" (default): y = sign(x) log(1 + |x|) (DreamerV3), bins evenly spaced on
       [-bound, bound] in y, so the resolution is relative and small and large returns are
-      learned alike. The default bound of 12 covers |x| up to e^12 - 1 = 1.6e5 without tuning;
-      `auto_bound` sizes it to the task instead (symlog of 4x the largest discounted return
-      its rewards can give; `lab.agent.fit` measures the rewards when support_bound is None),
-      so the bins are spent on values the task can produce.
+      learned alike. By default `auto_bound` sizes the bound to the task: symlog of 4x the
+      largest discounted return its rewards can give (`lab.agent.fit` measures the rewards
+      when support_bound is None), so the bins are spent on values the task can produce; a
+      fixed bound of 12 covers |x| up to e^12 - 1 = 1.6e5 for any task.
   "h": h(x) = sign(x) (sqrt(|x| + 1) - 1) + eps x (MuZero appendix F) on the integer bins
       [-S, S] (the bound is ignored); |x| beyond ~S^2 is clipped.
 Either way a scalar becomes a two-hot distribution over 2S+1 bins, and logits decode to

@@ -47,13 +47,13 @@ class ModelConfig:
     action_channels: int = 8  # conv: channels of the broadcast action embedding
     image_key: str | None = None  # conv: which leaf of a dict observation is the image
     # Supports (lab.agent.support): 2S+1 two-hot bins after a squashing transform. "symlog"
-    # bins span [-support_bound, support_bound] (12: |x| up to 1.6e5). None sizes the bound to
-    # the task (support.auto_bound, from the rewards fit measures in 1,000 random steps: 6
-    # for |r| <= 1): CartPole then stays solved on 3 seeds of 5 (12: 2 of 5) but Acrobot
-    # learns on 1 of 3 (12: 3 of 3), so it is opt-in (benchmarks/README.md, eighth session).
-    # "h" is MuZero's h(x) on the integers [-S, S] (no bound).
+    # bins span [-support_bound, support_bound]; None (default) sizes the bound to the task
+    # (support.auto_bound, from the rewards fit measures in 1,000 random steps: 6 for
+    # |r| <= 1), as 12 (|x| up to 1.6e5) left CartPole ~23 of 121 bins: it stays solved on 3
+    # seeds of 5 against 2 (benchmarks/README.md, eighth session). "h" is MuZero's h(x) on
+    # the integers [-S, S] (no bound).
     value_transform: str = "symlog"
-    support_bound: float | None = 12.0
+    support_bound: float | None = None
     # 121 value bins: over a bound of 12, 481 kept CartPole solved on 4 of 5 seeds (121: 2 of
     # 5) but stopped Acrobot learning, as did 241 (benchmarks/README.md, seventh session)
     value_support: int = 60
@@ -110,11 +110,11 @@ class SearchConfig:
     # explore_anneal: scale epsilon by the acting temperature, so that options fade with the
     # temperature schedule (TrainConfig.temperature_schedule) instead of staying at full rate.
     explore_epsilon: float = 0.0
-    # options at this rate while an actor's last 20 returns are all equal: no reward signal
-    # yet (Acrobot / MountainCar time out at their worst return until the goal is first
-    # reached). Off by default: at 1.0 it found Acrobot's goal in training but no seed of 2
-    # learned from it in 40k steps (benchmarks/README.md, eighth session)
-    explore_when_flat: float = 0.0
+    # options at this rate while an actor's last 20 returns are all its worst (no reward signal:
+    # Acrobot / MountainCar time out at their worst return until the goal is reached), fading
+    # to 0 as half of them come to beat the worst (lab.agent.explore). With the auto bound,
+    # Acrobot learns on 2 seeds of 3 with it, 1 without (benchmarks/README.md, eighth session)
+    explore_when_flat: float = 1.0
     explore_mu: float = 2.0
     explore_max_repeat: int = 100
     explore_anneal: bool = False

@@ -168,7 +168,9 @@ def _episodes_by_env(envs_per_actor: list[int], rounds: int) -> dict[int, list]:
     """Run actors over CartPole whose env ids together are 0..N-1, same seed and keys."""
     model = MuZeroModel(
         ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
-        SearchConfig(policy="gumbel", num_simulations=4, max_num_considered_actions=2),
+        # explore_when_flat pools an actor's returns, the one thing that depends on grouping
+        SearchConfig(policy="gumbel", num_simulations=4, max_num_considered_actions=2,
+                     explore_when_flat=0.0),
     )
     params = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
     out: dict[int, list] = {}

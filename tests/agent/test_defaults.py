@@ -86,10 +86,9 @@ def test_documented_defaults_parser_catches_a_wrong_value():
 
 def test_defaults_are_scale_free_and_options_are_opt_in():
     m = ModelConfig(num_actions=3)
-    assert m.value_transform == "symlog" and m.support_bound == m.bound(1e3) >= 10.0
-    # an auto bound (None) is sized to the task's rewards: 6 for |r| <= 1
-    auto = dataclasses.replace(m, support_bound=None)
-    assert auto.bound() == 6.0 and auto.bound(1e3) == 13.0
+    # the symlog bound is sized to the task (fit measures its rewards): 6 for |r| <= 1
+    assert m.value_transform == "symlog" and m.support_bound is None
+    assert m.bound() == 6.0 and m.bound(1e3) == 13.0
     assert 0.95 <= m.discount < 1.0
     # ez-greedy options are off by default (they cost CartPole, benchmarks/README.md) and
     # one switch away for tasks whose reward needs momentum

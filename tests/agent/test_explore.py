@@ -120,40 +120,46 @@ def test_annealed_options_fade_with_the_temperature():
     assert started(1.0, True) == started(1.0, False)
 
 
-def test_options_run_while_the_returns_are_flat_and_stop_at_a_reward_signal():
-    """explore_when_flat: no options until every env has finished an episode with the same
-    return as all others (no reward signal yet), none once a return differs, none greedy."""
+def test_options_run_while_the_returns_are_flat_and_fade_with_the_reward_signal():
+    """explore_when_flat: no options until every env has finished an episode; at the full rate
+    while all recent returns are equal; fading as more of them beat the worst; none once half
+    do, nor when greedy."""
     # one-step options at 0.2 while flat: every start is visible at once
     search = SearchConfig(explore_max_repeat=1, explore_when_flat=0.2)
-    assert SearchConfig().explore_epsilon == 0.0 == SearchConfig().explore_when_flat  # opt-in
+    assert SearchConfig().explore_epsilon == 0.0 and SearchConfig().explore_when_flat == 1.0
     ex = Explorer(3, seed=2, env_ids=range(8))
 
-    def explored(temperature: float = 1.0) -> int:
+    def explored(temperature: float = 1.0, rounds: int = 100) -> int:
         return sum(int((ex(np.full(8, -1), None, search, temperature) >= 0).sum())
-                   for _ in range(50))
+                   for _ in range(rounds))
 
-    assert explored() == 0  # nothing finished yet
+    assert explored() == 0 and ex.signal is None  # nothing finished yet
     ex.observe([-500.0] * 7)
-    assert not ex.flat and explored() == 0  # fewer episodes than envs
+    assert ex.signal is None and explored() == 0  # fewer episodes than envs
     ex.observe([-500.0])
-    assert ex.flat and 0.1 * 400 < explored() < 0.3 * 400
+    assert ex.flat and ex.flat_rate(search) == 0.2
+    assert 0.15 * 800 < explored() < 0.25 * 800
     assert explored(temperature=0.0) == 0
-    ex.observe([-431.0])  # the goal was reached once
-    assert not ex.flat and explored() == 0
-    ex.observe([-500.0] * 19)
-    assert not ex.flat  # still in the window
-    ex.observe([-500.0])
-    assert ex.flat  # 20 timeouts in a row: explore again
+    ex.observe([-500.0] * 10 + [-431.0] * 2)  # 2 of the last 20 reached the goal
+    assert not ex.flat and ex.signal == 0.1
+    np.testing.assert_allclose(ex.flat_rate(search), 0.2 * (1 - 0.1 / 0.5))
+    assert 0.11 * 800 < explored() < 0.21 * 800
+    ex.observe([-300.0, -250.0, -280.0, -310.0, -290.0, -260.0, -270.0, -320.0])
+    assert ex.signal == 0.5 and ex.flat_rate(search) == 0.0 and explored() == 0
+    ex.observe([-500.0] * 20)  # the signal is lost: explore again at the full rate
+    assert ex.flat and ex.flat_rate(search) == 0.2
     varied = Explorer(2, seed=0, env_ids=range(8))
     varied.observe([12.0, 30.0, 9.0, 17.0, 12.0, 44.0, 21.0, 15.0])  # CartPole-like
-    assert not varied.flat
+    assert varied.signal == 7 / 8 and varied.flat_rate(search) == 0.0
+    varied.observe([500.0] * 20)  # solved: every episode at the cap is no lack of signal
+    assert varied.signal == 1.0 and varied.flat_rate(search) == 0.0
 
 
 def test_the_actor_reports_finished_returns_to_its_explorer():
+    import jax
+
     from lab.agent import ModelConfig, MuZeroModel
     from lab.agent.actor import Actor, make_vector_env
-
-    import jax
 
     model = MuZeroModel(ModelConfig(num_actions=3, latent_dim=8, hidden_sizes=(8,),
                                     value_support=5, reward_support=3),

@@ -1,11 +1,11 @@
 """fit: pause / resume / stop from another thread, resume from a checkpoint, CartPole learns."""
 
-import dataclasses
 import json
 import threading
 import time
 
 import gymnasium as gym
+import numpy as np
 import pytest
 
 from lab.agent import (
@@ -159,11 +159,35 @@ def test_fit_sizes_an_auto_support_bound_to_the_task_rewards(tmp_path):
         return gym.wrappers.TransformReward(gym.make("CartPole-v1"), lambda r: 50.0 * r)
 
     model = _model()
-    model = MuZeroModel(dataclasses.replace(model.config, support_bound=None), model.search)
+    assert model.config.support_bound is None  # the default: auto
     fit(model, scaled, _small(max_env_steps=40), out_dir=tmp_path, progress=False)
     assert model.config.support_bound == auto_bound(50.0, model.config.discount) > auto_bound(
         1.0, model.config.discount)
     ckpt = load_checkpoint(tmp_path / "last.npz")
     assert ckpt.config["model"]["support_bound"] == model.config.support_bound
     first = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[0])
-    assert first == {"reward_scale": 50.0, "support_bound": model.config.support_bound}
+    assert first == {"env_steps": 0, "updates": 0, "reward_scale": 50.0,
+                     "support_bound": model.config.support_bound}
+
+
+class _ActionReward(gym.Env):
+    """Reward 10 x action; info["legal"] allows actions 0 and 1 only."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,))
+    action_space = gym.spaces.Discrete(3)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {"legal": np.array([True, True, False])}
+
+    def step(self, action):
+        info = {"legal": np.array([True, True, False])}
+        return np.zeros(1, np.float32), 10.0 * action, False, False, info
+
+
+def test_reward_scale_takes_random_legal_actions():
+    from lab.agent.fit import reward_scale
+
+    assert reward_scale(_ActionReward, steps=50) == 20.0
+    assert reward_scale(_ActionReward, steps=50, mask_fn=lambda info: info["legal"]) == 10.0
+    assert reward_scale(lambda: gym.make("CartPole-v1"), steps=50) == 1.0

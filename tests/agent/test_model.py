@@ -133,8 +133,6 @@ def test_adapt_support_fixes_an_auto_bound_and_recompiles():
     finally:
         envs.close()
     # a set bound, or the h transform, stays as it is
-    fixed = MuZeroModel(ModelConfig(num_actions=2))  # the default 12
-    assert fixed.adapt_support(1e3) == 12.0
     fixed = MuZeroModel(ModelConfig(num_actions=2, support_bound=9.0))
     assert fixed.adapt_support(1e3) == 9.0
     h = MuZeroModel(ModelConfig(num_actions=2, value_transform="h", support_bound=None))

@@ -54,5 +54,6 @@ def test_auto_bound_holds_four_times_the_largest_return():
         b = auto_bound(scale, discount)
         largest = scale / max(1.0 - discount, 1e-4)
         assert b == int(b) and b >= 1.0
-        assert float(symlog(jnp.float32(4 * largest))) <= b < float(symlog(jnp.float32(4 * largest))) + 1
+        lowest = float(symlog(jnp.float32(4 * largest)))
+        assert lowest <= b < lowest + 1
     assert auto_bound(1e3, 0.99) > auto_bound(1.0, 0.99) > auto_bound(0.01, 0.99)
