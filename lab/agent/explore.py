@@ -122,11 +122,6 @@ class Explorer:
             return None
         return sum(r > self.worst for r in self.returns) / n
 
-    @property
-    def flat(self) -> bool:
-        """No reward signal: every recent episode returned the worst return seen."""
-        return self.signal == 0.0
-
     def flat_rate(self, search) -> float:
         """explore_when_flat x (1 - signal / SIGNAL_ENOUGH), at least 0 (0 before a signal
         can be measured)."""

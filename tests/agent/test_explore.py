@@ -137,17 +137,17 @@ def test_options_run_while_the_returns_are_flat_and_fade_with_the_reward_signal(
     ex.observe([-500.0] * 7)
     assert ex.signal is None and explored() == 0  # fewer episodes than envs
     ex.observe([-500.0])
-    assert ex.flat and ex.flat_rate(search) == 0.2
+    assert ex.signal == 0.0 and ex.flat_rate(search) == 0.2
     assert 0.15 * 800 < explored() < 0.25 * 800
     assert explored(temperature=0.0) == 0
     ex.observe([-500.0] * 10 + [-431.0] * 2)  # 2 of the last 20 reached the goal
-    assert not ex.flat and ex.signal == 0.1
+    assert ex.signal == 0.1
     np.testing.assert_allclose(ex.flat_rate(search), 0.2 * (1 - 0.1 / 0.5))
     assert 0.11 * 800 < explored() < 0.21 * 800
     ex.observe([-300.0, -250.0, -280.0, -310.0, -290.0, -260.0, -270.0, -320.0])
     assert ex.signal == 0.5 and ex.flat_rate(search) == 0.0 and explored() == 0
     ex.observe([-500.0] * 20)  # the signal is lost: explore again at the full rate
-    assert ex.flat and ex.flat_rate(search) == 0.2
+    assert ex.signal == 0.0 and ex.flat_rate(search) == 0.2
     varied = Explorer(2, seed=0, env_ids=range(8))
     varied.observe([12.0, 30.0, 9.0, 17.0, 12.0, 44.0, 21.0, 15.0])  # CartPole-like
     assert varied.signal == 7 / 8 and varied.flat_rate(search) == 0.0
@@ -170,6 +170,6 @@ def test_the_actor_reports_finished_returns_to_its_explorer():
         params = model.init(jax.random.PRNGKey(0), np.zeros((1, 2), np.float32))
         for t in range(3):
             actor.step(params, jax.random.PRNGKey(t))
-        assert list(actor._explorer.returns) == [-3.0, -3.0] and actor._explorer.flat
+        assert list(actor._explorer.returns) == [-3.0, -3.0] and actor._explorer.signal == 0.0
     finally:
         envs.close()
