@@ -66,11 +66,11 @@ def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: 
     env = env_fn()
     rng = np.random.default_rng(seed)
     largest = 0.0
+    n = int(env.action_space.n)
     try:
         _, info = env.reset(seed=seed)
         for _ in range(steps):
             valid = np.flatnonzero(mask_fn(info)) if mask_fn is not None else np.array([])
-            n = int(env.action_space.n)
             action = int(rng.choice(valid)) if len(valid) else int(rng.integers(n))
             _, r, term, trunc, info = env.step(action)
             largest = max(largest, abs(float(r)))
@@ -216,7 +216,7 @@ def fit(
     t0 = time.perf_counter()
     control = control or TrainControl()
     scale = None
-    if model.config.support_bound is None and model.config.value_transform == "symlog":
+    if model.config.auto_support:
         # An auto bound fits the task's rewards; set before anything is compiled or pickled.
         scale = reward_scale(env_fn, seed=cfg.seed, mask_fn=mask_fn)
         model.adapt_support(scale)

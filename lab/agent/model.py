@@ -174,7 +174,7 @@ class MuZeroModel:
         Replaces `config` and drops every compiled search, so call it before training (fit
         does). A set bound, or the h transform, is left as it is."""
         cfg = self.config
-        if cfg.support_bound is None and cfg.value_transform == "symlog":
+        if cfg.auto_support:
             self.config = dataclasses.replace(cfg, support_bound=cfg.bound(reward_scale))
             self._plan_cache.clear()
             self.value = jax.jit(self._value)

@@ -73,6 +73,11 @@ class ModelConfig:
         if not 0.0 < self.discount <= 1.0:
             raise AgentError(f"discount must be in (0, 1], got {self.discount}")
 
+    @property
+    def auto_support(self) -> bool:
+        """True while a symlog bound waits to be sized to the task (support_bound None)."""
+        return self.support_bound is None and self.value_transform == "symlog"
+
     def bound(self, reward_scale: float = 1.0) -> float:
         """The symlog bins' bound: support_bound, or auto_bound(reward_scale, discount)."""
         if self.support_bound is not None:
