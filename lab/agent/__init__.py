@@ -36,7 +36,9 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            the ModelConfig's transform and bound (config.bound()); model.adapt_support(scale)
            fixes an auto bound (fit calls it with reward_scale(env_fn), before training)
   Exploration (`lab.agent.explore`): extended_epsilon(state, draws, actions, epsilon, legal),
-           Explorer(num_actions, seed, env_ids) (the actor's; off when temperature is 0)
+           Explorer(num_actions, seed, env_ids) (the actor's; off when temperature is 0):
+           explorer(actions, invalid, search, temperature, obs), observe(returns, envs),
+           new_episodes(envs), signal, flat_rate(search), elites
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
            muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
            weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch)
@@ -83,8 +85,8 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       eighth session);
       discount 0.99 (horizon ~100 steps) suits episodes of a few hundred steps.
   SearchConfig policy="muzero" num_simulations=30 dirichlet_fraction=0.25 dirichlet_alpha=0.3
-               q_floor=0.0 explore_epsilon=0.0 explore_when_flat=1.0 explore_mu=2.0
-               explore_max_repeat=100
+               q_floor=0.0 explore_epsilon=0.0 explore_when_flat=1.0
+               explore_flat_policy="linear" explore_mu=2.0 explore_max_repeat=100
       q_floor > 0 makes Q spreads below q_floor x (1 + |V|) within a node ties (off: 0.01
       slowed CartPole; benchmarks/README.md, "the search collapse at initialisation");
       an explore_epsilon of 0.2 makes an env start, with that probability a step while
@@ -92,12 +94,16 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       per-step noise cannot swing Acrobot up or rock MountainCar, repeated actions can. Off
       by default: it cost CartPole its solves (5 seeds); on Acrobot (seed 0, 50k steps) it
       learns with or without it, and MountainCar is never solved either way.
-      explore_anneal (True) fades it with the temperature. explore_when_flat is the option
-      rate while an actor's last 20 finished episodes all returned the worst return it has seen
-      (no reward signal yet: Acrobot and MountainCar time out at their worst return until the
-      goal is reached), fading to 0 as half of them come to beat it; CartPole's returns beat
-      its first episodes, so it never explores this way. With the auto bound, Acrobot reaches its
-      threshold at 20,000 steps on seed 0 and learns on 2 seeds of 3 (without it: 1 of 3).
+      explore_anneal (True) fades it with the temperature. While an actor's last 20 finished
+      episodes all returned the worst return it has seen (no reward signal yet: Acrobot and
+      MountainCar time out at their worst return until the goal is reached), each new episode
+      is, with probability explore_when_flat, played by a random linear policy of the
+      standardised observation (with the default policy "linear"; "options" gives the option
+      rate instead), and half of those replay, with noise, a random policy that once beat the worst
+      return; the rate fades to 0 as half the episodes come to beat it. CartPole's returns
+      beat its first episodes, so it never explores this way. A random policy of the state can
+      pump energy where options cannot: MountainCar learns with it (options: -200 on every
+      seed; benchmarks/README.md, ninth session).
       Greedy evaluation never explores.
   TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
                replay_ratio=1.0 reanalyse_fraction=0.5 priority_alpha=0.6 num_envs=8

@@ -186,7 +186,8 @@ class Actor:
     Generator seeded with (seed, env id) and its search key each round is
     ``fold_in(rng, env id)``; so runs are reproducible, no two envs share a seed stream, and
     the episodes do not depend on how the envs are grouped into actors (except through
-    `SearchConfig.explore_when_flat`, whose test of flat returns pools an actor's envs).
+    `SearchConfig.explore_when_flat`, whose test of flat returns and whose elite random
+    policies pool an actor's envs).
     """
 
     def __init__(
@@ -255,7 +256,7 @@ class Actor:
             jnp.float32(dirichlet_fraction),
         )
         actions, weights, values = jax.device_get((action, weights, value))
-        actions = self._explorer(actions, invalid, self.search, temperature)  # ez-greedy options
+        actions = self._explorer(actions, invalid, self.search, temperature, net_obs)
         obs, reward, term, trunc, infos = self.envs.step(np.asarray(actions))
         self.env_steps += self.num_envs
         for i, b in enumerate(self._builders):
@@ -279,7 +280,8 @@ class Actor:
             trunc = trunc | (lengths >= self.max_episode_steps)
         done = term | trunc
         finished = self._finish(done, term, obs, infos, params) if done.any() else []
-        self._explorer.observe([e.ret for e in self.finished])
+        self._explorer.observe([e.ret for e in self.finished], [e.env for e in self.finished])
+        self._explorer.new_episodes(np.flatnonzero(done))
         if done.any():
             new_obs, new_infos = self.envs.reset(
                 [self._new_seed(i) if d else None for i, d in enumerate(done)]

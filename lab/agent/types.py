@@ -115,11 +115,15 @@ class SearchConfig:
     # explore_anneal: scale epsilon by the acting temperature, so that options fade with the
     # temperature schedule (TrainConfig.temperature_schedule) instead of staying at full rate.
     explore_epsilon: float = 0.0
-    # options at this rate while an actor's last 20 returns are all its worst (no reward signal:
-    # Acrobot / MountainCar time out at their worst return until the goal is reached), fading
-    # to 0 as half of them come to beat the worst (lab.agent.explore). With the auto bound,
-    # Acrobot learns on 2 seeds of 3 with it, 1 without (benchmarks/README.md, eighth session)
+    # while an actor's last 20 returns are all its worst (no reward signal: Acrobot / MountainCar
+    # time out at their worst return until the goal is reached), explore at this rate, fading
+    # to 0 as half of them come to beat the worst (lab.agent.explore). explore_flat_policy
+    # "linear": the rate is the chance that a new episode is played by a random linear policy
+    # of the standardised observation, half of them noisy replays of one that once beat the
+    # worst return (MountainCar learns with it, not with options); "options": the eighth
+    # session's ez-greedy options at that rate (benchmarks/README.md, ninth session).
     explore_when_flat: float = 1.0
+    explore_flat_policy: str = "linear"
     explore_mu: float = 2.0
     explore_max_repeat: int = 100
     explore_anneal: bool = False
@@ -135,6 +139,9 @@ class SearchConfig:
             raise AgentError("explore_epsilon must be in [0, 1] and explore_max_repeat >= 1")
         if not 0.0 <= self.explore_when_flat <= 1.0:
             raise AgentError(f"explore_when_flat must be in [0, 1], got {self.explore_when_flat}")
+        if self.explore_flat_policy not in ("linear", "options"):
+            raise AgentError(f"unknown explore_flat_policy {self.explore_flat_policy!r} "
+                             "(linear, options)")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -33,6 +33,7 @@ MUST_DOCUMENT = {
         "q_floor",
         "explore_epsilon",
         "explore_when_flat",
+        "explore_flat_policy",
         "explore_mu",
         "explore_max_repeat",
     },
@@ -120,7 +121,8 @@ def test_bad_model_support_settings_raise(kwargs):
         ModelConfig(num_actions=2, **kwargs)
 
 
-@pytest.mark.parametrize("kwargs", [{"explore_epsilon": 1.5}, {"explore_max_repeat": 0}])
+@pytest.mark.parametrize("kwargs", [{"explore_epsilon": 1.5}, {"explore_max_repeat": 0},
+                                    {"explore_flat_policy": "boltzmann"}])
 def test_bad_exploration_settings_raise(kwargs):
     with pytest.raises(AgentError, match="explore"):
         SearchConfig(**kwargs)

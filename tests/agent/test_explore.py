@@ -1,11 +1,25 @@
-"""Temporally-extended epsilon: options repeat one legal random action for zeta-distributed
-durations, greedy acting never explores, and repeated actions find Acrobot's rare goal."""
+"""Exploration: options repeat one legal random action for zeta-distributed durations,
+random-policy episodes follow one random linear policy of the observation, greedy acting never
+explores, and each finds the rare goal it is there for."""
+
+import contextlib
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
-from lab.agent import SearchConfig
-from lab.agent.explore import Explorer, draw, extended_epsilon, initial_state, zeta_durations
+from lab.agent import AgentError, SearchConfig
+from lab.agent.explore import (
+    ELITE_SIGMA,
+    ELITES,
+    NORM_SAMPLES,
+    Explorer,
+    Standardiser,
+    draw,
+    extended_epsilon,
+    initial_state,
+    zeta_durations,
+)
 
 
 def _step(state, rng, actions, num_actions, epsilon, legal=None, max_repeat=100):
@@ -125,7 +139,7 @@ def test_options_run_while_the_returns_are_flat_and_fade_with_the_reward_signal(
     while all recent returns are equal; fading as more of them beat the worst; none once half
     do, nor when greedy."""
     # one-step options at 0.2 while flat: every start is visible at once
-    search = SearchConfig(explore_max_repeat=1, explore_when_flat=0.2)
+    search = SearchConfig(explore_max_repeat=1, explore_when_flat=0.2, explore_flat_policy="options")
     assert SearchConfig().explore_epsilon == 0.0 and SearchConfig().explore_when_flat == 1.0
     ex = Explorer(3, seed=2, env_ids=range(8))
 
@@ -155,7 +169,9 @@ def test_options_run_while_the_returns_are_flat_and_fade_with_the_reward_signal(
     assert varied.signal == 1.0 and varied.flat_rate(search) == 0.0
 
 
-def test_the_actor_reports_finished_returns_to_its_explorer():
+@contextlib.contextmanager
+def _tiny_mountaincar_actor():
+    """(actor, params): a 2-env MountainCar actor, 3-step episodes, a tiny untrained model."""
     import jax
 
     from lab.agent import ModelConfig, MuZeroModel
@@ -167,9 +183,145 @@ def test_the_actor_reports_finished_returns_to_its_explorer():
     envs = make_vector_env(lambda: gym.make("MountainCar-v0"), 2)
     try:
         actor = Actor(model, envs, seed=0, max_episode_steps=3)
-        params = model.init(jax.random.PRNGKey(0), np.zeros((1, 2), np.float32))
+        yield actor, model.init(jax.random.PRNGKey(0), np.zeros((1, 2), np.float32))
+    finally:
+        envs.close()
+
+
+def test_the_actor_reports_finished_returns_to_its_explorer():
+    import jax
+
+    with _tiny_mountaincar_actor() as (actor, params):
         for t in range(3):
             actor.step(params, jax.random.PRNGKey(t))
         assert list(actor._explorer.returns) == [-3.0, -3.0] and actor._explorer.signal == 0.0
+
+
+def _flat_explorer(num_envs: int, seed: int = 0, num_actions: int = 3) -> Explorer:
+    """An explorer whose actor has seen only equal returns (no reward signal: rate 1)."""
+    ex = Explorer(num_actions, seed, range(num_envs))
+    ex.observe([-200.0] * num_envs)
+    return ex
+
+
+def test_random_policy_episodes_follow_one_linear_policy_of_the_observation():
+    """A flat actor's new episodes are each played by one random linear policy: the same
+    observation gets the same action all episode long, two envs' policies differ, the policy
+    reads the observation, illegal actions are never taken, and greedy acting never explores."""
+    search = SearchConfig()  # explore_when_flat=1.0, explore_flat_policy="linear"
+    assert search.explore_flat_policy == "linear"
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((NORM_SAMPLES, 4))
+    ex = _flat_explorer(2)
+    for _ in range(NORM_SAMPLES // 2):  # freeze the standardisation on this distribution
+        ex(np.full(2, -1), None, search, 1.0, obs=x[:2])
+    probe = rng.standard_normal((200, 4))
+    acts = np.array([ex(np.full(2, -1), None, search, 1.0, obs=np.stack([p, p])) for p in probe])
+    assert (acts >= 0).all()  # never the search's action
+    again = np.array([ex(np.full(2, -1), None, search, 1.0, obs=np.stack([p, p])) for p in probe])
+    np.testing.assert_array_equal(acts, again)  # one policy per episode
+    assert len(set(acts[:, 0])) > 1  # it depends on the observation
+    assert (acts[:, 0] != acts[:, 1]).any()  # each env has its own
+    w, b = ex.policies[0]
+    z = (probe - ex.norm.mean) / ex.norm.std
+    np.testing.assert_array_equal(acts[:, 0], np.argmax(z @ w.T + b, axis=1))
+    invalid = np.array([[False, True, True], [True, True, False]])
+    out = ex(np.full(2, -1), invalid, search, 1.0, obs=probe[:2])
+    np.testing.assert_array_equal(out, [0, 2])
+    np.testing.assert_array_equal(ex(np.array([1, 1]), None, search, 0.0, obs=probe[:2]), 1)
+    # a new episode draws a new policy; once half the returns beat the worst, none
+    ex.new_episodes([0])
+    ex(np.full(2, -1), None, search, 1.0, obs=probe[:2])
+    assert not np.array_equal(ex.policies[0][0], w)
+    ex.observe([-150.0] * 20)
+    ex.new_episodes([0, 1])
+    np.testing.assert_array_equal(ex(np.array([1, 2]), None, search, 1.0, obs=probe[:2]), [1, 2])
+    assert ex.policies == [None, None]
+    with pytest.raises(AgentError, match="needs the observations"):
+        _flat_explorer(1)(np.zeros(1, int), None, search, 1.0)
+
+
+def test_the_standardiser_freezes_after_enough_rows():
+    norm = Standardiser()
+    rng = np.random.default_rng(1)
+    first = rng.normal(5.0, 2.0, (NORM_SAMPLES, 3))
+    norm(first[: NORM_SAMPLES // 2])
+    assert norm.mean is None
+    norm(first[NORM_SAMPLES // 2:])
+    np.testing.assert_allclose(norm.mean, first.mean(0))
+    norm(rng.normal(-50.0, 9.0, (500, 3)))  # later rows do not move it
+    np.testing.assert_allclose(norm.mean, first.mean(0))
+    np.testing.assert_allclose(norm(first).std(0), 1.0, rtol=1e-6)
+
+
+def _mountaincar_goals(search: SearchConfig, episodes: int = 80) -> int:
+    """Episodes of a flat explorer (rate 1) that reach MountainCar-v0's goal."""
+    env = gym.make("MountainCar-v0")
+    ex = _flat_explorer(1, seed=3)
+    goals = 0
+    try:
+        for ep in range(episodes):
+            obs, _ = env.reset(seed=ep)
+            ex.new_episodes([0])
+            done = False
+            while not done:
+                a = ex(np.zeros(1, int), None, search, 1.0, obs=np.asarray(obs)[None])
+                obs, _, term, trunc, _ = env.step(int(a[0]))
+                done = term or trunc
+            goals += int(term)
     finally:
-        envs.close()
+        env.close()
+    return goals
+
+
+def test_random_policies_reach_mountaincars_goal_where_options_rarely_do():
+    """The reason for the default: a state-dependent random policy can pump the car's energy;
+    a sequence of state-blind options seldom does."""
+    linear = _mountaincar_goals(SearchConfig())
+    options = _mountaincar_goals(SearchConfig(explore_flat_policy="options"))
+    assert linear >= 8 and linear >= 3 * options, (linear, options)  # measured: 10 and 3 of 80
+
+
+def test_the_actor_starts_a_new_policy_with_each_episode():
+    import jax
+
+    with _tiny_mountaincar_actor() as (actor, params):
+        for t in range(6):  # two 3-step episodes per env: a signal after the first
+            actor.step(params, jax.random.PRNGKey(t))
+        first = [p[0].copy() for p in actor._explorer.policies]
+        seen = []
+        observe = actor._explorer.observe
+        actor._explorer.observe = lambda r, envs=None: (seen.append(envs), observe(r, envs))
+        for t in range(3):
+            actor.step(params, jax.random.PRNGKey(10 + t))
+        assert all(not np.array_equal(p[0], f) for p, f in zip(actor._explorer.policies, first))
+        assert seen == [[], [], [0, 1]]  # which envs' episodes ended, for the elites
+
+
+def test_random_policies_that_beat_the_worst_return_are_replayed_with_noise():
+    search = SearchConfig()
+    obs = np.random.default_rng(2).standard_normal((2, 5))
+    ex = _flat_explorer(2, seed=4)
+    ex.flat_rate = lambda search: 1.0  # every episode a random policy (the rate has its test)
+    ex(np.zeros(2, int), None, search, 1.0, obs=obs)  # both envs start a random policy
+    winner = ex.policies[1]
+    ex.observe([-200.0, -180.0], envs=[0, 1])  # env 1's episode beat the worst (-200)
+    assert len(ex.elites) == 1 and ex.elites[0][1] is winner
+    replays = 0
+    for _ in range(40):
+        ex.new_episodes([0])
+        ex(np.zeros(2, int), None, search, 1.0, obs=obs)
+        gap = np.abs(ex.policies[0][0] - winner[0]).max()
+        replays += gap < 4 * ELITE_SIGMA  # a noisy copy of the elite, not a fresh draw
+        ex.observe([-200.0], envs=[0])  # timed out: not an elite; keeps the actor flat
+    assert len(ex.elites) == 1
+    assert 10 <= replays <= 30, replays  # about half of them
+    for r in range(ELITES + 3):  # only the best ELITES are kept, best first
+        ex.new_episodes([0])
+        ex(np.zeros(2, int), None, search, 1.0, obs=obs)
+        ex.observe([-190.0 + r], envs=[0])
+    assert len(ex.elites) == ELITES
+    rets = [e[0] for e in ex.elites]
+    assert rets == sorted(rets, reverse=True) and rets[0] == -190.0 + ELITES + 2
+
+
