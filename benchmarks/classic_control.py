@@ -10,7 +10,9 @@ defaults. Each run reports the env steps to the threshold (None if not reached) 
 greedy mean (20 episodes, fresh seeds, no root noise), beside a uniform-random policy's mean
 over 20 seeded episodes. Evaluations run every --eval-every (5,000) env steps. `--set
 section.field=value` overrides a default (for development; the JSON records every override,
-and the published results use none).
+and the published results use none). `--tasks` takes any Gymnasium id with a Discrete action
+space (e.g. LunarLander-v3, after `pip install box2d pygame`); a task outside the three
+above gets its spec's reward_threshold as the threshold (None: the best greedy mean only).
 """
 
 from __future__ import annotations
@@ -40,6 +42,25 @@ TASKS: dict[str, float | None] = {
 BUDGET = 50_000
 EVAL_EPISODES = 20
 EVAL_EVERY = 5_000  # a measurement setting: 20 greedy 500-step Acrobot episodes cost ~10k steps
+
+
+def threshold(task: str) -> float | None:
+    """The task's solve threshold: TASKS', else its Gymnasium spec's reward_threshold."""
+    return TASKS[task] if task in TASKS else gym.spec(task).reward_threshold
+
+
+def check_task(task: str) -> str | None:
+    """None if `task` is a registered Gymnasium id with a Discrete action space, else why not."""
+    try:
+        env = gym.make(task)
+    except Exception as e:  # noqa: BLE001 - any failure to build is reported as one line
+        return f"{task}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+    try:
+        if not isinstance(env.action_space, gym.spaces.Discrete):
+            return f"{task}: action space {env.action_space} is not Discrete"
+    finally:
+        env.close()
+    return None
 
 
 def random_mean(task: str, episodes: int = EVAL_EPISODES, seed: int = 10**6) -> float:
@@ -75,7 +96,7 @@ def configs(
                 "max_env_steps": budget,
                 "eval_every": eval_every,
                 "eval_episodes": EVAL_EPISODES,
-                "solve_score": TASKS.get(task),
+                "solve_score": threshold(task),
                 "seed": seed,
                 **overrides["train"],
             }
@@ -199,7 +220,8 @@ def summarise(runs: list[dict], budget: int, overrides: dict[str, dict]) -> dict
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--tasks", nargs="+", default=list(TASKS))
+    p.add_argument("--tasks", nargs="+", default=list(TASKS),
+                   help="Gymnasium ids with a Discrete action space (default: the three above)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--budget", type=int, default=BUDGET, help="env steps per run")
     p.add_argument("--eval-every", type=int, default=EVAL_EVERY, help="env steps between evals")
@@ -220,9 +242,9 @@ def main() -> None:
         help="summary JSONs whose runs to combine into --json (no training)",
     )
     args = p.parse_args()
-    unknown = [t for t in args.tasks if t not in TASKS]
-    if unknown:
-        raise SystemExit(f"unknown task(s) {unknown}; known: {list(TASKS)}")
+    bad = [why for why in map(check_task, args.tasks) if why]
+    if bad:
+        raise SystemExit("cannot run: " + "; ".join(bad))
     overrides = parse_overrides(args.overrides)
     if args.merge:
         runs = [r for path in args.merge for r in json.loads(path.read_text())["runs"]]

@@ -1,0 +1,37 @@
+"""benchmarks/classic_control.py takes any discrete Gymnasium task and says in one line why it
+cannot run one; benchmarks/explore_probe.py counts goals per episode."""
+
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+sys.path.insert(0, str(BENCH))
+
+import classic_control  # noqa: E402
+import explore_probe  # noqa: E402
+
+
+def test_any_discrete_task_with_its_specs_threshold():
+    assert classic_control.threshold("CartPole-v1") == 475.0
+    assert classic_control.threshold("FrozenLake-v1") == 0.7  # from its Gymnasium spec
+    assert classic_control.check_task("FrozenLake-v1") is None
+    assert "not Discrete" in classic_control.check_task("Pendulum-v1")
+    assert "NoSuchTask-v0" in classic_control.check_task("NoSuchTask-v0")
+
+
+def test_a_bad_task_stops_the_benchmark_with_one_line(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["classic_control.py", "--tasks", "Pendulum-v1"])
+    try:
+        classic_control.main()
+    except SystemExit as e:
+        assert str(e).startswith("cannot run: Pendulum-v1") and "\n" not in str(e)
+    else:
+        raise AssertionError("no SystemExit")
+
+
+def test_explore_probe_counts_one_outcome_per_episode():
+    elites = explore_probe.explore.ELITES
+    for scheme in explore_probe.SCHEMES:
+        g = explore_probe.goals("MountainCar-v0", scheme, episodes=3, seed=0)
+        assert len(g) == 3 and set(g) <= {0, 1}
+    assert explore_probe.explore.ELITES == elites  # the "fresh" scheme turns them back on
