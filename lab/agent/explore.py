@@ -14,13 +14,14 @@ played by a random linear policy of the standardised observation z, a = argmax_l
 W [A, D] and b [A] standard normal, drawn at the episode's start. A policy that depends on the
 state can pump energy, which no sequence of state-blind options does for long. A random
 policy whose episode beats the worst return seen becomes an *elite* (the best ELITES are kept);
-half the later random-policy episodes replay an elite with Gaussian noise (ELITE_SIGMA) on its
-weights, a step of random search in policy space (as in Mania et al. 2018's ARS), so one lucky
-policy gives many successes to learn from. Share of episodes reaching the goal at the full
-rate, 3 seeds x 100 episodes (`benchmarks/explore_probe.py`): MountainCar-v0 options 0-2%,
-fresh random policies 6-28%, with elites 16-24% in episodes 1-50 and 36-58% in 51-100;
-Acrobot-v1 options 14-36%, fresh 22-34%, with elites 36-58%. z = (x - mean) / std with the mean and std of the
-first NORM_SAMPLES observations the random policies see, then frozen.
+a share ELITE_SHARE (1/2) of the later random-policy episodes replay an elite with Gaussian
+noise (ELITE_SIGMA) on its weights, a step of random search in policy space (as in Mania et
+al. 2018's ARS), so one lucky policy gives many successes to learn from. Share of episodes
+reaching the goal at the full rate, 3 seeds x 100 episodes (`benchmarks/explore_probe.py`):
+MountainCar-v0 options 0-2%, fresh random policies 6-28%, with elites 16-24% in episodes 1-50
+and 36-58% in 51-100; Acrobot-v1 options 14-36%, fresh 22-34%, with elites 36-58%.
+z = (x - mean) / std with the mean and std of the first NORM_SAMPLES observations the random
+policies see, then frozen.
 
 The search's action is kept whenever neither explores, so the agent acts on what it has learned
 between bursts of consistent exploration. Greedy acting (temperature 0, as in evaluation)
@@ -50,8 +51,9 @@ from lab.agent.types import AgentError
 NORM_SAMPLES = 1_000  # observations whose mean and std standardise the random policies' input
 ELITES = 8  # random policies kept because their episode beat the worst return
 ELITE_SIGMA = 0.5  # std of the noise added to an elite's weights when it is replayed
+ELITE_SHARE = 0.5  # share of random-policy episodes that replay an elite, once there is one
 FLAT_WINDOW = 20  # finished episodes an actor looks back on for a reward signal
-SIGNAL_ENOUGH = 0.5  # share of them beating the worst return at which flat options stop
+SIGNAL_ENOUGH = 0.5  # share of them beating the worst return at which flat exploration stops
 
 
 class ExploreState(NamedTuple):
@@ -196,25 +198,26 @@ class Explorer:
     def _random_policies(self, actions, invalid, rate: float, obs) -> np.ndarray:
         """Envs starting an episode play it by a random linear policy with probability rate;
         -> actions [E] with those envs' policy actions."""
+        x = None  # [E, D], flattened once, when a policy needs it
         for i in np.flatnonzero(self._new):
             rng = self.rngs[i]
             self.policies[i] = None
             if rng.random() < rate:
                 if obs is None:
                     raise AgentError("random-policy exploration needs the observations")
-                d = flat_obs(obs).shape[1]
-                if self.elites and rng.random() < 0.5:
+                x = flat_obs(obs) if x is None else x
+                if self.elites and rng.random() < ELITE_SHARE:
                     w, b = self.elites[int(rng.integers(len(self.elites)))][1]
                     self.policies[i] = (w + ELITE_SIGMA * rng.standard_normal(w.shape),
                                         b + ELITE_SIGMA * rng.standard_normal(b.shape))
                 else:
-                    self.policies[i] = (rng.standard_normal((self.num_actions, d)),
+                    self.policies[i] = (rng.standard_normal((self.num_actions, x.shape[1])),
                                         rng.standard_normal(self.num_actions))
         self._new[:] = False
         playing = [i for i, p in enumerate(self.policies) if p is not None]
         if not playing:
             return actions
-        z = self.norm(flat_obs(obs))
+        z = self.norm(flat_obs(obs) if x is None else x)
         out = np.array(actions, np.int32)
         for i in playing:
             w, b = self.policies[i]

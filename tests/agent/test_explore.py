@@ -139,7 +139,8 @@ def test_options_run_while_the_returns_are_flat_and_fade_with_the_reward_signal(
     while all recent returns are equal; fading as more of them beat the worst; none once half
     do, nor when greedy."""
     # one-step options at 0.2 while flat: every start is visible at once
-    search = SearchConfig(explore_max_repeat=1, explore_when_flat=0.2, explore_flat_policy="options")
+    search = SearchConfig(explore_max_repeat=1, explore_when_flat=0.2,
+                          explore_flat_policy="options")
     assert SearchConfig().explore_epsilon == 0.0 and SearchConfig().explore_when_flat == 1.0
     ex = Explorer(3, seed=2, env_ids=range(8))
 
