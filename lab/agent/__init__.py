@@ -8,7 +8,8 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
                 support_bound, value_support, reward_support, discount)
     SearchConfig(policy="muzero"|"gumbel", num_simulations, max_depth, dirichlet_fraction,
                  dirichlet_alpha, pb_c_init, pb_c_base, max_num_considered_actions, gumbel_scale,
-                 explore_epsilon, explore_when_flat, explore_mu, explore_max_repeat)
+                 explore_epsilon, explore_when_flat, explore_flat_policy, explore_imitate,
+                 explore_mu, explore_max_repeat)
     TrainConfig(unroll_steps, td_steps, batch_size, learning_rate, ..., replay_ratio,
                 num_envs, max_env_steps, eval_every, eval_episodes, solve_score, seed)
     TrainState(params, opt_state, step); Batch (see its docstring: obs, actions [B,K],
@@ -38,7 +39,7 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
   Exploration (`lab.agent.explore`): extended_epsilon(state, draws, actions, epsilon, legal),
            Explorer(num_actions, seed, env_ids) (the actor's; off when temperature is 0):
            explorer(actions, invalid, search, temperature, obs), observe(returns, envs),
-           new_episodes(envs), signal, flat_rate(search), elites
+           new_episodes(envs), signal, flat_rate(search), elites, imitated(env, ret)
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
            muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
            weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch)
@@ -86,7 +87,8 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       discount 0.99 (horizon ~100 steps) suits episodes of a few hundred steps.
   SearchConfig policy="muzero" num_simulations=30 dirichlet_fraction=0.25 dirichlet_alpha=0.3
                q_floor=0.0 explore_epsilon=0.0 explore_when_flat=1.0
-               explore_flat_policy="linear" explore_mu=2.0 explore_max_repeat=100
+               explore_flat_policy="linear" explore_imitate=1.0 explore_mu=2.0
+               explore_max_repeat=100
       q_floor > 0 makes Q spreads below q_floor x (1 + |V|) within a node ties (off: 0.01
       slowed CartPole; benchmarks/README.md, "the search collapse at initialisation");
       an explore_epsilon of 0.2 makes an env start, with that probability a step while
@@ -103,7 +105,11 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       return; the rate fades to 0 as half the episodes come to beat it. CartPole's returns
       beat its first episodes, so it never explores this way. A random policy of the state can
       pump energy where options cannot: MountainCar learns with it (options: -200 on every
-      seed; benchmarks/README.md, ninth session).
+      seed; benchmarks/README.md, ninth session). A random-policy episode that beat the worst
+      return is imitated: its policy targets become the actions it took (explore_imitate, the
+      share; 0 keeps the search's near-uniform targets), so the agent follows the rare
+      successes before its value has learnt them (Acrobot, 5 seeds: all beat random clearly
+      with it, three without; benchmarks/README.md, tenth session).
       Greedy evaluation never explores.
   TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
                replay_ratio=1.0 reanalyse_fraction=0.5 priority_alpha=0.6 num_envs=8

@@ -160,6 +160,12 @@ class _Builder:
         )
 
 
+def _imitate(policies: np.ndarray, actions: np.ndarray, share: float) -> np.ndarray:
+    """policies [T, A], actions [T] -> [T, A]: share of each row moved onto the action taken."""
+    onehot = np.eye(policies.shape[1], dtype=policies.dtype)[actions]
+    return (1.0 - share) * policies + share * onehot
+
+
 @functools.lru_cache(maxsize=32)
 def _per_env_plan(model: Any, search: SearchConfig, config: Any) -> Callable:
     """jit(vmap(search of one env)): params, keys [N], obs [N, ...], invalid [N, A] bool,
@@ -308,7 +314,11 @@ class Actor:
                     if self.targets_fn is not None
                     else {}
                 )
-                episodes.append(b.finish(_split(final, i), extras, float(boot[i]), bool(term[i])))
+                episode = b.finish(_split(final, i), extras, float(boot[i]), bool(term[i]))
+                share = self.search.explore_imitate
+                if share > 0.0 and self._explorer.imitated(int(i), float(self._returns[i])):
+                    episode.policies[:] = _imitate(episode.policies, episode.actions, share)
+                episodes.append(episode)
             self._builders[i] = _Builder()
             self._returns[i] = 0.0
             self.episodes_done += 1

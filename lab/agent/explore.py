@@ -21,7 +21,9 @@ reaching the goal at the full rate, 3 seeds x 100 episodes (`benchmarks/explore_
 MountainCar-v0 options 0-2%, fresh random policies 6-28%, with elites 16-24% in episodes 1-50
 and 36-58% in 51-100; Acrobot-v1 options 14-36%, fresh 22-34%, with elites 36-58%.
 z = (x - mean) / std with the mean and std of the first NORM_SAMPLES observations the random
-policies see, then frozen.
+policies see, then frozen. The actor makes a random-policy episode that beat the worst return
+(`Explorer.imitated`) a demonstration: `SearchConfig.explore_imitate` of each step's policy
+target moves onto the action taken (self-imitation, as in Oh et al. 2018).
 
 The search's action is kept whenever neither explores, so the agent acts on what it has learned
 between bursts of consistent exploration. Greedy acting (temperature 0, as in evaluation)
@@ -177,6 +179,11 @@ class Explorer:
                 del self.elites[ELITES:]
             self.returns.append(float(r))
             self.worst = min(self.worst, float(r))
+
+    def imitated(self, env: int, ret: float) -> bool:
+        """Whether env's episode, just finished with return ret, was played by a random policy
+        and beat the worst return (call before `observe` records it)."""
+        return self.policies[env] is not None and ret > self.worst
 
     @property
     def signal(self) -> float | None:

@@ -127,6 +127,13 @@ class SearchConfig:
     explore_mu: float = 2.0
     explore_max_repeat: int = 100
     explore_anneal: bool = False
+    # Self-imitation (as in Oh et al. 2018) of the random policies: in a random-policy episode
+    # that beat the worst return (one that becomes an elite), this share of each step's policy
+    # target goes to the action taken, the rest stays the search's. The search's targets stay
+    # near uniform until the value has learnt the rare successes, so without it the agent may
+    # watch elites succeed all run and never follow them (Acrobot seed 1: -492.6 at 0, -148.7
+    # at 1, -193.3 at 0.5; benchmarks/README.md, tenth session). 0 turns it off.
+    explore_imitate: float = 1.0
 
     def __post_init__(self) -> None:
         if self.policy not in ("muzero", "gumbel"):
@@ -139,6 +146,8 @@ class SearchConfig:
             raise AgentError("explore_epsilon must be in [0, 1] and explore_max_repeat >= 1")
         if not 0.0 <= self.explore_when_flat <= 1.0:
             raise AgentError(f"explore_when_flat must be in [0, 1], got {self.explore_when_flat}")
+        if not 0.0 <= self.explore_imitate <= 1.0:
+            raise AgentError(f"explore_imitate must be in [0, 1], got {self.explore_imitate}")
         if self.explore_flat_policy not in ("linear", "options"):
             raise AgentError(f"unknown explore_flat_policy {self.explore_flat_policy!r} "
                              "(linear, options)")

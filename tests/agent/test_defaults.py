@@ -34,6 +34,7 @@ MUST_DOCUMENT = {
         "explore_epsilon",
         "explore_when_flat",
         "explore_flat_policy",
+        "explore_imitate",
         "explore_mu",
         "explore_max_repeat",
     },
@@ -122,7 +123,8 @@ def test_bad_model_support_settings_raise(kwargs):
 
 
 @pytest.mark.parametrize("kwargs", [{"explore_epsilon": 1.5}, {"explore_max_repeat": 0},
-                                    {"explore_flat_policy": "boltzmann"}])
+                                    {"explore_flat_policy": "boltzmann"},
+                                    {"explore_imitate": 1.5}])
 def test_bad_exploration_settings_raise(kwargs):
     with pytest.raises(AgentError, match="explore"):
         SearchConfig(**kwargs)

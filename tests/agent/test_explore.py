@@ -171,7 +171,7 @@ def test_options_run_while_the_returns_are_flat_and_fade_with_the_reward_signal(
 
 
 @contextlib.contextmanager
-def _tiny_mountaincar_actor():
+def _tiny_mountaincar_actor(**search):
     """(actor, params): a 2-env MountainCar actor, 3-step episodes, a tiny untrained model."""
     import jax
 
@@ -180,7 +180,7 @@ def _tiny_mountaincar_actor():
 
     model = MuZeroModel(ModelConfig(num_actions=3, latent_dim=8, hidden_sizes=(8,),
                                     value_support=5, reward_support=3),
-                        SearchConfig(num_simulations=2))
+                        SearchConfig(num_simulations=2, **search))
     envs = make_vector_env(lambda: gym.make("MountainCar-v0"), 2)
     try:
         actor = Actor(model, envs, seed=0, max_episode_steps=3)
@@ -326,3 +326,40 @@ def test_random_policies_that_beat_the_worst_return_are_replayed_with_noise():
     assert rets == sorted(rets, reverse=True) and rets[0] == -190.0 + ELITES + 2
 
 
+
+
+def test_only_random_policy_episodes_that_beat_the_worst_are_imitated():
+    search = SearchConfig()
+    ex = _flat_explorer(2, seed=5)  # worst -200
+    ex(np.zeros(2, int), None, search, 1.0, obs=np.zeros((2, 3)))  # both play random policies
+    assert ex.imitated(1, -180.0) and not ex.imitated(0, -200.0)
+    ex.policies[1] = None  # the agent's own episode: its targets stay the search's
+    assert not ex.imitated(1, -180.0)
+
+
+def _recorded_episodes(share: float, elite: bool) -> list:
+    """The first two episodes (one per env) of a tiny actor whose every episode is a random
+    policy's; elite: every return counts as beating the worst."""
+    import jax
+
+    with _tiny_mountaincar_actor(explore_imitate=share) as (actor, params):
+        actor._explorer.flat_rate = lambda search: 1.0
+        if elite:
+            actor._explorer.worst = -10.0  # MountainCar's 3-step episodes return -3
+        episodes = []
+        for t in range(3):
+            episodes += actor.step(params, jax.random.PRNGKey(t))
+    return episodes
+
+
+def test_an_elite_random_policy_episode_teaches_the_actions_it_took():
+    search_only = _recorded_episodes(0.0, elite=True)
+    half = _recorded_episodes(0.5, elite=True)
+    not_elite = _recorded_episodes(0.5, elite=False)
+    assert len(search_only) == len(half) == 2
+    for s, h, n in zip(search_only, half, not_elite):
+        np.testing.assert_array_equal(s.actions, h.actions)  # the same episode
+        onehot = np.eye(3)[s.actions]
+        np.testing.assert_allclose(h.policies, 0.5 * s.policies + 0.5 * onehot, rtol=1e-6)
+        np.testing.assert_allclose(n.policies, s.policies)
+        assert not np.allclose(s.policies, onehot)  # the test can tell the two apart
