@@ -40,6 +40,9 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            Explorer(num_actions, seed, env_ids) (the actor's; off when temperature is 0):
            explorer(actions, invalid, search, temperature, obs), observe(returns, envs),
            new_episodes(envs), signal, flat_rate(search), elites, imitated(env, ret)
+  Spaces (`lab.agent.spaces`): default_obs_fn(space) -> one-hot codes (one_hot) for
+           categorical observation spaces (Discrete, MultiDiscrete, MultiBinary, Tuples of
+           them), else None; fit uses it when given no obs_fn
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
            muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
            weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch)

@@ -26,6 +26,7 @@ from lab.agent.control import TrainControl
 from lab.agent.learner import Learner
 from lab.agent.loop import Acting, Counters, Loop, LoopHooks
 from lab.agent.replay import ReplayBuffer
+from lab.agent.spaces import default_obs_fn
 from lab.agent.types import AgentError, LossFn, TrainConfig, TrainState, config_to_dict
 
 
@@ -79,6 +80,14 @@ def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: 
     finally:
         env.close()
     return largest if largest > 0.0 else 1.0
+
+
+def _observation_space(env_fn) -> gym.Space:
+    env = env_fn()
+    try:
+        return env.observation_space
+    finally:
+        env.close()
 
 
 def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> tuple:
@@ -202,6 +211,8 @@ def fit(
     out_dir: where best.npz, last.npz and metrics.jsonl go (None: nothing written).
     An auto `support_bound` (None) is fixed first from the largest reward of 1,000 random
     steps (`MuZeroModel.adapt_support`), so the model's config holds it from then on.
+    obs_fn: obs -> network input; None gives one-hot codes for a Discrete, MultiDiscrete,
+      MultiBinary or Tuple-of-those observation space (`lab.agent.spaces`), else the obs.
     resume: a checkpoint to continue from (params, optimiser state and counters; the replay
       restarts empty). Hooks: see `lab.agent.actor`. on_params(params) gets a host copy of
       the parameters after each round of updates; on_metrics(record) every logged record.
@@ -221,6 +232,8 @@ def fit(
         scale = reward_scale(env_fn, seed=cfg.seed, mask_fn=mask_fn)
         model.adapt_support(scale)
     learner = learner or Learner(model, cfg, loss_fn)
+    if obs_fn is None:
+        obs_fn = default_obs_fn(_observation_space(env_fn))
     out = Path(out_dir) if out_dir is not None else None
     log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
     state, saved = _init_state(learner, env_fn, obs_fn, cfg, resume)
