@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from lab.agent.explore import Explorer
+from lab.agent.spaces import default_obs_fn
 from lab.agent.search import run_search
 from lab.agent.types import AgentError, Episode, Params, SearchConfig
 
@@ -416,11 +417,13 @@ def evaluate(
     """Greedy returns (temperature 0, no root noise) of `episodes` episodes on fresh seeds.
 
     Runs `num_envs` (default min(episodes, 20)) envs in parallel and keeps each env's first
-    episodes, so short episodes are not over-represented.
+    episodes, so short episodes are not over-represented. obs_fn None: as in `fit`, one-hot
+    codes of a categorical observation space (`lab.agent.spaces`), else the obs as given.
     """
     num_envs = num_envs or min(episodes, 20)
     quota = [episodes // num_envs + (1 if i < episodes % num_envs else 0) for i in range(num_envs)]
     envs = make_vector_env(env_fn, num_envs)
+    obs_fn = obs_fn or default_obs_fn(envs.single_observation_space)
     rng = jax.random.PRNGKey(seed)
     try:
         actor = Actor(

@@ -82,24 +82,19 @@ def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: 
     return largest if largest > 0.0 else 1.0
 
 
-def _observation_space(env_fn) -> gym.Space:
-    env = env_fn()
-    try:
-        return env.observation_space
-    finally:
-        env.close()
-
-
 def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> tuple:
+    """(state, saved counters, obs_fn): obs_fn None becomes `default_obs_fn` of the env's
+    observation space (None: the obs as given)."""
     env = env_fn()
     try:
         obs, _ = env.reset(seed=cfg.seed)
+        obs_fn = obs_fn or default_obs_fn(env.observation_space)
     finally:
         env.close()
     example = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], (obs_fn or (lambda o: o))(obs))
     state = learner.init(jax.random.PRNGKey(cfg.seed), example)
     if resume is None:
-        return state, {}
+        return state, {}, obs_fn
     ckpt = load_checkpoint(resume, state.params, state.opt_state)
     updates = int(ckpt.counters.get("updates", 0))
     state = TrainState(
@@ -107,7 +102,7 @@ def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> t
         jax.device_put(ckpt.opt_state),
         jax.numpy.asarray(updates, jax.numpy.int32),
     )
-    return state, dict(ckpt.counters)
+    return state, dict(ckpt.counters), obs_fn
 
 
 class _FitHooks(LoopHooks):
@@ -232,11 +227,9 @@ def fit(
         scale = reward_scale(env_fn, seed=cfg.seed, mask_fn=mask_fn)
         model.adapt_support(scale)
     learner = learner or Learner(model, cfg, loss_fn)
-    if obs_fn is None:
-        obs_fn = default_obs_fn(_observation_space(env_fn))
     out = Path(out_dir) if out_dir is not None else None
     log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
-    state, saved = _init_state(learner, env_fn, obs_fn, cfg, resume)
+    state, saved, obs_fn = _init_state(learner, env_fn, obs_fn, cfg, resume)
     counters = Counters(saved.get("env_steps", 0), saved.get("updates", 0),
                         saved.get("episodes", 0))
     if scale is not None:

@@ -326,8 +326,6 @@ def test_random_policies_that_beat_the_worst_return_are_replayed_with_noise():
     assert rets == sorted(rets, reverse=True) and rets[0] == -190.0 + ELITES + 2
 
 
-
-
 def test_only_random_policy_episodes_that_beat_the_worst_are_imitated():
     search = SearchConfig()
     ex = _flat_explorer(2, seed=5)  # worst -200

@@ -4,7 +4,7 @@ import gymnasium as gym
 import jax
 import numpy as np
 
-from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, fit
+from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, evaluate, fit
 from lab.agent.spaces import default_obs_fn, is_categorical, one_hot
 
 
@@ -34,9 +34,12 @@ def _input_widths(obs_fn) -> set[int]:
     cfg = TrainConfig(unroll_steps=2, td_steps=3, batch_size=8, num_envs=2, warmup_env_steps=20,
                       max_env_steps=40, eval_every=10**9, log_every=20)
     result = fit(model, lambda: gym.make("FrozenLake-v1"), cfg, obs_fn=obs_fn, progress=False)
+    if obs_fn is None:  # evaluate encodes the cells as fit did (a scalar would not fit the net)
+        returns = evaluate(model, result.state.params, lambda: gym.make("FrozenLake-v1"), 2)
+        assert len(returns) == 2
     return {x.shape[0] for x in jax.tree_util.tree_leaves(result.state.params) if x.ndim == 2}
 
 
-def test_fit_gives_the_network_one_hot_cells_unless_told_otherwise():
+def test_fit_and_evaluate_give_the_network_one_hot_cells_unless_told_otherwise():
     assert 16 in _input_widths(None)
     assert 16 not in _input_widths(lambda o: np.asarray([o], np.float32))
