@@ -29,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, fit
+from lab.agent.episode_cap import episode_cap
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from cartpole import parse_overrides  # noqa: E402  (one --set parser for both benchmarks)
@@ -64,18 +65,22 @@ def check_task(task: str) -> str | None:
 
 
 def random_mean(task: str, episodes: int = EVAL_EPISODES, seed: int = 10**6) -> float:
-    """Mean return of a uniform-random policy over `episodes` seeded episodes."""
+    """Mean return of a uniform-random policy over `episodes` seeded episodes (cut as `fit`
+    cuts them: `lab.agent.episode_cap`)."""
     env = gym.make(task)
     rng = np.random.default_rng(seed)
+    cap = episode_cap(env) or float("inf")  # fit's cut where the task has no time limit
     total = 0.0
     try:
         for i in range(episodes):
             env.reset(seed=seed + i)
-            done = False
+            done, steps = False, 0
             while not done:
-                _, r, term, trunc, _ = env.step(int(rng.integers(env.action_space.n)))
+                action = env.action_space.start + rng.integers(env.action_space.n)
+                _, r, term, trunc, _ = env.step(int(action))
                 total += float(r)
-                done = term or trunc
+                steps += 1
+                done = term or trunc or steps >= cap
     finally:
         env.close()
     return total / episodes

@@ -124,6 +124,10 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       benchmarks/README.md); priorities |v - z|^0.6, prioritised replay's published exponent
       (CartPole, 5 seeds: two stay solved with 0.6 or 1.0; median first solve 9,000 env
       steps against 10,000).
+      An env with no time limit of its own (CliffWalking-v1, a hand-made env) has its
+      episodes cut, as truncation, at 1,000 steps in training and evaluation (fit's and
+      evaluate's max_episode_steps, None by default; lab.agent.episode_cap): otherwise one
+      episode can take the whole budget and a greedy policy stuck at a wall never returns.
 
 A custom loss with an extra head and extra per-step targets (targets_fn(info) returned
 {"pose_target": [3]}; the batch carries it as extras["pose_target"] [B, K+1, 3]):

@@ -29,8 +29,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from lab.agent.episode_cap import episode_cap
 from lab.agent.explore import Explorer
-from lab.agent.spaces import default_obs_fn
+from lab.agent.spaces import default_obs_fn, zero_based
 from lab.agent.search import run_search
 from lab.agent.types import AgentError, Episode, Params, SearchConfig
 
@@ -419,13 +420,17 @@ def evaluate(
     Runs `num_envs` (default min(episodes, 20)) envs in parallel and keeps each env's first
     episodes, so short episodes are not over-represented. obs_fn None: as in `fit`, one-hot
     codes of a categorical observation space (`lab.agent.spaces`), else the obs as given.
+    max_episode_steps: as in `fit` (None: `DEFAULT_EPISODE_CAP` where the env has no time
+    limit of its own, so a policy that never finishes still comes back; 0: never cut).
+    A Discrete(A, start=s) action space gets index i as s + i (`lab.agent.spaces.zero_based`).
     """
     num_envs = num_envs or min(episodes, 20)
     quota = [episodes // num_envs + (1 if i < episodes % num_envs else 0) for i in range(num_envs)]
-    envs = make_vector_env(env_fn, num_envs)
+    envs = make_vector_env(zero_based(env_fn), num_envs)
     obs_fn = obs_fn or default_obs_fn(envs.single_observation_space)
     rng = jax.random.PRNGKey(seed)
     try:
+        cap = episode_cap(envs.envs[0], max_episode_steps)
         actor = Actor(
             model,
             envs,
@@ -434,7 +439,7 @@ def evaluate(
             mask_fn=mask_fn,
             search=search,
             record=False,
-            max_episode_steps=max_episode_steps,
+            max_episode_steps=cap,
         )
         per_env: list[list[float]] = [[] for _ in range(num_envs)]
         while any(len(r) < q for r, q in zip(per_env, quota)):

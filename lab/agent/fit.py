@@ -23,10 +23,11 @@ from tqdm.auto import tqdm
 from lab.agent.actor import Actor, EpisodeEnd, LocalActing, evaluate, make_vector_env
 from lab.agent.checkpoint import load_checkpoint, save_checkpoint
 from lab.agent.control import TrainControl
+from lab.agent.episode_cap import episode_cap
 from lab.agent.learner import Learner
 from lab.agent.loop import Acting, Counters, Loop, LoopHooks
 from lab.agent.replay import ReplayBuffer
-from lab.agent.spaces import default_obs_fn
+from lab.agent.spaces import default_obs_fn, zero_based
 from lab.agent.types import AgentError, LossFn, TrainConfig, TrainState, config_to_dict
 
 
@@ -82,19 +83,26 @@ def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: 
     return largest if largest > 0.0 else 1.0
 
 
-def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> tuple:
-    """(state, saved counters, obs_fn): obs_fn None becomes `default_obs_fn` of the env's
-    observation space (None: the obs as given)."""
+class _EnvFacts(NamedTuple):
+    obs_fn: Callable | None  # the given one, else `default_obs_fn` (None: the obs as given)
+    cap: int | None  # `episode_cap` of the env
+
+
+def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume,
+                max_episode_steps: int | None) -> tuple[TrainState, dict, _EnvFacts]:
+    """(state, saved counters, what one env tells about the task)."""
     env = env_fn()
     try:
+        facts = _EnvFacts(obs_fn or default_obs_fn(env.observation_space),
+                          episode_cap(env, max_episode_steps))
         obs, _ = env.reset(seed=cfg.seed)
-        obs_fn = obs_fn or default_obs_fn(env.observation_space)
     finally:
         env.close()
-    example = jax.tree_util.tree_map(lambda x: np.asarray(x)[None], (obs_fn or (lambda o: o))(obs))
+    example = jax.tree_util.tree_map(lambda x: np.asarray(x)[None],
+                                     (facts.obs_fn or (lambda o: o))(obs))
     state = learner.init(jax.random.PRNGKey(cfg.seed), example)
     if resume is None:
-        return state, {}, obs_fn
+        return state, {}, facts
     ckpt = load_checkpoint(resume, state.params, state.opt_state)
     updates = int(ckpt.counters.get("updates", 0))
     state = TrainState(
@@ -102,7 +110,7 @@ def _init_state(learner: Learner, env_fn, obs_fn, cfg: TrainConfig, resume) -> t
         jax.device_put(ckpt.opt_state),
         jax.numpy.asarray(updates, jax.numpy.int32),
     )
-    return state, dict(ckpt.counters), obs_fn
+    return state, dict(ckpt.counters), facts
 
 
 class _FitHooks(LoopHooks):
@@ -206,8 +214,13 @@ def fit(
     out_dir: where best.npz, last.npz and metrics.jsonl go (None: nothing written).
     An auto `support_bound` (None) is fixed first from the largest reward of 1,000 random
     steps (`MuZeroModel.adapt_support`), so the model's config holds it from then on.
+    env_fn: () -> a Gymnasium env with a Discrete(A) action space; with start=s, the search's
+      index i steps it with s + i (`lab.agent.spaces.zero_based`).
     obs_fn: obs -> network input; None gives one-hot codes for a Discrete, MultiDiscrete,
       MultiBinary or Tuple-of-those observation space (`lab.agent.spaces`), else the obs.
+    max_episode_steps: the cut (as truncation) for training and evaluation episodes; None:
+      none where the env has its own time limit, else `DEFAULT_EPISODE_CAP` (1,000), since
+      an env without one may never end (`lab.agent.episode_cap`); 0: never cut.
     resume: a checkpoint to continue from (params, optimiser state and counters; the replay
       restarts empty). Hooks: see `lab.agent.actor`. on_params(params) gets a host copy of
       the parameters after each round of updates; on_metrics(record) every logged record.
@@ -219,6 +232,8 @@ def fit(
     cfg = config
     if actors < 1:
         raise AgentError(f"actors must be >= 1, got {actors}")
+    env_fn = zero_based(env_fn)  # the search's action indices start at 0; the env's may not
+    eval_env_fn = zero_based(eval_env_fn) if eval_env_fn is not None else None
     t0 = time.perf_counter()
     control = control or TrainControl()
     scale = None
@@ -229,7 +244,8 @@ def fit(
     learner = learner or Learner(model, cfg, loss_fn)
     out = Path(out_dir) if out_dir is not None else None
     log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
-    state, saved, obs_fn = _init_state(learner, env_fn, obs_fn, cfg, resume)
+    state, saved, facts = _init_state(learner, env_fn, obs_fn, cfg, resume, max_episode_steps)
+    obs_fn, cap = facts.obs_fn, facts.cap
     counters = Counters(saved.get("env_steps", 0), saved.get("updates", 0),
                         saved.get("episodes", 0))
     if scale is not None:
@@ -252,13 +268,13 @@ def fit(
         recipe = ActorRecipe(model, functools.partial(make_vector_env, env_fn),
                              seed=cfg.seed + counters.decisions, obs_fn=obs_fn,
                              targets_fn=targets_fn, mask_fn=mask_fn,
-                             max_episode_steps=max_episode_steps)
+                             max_episode_steps=cap)
         acting = RayActing(recipe, actors, cfg.num_envs, address=ray_address)
     if acting is None:
         envs = make_vector_env(env_fn, cfg.num_envs, cfg.async_envs)
         acting = LocalActing(Actor(model, envs, seed=cfg.seed + counters.decisions,
                                    obs_fn=obs_fn, targets_fn=targets_fn, mask_fn=mask_fn,
-                                   max_episode_steps=max_episode_steps))
+                                   max_episode_steps=cap))
     bar = tqdm(total=cfg.max_env_steps, initial=counters.decisions, disable=not progress,
                desc="fit", unit="step")
 
