@@ -11,6 +11,8 @@ its own TimeLimit keeps its limit and gets no second one.
 
 from __future__ import annotations
 
+import numbers
+
 import gymnasium as gym
 
 from lab.agent.types import AgentError
@@ -38,7 +40,7 @@ def episode_cap(env: gym.Env, max_episode_steps: int | None = None) -> int | Non
     """
     if max_episode_steps is None:
         return None if has_time_limit(env) else DEFAULT_EPISODE_CAP
-    if isinstance(max_episode_steps, bool) or int(max_episode_steps) != max_episode_steps \
+    if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, numbers.Integral) \
             or max_episode_steps < 0:
         raise AgentError(f"max_episode_steps must be None or an integer >= 0, "
                          f"got {max_episode_steps!r}")

@@ -34,7 +34,8 @@ def test_only_envs_without_a_time_limit_get_the_default_cap():
     assert episode_cap(Endless()) == DEFAULT_EPISODE_CAP
     assert episode_cap(Endless(), 7) == 7
     assert episode_cap(Endless(), 0) is None  # asked never to cut
-    for bad in (-1, 2.5, True, "10"):
+    assert episode_cap(Endless(), np.int64(9)) == 9
+    for bad in (-1, 2.5, float("nan"), True, "10"):
         with pytest.raises(AgentError, match="max_episode_steps"):
             episode_cap(Endless(), bad)
 
