@@ -232,8 +232,8 @@ def fit(
     cfg = config
     if actors < 1:
         raise AgentError(f"actors must be >= 1, got {actors}")
-    env_fn = zero_based(env_fn)  # the search's action indices start at 0; the env's may not
-    eval_env_fn = zero_based(eval_env_fn) if eval_env_fn is not None else None
+    env_fn = zero_based(env_fn)  # the search's indices start at 0, the env's may not (evaluate
+    # wraps its env_fn itself)
     t0 = time.perf_counter()
     control = control or TrainControl()
     scale = None
