@@ -35,3 +35,17 @@ def test_explore_probe_counts_one_outcome_per_episode():
         g = explore_probe.goals("MountainCar-v0", scheme, episodes=3, seed=0)
         assert len(g) == 3 and set(g) <= {0, 1}
     assert explore_probe.explore.ELITES == elites  # the "fresh" scheme turns them back on
+
+
+def test_dqn_reference_follows_the_zoos_schedule_and_reports_each_evaluation():
+    import dqn_reference
+
+    hp = dqn_reference.HYPERPARAMS["Acrobot-v1"]
+    assert dqn_reference._epsilon(0, hp) == 1.0
+    assert abs(dqn_reference._epsilon(6_000, hp) - 0.55) < 1e-9  # halfway through 12% of 1e5
+    assert abs(dqn_reference._epsilon(50_000, hp) - 0.1) < 1e-9
+    # CartPole's first 128 updates come at step 1,024 (learning_starts 1,000, train_freq 256)
+    run = dqn_reference.run_one("CartPole-v1", seed=0, budget=1_100, eval_every=550)
+    assert [e["env_steps"] for e in run["evals"]] == [550, 1_100]
+    assert run["best_eval_mean"] == max(e["eval_mean"] for e in run["evals"]) >= 8.0
+    assert run["env_steps_to_solve"] is None
