@@ -90,9 +90,9 @@ def run_one(task: str, seed: int, budget: int, eval_every: int) -> dict:
             target = rew + gamma * (1.0 - done) * net.apply(state.target, nxt).max(1)
             return optax.huber_loss(q, jax.lax.stop_gradient(target)).mean()
 
-        loss, grads = jax.value_and_grad(loss_fn)(state.params)
+        grads = jax.grad(loss_fn)(state.params)
         updates, opt_state = opt.update(grads, state.opt, state.params)
-        return state._replace(params=optax.apply_updates(state.params, updates), opt=opt_state), loss
+        return state._replace(params=optax.apply_updates(state.params, updates), opt=opt_state)
 
     greedy = jax.jit(lambda p, x: jnp.argmax(net.apply(p, x), -1))
 
@@ -120,8 +120,8 @@ def run_one(task: str, seed: int, budget: int, eval_every: int) -> dict:
         if step > hp["learning_starts"] and step % hp["train_freq"] == 0:
             for _ in range(hp["gradient_steps"]):
                 i = rng.integers(size, size=hp["batch_size"])
-                state, _ = update(state, buf_obs[i], buf_act[i], buf_rew[i], buf_nxt[i],
-                                  buf_done[i])
+                state = update(state, buf_obs[i], buf_act[i], buf_rew[i], buf_nxt[i],
+                               buf_done[i])
         if step % hp["target_update_interval"] == 0:
             state = state._replace(target=state.params)
         if step % eval_every == 0:
