@@ -45,12 +45,16 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            them), else None; fit uses it when given no obs_fn
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
            muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
-           weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch)
+           weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch);
+           consistency_loss(model, params, unrolled, batch) -> [B] (TrainConfig's
+           consistency_weight > 0 adds it: unrolled hidden states pulled towards the encoding
+           of the real observations ahead, batch.extras["next_obs"] [B, K, ...]; off by
+           default: Acrobot gains, CartPole loses at weight 2, benchmarks/README.md)
   Learner: make_optimizer(cfg); Learner(model, cfg, loss_fn=None); learner.init(rng, obs)
            -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted, donating
            learner.update_many(state, batches [U, B, ...]) -> U updates in one call (lax.scan)
   Replay:  ReplayBuffer(num_actions, unroll_steps, td_steps, discount, capacity, alpha, beta,
-           seed).add(Episode) / .sample(B, value_fn=None, reanalyse_fraction=0.0) -> Batch /
+           seed, next_obs=False).add(Episode) / .sample(B, value_fn=None, reanalyse_fraction=0.0) -> Batch /
            .update_priorities(batch.index, priorities); n_step_targets; importance_weights
   Acting:  Actor(model, vector_env | EnvList, seed, obs_fn, targets_fn, mask_fn, env_offset)
            .step(params, rng, temperature) -> [Episode] (one batched search per round, per-env
@@ -151,6 +155,7 @@ from lab.agent.fit import FitResult, fit
 from lab.agent.learner import Learner, make_optimizer
 from lab.agent.loss import (
     LossTerms,
+    consistency_loss,
     l2_penalty,
     make_muzero_loss,
     muzero_loss,
@@ -215,6 +220,7 @@ __all__ = [
     "Unrolled",
     "config_from_dict",
     "config_to_dict",
+    "consistency_loss",
     "decode_node",
     "evaluate",
     "auto_bound",

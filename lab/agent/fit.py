@@ -261,6 +261,7 @@ def fit(
         cfg.priority_alpha,
         cfg.priority_beta,
         seed=cfg.seed + counters.decisions,
+        next_obs=cfg.consistency_weight > 0,
     )
     if acting is None and (actors > 1 or ray_address is not None):
         from lab.agent.ray_acting import ActorRecipe, RayActing

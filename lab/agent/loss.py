@@ -69,12 +69,32 @@ def weighted_mean(per_sample: jax.Array, batch: Batch) -> jax.Array:
     return jnp.mean(jnp.asarray(batch.weights, jnp.float32) * per_sample)
 
 
+def consistency_loss(model: Any, params: Params, un: Unrolled, batch: Batch) -> jax.Array:
+    """Per-sample [B] negative cosine between each unrolled hidden state g^k(s, a_1..a_k) and
+    the representation of the real observation k steps on (stop-gradient: the dynamics moves
+    towards the encoder, as in EfficientZero's temporal consistency, without its projector).
+    Needs batch.extras["next_obs"] (leaves [B, K, ...]); steps past the episode's end count 0."""
+    nxt = batch.extras["next_obs"]
+    b, k = batch.actions.shape
+    flat = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (b * k,) + x.shape[2:]), nxt)
+    target = jax.lax.stop_gradient(model.represent(params, flat)).reshape(b, k, -1)
+    pred = un.hidden[:, 1:].reshape(b, k, -1)
+    cos = jnp.sum(pred * target, -1) / (
+        jnp.linalg.norm(pred, axis=-1) * jnp.linalg.norm(target, axis=-1) + 1e-8)
+    live = jnp.asarray(batch.state_mask, jnp.float32)[:, 1:]
+    return -jnp.sum(cos * live * step_scale(k + 1)[1:], axis=1)
+
+
 def muzero_loss(model: Any, params: Params, batch: Batch, cfg: TrainConfig):
     """(loss, aux): aux has scalar metrics and "priorities" [B] for the replay."""
     un = model.unroll(params, batch)
     terms = muzero_loss_terms(model, un, batch, cfg)
     l2 = l2_penalty(params)
-    loss = weighted_mean(terms.total, batch) + cfg.weight_decay * l2
+    total = terms.total
+    if cfg.consistency_weight:
+        cons = consistency_loss(model, params, un, batch)
+        total = total + cfg.consistency_weight * cons
+    loss = weighted_mean(total, batch) + cfg.weight_decay * l2
     aux = {
         "loss": loss,
         "value_loss": jnp.mean(terms.value),
@@ -83,6 +103,8 @@ def muzero_loss(model: Any, params: Params, batch: Batch, cfg: TrainConfig):
         "l2": l2,
         "priorities": terms.priorities,
     }
+    if cfg.consistency_weight:
+        aux["consistency_loss"] = jnp.mean(cons)
     return loss, aux
 
 

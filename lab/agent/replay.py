@@ -98,10 +98,12 @@ class ReplayBuffer:
         alpha: float = 1.0,
         beta: float = 1.0,
         seed: int = 0,
+        next_obs: bool = False,
     ):
         self.num_actions = num_actions
         self.k = unroll_steps
         self.n = td_steps
+        self.next_obs = next_obs  # batches carry extras["next_obs"]: obs at t+1..t+K
         self.discount = discount
         self.capacity = capacity
         self.alpha = alpha
@@ -227,6 +229,19 @@ class ReplayBuffer:
         lengths = np.array([s.episode.length for s in chosen])
         pos = starts[:, None] + np.arange(k1)  # [n, K+1]
         names = sorted(chosen[0].extras)
+        extras = {
+            name: np.stack([s.extras[name][t : t + k1] for s, t in zip(chosen, starts)])
+            for name in names
+        }
+        if self.next_obs:
+            # obs at t+1..t+K; past the episode's end its final obs (masked by state_mask)
+            ahead = [np.minimum(np.arange(t + 1, t + k1), s.episode.length)
+                     for s, t in zip(chosen, starts)]
+            extras["next_obs"] = jax.tree_util.tree_map(
+                lambda *xs: np.stack(xs),
+                *[jax.tree_util.tree_map(lambda x, i=i: x[i], s.episode.obs)
+                  for s, i in zip(chosen, ahead)],
+            )
         weights = importance_weights(probs.reshape(num_batches, batch_size), len(flat), self.beta)
         index = np.stack([np.asarray(uids, np.int64)[ep_idx], starts], axis=1).astype(np.int64)
         batch = Batch(
@@ -242,10 +257,7 @@ class ReplayBuffer:
             step_mask=(pos < lengths[:, None]).astype(np.float32),
             state_mask=(pos <= lengths[:, None]).astype(np.float32),
             legal=np.stack([s.legal[t : t + k1] for s, t in zip(chosen, starts)]),
-            extras={
-                name: np.stack([s.extras[name][t : t + k1] for s, t in zip(chosen, starts)])
-                for name in names
-            },
+            extras=extras,
             weights=weights.reshape(n),
             index=index,
         )

@@ -170,6 +170,9 @@ class TrainConfig:
     value_weight: float = 0.5
     reward_weight: float = 1.0
     policy_weight: float = 1.0
+    # > 0: unrolled hidden states are pulled (cosine) towards the encoding of the real later
+    # observations (EfficientZero's temporal consistency; the replay then carries them)
+    consistency_weight: float = 0.0
     buffer_capacity: int = 100_000  # steps
     priority_alpha: float = 0.6  # prioritised replay's published exponent
     priority_beta: float = 1.0

@@ -65,3 +65,31 @@ def test_custom_loss_with_extra_head_and_targets(tiny_train):
         "pose" in k for k in state.params
     )
     assert float(m["pose_loss"]) < 0.7 * first
+
+
+def test_consistency_loss_pulls_dynamics_towards_the_encoder(tiny_model, tiny_train):
+    import dataclasses
+
+    from lab.agent import ReplayBuffer, consistency_loss
+
+    from .agent_helpers import random_episode
+
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(3, 3, 3, 0.9, seed=0, next_obs=True)
+    for length in (2, 5, 9, 12):
+        buf.add(random_episode(rng, length, 3))
+    batch = buf.sample(16)
+    cfg = dataclasses.replace(tiny_train, consistency_weight=2.0)
+    learner = Learner(tiny_model, cfg)
+    state = learner.init(jax.random.PRNGKey(0), batch.obs)
+    first = float(jnp.mean(consistency_loss(tiny_model, state.params,
+                                            tiny_model.unroll(state.params, batch), batch)))
+    for _ in range(60):
+        state, m = learner.update(state, batch)
+    last = float(jnp.mean(consistency_loss(tiny_model, state.params,
+                                           tiny_model.unroll(state.params, batch), batch)))
+    assert "consistency_loss" in m and -1.0 <= last < first - 0.05
+    # Without the weight the term is absent and nothing needs next_obs.
+    plain = Learner(tiny_model, tiny_train)
+    _, m = plain.update(plain.init(jax.random.PRNGKey(0), batch.obs), fixed_batch())
+    assert "consistency_loss" not in m

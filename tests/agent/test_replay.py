@@ -147,3 +147,18 @@ def test_capacity_evicts_oldest():
     for _ in range(5):
         buf.add(random_episode(rng, 8, 3))
     assert buf.num_steps <= 20 and buf.num_episodes == 2
+
+
+def test_next_obs_are_the_observations_ahead_clipped_at_the_end():
+    rng = np.random.default_rng(5)
+    buf = ReplayBuffer(2, unroll_steps=3, td_steps=2, discount=0.9, seed=0, next_obs=True)
+    eps = {buf.add(random_episode(rng, n, 2)): n for n in (1, 4, 7)}
+    batch = buf.sample(64)
+    assert batch.extras["next_obs"].shape == (64, 3, 4)
+    for b, (uid, t) in enumerate(batch.index):
+        obs = buf._store[int(uid)].episode.obs
+        ahead = np.minimum(np.arange(t + 1, t + 4), eps[int(uid)])
+        np.testing.assert_array_equal(batch.extras["next_obs"][b], obs[ahead])
+    plain = ReplayBuffer(2, 3, 2, 0.9, seed=0)
+    plain.add(random_episode(rng, 4, 2))
+    assert "next_obs" not in plain.sample(4).extras

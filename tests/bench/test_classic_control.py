@@ -49,3 +49,19 @@ def test_dqn_reference_follows_the_zoos_schedule_and_reports_each_evaluation():
     assert [e["env_steps"] for e in run["evals"]] == [550, 1_100]
     assert run["best_eval_mean"] == max(e["eval_mean"] for e in run["evals"]) >= 8.0
     assert run["env_steps_to_solve"] is None
+
+
+def test_greedy_probe_counts_every_decision_of_its_episodes():
+    import jax
+    import numpy as np
+
+    import greedy_probe  # noqa: E402
+    from lab.agent import ModelConfig, MuZeroModel, SearchConfig
+
+    model = MuZeroModel(ModelConfig(num_actions=3), SearchConfig(num_simulations=4))
+    params = model.init(jax.random.PRNGKey(0), np.zeros((1, 6), np.float32))
+    returns, counts = greedy_probe.greedy_episodes(model, params, 2, seed=0)
+    assert len(returns) == 2 and counts.shape == (3,)
+    # Acrobot pays -1 per step but 0 on the step that reaches the goal.
+    steps = -sum(returns)
+    assert steps <= counts.sum() <= steps + 2
