@@ -54,8 +54,9 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted, donating
            learner.update_many(state, batches [U, B, ...]) -> U updates in one call (lax.scan)
   Replay:  ReplayBuffer(num_actions, unroll_steps, td_steps, discount, capacity, alpha, beta,
-           seed, next_obs=False).add(Episode) / .sample(B, value_fn=None, reanalyse_fraction=0.0) -> Batch /
-           .update_priorities(batch.index, priorities); n_step_targets; importance_weights
+           seed, next_obs=False).add(Episode) / .sample(B, value_fn=None,
+           reanalyse_fraction=0.0) -> Batch / .update_priorities(batch.index, priorities);
+           n_step_targets; importance_weights (next_obs: batches carry extras["next_obs"])
   Acting:  Actor(model, vector_env | EnvList, seed, obs_fn, targets_fn, mask_fn, env_offset)
            .step(params, rng, temperature) -> [Episode] (one batched search per round, per-env
            seeds and keys); evaluate(model, params, env_fn, episodes, ...) -> returns;
