@@ -28,6 +28,7 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
     model.plan(params, rng, obs, invalid_actions=None, *, temperature=1.0,
                dirichlet_fraction=None, search=None) -> PlanOutput    # jitted
     model.unroll(params, batch) -> Unrolled;  model.apply_head(params, name, hidden)
+    model.project(params, hidden) -> (z [B,P], predicted z [B,P])  # ModelConfig.projection_dim P
     model.value(params, obs) -> [B]                 # jitted
   Trees:   tree_view(tree, batch_index=0) -> TreeView; tree_depth(tree, batch_index=0) -> int;
            decode_node(model, params, tree, node, head_name, batch_index=0)
@@ -48,7 +49,8 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch);
            consistency_loss(model, params, unrolled, batch) -> [B] (TrainConfig's
            consistency_weight > 0 adds it: unrolled hidden states pulled towards the encoding
-           of the real observations ahead, batch.extras["next_obs"] [B, K, ...]; off by
+           of the real observations ahead, batch.extras["next_obs"] [B, K, ...]; through
+           the projector and predictor when ModelConfig.projection_dim > 0; off by
            default: Acrobot gains, CartPole loses at weight 2, benchmarks/README.md)
   Learner: make_optimizer(cfg); Learner(model, cfg, loss_fn=None); learner.init(rng, obs)
            -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted, donating

@@ -72,13 +72,21 @@ def weighted_mean(per_sample: jax.Array, batch: Batch) -> jax.Array:
 def consistency_loss(model: Any, params: Params, un: Unrolled, batch: Batch) -> jax.Array:
     """Per-sample [B] negative cosine between each unrolled hidden state g^k(s, a_1..a_k) and
     the representation of the real observation k steps on (stop-gradient: the dynamics moves
-    towards the encoder, as in EfficientZero's temporal consistency, without its projector).
-    Needs batch.extras["next_obs"] (leaves [B, K, ...]); steps past the episode's end count 0."""
+    towards the encoder, as in EfficientZero's temporal consistency). With
+    ModelConfig.projection_dim > 0 it compares, as EfficientZero does, the predictor's output
+    on the unrolled state's projection with the target's projection; otherwise the hidden
+    states themselves. Needs batch.extras["next_obs"] (leaves [B, K, ...]); steps past the
+    episode's end count 0."""
     nxt = batch.extras["next_obs"]
     b, k = batch.actions.shape
     flat = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (b * k,) + x.shape[2:]), nxt)
-    target = jax.lax.stop_gradient(model.represent(params, flat)).reshape(b, k, -1)
-    pred = un.hidden[:, 1:].reshape(b, k, -1)
+    target = model.represent(params, flat)
+    pred = un.hidden[:, 1:].reshape((b * k,) + un.hidden.shape[2:])
+    if model.config.projection_dim:
+        target = model.project(params, target)[0]
+        pred = model.project(params, pred)[1]
+    target = jax.lax.stop_gradient(target).reshape(b, k, -1)
+    pred = pred.reshape(b, k, -1)
     cos = jnp.sum(pred * target, -1) / (
         jnp.linalg.norm(pred, axis=-1) * jnp.linalg.norm(target, axis=-1) + 1e-8)
     live = jnp.asarray(batch.state_mask, jnp.float32)[:, 1:]

@@ -59,6 +59,10 @@ class ModelConfig:
     value_support: int = 60
     reward_support: int = 60
     discount: float = 0.99  # horizon ~100 steps: suits classic control's 200-500-step caps
+    # > 0: a projector (2 layers of this width) and a predictor (half, then this width) on the
+    # flattened hidden state, for TrainConfig.consistency_weight (EfficientZero's SimSiam form:
+    # the cosine then shapes a projection, not the latent itself); 0 compares hidden states
+    projection_dim: int = 0
 
     def __post_init__(self) -> None:
         if self.value_transform not in ("symlog", "h"):
@@ -68,6 +72,8 @@ class ModelConfig:
             raise AgentError("value_support, reward_support and support_bound must be > 0")
         if self.num_actions < 1:
             raise AgentError(f"num_actions must be >= 1, got {self.num_actions}")
+        if self.projection_dim < 0:
+            raise AgentError(f"projection_dim must be >= 0, got {self.projection_dim}")
         if self.backbone not in ("mlp", "resnet", "efficientzero"):
             raise AgentError(f"unknown backbone {self.backbone!r} (mlp, resnet, efficientzero)")
         if not 0.0 < self.discount <= 1.0:

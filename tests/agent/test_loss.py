@@ -4,6 +4,7 @@ import haiku as hk
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from .agent_helpers import fixed_batch, tiny_config
 
 from lab.agent import (
@@ -67,13 +68,15 @@ def test_custom_loss_with_extra_head_and_targets(tiny_train):
     assert float(m["pose_loss"]) < 0.7 * first
 
 
-def test_consistency_loss_pulls_dynamics_towards_the_encoder(tiny_model, tiny_train):
+@pytest.mark.parametrize("projection_dim", [0, 8])
+def test_consistency_loss_pulls_dynamics_towards_the_encoder(projection_dim, tiny_train):
     import dataclasses
 
     from lab.agent import ReplayBuffer, consistency_loss
 
     from .agent_helpers import random_episode
 
+    tiny_model = MuZeroModel(tiny_config(projection_dim=projection_dim))
     rng = np.random.default_rng(0)
     buf = ReplayBuffer(3, 3, 3, 0.9, seed=0, next_obs=True)
     for length in (2, 5, 9, 12):
@@ -89,7 +92,25 @@ def test_consistency_loss_pulls_dynamics_towards_the_encoder(tiny_model, tiny_tr
     last = float(jnp.mean(consistency_loss(tiny_model, state.params,
                                            tiny_model.unroll(state.params, batch), batch)))
     assert "consistency_loss" in m and -1.0 <= last < first - 0.05
+    # The projector and predictor exist only when asked for, and then the loss trains them.
+    proj = {k: v for k, v in state.params.items() if "projection" in k}
+    assert bool(proj) == bool(projection_dim)
+    if projection_dim:
+        grads = jax.grad(lambda p: jnp.mean(consistency_loss(
+            tiny_model, p, tiny_model.unroll(p, batch), batch)))(state.params)
+        assert any(float(jnp.abs(g).sum()) > 0 for k, v in grads.items() if "predictor" in k
+                   for g in jax.tree_util.tree_leaves(v))
     # Without the weight the term is absent and nothing needs next_obs.
     plain = Learner(tiny_model, tiny_train)
     _, m = plain.update(plain.init(jax.random.PRNGKey(0), batch.obs), fixed_batch())
     assert "consistency_loss" not in m
+
+
+def test_project_without_projection_is_a_clear_error(tiny_model):
+    from lab.agent import AgentError
+
+    batch = fixed_batch()
+    params = tiny_model.init(jax.random.PRNGKey(0), batch.obs)
+    with pytest.raises(AgentError, match="projection_dim"):
+        tiny_model.project(params, tiny_model.represent(params, batch.obs))
+
