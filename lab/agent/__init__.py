@@ -50,8 +50,9 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            consistency_loss(model, params, unrolled, batch) -> [B] (TrainConfig's
            consistency_weight > 0 adds it: unrolled hidden states pulled towards the encoding
            of the real observations ahead, batch.extras["next_obs"] [B, K, ...]; through
-           the projector and predictor when ModelConfig.projection_dim > 0; off by
-           default: Acrobot gains, CartPole loses at weight 2, benchmarks/README.md)
+           the projector and predictor when ModelConfig.projection_dim > 0; a cosine, or
+           with TrainConfig.consistency_metric "mse" the mean squared error; off by
+           default: Acrobot gains, CartPole loses, benchmarks/README.md)
   Learner: make_optimizer(cfg); Learner(model, cfg, loss_fn=None); learner.init(rng, obs)
            -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted, donating
            learner.update_many(state, batches [U, B, ...]) -> U updates in one call (lax.scan)

@@ -69,10 +69,13 @@ def weighted_mean(per_sample: jax.Array, batch: Batch) -> jax.Array:
     return jnp.mean(jnp.asarray(batch.weights, jnp.float32) * per_sample)
 
 
-def consistency_loss(model: Any, params: Params, un: Unrolled, batch: Batch) -> jax.Array:
-    """Per-sample [B] negative cosine between each unrolled hidden state g^k(s, a_1..a_k) and
-    the representation of the real observation k steps on (stop-gradient: the dynamics moves
-    towards the encoder, as in EfficientZero's temporal consistency). With
+def consistency_loss(
+    model: Any, params: Params, un: Unrolled, batch: Batch, metric: str = "cosine"
+) -> jax.Array:
+    """Per-sample [B] negative cosine (metric "cosine") or mean squared error over the features
+    ("mse") between each unrolled hidden state g^k(s, a_1..a_k) and the representation of the
+    real observation k steps on (stop-gradient: the dynamics moves towards the encoder, as in
+    EfficientZero's temporal consistency). With
     ModelConfig.projection_dim > 0 it compares, as EfficientZero does, the predictor's output
     on the unrolled state's projection with the target's projection; otherwise the hidden
     states themselves. Needs batch.extras["next_obs"] (leaves [B, K, ...]); steps past the
@@ -87,10 +90,13 @@ def consistency_loss(model: Any, params: Params, un: Unrolled, batch: Batch) -> 
         pred = model.project(params, pred)[1]
     target = jax.lax.stop_gradient(target).reshape(b, k, -1)
     pred = pred.reshape(b, k, -1)
-    cos = jnp.sum(pred * target, -1) / (
-        jnp.linalg.norm(pred, axis=-1) * jnp.linalg.norm(target, axis=-1) + 1e-8)
+    if metric == "mse":
+        err = jnp.mean(jnp.square(pred - target), -1)  # [B, K]
+    else:
+        err = -jnp.sum(pred * target, -1) / (
+            jnp.linalg.norm(pred, axis=-1) * jnp.linalg.norm(target, axis=-1) + 1e-8)
     live = jnp.asarray(batch.state_mask, jnp.float32)[:, 1:]
-    return -jnp.sum(cos * live * step_scale(k + 1)[1:], axis=1)
+    return jnp.sum(err * live * step_scale(k + 1)[1:], axis=1)
 
 
 def muzero_loss(model: Any, params: Params, batch: Batch, cfg: TrainConfig):
@@ -100,7 +106,7 @@ def muzero_loss(model: Any, params: Params, batch: Batch, cfg: TrainConfig):
     l2 = l2_penalty(params)
     total = terms.total
     if cfg.consistency_weight:
-        cons = consistency_loss(model, params, un, batch)
+        cons = consistency_loss(model, params, un, batch, cfg.consistency_metric)
         total = total + cfg.consistency_weight * cons
     loss = weighted_mean(total, batch) + cfg.weight_decay * l2
     aux = {

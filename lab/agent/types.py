@@ -179,6 +179,10 @@ class TrainConfig:
     # > 0: unrolled hidden states are pulled (cosine) towards the encoding of the real later
     # observations (EfficientZero's temporal consistency; the replay then carries them)
     consistency_weight: float = 0.0
+    # "cosine" (EfficientZero's) or "mse": the mean squared error over the features, where every
+    # feature's deviation counts (a cosine over the min-max-scaled state hardly sees a slowly
+    # varying one, such as CartPole's cart position; benchmarks/README.md, fourteenth session)
+    consistency_metric: str = "cosine"
     buffer_capacity: int = 100_000  # steps
     priority_alpha: float = 0.6  # prioritised replay's published exponent
     priority_beta: float = 1.0
@@ -203,6 +207,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.unroll_steps < 1 or self.td_steps < 1 or self.batch_size < 1:
             raise AgentError("unroll_steps, td_steps and batch_size must be >= 1")
+        if self.consistency_metric not in ("cosine", "mse"):
+            raise AgentError(f"unknown consistency_metric {self.consistency_metric!r} "
+                             "(cosine, mse)")
 
     def temperature(self, progress: float) -> float:
         """The acting temperature at `progress` in [0, 1] of max_env_steps."""

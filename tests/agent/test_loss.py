@@ -114,3 +114,40 @@ def test_project_without_projection_is_a_clear_error(tiny_model):
     with pytest.raises(AgentError, match="projection_dim"):
         tiny_model.project(params, tiny_model.represent(params, batch.obs))
 
+
+
+def test_consistency_mse_falls_and_counts_every_feature(tiny_train):
+    import dataclasses
+
+    from lab.agent import AgentError, ReplayBuffer, TrainConfig, consistency_loss
+
+    from .agent_helpers import random_episode
+
+    model = MuZeroModel(tiny_config())
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(3, 3, 3, 0.9, seed=0, next_obs=True)
+    for length in (2, 5, 9, 12):
+        buf.add(random_episode(rng, length, 3))
+    batch = buf.sample(16)
+    cfg = dataclasses.replace(tiny_train, consistency_weight=20.0, consistency_metric="mse")
+    learner = Learner(model, cfg)
+    state = learner.init(jax.random.PRNGKey(0), batch.obs)
+
+    def mse(params):
+        return float(jnp.mean(consistency_loss(model, params, model.unroll(params, batch), batch,
+                                               "mse")))
+
+    first = mse(state.params)
+    for _ in range(60):
+        state, m = learner.update(state, batch)
+    assert float(m["consistency_loss"]) >= 0.0 and mse(state.params) < 0.75 * first
+    # Unlike the cosine, it sees a change of scale: the same directions at twice the size.
+    un = model.unroll(state.params, batch)
+    doubled = un._replace(hidden=un.hidden * 2.0)
+    cos = consistency_loss(model, state.params, un, batch)
+    assert np.allclose(cos, consistency_loss(model, state.params, doubled, batch), atol=1e-5)
+    assert not np.allclose(mse(state.params),
+                           float(jnp.mean(consistency_loss(model, state.params, doubled, batch,
+                                                           "mse"))))
+    with pytest.raises(AgentError, match="consistency_metric"):
+        TrainConfig(consistency_metric="l1")

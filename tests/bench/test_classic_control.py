@@ -60,8 +60,17 @@ def test_greedy_probe_counts_every_decision_of_its_episodes():
 
     model = MuZeroModel(ModelConfig(num_actions=3), SearchConfig(num_simulations=4))
     params = model.init(jax.random.PRNGKey(0), np.zeros((1, 6), np.float32))
-    returns, counts = greedy_probe.greedy_episodes(model, params, 2, seed=0)
-    assert len(returns) == 2 and counts.shape == (3,)
+    returns, counts, finals = greedy_probe.greedy_episodes(model, params, 2, seed=0)
+    assert len(returns) == 2 and counts.shape == (3,) and finals[0].shape == (6,)
     # Acrobot pays -1 per step but 0 on the step that reaches the goal.
     steps = -sum(returns)
     assert steps <= counts.sum() <= steps + 2
+    # Another task (--task): CartPole pays +1 for every decision.
+    model = MuZeroModel(ModelConfig(num_actions=2), SearchConfig(num_simulations=4))
+    params = model.init(jax.random.PRNGKey(0), np.zeros((1, 4), np.float32))
+    returns, counts, finals = greedy_probe.greedy_episodes(model, params, 2, seed=0,
+                                                           task="CartPole-v1")
+    assert counts.shape == (2,) and counts.sum() == sum(returns)
+    # An episode that ended before the 500-step cap ended off the track or with the pole down.
+    for ret, (x, _, theta, _) in zip(returns, finals):
+        assert ret == 500 or abs(x) > 2.4 or abs(theta) > 0.2095
