@@ -75,11 +75,10 @@ def consistency_loss(
     """Per-sample [B] negative cosine (metric "cosine") or mean squared error over the features
     ("mse") between each unrolled hidden state g^k(s, a_1..a_k) and the representation of the
     real observation k steps on (stop-gradient: the dynamics moves towards the encoder, as in
-    EfficientZero's temporal consistency). With
-    ModelConfig.projection_dim > 0 it compares, as EfficientZero does, the predictor's output
-    on the unrolled state's projection with the target's projection; otherwise the hidden
-    states themselves. Needs batch.extras["next_obs"] (leaves [B, K, ...]); steps past the
-    episode's end count 0."""
+    EfficientZero's temporal consistency). With ModelConfig.projection_dim > 0 it compares,
+    as EfficientZero does, the predictor's output on the unrolled state's projection with the
+    target's projection; otherwise the hidden states themselves. Needs batch.extras["next_obs"]
+    (leaves [B, K, ...]); steps past the episode's end count 0."""
     nxt = batch.extras["next_obs"]
     b, k = batch.actions.shape
     flat = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (b * k,) + x.shape[2:]), nxt)

@@ -176,8 +176,8 @@ class TrainConfig:
     value_weight: float = 0.5
     reward_weight: float = 1.0
     policy_weight: float = 1.0
-    # > 0: unrolled hidden states are pulled (cosine) towards the encoding of the real later
-    # observations (EfficientZero's temporal consistency; the replay then carries them)
+    # > 0: unrolled hidden states are pulled (by consistency_metric) towards the encoding of the
+    # real later observations (EfficientZero's temporal consistency; the replay carries them)
     consistency_weight: float = 0.0
     # "cosine" (EfficientZero's) or "mse": the mean squared error over the features, where every
     # feature's deviation counts (a cosine over the min-max-scaled state hardly sees a slowly

@@ -68,20 +68,27 @@ def test_custom_loss_with_extra_head_and_targets(tiny_train):
     assert float(m["pose_loss"]) < 0.7 * first
 
 
-@pytest.mark.parametrize("projection_dim", [0, 8])
-def test_consistency_loss_pulls_dynamics_towards_the_encoder(projection_dim, tiny_train):
-    import dataclasses
-
-    from lab.agent import ReplayBuffer, consistency_loss
+def _next_obs_batch():
+    """16 windows of 4 random episodes, carrying the observations ahead (extras["next_obs"])."""
+    from lab.agent import ReplayBuffer
 
     from .agent_helpers import random_episode
 
-    tiny_model = MuZeroModel(tiny_config(projection_dim=projection_dim))
     rng = np.random.default_rng(0)
     buf = ReplayBuffer(3, 3, 3, 0.9, seed=0, next_obs=True)
     for length in (2, 5, 9, 12):
         buf.add(random_episode(rng, length, 3))
-    batch = buf.sample(16)
+    return buf.sample(16)
+
+
+@pytest.mark.parametrize("projection_dim", [0, 8])
+def test_consistency_loss_pulls_dynamics_towards_the_encoder(projection_dim, tiny_train):
+    import dataclasses
+
+    from lab.agent import consistency_loss
+
+    tiny_model = MuZeroModel(tiny_config(projection_dim=projection_dim))
+    batch = _next_obs_batch()
     cfg = dataclasses.replace(tiny_train, consistency_weight=2.0)
     learner = Learner(tiny_model, cfg)
     state = learner.init(jax.random.PRNGKey(0), batch.obs)
@@ -115,20 +122,13 @@ def test_project_without_projection_is_a_clear_error(tiny_model):
         tiny_model.project(params, tiny_model.represent(params, batch.obs))
 
 
-
 def test_consistency_mse_falls_and_counts_every_feature(tiny_train):
     import dataclasses
 
-    from lab.agent import AgentError, ReplayBuffer, TrainConfig, consistency_loss
-
-    from .agent_helpers import random_episode
+    from lab.agent import AgentError, TrainConfig, consistency_loss
 
     model = MuZeroModel(tiny_config())
-    rng = np.random.default_rng(0)
-    buf = ReplayBuffer(3, 3, 3, 0.9, seed=0, next_obs=True)
-    for length in (2, 5, 9, 12):
-        buf.add(random_episode(rng, length, 3))
-    batch = buf.sample(16)
+    batch = _next_obs_batch()
     cfg = dataclasses.replace(tiny_train, consistency_weight=20.0, consistency_metric="mse")
     learner = Learner(model, cfg)
     state = learner.init(jax.random.PRNGKey(0), batch.obs)
