@@ -116,8 +116,12 @@ def run_one(
 ) -> dict:
     model_cfg, search_cfg, train_cfg = configs(task, seed, budget, overrides, eval_every)
     train_log: list = []
+    probe: dict = {}
 
     def on_metrics(record: dict) -> None:
+        if "returns_flat" in record:  # fit's probe: the flat task's consistency
+            probe.update(returns_flat=record["returns_flat"],
+                         consistency_weight=record["consistency_weight"])
         if "eval_mean" in record:
             print(json.dumps({"task": task, "seed": seed, **record}), file=sys.stderr, flush=True)
         elif "train_return" in record:
@@ -146,6 +150,7 @@ def run_one(
         "updates": result.updates,
         "wall_time_s": round(time.perf_counter() - t0, 1),
         "support_bound": model.config.support_bound,  # as fit sized it
+        **probe,
         "evaluations": result.history,
         "train_curve": [
             {k: r.get(k) for k in ("env_steps", "train_return", "loss")} for r in train_log

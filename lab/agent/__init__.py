@@ -44,6 +44,8 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
   Spaces (`lab.agent.spaces`): default_obs_fn(space) -> one-hot codes (one_hot) for
            categorical observation spaces (Discrete, MultiDiscrete, MultiBinary, Tuples of
            them), else None; fit uses it when given no obs_fn
+  Probe (`lab.agent.probe`): random_probe(env_fn, steps=1000, seed, mask_fn) ->
+           RandomProbe(scale, returns, constant_reward).flat; fit runs it before training
   Loss:    muzero_loss_terms(model, unrolled, batch, train_cfg) -> LossTerms (per-sample [B]);
            muzero_loss(model, params, batch, train_cfg) -> (loss, aux); l2_penalty;
            weighted_mean; make_muzero_loss(model, cfg) -> loss_fn(params, batch);
@@ -51,8 +53,8 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            consistency_weight > 0 adds it: unrolled hidden states pulled towards the encoding
            of the real observations ahead, batch.extras["next_obs"] [B, K, ...]; through
            the projector and predictor when ModelConfig.projection_dim > 0; a cosine, or
-           with TrainConfig.consistency_metric "mse" the mean squared error; off by
-           default: Acrobot gains, CartPole loses, benchmarks/README.md)
+           with TrainConfig.consistency_metric "mse" the mean squared error; fit turns the
+           mse on at consistency_when_flat where its random probe finds the task flat)
   Learner: make_optimizer(cfg); Learner(model, cfg, loss_fn=None); learner.init(rng, obs)
            -> TrainState; learner.update(state, batch) -> (state, metrics)   # jitted, donating
            learner.update_many(state, batches [U, B, ...]) -> U updates in one call (lax.scan)
@@ -125,6 +127,7 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
   TrainConfig  unroll_steps=5 td_steps=50 batch_size=128 learning_rate=0.003 value_weight=0.5
                replay_ratio=1.0 reanalyse_fraction=0.5 priority_alpha=0.6 num_envs=8
                warmup_env_steps=1000 temperature_schedule=((0.0,1.0),(0.5,0.5),(0.75,0.25))
+               consistency_weight=0.0 consistency_when_flat=20.0
       50-step targets carry a rare success's return 50 steps back at once; B/2 x (K+1)
       distinct bootstrap values of each batch are recomputed with the latest parameters
       (reanalysis: half the windows' worth, spread over more windows where some reach past
@@ -132,6 +135,16 @@ SearchConfig(), TrainConfig()); they hold across discrete Gymnasium tasks, not o
       benchmarks/README.md); priorities |v - z|^0.6, prioritised replay's published exponent
       (CartPole, 5 seeds: two stay solved with 0.6 or 1.0; median first solve 9,000 env
       steps against 10,000).
+      Where 1,000 random steps (lab.agent.probe, the probe that sizes the support) give one
+      reward throughout and one return for every episode they finish, the value and reward
+      targets say nothing about the dynamics until a goal is found; there fit's own loss adds
+      EfficientZero's temporal consistency as a mean squared error at consistency_when_flat,
+      so the dynamics is grounded in the real successor states (fit.flat_consistency; a
+      consistency_weight of your own takes its place; a consistency_when_flat of 0 turns it off).
+      Flat: Acrobot, MountainCar; not CartPole, whose random returns differ and which this
+      loss slows (5 seeds at 20: 1 stays solved in 15,000 steps), nor the toy-text tasks. Acrobot at 20 reaches -100 on 5 seeds of
+      5 (median 20,000 env steps; without it none of 5), MountainCar gains on 3 of 3
+      (benchmarks/README.md, fifteenth session).
       An env with no time limit of its own (CliffWalking-v1, a hand-made env) has its
       episodes cut, as truncation, at 1,000 steps in training and evaluation (fit's and
       evaluate's max_episode_steps, None by default; lab.agent.episode_cap): otherwise one

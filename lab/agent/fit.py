@@ -8,6 +8,7 @@ every `eval_every` (best.npz, early stop at `solve_score`) and periodic checkpoi
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import time
@@ -26,6 +27,7 @@ from lab.agent.control import TrainControl
 from lab.agent.episode_cap import episode_cap
 from lab.agent.learner import Learner
 from lab.agent.loop import Acting, Counters, Loop, LoopHooks
+from lab.agent.probe import PROBE_STEPS, RandomProbe, random_probe
 from lab.agent.replay import ReplayBuffer
 from lab.agent.spaces import default_obs_fn, zero_based
 from lab.agent.types import AgentError, LossFn, TrainConfig, TrainState, config_to_dict
@@ -59,28 +61,19 @@ class JsonLog:
             self.on_metrics(record)
 
 
-PROBE_STEPS = 1_000
-
-
 def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: int = 0,
                  mask_fn: Callable | None = None) -> float:
     """The largest |reward| of `steps` uniform-random (valid) actions, or 1 if all are 0."""
-    env = env_fn()
-    rng = np.random.default_rng(seed)
-    largest = 0.0
-    n = int(env.action_space.n)
-    try:
-        _, info = env.reset(seed=seed)
-        for _ in range(steps):
-            valid = np.flatnonzero(mask_fn(info)) if mask_fn is not None else np.array([])
-            action = int(rng.choice(valid)) if len(valid) else int(rng.integers(n))
-            _, r, term, trunc, info = env.step(action)
-            largest = max(largest, abs(float(r)))
-            if term or trunc:
-                _, info = env.reset()
-    finally:
-        env.close()
-    return largest if largest > 0.0 else 1.0
+    return random_probe(env_fn, steps, seed, mask_fn).scale
+
+
+def flat_consistency(cfg: TrainConfig, probe: RandomProbe) -> TrainConfig:
+    """cfg with the mse consistency at cfg.consistency_when_flat where the probe finds the
+    task flat and cfg sets no consistency_weight of its own; else cfg unchanged."""
+    if cfg.consistency_weight or not cfg.consistency_when_flat or not probe.flat:
+        return cfg
+    return dataclasses.replace(cfg, consistency_weight=cfg.consistency_when_flat,
+                               consistency_metric="mse")
 
 
 class _EnvFacts(NamedTuple):
@@ -212,8 +205,12 @@ def fit(
     """Train `model` on `env_fn()` environments.
 
     out_dir: where best.npz, last.npz and metrics.jsonl go (None: nothing written).
-    An auto `support_bound` (None) is fixed first from the largest reward of 1,000 random
-    steps (`MuZeroModel.adapt_support`), so the model's config holds it from then on.
+    A probe of 1,000 random steps (`lab.agent.probe`) comes first: an auto `support_bound`
+    (None) is fixed from its largest reward (`MuZeroModel.adapt_support`), so the model's
+    config holds it from then on; and where it finds the task flat (every reward and return
+    the same) and cfg sets no consistency_weight, fit's own loss (no loss_fn or learner given)
+    adds the mse consistency at cfg.consistency_when_flat (`flat_consistency`). The first
+    metrics record holds what it found.
     env_fn: () -> a Gymnasium env with a Discrete(A) action space; with start=s, the search's
       index i steps it with s + i (`lab.agent.spaces.zero_based`).
     obs_fn: obs -> network input; None gives one-hot codes for a Discrete, MultiDiscrete,
@@ -236,11 +233,18 @@ def fit(
     # wraps its env_fn itself)
     t0 = time.perf_counter()
     control = control or TrainControl()
-    scale = None
-    if model.config.auto_support:
-        # An auto bound fits the task's rewards; set before anything is compiled or pickled.
-        scale = reward_scale(env_fn, seed=cfg.seed, mask_fn=mask_fn)
-        model.adapt_support(scale)
+    # The auto bound and the flat task's consistency are fixed from one random probe, before
+    # anything is compiled or pickled; the consistency needs fit's own loss.
+    own_loss = learner is None and loss_fn is None
+    may_ground = own_loss and not cfg.consistency_weight and cfg.consistency_when_flat > 0
+    probe = None
+    if model.config.auto_support or may_ground:
+        probe = random_probe(env_fn, seed=cfg.seed, mask_fn=mask_fn,
+                             max_episode_steps=max_episode_steps)
+        if model.config.auto_support:
+            model.adapt_support(probe.scale)
+        if may_ground:
+            cfg = flat_consistency(cfg, probe)
     learner = learner or Learner(model, cfg, loss_fn)
     out = Path(out_dir) if out_dir is not None else None
     log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
@@ -248,9 +252,10 @@ def fit(
     obs_fn, cap = facts.obs_fn, facts.cap
     counters = Counters(saved.get("env_steps", 0), saved.get("updates", 0),
                         saved.get("episodes", 0))
-    if scale is not None:
+    if probe is not None:
         log({"env_steps": counters.decisions, "updates": counters.updates,
-             "reward_scale": scale, "support_bound": model.config.support_bound})
+             "reward_scale": probe.scale, "support_bound": model.config.support_bound,
+             "returns_flat": probe.flat, "consistency_weight": cfg.consistency_weight})
     meta = config_to_dict(model.config, model.search, cfg)
     buffer = ReplayBuffer(
         model.config.num_actions,

@@ -183,6 +183,10 @@ class TrainConfig:
     # feature's deviation counts (a cosine over the min-max-scaled state hardly sees a slowly
     # varying one, such as CartPole's cart position; benchmarks/README.md, fourteenth session)
     consistency_metric: str = "cosine"
+    # fit only, with its own loss and consistency_weight 0: the weight of the mse consistency
+    # where the random probe finds the task flat (`lab.agent.probe`: every reward and random
+    # return the same, as in Acrobot and MountainCar, not CartPole); 0: never
+    consistency_when_flat: float = 20.0
     buffer_capacity: int = 100_000  # steps
     priority_alpha: float = 0.6  # prioritised replay's published exponent
     priority_beta: float = 1.0
@@ -207,6 +211,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.unroll_steps < 1 or self.td_steps < 1 or self.batch_size < 1:
             raise AgentError("unroll_steps, td_steps and batch_size must be >= 1")
+        if self.consistency_weight < 0 or self.consistency_when_flat < 0:
+            raise AgentError("consistency_weight and consistency_when_flat must be >= 0")
         if self.consistency_metric not in ("cosine", "mse"):
             raise AgentError(f"unknown consistency_metric {self.consistency_metric!r} "
                              "(cosine, mse)")

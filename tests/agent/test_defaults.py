@@ -46,6 +46,8 @@ MUST_DOCUMENT = {
         "priority_alpha",
         "temperature_schedule",
         "value_weight",
+        "consistency_weight",
+        "consistency_when_flat",
     },
 }
 

@@ -17,7 +17,10 @@ from lab.agent import (
     TrainControl,
     fit,
     load_checkpoint,
+    make_muzero_loss,
 )
+from lab.agent.fit import flat_consistency
+from lab.agent.probe import RandomProbe
 
 
 def _cartpole():
@@ -167,7 +170,8 @@ def test_fit_sizes_an_auto_support_bound_to_the_task_rewards(tmp_path):
     assert ckpt.config["model"]["support_bound"] == model.config.support_bound
     first = json.loads((tmp_path / "metrics.jsonl").read_text().splitlines()[0])
     assert first == {"env_steps": 0, "updates": 0, "reward_scale": 50.0,
-                     "support_bound": model.config.support_bound}
+                     "support_bound": model.config.support_bound, "returns_flat": False,
+                     "consistency_weight": 0.0}
 
 
 class _ActionReward(gym.Env):
@@ -191,3 +195,52 @@ def test_reward_scale_takes_random_legal_actions():
     assert reward_scale(_ActionReward, steps=50) == 20.0
     assert reward_scale(_ActionReward, steps=50, mask_fn=lambda info: info["legal"]) == 10.0
     assert reward_scale(lambda: gym.make("CartPole-v1"), steps=50) == 1.0
+
+
+class _Timeout(gym.Env):
+    """-1 a step, cut at 8 steps: a flat task, as Acrobot is to a random policy."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2,))
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.x = 0, 0.0
+        return np.array([0.0, 0.0], np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        self.x += 0.1 if action else -0.1
+        return np.array([self.x, self.t / 8], np.float32), -1.0, False, self.t >= 8, {}
+
+
+def _train_record(path):
+    ckpt = load_checkpoint(path / "last.npz")
+    first = json.loads((path / "metrics.jsonl").read_text().splitlines()[0])
+    return ckpt.config["train"], first
+
+
+def test_fit_grounds_a_flat_task_with_the_mse_consistency(tmp_path):
+    """The probe finds _Timeout flat: fit trains it with the mse consistency at
+    consistency_when_flat (the checkpoint and the first record say so); with a loss of its
+    own it does not. (CartPole's returns differ: the auto-bound test above.)"""
+    fit(_model(), _Timeout, _small(max_env_steps=60, consistency_when_flat=7.0),
+        out_dir=tmp_path / "flat", progress=False)
+    train, first = _train_record(tmp_path / "flat")
+    assert (train["consistency_weight"], train["consistency_metric"]) == (7.0, "mse")
+    assert first["returns_flat"] is True and first["consistency_weight"] == 7.0
+    model, cfg = _model(), _small(max_env_steps=10)  # no update: the config is the point
+    fit(model, _Timeout, cfg, loss_fn=make_muzero_loss(model, cfg), out_dir=tmp_path / "own",
+        progress=False)
+    assert _train_record(tmp_path / "own")[0]["consistency_weight"] == 0.0
+
+
+def test_flat_consistency_leaves_a_chosen_weight_and_a_zero_rate_alone():
+    flat, varied = RandomProbe(1.0, (-8.0, -8.0), True), RandomProbe(1.0, (-8.0, -3.0), True)
+    on = flat_consistency(TrainConfig(), flat)
+    assert (on.consistency_weight, on.consistency_metric) == (20.0, "mse")
+    assert flat_consistency(TrainConfig(), varied) == TrainConfig()
+    chosen = TrainConfig(consistency_weight=1.0)
+    assert flat_consistency(chosen, flat) is chosen
+    off = TrainConfig(consistency_when_flat=0.0)
+    assert flat_consistency(off, flat) is off
