@@ -36,7 +36,7 @@ Public API (shapes: B batch, K unroll steps, A actions, N = simulations + 1 tree
            scalar_to_support(x, S, transform, bound), logits_to_scalar(logits, S, transform,
            bound), auto_bound(reward_scale, discount); model.to_support / model.to_scalar use
            the ModelConfig's transform and bound (config.bound()); model.adapt_support(scale)
-           fixes an auto bound (fit calls it with reward_scale(env_fn), before training)
+           fixes an auto bound (fit calls it with random_probe(env_fn).scale, before training)
   Exploration (`lab.agent.explore`): extended_epsilon(state, draws, actions, epsilon, legal),
            Explorer(num_actions, seed, env_ids) (the actor's; off when temperature is 0):
            explorer(actions, invalid, search, temperature, obs), observe(returns, envs),

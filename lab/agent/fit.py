@@ -27,7 +27,7 @@ from lab.agent.control import TrainControl
 from lab.agent.episode_cap import episode_cap
 from lab.agent.learner import Learner
 from lab.agent.loop import Acting, Counters, Loop, LoopHooks
-from lab.agent.probe import PROBE_STEPS, RandomProbe, random_probe
+from lab.agent.probe import RandomProbe, random_probe
 from lab.agent.replay import ReplayBuffer
 from lab.agent.spaces import default_obs_fn, zero_based
 from lab.agent.types import AgentError, LossFn, TrainConfig, TrainState, config_to_dict
@@ -59,12 +59,6 @@ class JsonLog:
         self.control.report(metrics=record)
         if self.on_metrics is not None:
             self.on_metrics(record)
-
-
-def reward_scale(env_fn: Callable[[], gym.Env], steps: int = PROBE_STEPS, seed: int = 0,
-                 mask_fn: Callable | None = None) -> float:
-    """The largest |reward| of `steps` uniform-random (valid) actions, or 1 if all are 0."""
-    return random_probe(env_fn, steps, seed, mask_fn).scale
 
 
 def flat_consistency(cfg: TrainConfig, probe: RandomProbe) -> TrainConfig:

@@ -174,29 +174,6 @@ def test_fit_sizes_an_auto_support_bound_to_the_task_rewards(tmp_path):
                      "consistency_weight": 0.0}
 
 
-class _ActionReward(gym.Env):
-    """Reward 10 x action; info["legal"] allows actions 0 and 1 only."""
-
-    observation_space = gym.spaces.Box(-1.0, 1.0, (1,))
-    action_space = gym.spaces.Discrete(3)
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        return np.zeros(1, np.float32), {"legal": np.array([True, True, False])}
-
-    def step(self, action):
-        info = {"legal": np.array([True, True, False])}
-        return np.zeros(1, np.float32), 10.0 * action, False, False, info
-
-
-def test_reward_scale_takes_random_legal_actions():
-    from lab.agent.fit import reward_scale
-
-    assert reward_scale(_ActionReward, steps=50) == 20.0
-    assert reward_scale(_ActionReward, steps=50, mask_fn=lambda info: info["legal"]) == 10.0
-    assert reward_scale(lambda: gym.make("CartPole-v1"), steps=50) == 1.0
-
-
 class _Timeout(gym.Env):
     """-1 a step, cut at 8 steps: a flat task, as Acrobot is to a random policy."""
 

@@ -59,3 +59,24 @@ class _Endless(_Timeout):
 def test_the_probe_cuts_endless_episodes_at_fits_cap():
     assert random_probe(_Endless, steps=30, max_episode_steps=7).returns == (7.0,) * 4
     assert random_probe(_Endless, steps=30, max_episode_steps=0).returns == ()
+
+
+class _ActionReward(gym.Env):
+    """Reward 10 x action; info["legal"] allows actions 0 and 1 only."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,))
+    action_space = gym.spaces.Discrete(3)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {"legal": np.array([True, True, False])}
+
+    def step(self, action):
+        info = {"legal": np.array([True, True, False])}
+        return np.zeros(1, np.float32), 10.0 * action, False, False, info
+
+
+def test_the_scale_is_the_largest_reward_of_random_legal_actions():
+    assert random_probe(_ActionReward, steps=50).scale == 20.0
+    assert random_probe(_ActionReward, steps=50, mask_fn=lambda info: info["legal"]).scale == 10.0
+    assert random_probe(lambda: gym.make("CartPole-v1"), steps=50).scale == 1.0
