@@ -56,6 +56,12 @@ class NTSConfig:
         and the SLAM head decodes the map as the memory plus a learnt correction. Without
         it the 8x8x32 hidden state (2,048 numbers) must squeeze a 64x64x2 map and returns a
         blur (obstacle IoU 0.06-0.24 on val after 3,950 updates; benchmarks/eval_table.md).
+      frontier_min_cells: 0 gives the frontier plane every explored free cell beside an
+        unexplored one, including the one-cell holes that far floor leaves; N > 0 gives the
+        frontier baseline's frontier (holes closed, regions under N map cells dropped).
+        Trained with 30, NTS-10 covered less on val (0.969 / 0.958 against 0.984 / 0.977 at
+        step 1000, two seeds; benchmarks/eval_table.md): the holes count as uncovered, so
+        the raw plane shows coverage still to gain.
     Search: policy, num_simulations, max_considered (gumbel), temperature.
       ``small`` searches with Gumbel MuZero, 30 simulations over 4 considered root actions:
       sequential halving then gives each considered child several visits, which the
@@ -129,6 +135,7 @@ class NTSConfig:
     value_support: int = 10
     reward_support: int = 5
     map_memory: bool = True
+    frontier_min_cells: int = 0
     # search
     policy: str = "gumbel"
     num_simulations: int = 30
@@ -234,6 +241,8 @@ class NTSConfig:
              "noise and pose_estimator must be True or False"),
             (self.noise or not self.pose_estimator, "pose_estimator needs noise"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
+            (isinstance(self.frontier_min_cells, int) and self.frontier_min_cells >= 0,
+             "frontier_min_cells must be an integer >= 0"),
             (not self.memory_channels or self.input_size % self.map_size == 0,
              "map_memory needs input_size to be a multiple of map_size"),
         ]

@@ -4,7 +4,9 @@ Channels (S = cfg.input_size):
   0-2  RGB frame resized to S x S (the network divides by 255: the paper's [0, 1] range);
   with ``inputs="rgb+map"`` also, over the env's square map frame (row 0 = lowest y):
   3    obstacle (robot's own map), 4 explored, 5 visited,
-  6    frontier (explored free cells next to unexplored ones, dilated to survive resizing),
+  6    frontier (explored free cells next to unexplored ones, dilated to survive resizing;
+       with ``cfg.frontier_min_cells`` N > 0 as the frontier baseline sees it: one-cell holes
+       in the explored map closed first and 8-connected regions under N cells dropped),
   7    robot position (a disk), 8-9 (sin, cos) of the sensor heading as constant planes
        mapped from [-1, 1] to [0, 255].
 Everything is derived from the observation the robot has (its sensor pose and its own map);
@@ -15,8 +17,10 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from lab.nts.config import NTSConfig
+from lab.sim.frontier import frontier_regions
 
 
 def _resize(img: np.ndarray, size: int) -> np.ndarray:
@@ -38,11 +42,28 @@ def frontier(obstacle: np.ndarray, explored: np.ndarray) -> np.ndarray:
     return free & near
 
 
-def map_planes(obs_map: np.ndarray, pose: np.ndarray, map_frame, size: int) -> np.ndarray:
-    """The map-derived planes: ``[3, M, M]`` uint8 map + sensor pose -> ``[S, S, 7]`` uint8."""
+def clean_frontier(obstacle: np.ndarray, explored: np.ndarray, min_cells: int) -> np.ndarray:
+    """The frontier baseline's frontier: [M, M] bool maps -> [M, M] bool.
+
+    The depth point cloud leaves one-cell holes in far floor, each a frontier of its own;
+    closing them and dropping regions under ``min_cells`` keeps only the edges of unexplored
+    space. (The holes still count as uncovered, which is why the raw plane is the default.)
+    """
+    closed = explored | ndimage.binary_closing(explored, structure=np.ones((3, 3), bool))
+    labels, _ = frontier_regions(obstacle & closed, closed, min_cells)
+    return labels > 0
+
+
+def map_planes(obs_map: np.ndarray, pose: np.ndarray, map_frame, size: int,
+               frontier_min_cells: int = 0) -> np.ndarray:
+    """The map-derived planes: ``[3, M, M]`` uint8 map + sensor pose -> ``[S, S, 7]`` uint8.
+    ``frontier_min_cells`` > 0: the frontier plane is `clean_frontier`'s."""
     m = obs_map.shape[-1]
     obstacle, explored, visited = (obs_map[i] > 0 for i in range(3))
-    front = frontier(obstacle, explored)
+    if frontier_min_cells > 0:
+        front = clean_frontier(obstacle, explored, frontier_min_cells)
+    else:
+        front = frontier(obstacle, explored)
     scale = max(m // size, 1)
     if scale > 1:  # keep thin frontiers visible after area averaging
         front = cv2.dilate(front.astype(np.uint8), np.ones((scale, scale), np.uint8)) > 0
@@ -70,5 +91,5 @@ def preprocess(obs: dict, info: dict, cfg: NTSConfig) -> np.ndarray:
     if cfg.inputs == "rgb":
         return np.ascontiguousarray(rgb)
     planes = map_planes(np.asarray(obs["map"]), np.asarray(obs["pose"]), info["map_frame"],
-                        cfg.input_size)
+                        cfg.input_size, cfg.frontier_min_cells)
     return np.ascontiguousarray(np.concatenate([rgb, planes], axis=-1))
