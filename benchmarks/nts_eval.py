@@ -7,7 +7,8 @@ Usage (each agent can run in its own process; `--merge` joins their JSON into on
   .venv/bin/python benchmarks/nts_eval.py --merge a.json b.json ... --json all.json --table t.md
 
 Every agent runs `lab.evaluation.evaluate` on the same scenes and seeds: the first
-``--episodes`` scenes of the `val` split, episode i with seed ``seed + i``, 1000 steps. The
+``--episodes`` scenes of the `val` split (``--split test``: of `test`, only to confirm on
+held-out scenes what was chosen on `val`), episode i with seed ``seed + i``, 1000 steps. The
 table gives mean and std of the coverage ratio at step 1000, `auc_ratio` (the coverage ratio
 averaged over the episode's curve), and for NTS the SLAM head's obstacle IoU (over the
 explored area), explored IoU, pose error (m; the sensor's beside it under noise), and the
@@ -77,7 +78,7 @@ def table(rows: list[dict], title: str) -> str:
 def run(args: argparse.Namespace) -> dict:
     from lab.evaluation import evaluate
 
-    suite = "val, noise" if args.noise else "val"
+    suite = f"{args.split}, noise" if args.noise else args.split
     if args.noise and args.pose_estimator:
         suite += ", pose estimator"
     out: dict = {"commands": ["benchmarks/nts_eval.py " + " ".join(args.argv)],
@@ -85,7 +86,7 @@ def run(args: argparse.Namespace) -> dict:
     for name in args.agents:
         t0 = time.perf_counter()
         agent = _agent(name, args.nts10, args.nts4, args.search)
-        result = evaluate(agent, "val", episodes=args.episodes, seed=args.seed,
+        result = evaluate(agent, args.split, episodes=args.episodes, seed=args.seed,
                           env_kwargs={"noise": bool(args.noise),
                                       "pose_estimator": bool(args.pose_estimator)})
         out["suites"][suite][name] = {"row": _row(name, result), "result": result}
@@ -113,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--agents", nargs="*", default=[], choices=AGENTS)
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split", default="val", choices=("val", "test"),
+                   help="scenes to evaluate on; test only to confirm a choice made on val")
     p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
     p.add_argument("--pose-estimator", action="store_true",
                    help="with --noise: the env's scan-matching pose estimator (lab.sim.scanmatch)")
@@ -136,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")
     md = ["## NTS evaluation", "",
-          "Commands (same `val` scenes and seeds for every agent):", ""]
+          "Commands (same scenes and seeds for every agent):", ""]
     md += [f"- `.venv/bin/python {c}`" for c in out["commands"]] + [""]
     order = {a: i for i, a in enumerate(AGENTS)}
     for suite, agents in out["suites"].items():
