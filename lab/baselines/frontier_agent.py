@@ -20,7 +20,7 @@ from scipy import ndimage
 
 from lab.env.agent import Decision
 from lab.sim.fmm import BIG, fmm_distance
-from lab.sim.frontier import frontier_regions
+from lab.sim.frontier import closed_frontier_regions
 from lab.sim.planner import nearest_in
 
 _BLACKLIST_CELLS = 10  # 0.5 m around a failed target
@@ -91,8 +91,7 @@ class FrontierAgent:
         ri = min(max(int(math.floor((y - oy) / res)), 0), H - 1)
         ci = min(max(int(math.floor((x - ox) / res)), 0), W - 1)
 
-        closed = explored | ndimage.binary_closing(explored, structure=np.ones((3, 3), bool))
-        labels, n = frontier_regions(obstacle & closed, closed, self.min_region)
+        labels, n = closed_frontier_regions(obstacle, explored, self.min_region)
         t = trav.copy()
         t[ri, ci] = True
         dist = fmm_distance(t, (ri, ci))  # [H, W] cells from the robot

@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from lab.nts.config import NTSConfig
-from lab.sim.frontier import frontier_regions
+from lab.sim.frontier import closed_frontier_regions
 
 
 def _resize(img: np.ndarray, size: int) -> np.ndarray:
@@ -49,9 +48,7 @@ def clean_frontier(obstacle: np.ndarray, explored: np.ndarray, min_cells: int) -
     closing them and dropping regions under ``min_cells`` keeps only the edges of unexplored
     space. (The holes still count as uncovered, which is why the raw plane is the default.)
     """
-    closed = explored | ndimage.binary_closing(explored, structure=np.ones((3, 3), bool))
-    labels, _ = frontier_regions(obstacle & closed, closed, min_cells)
-    return labels > 0
+    return closed_frontier_regions(obstacle, explored, min_cells)[0] > 0
 
 
 def map_planes(obs_map: np.ndarray, pose: np.ndarray, map_frame, size: int,

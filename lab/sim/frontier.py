@@ -40,3 +40,16 @@ def frontier_regions(
     remap = np.zeros(n + 1, np.int32)
     remap[keep] = np.arange(1, int(keep.sum()) + 1, dtype=np.int32)
     return remap[labels], int(keep.sum())
+
+
+def closed_frontier_regions(
+    obstacle: np.ndarray, explored: np.ndarray, min_cells: int
+) -> tuple[np.ndarray, int]:
+    """`frontier_regions` after closing the one-cell holes that the every-2nd-pixel point cloud
+    leaves in far floor (each would be a frontier of its own): the frontier baseline's regions.
+
+    Returns:
+      (``[H, W] int32`` labels, 0 = none, 1..n regions), n.
+    """
+    closed = explored | ndimage.binary_closing(explored, structure=np.ones((3, 3), bool))
+    return frontier_regions(obstacle & closed, closed, min_cells)
