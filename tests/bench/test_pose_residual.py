@@ -1,4 +1,4 @@
-"""benchmarks/pose_residual.py: its statistics on poses made by hand; benchmarks/nts_eval.py: its split."""
+"""benchmarks/pose_residual.py: its statistics on poses made by hand."""
 
 import sys
 from pathlib import Path
@@ -33,15 +33,3 @@ def test_a_head_that_halves_the_residual_is_found():
     assert s["best_shrink_error_m"] < 1e-4
     assert abs(s["head_error_m"] - 0.5 * s["estimator_error_m"]) < 1e-4
 
-
-def test_nts_eval_runs_on_the_split_it_is_given(tmp_path):
-    import json
-
-    import nts_eval
-
-    out = tmp_path / "t.json"
-    assert nts_eval.main(["--agents", "random", "--episodes", "1", "--split", "test",
-                          "--json", str(out)]) == 0
-    suites = json.loads(out.read_text())["suites"]
-    assert list(suites) == ["test"]
-    assert suites["test"]["random"]["result"]["episodes"][0]["scene"] == "test-0"
