@@ -29,13 +29,14 @@ KEYS = ("coverage_ratio", "auc_ratio", "obstacle_iou", "explored_iou", "pose_err
         "sensor_pose_error_m", "odometry_pose_error_m", "tree_depth", "simulations")
 
 
-def _agent(name: str, nts10: str | None, nts4: str | None, search: dict | None = None):
+def _agent(name: str, nts10: str | None, nts4: str | None, search: dict | None = None,
+           stale_window: int = 4):
     from lab.evaluation import make_agent
     from lab.nts import make_agent as make_nts
 
     if name.startswith("nts"):
         goals = 10 if name.startswith("nts10") else 4
-        stale = 0 if name.endswith("-nostale") else 4
+        stale = 0 if name.endswith("-nostale") else stale_window
         return make_nts(checkpoint=nts10 if goals == 10 else nts4, goals=goals,
                         stale_window=stale, search=search)
     return make_agent(name, goals=10, seed=0)
@@ -79,16 +80,21 @@ def run(args: argparse.Namespace) -> dict:
     from lab.evaluation import evaluate
 
     suite = f"{args.split}, noise" if args.noise else args.split
-    if args.noise and args.pose_estimator:
+    if args.noise and args.pose_estimator == "scan":
         suite += ", pose estimator"
+    elif args.noise and args.pose_estimator:
+        suite += f", {args.pose_estimator} pose estimator"
+    from lab.nts.pose_net import estimator_option
+
+    estimator = estimator_option(args.pose_estimator, args.pose_net)
     out: dict = {"commands": ["benchmarks/nts_eval.py " + " ".join(args.argv)],
                  "seed": args.seed, "episodes": args.episodes, "suites": {suite: {}}}
     for name in args.agents:
         t0 = time.perf_counter()
-        agent = _agent(name, args.nts10, args.nts4, args.search)
+        agent = _agent(name, args.nts10, args.nts4, args.search, args.stale_window)
         result = evaluate(agent, args.split, episodes=args.episodes, seed=args.seed,
                           env_kwargs={"noise": bool(args.noise),
-                                      "pose_estimator": bool(args.pose_estimator)})
+                                      "pose_estimator": estimator})
         out["suites"][suite][name] = {"row": _row(name, result), "result": result}
         print(f"[{suite}] {name}: {result['mean_coverage_ratio']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
@@ -110,6 +116,8 @@ def merge(paths: list[Path]) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from lab.evaluation.cli import add_pose_estimator_arguments
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--agents", nargs="*", default=[], choices=AGENTS)
     p.add_argument("--episodes", type=int, default=20)
@@ -117,8 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split", default="val", choices=("val", "test"),
                    help="scenes to evaluate on; test only to confirm a choice made on val")
     p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
-    p.add_argument("--pose-estimator", action="store_true",
-                   help="with --noise: the env's scan-matching pose estimator (lab.sim.scanmatch)")
+    add_pose_estimator_arguments(p)
+    p.add_argument("--stale-window", type=int, default=4,
+                   help="NTS agents' stale-goal mask: the last N decisions (the -nostale names: 0)")
     p.add_argument("--nts10", default=None, help="NTS-10 checkpoint (default: the shipped one)")
     p.add_argument("--nts4", default=None, help="NTS-4 checkpoint (default: the shipped one)")
     p.add_argument("--search", nargs="*", default=[], metavar="KEY=VALUE",

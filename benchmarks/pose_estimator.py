@@ -1,13 +1,18 @@
-"""The scan-matching pose estimator under ANS noise: its error beside the odometry's, and its cost.
+"""The pose estimators under ANS noise: their error beside the odometry's, and their cost.
 
     .venv/bin/python benchmarks/pose_estimator.py --episodes 6 --json benchmarks/pose_estimator.json
     .venv/bin/python benchmarks/pose_estimator.py --episodes 12 --set weight=100   # a tuning row
+    .venv/bin/python benchmarks/pose_estimator.py --episodes 20 --estimators none scan learned \
+        argmax --json OUT   # the learned frame-to-frame estimator beside the scan matcher
 
 Frontier on the first --episodes `val` scenes (episode i with seed i, 1000 steps, `--noise`),
-once without the estimator and once with it (`ExplorationEnv(pose_estimator=True)`); with
-`--set FIELD=VALUE` the estimator's `ScanMatcher` fields are overridden (val only: never tune on
-test). Each row: mean coverage, the robot's pose error (the estimate the maps use), the
-odometry's alone, their ratio, and the wall time of the episodes.
+once per estimator: none (odometry alone), scan (`ExplorationEnv(pose_estimator=True)`,
+`lab.sim.scanmatch`), learned (`lab.nts.pose_net`, the shipped net or `--pose-net`),
+learned+scan (the learned estimate refined by scan matching, `FrameThenScan`), argmax
+(the same frame-to-frame cost volume read by its best candidate, `lab.sim.framematch`). With
+`--set FIELD=VALUE` the scan matcher's `ScanMatcher` fields are overridden (val only: never
+tune on test). Each row: mean coverage, the robot's pose error (the estimate the maps use),
+the odometry's alone, their ratio, and the wall time of the episodes.
 """
 
 from __future__ import annotations
@@ -20,12 +25,25 @@ import sys
 import time
 from pathlib import Path
 
+ESTIMATORS = ("none", "scan", "learned", "learned+scan", "argmax")
 
-def run(episodes: int, estimator: bool, overrides: dict) -> dict:
-    import lab.sim.simulator as simulator
+
+def _estimator(kind: str, pose_net: str | None):
+    from lab.nts.pose_net import estimator_option
+    from lab.sim.framematch import FrameMatcher, argmax_readout
+
+    if kind == "argmax":
+        return lambda: FrameMatcher(readout=argmax_readout(3.0))
+    return estimator_option(None if kind == "none" else kind,
+                            pose_net if kind.startswith("learned") else None)
+
+
+def run(episodes: int, kind: str, overrides: dict, pose_net: str | None = None) -> dict:
     from lab.evaluation import evaluate, make_agent
+    from lab.sim import simulator
     from lab.sim.scanmatch import ScanMatcher
 
+    estimator = _estimator(kind, pose_net)
     simulator.ScanMatcher = functools.partial(ScanMatcher, **overrides)
     try:
         t0 = time.perf_counter()
@@ -36,7 +54,7 @@ def run(episodes: int, estimator: bool, overrides: dict) -> dict:
         simulator.ScanMatcher = ScanMatcher
     est = r["mean_sensor_pose_error_m"]
     odo = r.get("mean_odometry_pose_error_m", est)
-    return {"pose_estimator": estimator, "overrides": overrides if estimator else {},
+    return {"pose_estimator": kind, "overrides": overrides if kind == "scan" else {},
             "coverage_ratio": r["mean_coverage_ratio"], "pose_error_m": round(est, 4),
             "odometry_pose_error_m": round(odo, 4), "error_ratio": round(est / odo, 3),
             "wall_s": round(wall, 1)}
@@ -46,6 +64,8 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=6)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="FIELD=V")
+    p.add_argument("--estimators", nargs="+", default=["none", "scan"], choices=ESTIMATORS)
+    p.add_argument("--pose-net", default=None, help="pose net checkpoint for learned")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     overrides = {}
@@ -54,7 +74,9 @@ def main() -> int:
         if not sep:
             p.error(f"bad --set {item!r}: expected FIELD=VALUE")
         overrides[key] = ast.literal_eval(value)
-    rows = [run(args.episodes, False, {}), run(args.episodes, True, overrides)]
+    rows = [run(args.episodes, k, overrides, args.pose_net) for k in args.estimators]
+    for r in rows:
+        print(json.dumps(r), file=sys.stderr)
     out = {"command": "benchmarks/pose_estimator.py " + " ".join(sys.argv[1:]),
            "episodes": args.episodes, "rows": rows}
     if args.json:

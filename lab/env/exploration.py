@@ -43,8 +43,10 @@ class ExplorationEnv(gym.Env):
       mode: "goal" (action = goal cell, up to `local_steps` planner steps) or "motion"
         (action = 0 left 10 deg, 1 right 10 deg, 2 forward 0.25 m).
       noise: ANS's actuation and pose-sensor noise (True, or a `NoiseModel`).
-      pose_estimator: under noise, refine the odometry by scan-to-map matching at every step
-        (`lab.sim.scanmatch`), so that the robot's maps and plans use the refined pose.
+      pose_estimator: under noise, refine the odometry at every step, so that the robot's
+        maps and plans use the refined pose: True for scan-to-map matching
+        (`lab.sim.scanmatch`), or a factory of any `lab.sim.simulator.PoseEstimator` (e.g. a
+        learned frame-to-frame one, `lab.nts.pose_net.learned_estimator`).
       max_steps: low-level steps per episode (then truncated).
       local_steps: low-level steps per goal decision at most.
       render_mode: None or "rgb_array" (`render()` returns the current RGB frame).
@@ -95,9 +97,12 @@ class ExplorationEnv(gym.Env):
         self.noise_model = (
             noise if isinstance(noise, NoiseModel) else (NoiseModel() if noise else None)
         )
-        if not isinstance(pose_estimator, (bool, np.bool_)):
-            raise EnvError(f"pose_estimator must be True or False, got {pose_estimator!r}")
-        self.pose_estimator = bool(pose_estimator)
+        if isinstance(pose_estimator, (bool, np.bool_)):
+            pose_estimator = bool(pose_estimator)
+        elif not callable(pose_estimator):
+            raise EnvError("pose_estimator must be True, False or a factory of pose "
+                           f"estimators, got {pose_estimator!r}")
+        self.pose_estimator = pose_estimator
         self.max_steps = int(max_steps)
         self.local_steps = int(local_steps)
         self.render_mode = render_mode

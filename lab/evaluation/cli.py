@@ -30,11 +30,22 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
     p.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
     p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
-    p.add_argument("--pose-estimator", action="store_true",
-                   help="with --noise: refine the odometry by scan matching at every step")
+    add_pose_estimator_arguments(p)
     p.add_argument("--json", dest="json_path", type=Path, default=None, help="write the JSON here")
     p.add_argument("--plot", type=Path, default=None, help="write the coverage-curve PNG here")
     p.set_defaults(func=run)
+
+
+def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
+    """``--pose-estimator [scan|learned|learned+scan]`` and ``--pose-net CKPT`` (read with
+    `lab.nts.pose_net.estimator_option`)."""
+    p.add_argument("--pose-estimator", nargs="?", const="scan", default=None,
+                   choices=("scan", "learned", "learned+scan"),
+                   help="with --noise: refine the odometry at every step, by scan matching "
+                        "(scan, the default; lab.sim.scanmatch), the learned frame-to-frame "
+                        "estimator (learned; lab.nts.pose_net) or both in turn (learned+scan)")
+    p.add_argument("--pose-net", default=None,
+                   help="pose net checkpoint for --pose-estimator learned (default: shipped)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--pose-estimator only has a drifting pose to refine with --noise")
     if args.goals is not None and args.goals < 1:
         raise ValueError(f"--goals must be at least 1, got {args.goals}")
+    from lab.nts.pose_net import estimator_option
+
+    estimator = estimator_option(args.pose_estimator, args.pose_net)
     agent = make_agent(args.agent, goals=args.goals, seed=args.seed, checkpoint=args.checkpoint)
 
     def progress(done: int, total: int) -> None:
@@ -61,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         seed=args.seed,
         max_steps=args.max_steps,
-        env_kwargs={"noise": bool(args.noise), "pose_estimator": bool(args.pose_estimator)},
+        env_kwargs={"noise": bool(args.noise), "pose_estimator": estimator},
         progress=progress,
     )
     print(file=sys.stderr)

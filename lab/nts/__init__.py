@@ -23,6 +23,9 @@ Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpo
   make_config / resolve_config(name | dict | NTSConfig, **overrides) -> NTSConfig; PRESETS
   build_model(cfg) -> lab.agent.MuZeroModel (heads={"slam": SlamHead});
   nts_loss / make_nts_loss; preprocess(obs, info, cfg) -> [S, S, C] uint8
+  pose_net (lab.nts.pose_net): the learned frame-to-frame pose estimator; collect(scenes,
+      agent_factory) -> PoseData, train(data) -> params, learned_estimator(path=None) -> a
+      factory for ExplorationEnv(pose_estimator=...) (None: static/checkpoints/pose_net.ckpt)
 """
 
 from lab.nts.agent import NTSAgent, make_agent

@@ -7,6 +7,7 @@ Gymnasium shell is `lab.env.ExplorationEnv`.
 from lab.sim.camera import FOV_DEG, FRAME_SIZES, Camera, is_mesh_scene
 from lab.sim.coverage import CELL_AREA, CURVE_EVERY, REWARD_SCALE, coverage_m2, coverage_ratio
 from lab.sim.fmm import BIG, fmm_distance, short_term_goal
+from lab.sim.framematch import FrameMatcher, FrameThenScan
 from lab.sim.frontier import frontier_cells, frontier_regions
 from lab.sim.mapframe import MapFrame
 from lab.sim.mapping import DU_SCALE, VISION_RANGE_M, Mapper, integrate_depth
@@ -24,7 +25,7 @@ from lab.sim.noise import NoiseModel
 from lab.sim.planner import Planner, PlanStep, footprint_offsets, nearest_in
 from lab.sim.raycast import MAX_DEPTH, raycast_heightfield
 from lab.sim.scanmatch import ScanMatcher
-from lab.sim.simulator import NavResult, Simulator
+from lab.sim.simulator import NavResult, PoseEstimator, Simulator
 
 __all__ = [
     "BIG",
@@ -42,12 +43,15 @@ __all__ = [
     "TURN_RIGHT",
     "VISION_RANGE_M",
     "Camera",
+    "FrameMatcher",
+    "FrameThenScan",
     "MapFrame",
     "Mapper",
     "NavResult",
     "NoiseModel",
     "PlanStep",
     "Planner",
+    "PoseEstimator",
     "ScanMatcher",
     "Simulator",
     "apply_motion",

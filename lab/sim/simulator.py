@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
+from typing import Protocol
 
 import numba
 import numpy as np
@@ -21,6 +23,16 @@ from lab.sim.motion import FORWARD, TURN_LEFT, apply_motion, commanded_delta, di
 from lab.sim.noise import NoiseModel, compose, relative_motion
 from lab.sim.planner import Planner
 from lab.sim.scanmatch import ScanMatcher
+
+
+class PoseEstimator(Protocol):
+    """What refines the odometry at every step (`ScanMatcher`, `lab.sim.framematch`)."""
+
+    def reset(self, extent: tuple[float, float], origin: tuple[float, float]) -> None: ...
+
+    def update(self, depth: np.ndarray, guess: tuple[float, float, float],
+               prior_std: tuple[float, float] | None) -> tuple[float, float, float]: ...
+
 
 COLLISION_THRESHOLD = 0.20  # a forward step shorter than this is a collision (ANS)
 STUCK_COLLISIONS = 3  # consecutive collisions that give up a goal
@@ -70,7 +82,8 @@ class Simulator:
 
     Attributes:
       true_pose, sensor_pose: (x, y, heading). The sensor pose is the robot's own estimate,
-        which its maps and plans use: odometry, refined by scan matching with `pose_estimator`.
+        which its maps and plans use: odometry, refined with `pose_estimator` (True: scan
+        matching, `ScanMatcher`; or a factory of any `PoseEstimator`, one per episode).
       odometry_pose: the odometry chain alone, for reports (sensor_pose without a pose
         estimator).
       steps: low-level steps taken this episode.
@@ -85,7 +98,7 @@ class Simulator:
         noise: NoiseModel | None = None,
         rng: np.random.Generator | None = None,
         render_rgb_every_step: bool = False,
-        pose_estimator: bool = False,
+        pose_estimator: bool | Callable[[], PoseEstimator] = False,
     ):
         self.scene = scene
         self.camera = Camera(scene, frame_size)
@@ -93,7 +106,10 @@ class Simulator:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.render_rgb_every_step = bool(render_rgb_every_step)
         # only noise makes the sensor pose wrong, so only then is there anything to refine
-        self.matcher = ScanMatcher() if pose_estimator and noise is not None else None
+        if noise is None or pose_estimator is False:
+            self.matcher = None
+        else:
+            self.matcher = ScanMatcher() if pose_estimator is True else pose_estimator()
         self._prior_std = (0.0, 0.0)
         self.solid = np.ascontiguousarray(scene.grid != FREE)
         self.explorable = np.ascontiguousarray(scene.explorable, bool)

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from lab.sim import Camera, NoiseModel, Simulator
-from lab.sim.motion import FORWARD, TURN_LEFT
+from lab.sim import Camera, Simulator
 from lab.sim.scanmatch import ScanMatcher
+
+from .pose_helpers import drive, scan_shift
 
 POSE = (1.0, 1.2, math.radians(45))  # facing a corner of the first room, 2-3 m away
 
@@ -28,16 +29,6 @@ def _matcher(scene, depth=None, pose=None) -> ScanMatcher:
     return m
 
 
-def _scan_shift(a, b) -> float:
-    """RMS distance (m) between points of the view cone (1.5-3 m ahead) placed at poses a, b."""
-    f, lat = np.meshgrid(np.linspace(1.5, 3.0, 4), np.linspace(-1.0, 1.0, 5))
-    out = []
-    for x, y, th in (a, b):
-        c, s = math.cos(th), math.sin(th)
-        out.append(np.stack([x + c * f - s * lat, y + s * f + c * lat]))
-    return float(np.sqrt(((out[0] - out[1]) ** 2).sum(0).mean()))
-
-
 @pytest.mark.parametrize("offset", [(0.03, -0.02, 0.0), (-0.04, 0.03, 0.0),
                                     (0.0, 0.0, math.radians(1.0)),
                                     (0.02, 0.02, math.radians(-1.2))])
@@ -47,8 +38,8 @@ def test_recovers_an_offset_guess(rooms, offset):
     refined = _matcher(rooms, depth, POSE).refine(depth, guess,
                                                   prior_std=(0.02, math.radians(0.5)))
     # the prior pulls a little towards the guess; the scan's own points move much less
-    assert _scan_shift(refined, POSE) < 0.4 * _scan_shift(guess, POSE)
-    assert _scan_shift(refined, POSE) < 0.02
+    assert scan_shift(refined, POSE) < 0.4 * scan_shift(guess, POSE)
+    assert scan_shift(refined, POSE) < 0.02
 
 
 def test_keeps_the_guess_without_earlier_scans(rooms):
@@ -64,29 +55,12 @@ def test_keeps_the_guess_without_obstacle_points(rooms):
     assert m.refine(blank, guess, prior_std=(0.02, 0.01)) == guess
 
 
-def _drive(scene, pose_estimator: bool, seed: int) -> tuple[float, float]:
-    """Mean (estimate, odometry) position error over a fixed noisy action sequence."""
-    sim = Simulator(scene, 128, NoiseModel(), np.random.default_rng(seed),
-                    pose_estimator=pose_estimator)
-    sim.reset((1.2, 1.5, 0.0))
-    rng = np.random.default_rng(100 + seed)
-    est, odo = [], []
-    for t in range(240):
-        # spin in place half the time (turns carry most of the sensor's error), else drive
-        action = TURN_LEFT if (t // 12) % 2 == 0 else int(rng.choice([FORWARD, FORWARD, TURN_LEFT]))
-        sim.step_motion(action)
-        tp = sim.true_pose
-        est.append(math.hypot(sim.sensor_pose[0] - tp[0], sim.sensor_pose[1] - tp[1]))
-        odo.append(math.hypot(sim.odometry_pose[0] - tp[0], sim.odometry_pose[1] - tp[1]))
-    return float(np.mean(est)), float(np.mean(odo))
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_estimator_bounds_the_drift(closed_rooms, seed):
-    est, odo = _drive(closed_rooms, True, seed)
+    est, odo = drive(closed_rooms, True, seed)
     assert est < 0.5 * odo, (est, odo)
     # without the estimator the robot's pose is the odometry itself
-    est0, odo0 = _drive(closed_rooms, False, seed)
+    est0, odo0 = drive(closed_rooms, False, seed)
     assert est0 == pytest.approx(odo0)
 
 
