@@ -37,6 +37,8 @@ _FIELD_H = math.ceil((2 * VISION_RANGE_M + 0.6) / FIELD_RES)
 
 # (volume [K, K, K], features [F]) -> (turn, forward, left) correction in sensor-noise units
 Readout = Callable[[np.ndarray, np.ndarray], np.ndarray]
+# beside the volume: the step's kind (its heading noise above 0.3 deg: a turn under ANS's
+# noise) and both frames' point counts over the most that are kept
 FEATURES = ("turning", "points_now", "points_before")
 
 
