@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> dict:
         suite += ", pose estimator"
     elif args.noise and args.pose_estimator:
         suite += f", {args.pose_estimator} pose estimator"
-    from lab.nts.pose_net import estimator_option
+    from lab.evaluation.cli import estimator_option
 
     estimator = estimator_option(args.pose_estimator, args.pose_net)
     out: dict = {"commands": ["benchmarks/nts_eval.py " + " ".join(args.argv)],

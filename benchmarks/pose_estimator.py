@@ -29,7 +29,7 @@ ESTIMATORS = ("none", "scan", "learned", "learned+scan", "argmax")
 
 
 def _estimator(kind: str, pose_net: str | None):
-    from lab.nts.pose_net import estimator_option
+    from lab.evaluation.cli import estimator_option
     from lab.sim.framematch import FrameMatcher, argmax_readout
 
     if kind == "argmax":

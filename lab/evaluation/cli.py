@@ -36,16 +36,40 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+POSE_ESTIMATORS = ("scan", "learned", "learned+scan")
+
+
 def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
     """``--pose-estimator [scan|learned|learned+scan]`` and ``--pose-net CKPT`` (read with
-    `lab.nts.pose_net.estimator_option`)."""
+    `estimator_option`)."""
     p.add_argument("--pose-estimator", nargs="?", const="scan", default=None,
-                   choices=("scan", "learned", "learned+scan"),
+                   choices=POSE_ESTIMATORS,
                    help="with --noise: refine the odometry at every step, by scan matching "
                         "(scan, the default; lab.sim.scanmatch), the learned frame-to-frame "
                         "estimator (learned; lab.nts.pose_net) or both in turn (learned+scan)")
     p.add_argument("--pose-net", default=None,
                    help="pose net checkpoint for --pose-estimator learned (default: shipped)")
+
+
+def estimator_option(kind: str | None, path: str | Path | None = None):
+    """The env's ``pose_estimator`` for a CLI choice: None -> False (odometry alone), "scan"
+    -> True (`lab.sim.scanmatch`), "learned" -> `lab.nts.pose_net.learned_estimator(path)`,
+    "learned+scan" -> the learned estimate refined by scan matching
+    (`lab.sim.framematch.FrameThenScan`). The network is imported only for the learned ones."""
+    if kind is not None and kind not in POSE_ESTIMATORS:
+        raise ValueError(f"unknown pose estimator {kind!r}; choose one of "
+                         f"{', '.join(POSE_ESTIMATORS)}")
+    if kind in (None, "scan"):
+        if path is not None:
+            raise ValueError("a pose net checkpoint needs --pose-estimator learned")
+        return kind == "scan"
+    from lab.nts.pose_net import learned_estimator
+    from lab.sim.framematch import FrameThenScan
+
+    make = learned_estimator(path)
+    if kind == "learned+scan":
+        return lambda: FrameThenScan(make())
+    return make
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,8 +85,6 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--pose-estimator only has a drifting pose to refine with --noise")
     if args.goals is not None and args.goals < 1:
         raise ValueError(f"--goals must be at least 1, got {args.goals}")
-    from lab.nts.pose_net import estimator_option
-
     estimator = estimator_option(args.pose_estimator, args.pose_net)
     agent = make_agent(args.agent, goals=args.goals, seed=args.seed, checkpoint=args.checkpoint)
 

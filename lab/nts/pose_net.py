@@ -27,7 +27,7 @@ import optax
 
 from lab.agent import CheckpointError, load_checkpoint, save_checkpoint
 from lab.paths import CHECKPOINTS_DIR
-from lab.sim.framematch import FEATURES, FrameMatcher, FrameThenScan, Readout
+from lab.sim.framematch import FEATURES, FrameMatcher, Readout
 from lab.sim.noise import relative_motion
 
 KIND = "pose_net"
@@ -264,29 +264,6 @@ def load(path: str | Path) -> tuple[dict, PoseNetConfig]:
     if bad:
         raise CheckpointError(f"{path}: pose net parameters are not finite ({bad[0]})")
     return ck.params, cfg
-
-
-ESTIMATORS = ("scan", "learned", "learned+scan")
-
-
-def estimator_option(kind: str | None, path: str | Path | None = None):
-    """The env's ``pose_estimator`` for a CLI choice: None -> False (odometry alone), "scan"
-    -> True (`lab.sim.scanmatch`), "learned" -> `learned_estimator(path)`, "learned+scan" ->
-    the learned estimate refined by scan matching (`lab.sim.framematch.FrameThenScan`)."""
-    if kind is None:
-        if path is not None:
-            raise ValueError("a pose net checkpoint needs --pose-estimator learned")
-        return False
-    if kind not in ESTIMATORS:
-        raise ValueError(f"unknown pose estimator {kind!r}; choose one of {', '.join(ESTIMATORS)}")
-    if kind == "scan":
-        if path is not None:
-            raise ValueError("a pose net checkpoint needs --pose-estimator learned")
-        return True
-    make = learned_estimator(path)
-    if kind == "learned+scan":
-        return lambda: FrameThenScan(make())
-    return make
 
 
 def learned_estimator(path: str | Path | None = None) -> Callable[[], FrameMatcher]:

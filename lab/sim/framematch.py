@@ -142,8 +142,9 @@ class FrameMatcher:
         n = scan_points(depth, DU_SCALE, CAMERA_HEIGHT, OBSTACLE_BAND[0], OBSTACLE_BAND[1],
                         VISION_RANGE_M, self._points)
         pose = tuple(float(v) for v in guess)
-        if (prior_std is not None and self._prev is not None and n >= self.min_points
-                and self._prev_n >= self.min_points):
+        wanted = self.readout is not None or self.on_volume is not None
+        if (wanted and prior_std is not None and self._prev is not None
+                and n >= self.min_points and self._prev_n >= self.min_points):
             rel = relative_motion(self._prev, pose)
             vol = self.volume(n, rel, prior_std)
             feats = np.array([float(prior_std[1] > math.radians(0.3)), n / _MAX_POINTS,

@@ -162,3 +162,28 @@ def test_eval_cli_refuses_a_pose_estimator_without_noise(capsys):
 
     assert main(["eval", "--agent", "random", "--pose-estimator", "--episodes", "1"]) != 0
     assert "--noise" in capsys.readouterr().err
+
+
+def test_pose_estimator_option():
+    from lab.evaluation.cli import estimator_option
+    from lab.sim.framematch import FrameMatcher, FrameThenScan
+
+    assert estimator_option(None) is False
+    assert estimator_option("scan") is True
+    assert isinstance(estimator_option("learned")(), FrameMatcher)  # the shipped net
+    chain = estimator_option("learned+scan")()
+    assert isinstance(chain, FrameThenScan) and chain.first.readout is not None
+    with pytest.raises(ValueError, match="unknown pose estimator"):
+        estimator_option("magic")
+    with pytest.raises(ValueError, match="needs --pose-estimator learned"):
+        estimator_option("scan", "x.ckpt")
+
+
+def test_scan_or_no_estimator_does_not_load_the_network():
+    import subprocess
+    import sys
+
+    code = ("import sys; from lab.evaluation.cli import estimator_option; "
+            "estimator_option('scan'); estimator_option(None); print('jax' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

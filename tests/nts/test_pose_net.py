@@ -10,7 +10,7 @@ from lab.baselines import FrontierAgent, RandomAgent
 from lab.evaluation import evaluate, make_agent
 from lab.nts import pose_net as pn
 from lab.scenes import split_scene
-from lab.sim.framematch import FrameMatcher, FrameThenScan
+from lab.sim.framematch import FrameMatcher
 
 CFG = pn.PoseNetConfig(hidden=(64, 64))
 
@@ -107,18 +107,6 @@ def jax_tree_nan(params):
     first = min(out)
     out[first]["b"] = np.full_like(out[first]["b"], np.nan)
     return out
-
-
-def test_estimator_option():
-    assert pn.estimator_option(None) is False
-    assert pn.estimator_option("scan") is True
-    assert isinstance(pn.estimator_option("learned")(), FrameMatcher)  # the shipped net
-    chain = pn.estimator_option("learned+scan")()
-    assert isinstance(chain, FrameThenScan) and chain.first.readout is not None
-    with pytest.raises(ValueError, match="unknown pose estimator"):
-        pn.estimator_option("magic")
-    with pytest.raises(ValueError, match="needs --pose-estimator learned"):
-        pn.estimator_option("scan", "x.ckpt")
 
 
 def test_shipped_pose_net_cuts_the_drift_on_a_val_episode():
