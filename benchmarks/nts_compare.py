@@ -7,7 +7,8 @@ Each side is ``JSON[:AGENT]`` (the agent may be left out when the file holds one
 suites in a file, ``--suite`` picks one. Prints, as JSON: each side's mean coverage ratio at the
 end and auc_ratio, the paired difference A - B with its standard error, how many scenes A is
 ahead or behind by more than `--margin` (and those behind: scene, A, B), and the same means
-over the first `--first` episodes and over the rest.
+over the first `--first` episodes and over the rest. ``--episodes N`` compares only the first
+N episodes of each side (a 20-episode run against a 50-episode one's first 20).
 """
 
 from __future__ import annotations
@@ -66,9 +67,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--suite", default=None)
     p.add_argument("--first", type=int, default=20)
     p.add_argument("--margin", type=float, default=0.005)
+    p.add_argument("--episodes", type=int, default=None,
+                   help="compare only the first N episodes of each side")
     args = p.parse_args(argv)
-    out = compare(_episodes(args.a, args.suite), _episodes(args.b, args.suite), args.first,
-                  args.margin)
+    a, b = _episodes(args.a, args.suite), _episodes(args.b, args.suite)
+    if args.episodes is not None:
+        if min(len(a), len(b)) < args.episodes:
+            raise SystemExit(f"--episodes {args.episodes}: a side has only {min(len(a), len(b))}")
+        a, b = a[:args.episodes], b[:args.episodes]
+    out = compare(a, b, args.first, args.margin)
     print(json.dumps(out))
     return 0
 

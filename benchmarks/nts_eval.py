@@ -2,7 +2,7 @@
 
 Usage (each agent can run in its own process; `--merge` joins their JSON into one table):
   .venv/bin/python benchmarks/nts_eval.py --agents nts10 frontier [--episodes 20] [--seed 0]
-      [--noise] [--nts10 CKPT] [--nts4 CKPT] [--search KEY=VALUE ...] [--json OUT.json]
+      [--noise] [--nts10 CKPT] [--nts4 CKPT] [--search KEY=VALUE ...] [--temperature T] [--json OUT.json]
       [--table OUT.md]
   .venv/bin/python benchmarks/nts_eval.py --merge a.json b.json ... --json all.json --table t.md
 
@@ -30,7 +30,7 @@ KEYS = ("coverage_ratio", "auc_ratio", "obstacle_iou", "explored_iou", "pose_err
 
 
 def _agent(name: str, nts10: str | None, nts4: str | None, search: dict | None = None,
-           stale_window: int = 4):
+           stale_window: int = 4, temperature: float = 0.0):
     from lab.evaluation import make_agent
     from lab.nts import make_agent as make_nts
 
@@ -38,7 +38,7 @@ def _agent(name: str, nts10: str | None, nts4: str | None, search: dict | None =
         goals = 10 if name.startswith("nts10") else 4
         stale = 0 if name.endswith("-nostale") else stale_window
         return make_nts(checkpoint=nts10 if goals == 10 else nts4, goals=goals,
-                        stale_window=stale, search=search)
+                        stale_window=stale, search=search, temperature=temperature)
     return make_agent(name, goals=10, seed=0)
 
 
@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> dict:
                  "seed": args.seed, "episodes": args.episodes, "suites": {suite: {}}}
     for name in args.agents:
         t0 = time.perf_counter()
-        agent = _agent(name, args.nts10, args.nts4, args.search, args.stale_window)
+        agent = _agent(name, args.nts10, args.nts4, args.search, args.stale_window,
+                       args.temperature)
         result = evaluate(agent, args.split, episodes=args.episodes, seed=args.seed,
                           env_kwargs={"noise": bool(args.noise),
                                       "pose_estimator": estimator})
@@ -128,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     add_pose_estimator_arguments(p)
     p.add_argument("--stale-window", type=int, default=4,
                    help="NTS agents' stale-goal mask: the last N decisions (the -nostale names: 0)")
+    p.add_argument("--temperature", type=float, default=0.0,
+                   help="NTS search temperature (gumbel: the root's noise scale; 0 = greedy)")
     p.add_argument("--nts10", default=None, help="NTS-10 checkpoint (default: the shipped one)")
     p.add_argument("--nts4", default=None, help="NTS-4 checkpoint (default: the shipped one)")
     p.add_argument("--search", nargs="*", default=[], metavar="KEY=VALUE",

@@ -321,6 +321,30 @@ class Planner:
             blocked=False,
         )
 
+    def unforce(self, cells: np.ndarray) -> None:
+        """Cells ``[n, 2]`` lose the visited override: the robot's centre passed through them
+        once, but it has just collided trying to enter them again (from a slightly different
+        sub-cell position), so their collision or obstacle marks count again. Without this a
+        robot pinned against a wall beside its own earlier path re-plans the same forward step
+        for the rest of the episode."""
+        cells = np.asarray(cells, np.int64).reshape(-1, 2)
+        H, W = self.shape
+        inside = (cells[:, 0] >= 0) & (cells[:, 0] < H) & (cells[:, 1] >= 0) & (cells[:, 1] < W)
+        cells = np.unique(cells[inside], axis=0)
+        cells = cells[self.forced[cells[:, 0], cells[:, 1]]] if len(cells) else cells
+        if not len(cells):
+            return
+        self.forced[cells[:, 0], cells[:, 1]] = False
+        i, j = cells[:, 0], cells[:, 1]
+        block = self.collision[i, j] | (self._count[i, j] > 0)
+        cells = cells[block]
+        self.traversible[cells[:, 0], cells[:, 1]] = False
+        n = len(cells)
+        if n > len(self._changed):
+            self._changed = np.zeros((2 * n, 2), np.int64)
+        self._changed[:n] = cells
+        self._apply(n, blocked=True)
+
     def _apply(self, n: int, blocked: bool) -> None:
         if n:
             self.version += 1

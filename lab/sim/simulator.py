@@ -146,6 +146,7 @@ class Simulator:
         self._decision_planner: Planner | None = None  # planning on a given map (one decision)
         self.visited = np.zeros(shape, bool)
         self.collisions = 0
+        self._collision_cells: np.ndarray | None = None  # what the last collision marked
         self._col_width = 1
         self.curve: list[float] = []
         self.last_rgb: np.ndarray | None = None
@@ -242,9 +243,24 @@ class Simulator:
                 wy = y1 + a * s - b * c
                 r, cc = self.scene.world_to_cell(wx, wy)
                 cells.append((int(r), int(cc)))
-        self.planner.add_collisions(np.asarray(cells, np.int64))
+        self._collision_cells = np.asarray(cells, np.int64)
+        self.planner.add_collisions(self._collision_cells)
         if self._decision_planner is not None:
-            self._decision_planner.add_collisions(np.asarray(cells, np.int64))
+            self._decision_planner.add_collisions(self._collision_cells)
+
+    def _unpin(self, planner: Planner) -> None:
+        """After STUCK_COLLISIONS forward collisions in a row, the cells the last one marked
+        stop being forced traversible by an earlier visit (`Planner.unforce`), in every
+        planner, so the next plan turns away instead of repeating the step."""
+        cells = self._collision_cells
+        if cells is None:
+            return
+        here = self.planner.cell_of(*self.sensor_pose[:2])
+        own = (cells[:, 0] == int(here[0])) & (cells[:, 1] == int(here[1]))
+        cells = cells[~own]  # the robot's own cell stays traversible
+        for p in {id(q): q for q in (self.planner, self._decision_planner, planner)
+                  if q is not None}.values():
+            p.unforce(cells)
 
     # -- motion ----------------------------------------------------------------------------
     def step_motion(self, action: int, rgb: bool | None = None) -> bool:
@@ -300,7 +316,7 @@ class Simulator:
         p = Planner(self.scene.shape, self.scene.origin, self.res)
         p.add_obstacles(np.argwhere(m | self.mapper.obstacle))
         p.add_collisions(np.argwhere(self.planner.collision))
-        p.add_visited(np.argwhere(self.visited))
+        p.add_visited(np.argwhere(self.planner.forced))  # the visits, less any `_unpin`ned
         return p
 
     def navigate(
@@ -336,7 +352,8 @@ class Simulator:
         The goal is snapped to the reachable cell of the robot's map nearest to `target_xy`,
         preferring cells inside `region` (the goal cell), and re-snapped whenever it becomes
         blocked or unreachable. The decision ends when the goal is reached, given up (blocked:
-        nothing near the robot gets closer; stuck: repeated collisions or no progress), after
+        nothing near the robot gets closer; stuck: repeated collisions, which also unpin the
+        cells they marked (`_unpin`), or no progress), after
         `max_steps`, or at `episode_steps`. It always takes at least one step (a left turn
         when there is nothing to drive), so that every decision advances the episode.
         """
@@ -397,6 +414,8 @@ class Simulator:
                 consecutive + 1 if collided else (0 if plan.action == FORWARD else consecutive)
             )
             if consecutive >= STUCK_COLLISIONS or since_progress >= NO_PROGRESS_STEPS:
+                if consecutive >= STUCK_COLLISIONS:
+                    self._unpin(planner)
                 reason = "stuck"
                 break
         if taken == 0 and self.steps < episode_steps:

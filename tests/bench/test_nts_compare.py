@@ -43,3 +43,15 @@ def test_refuses_different_episodes_and_ambiguous_names(tmp_path):
     two = _result(tmp_path / "two.json", {"nts10": [0.9], "frontier": [1.0]})
     with pytest.raises(SystemExit, match="several agents"):
         nts_compare.main([str(two), str(a)])
+
+
+def test_episodes_pairs_a_short_run_with_a_longer_ones_first_episodes(tmp_path, capsys):
+    import nts_compare
+
+    a = _result(tmp_path / "a.json", {"nts10": [0.9, 1.0]})
+    b = _result(tmp_path / "b.json", {"frontier": [1.0, 0.9, 0.1]})
+    assert nts_compare.main([str(a), str(b), "--episodes", "2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["episodes"] == 2 and out["b"] == 0.95 and out["paired"] == 0.0
+    with pytest.raises(SystemExit, match="only 2"):
+        nts_compare.main([str(a), str(b), "--episodes", "3"])

@@ -5,15 +5,23 @@ from __future__ import annotations
 import pytest
 
 from lab.nts import make_agent
+from lab.nts.checkpoints import load_nts, shipped_checkpoint
 from lab.nts.config import PRESETS, SEARCH_FIELDS, ConfigError, make_config, with_search
 
-# The search the lab acts with (the `small` preset's), whatever the checkpoint trained with.
-LAB_SEARCH = {k: getattr(PRESETS["small"], k) for k in SEARCH_FIELDS}
+
+def _shipped_search() -> dict:
+    """The search the shipped NTS-10 acts with: its checkpoint's (the `small` preset's 4
+    considered goals were raised to 8 after training; benchmarks/eval_table.md)."""
+    cfg = load_nts(shipped_checkpoint(10))[0]
+    return {k: getattr(cfg, k) for k in SEARCH_FIELDS}
 
 
-def test_lab_search_is_the_paper_budget_with_few_considered_actions():
-    assert LAB_SEARCH["num_simulations"] >= 30  # the paper's Table II
-    assert LAB_SEARCH["policy"] == "gumbel" and LAB_SEARCH["max_considered"] <= 4
+@pytest.mark.parametrize("search", [{k: getattr(PRESETS["small"], k) for k in SEARCH_FIELDS},
+                                    _shipped_search()], ids=["small-preset", "shipped-nts10"])
+def test_search_is_the_paper_budget_with_few_considered_actions(search):
+    assert search["num_simulations"] >= 30  # the paper's Table II
+    # few considered goals, so sequential halving leaves simulations for depth
+    assert search["policy"] == "gumbel" and search["max_considered"] <= 8
 
 
 @pytest.mark.slow
@@ -21,15 +29,15 @@ def test_shipped_agent_tree_has_depth_on_a_fixed_val_decision():
     from lab.env.exploration import ExplorationEnv
     from lab.scenes import split_scene
 
-    agent = make_agent(goals=10, search=LAB_SEARCH, seed=0)
+    agent = make_agent(goals=10, seed=0)  # the checkpoint's own search
     env = ExplorationEnv(scenes=split_scene("val", 0), goals=10, max_steps=1000,
                          **agent.env_kwargs)
     obs, info = env.reset(seed=0)
     agent.reset(obs, info, seed=0)
     decision = agent.act(obs, info)
     env.close()
-    assert decision.extras["simulations"] == LAB_SEARCH["num_simulations"]
-    assert decision.tree.num_nodes == LAB_SEARCH["num_simulations"] + 1
+    assert decision.extras["simulations"] == agent.cfg.num_simulations >= 30
+    assert decision.tree.num_nodes == agent.cfg.num_simulations + 1
     assert decision.extras["tree_depth"] >= 2
     assert int(decision.tree.depth[decision.tree.visits > 0].max()) == decision.extras["tree_depth"]
 
@@ -41,7 +49,7 @@ def test_shipped_agent_imagines_the_map_growing_down_its_favourite_branch():
     from lab.env.exploration import ExplorationEnv
     from lab.scenes import split_scene
 
-    agent = make_agent(goals=10, search=LAB_SEARCH, seed=0)
+    agent = make_agent(goals=10, seed=0)
     env = ExplorationEnv(scenes=split_scene("val", 3), goals=10, max_steps=1000,
                          **agent.env_kwargs)
     obs, info = env.reset(seed=3)

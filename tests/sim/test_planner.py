@@ -103,3 +103,45 @@ def test_a_pose_outside_the_grid_does_not_crash(rooms):
     for x, y in [(-1.0, -1.0), (100.0, 1.0), (1.5, 1.5)]:
         out = p.step(x, y, 0.0)
         assert out.action in (-1, 0, 1, 2)
+
+
+def test_unforce_lets_a_collision_mark_beat_an_earlier_visit():
+    p = Planner((20, 20), (0.0, 0.0), 0.05)
+    p.add_visited(np.array([[10, 10], [10, 11], [5, 5]]))
+    p.add_collisions(np.array([[10, 10], [10, 11]]))
+    p.set_goal((10, 15))
+    before = p.distance(0.4 * 0.05, 10.5 * 0.05)
+    assert p.traversible[10, 10] and p.traversible[10, 11]  # the visit overrides the mark
+    p.unforce(np.array([[10, 10], [10, 11], [5, 5], [-1, 3], [40, 40]]))  # off-grid: ignored
+    assert not p.traversible[10, 10] and not p.traversible[10, 11]
+    assert p.traversible[5, 5] and not p.forced[5, 5]  # unmarked: stays free
+    fresh = Planner((20, 20), (0.0, 0.0), 0.05)
+    fresh.add_collisions(np.array([[10, 10], [10, 11]]))
+    fresh.set_goal((10, 15))
+    after = p.distance(0.4 * 0.05, 10.5 * 0.05)
+    assert after == pytest.approx(fresh.distance(0.4 * 0.05, 10.5 * 0.05)) and after > before
+
+
+@pytest.mark.slow
+def test_a_robot_pinned_beside_its_own_path_gets_free():
+    """val-16, seed 16: the goals the shipped NTS-10 chose drive the robot against a wall
+    beside cells its centre visited earlier; the visits kept those cells traversible, so
+    every later decision planned the same forward step and the robot stayed pinned for the
+    rest of the episode (the page showed 100 "stuck" decisions at one pose)."""
+    from lab.env.exploration import ExplorationEnv
+    from lab.evaluation.evaluate import _scene
+
+    env = ExplorationEnv(max_steps=1000, frame_size=128)
+    _, info = env.reset(seed=16, options={"scene": _scene("val-16")})
+    for goal in (15, 35, 56, 34, 18, 57, 68, 74, 74, 63, 42, 62, 62, 74, 74, 74, 91, 74, 85,
+                 11, 31, 8, 74, 94, 85, 84, 7, 8, 18):
+        *_, info = env.step(goal)
+    assert info["end_reason"] == "stuck"
+    pinned = env.sim.true_pose
+    poses = []
+    for goal in (7, 15, 17, 8, 18):  # what the agent chose next, over and over
+        *_, info = env.step(goal)
+        poses.append(env.sim.true_pose)
+    env.close()
+    moved = max(math.hypot(p[0] - pinned[0], p[1] - pinned[1]) for p in poses)
+    assert moved > 1.0, moved
