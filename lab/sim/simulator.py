@@ -248,19 +248,19 @@ class Simulator:
         if self._decision_planner is not None:
             self._decision_planner.add_collisions(self._collision_cells)
 
-    def _unpin(self, planner: Planner) -> None:
+    def _unpin(self) -> None:
         """After STUCK_COLLISIONS forward collisions in a row, the cells the last one marked
-        stop being forced traversible by an earlier visit (`Planner.unforce`), in every
-        planner, so the next plan turns away instead of repeating the step."""
+        stop being forced traversible by an earlier visit (`Planner.unforce`), in the planners
+        `_mark_collision` marks, so the next plan turns away instead of repeating the step."""
         cells = self._collision_cells
         if cells is None:
             return
         here = self.planner.cell_of(*self.sensor_pose[:2])
         own = (cells[:, 0] == int(here[0])) & (cells[:, 1] == int(here[1]))
         cells = cells[~own]  # the robot's own cell stays traversible
-        for p in {id(q): q for q in (self.planner, self._decision_planner, planner)
-                  if q is not None}.values():
-            p.unforce(cells)
+        self.planner.unforce(cells)
+        if self._decision_planner is not None:
+            self._decision_planner.unforce(cells)
 
     # -- motion ----------------------------------------------------------------------------
     def step_motion(self, action: int, rgb: bool | None = None) -> bool:
@@ -415,7 +415,7 @@ class Simulator:
             )
             if consecutive >= STUCK_COLLISIONS or since_progress >= NO_PROGRESS_STEPS:
                 if consecutive >= STUCK_COLLISIONS:
-                    self._unpin(planner)
+                    self._unpin()
                 reason = "stuck"
                 break
         if taken == 0 and self.steps < episode_steps:

@@ -18,3 +18,11 @@ def test_nts_eval_runs_on_the_split_it_is_given(tmp_path):
     suites = json.loads(out.read_text())["suites"]
     assert list(suites) == ["test"]
     assert suites["test"]["random"]["result"]["episodes"][0]["scene"] == "test-0"
+
+
+def test_nts_eval_hands_the_temperature_and_search_to_the_nts_agent():
+    import nts_eval
+
+    agent = nts_eval._agent("nts10", None, None, {"max_considered": 2}, temperature=0.25)
+    assert agent.temperature == 0.25 and agent.cfg.max_considered == 2
+    assert nts_eval._agent("nts10", None, None).temperature == 0.0  # greedy unless asked

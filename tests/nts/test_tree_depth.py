@@ -9,16 +9,12 @@ from lab.nts.checkpoints import load_nts, shipped_checkpoint
 from lab.nts.config import PRESETS, SEARCH_FIELDS, ConfigError, make_config, with_search
 
 
-def _shipped_search() -> dict:
-    """The search the shipped NTS-10 acts with: its checkpoint's (the `small` preset's 4
-    considered goals were raised to 8 after training; benchmarks/eval_table.md)."""
-    cfg = load_nts(shipped_checkpoint(10))[0]
-    return {k: getattr(cfg, k) for k in SEARCH_FIELDS}
-
-
-@pytest.mark.parametrize("search", [{k: getattr(PRESETS["small"], k) for k in SEARCH_FIELDS},
-                                    _shipped_search()], ids=["small-preset", "shipped-nts10"])
-def test_search_is_the_paper_budget_with_few_considered_actions(search):
+@pytest.mark.parametrize("which", ["small-preset", "shipped-nts10"])
+def test_search_is_the_paper_budget_with_few_considered_actions(which):
+    # the shipped NTS-10 acts with its checkpoint's search: the `small` preset's 4 considered
+    # goals raised to 8 after training (benchmarks/eval_table.md, eighteenth session)
+    cfg = PRESETS["small"] if which == "small-preset" else load_nts(shipped_checkpoint(10))[0]
+    search = {k: getattr(cfg, k) for k in SEARCH_FIELDS}
     assert search["num_simulations"] >= 30  # the paper's Table II
     # few considered goals, so sequential halving leaves simulations for depth
     assert search["policy"] == "gumbel" and search["max_considered"] <= 8

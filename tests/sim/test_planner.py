@@ -127,12 +127,12 @@ def test_a_robot_pinned_beside_its_own_path_gets_free():
     """val-16, seed 16: the goals the shipped NTS-10 chose drive the robot against a wall
     beside cells its centre visited earlier; the visits kept those cells traversible, so
     every later decision planned the same forward step and the robot stayed pinned for the
-    rest of the episode (the page showed 100 "stuck" decisions at one pose)."""
+    rest of the episode (103 "stuck" decisions at one pose)."""
     from lab.env.exploration import ExplorationEnv
-    from lab.evaluation.evaluate import _scene
+    from lab.scenes import split_scene
 
     env = ExplorationEnv(max_steps=1000, frame_size=128)
-    _, info = env.reset(seed=16, options={"scene": _scene("val-16")})
+    _, info = env.reset(seed=16, options={"scene": split_scene("val", 16)})
     for goal in (15, 35, 56, 34, 18, 57, 68, 74, 74, 63, 42, 62, 62, 74, 74, 74, 91, 74, 85,
                  11, 31, 8, 74, 94, 85, 84, 7, 8, 18):
         *_, info = env.step(goal)
