@@ -2,7 +2,8 @@
 
 Usage (each agent can run in its own process; `--merge` joins their JSON into one table):
   .venv/bin/python benchmarks/nts_eval.py --agents nts10 frontier [--episodes 20] [--seed 0]
-      [--noise] [--nts10 CKPT] [--nts4 CKPT] [--search KEY=VALUE ...] [--temperature T] [--json OUT.json]
+      [--noise] [--nts10 CKPT] [--nts4 CKPT] [--search KEY=VALUE ...] [--temperature T]
+      [--planner-map sensor|predicted] [--clear-ratio R] [--json OUT.json]
       [--table OUT.md]
   .venv/bin/python benchmarks/nts_eval.py --merge a.json b.json ... --json all.json --table t.md
 
@@ -30,7 +31,7 @@ KEYS = ("coverage_ratio", "auc_ratio", "obstacle_iou", "explored_iou", "pose_err
 
 
 def _agent(name: str, nts10: str | None, nts4: str | None, search: dict | None = None,
-           stale_window: int = 4, temperature: float = 0.0):
+           stale_window: int = 4, temperature: float = 0.0, planner_map: str = "sensor"):
     from lab.evaluation import make_agent
     from lab.nts import make_agent as make_nts
 
@@ -38,7 +39,8 @@ def _agent(name: str, nts10: str | None, nts4: str | None, search: dict | None =
         goals = 10 if name.startswith("nts10") else 4
         stale = 0 if name.endswith("-nostale") else stale_window
         return make_nts(checkpoint=nts10 if goals == 10 else nts4, goals=goals,
-                        stale_window=stale, search=search, temperature=temperature)
+                        stale_window=stale, search=search, temperature=temperature,
+                        planner_map=planner_map)
     return make_agent(name, goals=10, seed=0)
 
 
@@ -84,6 +86,8 @@ def run(args: argparse.Namespace) -> dict:
         suite += ", pose estimator"
     elif args.noise and args.pose_estimator:
         suite += f", {args.pose_estimator} pose estimator"
+    if args.clear_ratio:
+        suite += f", map clear ratio {args.clear_ratio}"
     from lab.evaluation.cli import estimator_option
 
     estimator = estimator_option(args.pose_estimator, args.pose_net)
@@ -92,10 +96,11 @@ def run(args: argparse.Namespace) -> dict:
     for name in args.agents:
         t0 = time.perf_counter()
         agent = _agent(name, args.nts10, args.nts4, args.search, args.stale_window,
-                       args.temperature)
+                       args.temperature, args.planner_map)
         result = evaluate(agent, args.split, episodes=args.episodes, seed=args.seed,
                           env_kwargs={"noise": bool(args.noise),
-                                      "pose_estimator": estimator})
+                                      "pose_estimator": estimator,
+                                      "map_clear_ratio": args.clear_ratio})
         out["suites"][suite][name] = {"row": _row(name, result), "result": result}
         print(f"[{suite}] {name}: {result['mean_coverage_ratio']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
@@ -131,6 +136,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="NTS agents' stale-goal mask: the last N decisions (the -nostale names: 0)")
     p.add_argument("--temperature", type=float, default=0.0,
                    help="NTS search temperature (gumbel: the root's noise scale; 0 = greedy)")
+    p.add_argument("--clear-ratio", type=int, default=0,
+                   help="the robot map forgets an obstacle cell seen as floor in this many frames "
+                        "per frame that saw it as obstacle (0: never, as ANS)")
+    p.add_argument("--planner-map", default="sensor", choices=("sensor", "predicted"),
+                   help="NTS agents plan paths on the robot's map or on the SLAM head's")
     p.add_argument("--nts10", default=None, help="NTS-10 checkpoint (default: the shipped one)")
     p.add_argument("--nts4", default=None, help="NTS-4 checkpoint (default: the shipped one)")
     p.add_argument("--search", nargs="*", default=[], metavar="KEY=VALUE",

@@ -47,6 +47,9 @@ class ExplorationEnv(gym.Env):
         maps and plans use the refined pose: True for scan-to-map matching
         (`lab.sim.scanmatch`), or a factory of any `lab.sim.simulator.PoseEstimator` (e.g. a
         learned frame-to-frame one, `lab.nts.pose_net.learned_estimator`).
+      map_clear_ratio: the robot's obstacle map forgets a cell seen as floor in this many
+        frames per frame that saw an obstacle in it (`lab.sim.mapping.Mapper`); 0, ANS's rule,
+        never forgets.
       max_steps: low-level steps per episode (then truncated).
       local_steps: low-level steps per goal decision at most.
       render_mode: None or "rgb_array" (`render()` returns the current RGB frame).
@@ -68,6 +71,7 @@ class ExplorationEnv(gym.Env):
         mode: str = "goal",
         noise: bool | NoiseModel = False,
         pose_estimator: bool = False,
+        map_clear_ratio: int = 0,
         max_steps: int = 1000,
         local_steps: int = 25,
         render_mode: str | None = None,
@@ -103,6 +107,10 @@ class ExplorationEnv(gym.Env):
             raise EnvError("pose_estimator must be True, False or a factory of pose "
                            f"estimators, got {pose_estimator!r}")
         self.pose_estimator = pose_estimator
+        if (not isinstance(map_clear_ratio, (int, np.integer)) or isinstance(map_clear_ratio, bool)
+                or map_clear_ratio < 0):
+            raise EnvError(f"map_clear_ratio must be an integer >= 0, got {map_clear_ratio!r}")
+        self.map_clear_ratio = int(map_clear_ratio)
         self.max_steps = int(max_steps)
         self.local_steps = int(local_steps)
         self.render_mode = render_mode
@@ -201,7 +209,7 @@ class ExplorationEnv(gym.Env):
         noise_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
         sim = Simulator(
             scene, self.frame_size, self.noise_model, noise_rng, self.render_rgb_every_step,
-            pose_estimator=self.pose_estimator,
+            pose_estimator=self.pose_estimator, map_clear_ratio=self.map_clear_ratio,
         )
         try:
             sim.reset(start)

@@ -89,6 +89,7 @@ class Simulator:
       steps: low-level steps taken this episode.
       curve: coverage m^2 after every CURVE_EVERY steps.
       visited: ``[H, W] bool`` cells the sensor pose passed through.
+      map_clear_ratio: the robot map's `Mapper.clear_ratio` (0: ANS's map, never cleared).
     """
 
     def __init__(
@@ -99,8 +100,10 @@ class Simulator:
         rng: np.random.Generator | None = None,
         render_rgb_every_step: bool = False,
         pose_estimator: bool | Callable[[], PoseEstimator] = False,
+        map_clear_ratio: int = 0,
     ):
         self.scene = scene
+        self.map_clear_ratio = int(map_clear_ratio)
         self.camera = Camera(scene, frame_size)
         self.noise = noise
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -135,7 +138,8 @@ class Simulator:
         self.sensor_pose = (x, y, th)
         self.odometry_pose = (x, y, th)
         self.steps = 0
-        self.mapper = Mapper(shape, self.scene.origin, self.res, self.explorable)
+        self.mapper = Mapper(shape, self.scene.origin, self.res, self.explorable,
+                             clear_ratio=self.map_clear_ratio)
         # coverage uses the true pose (as ANS); without noise it is the robot's own map
         self.truth = (
             Mapper(shape, self.scene.origin, self.res, self.explorable) if self.noise else None
@@ -198,6 +202,12 @@ class Simulator:
             self.planner.add_obstacles(new_obs)
             if self._decision_planner is not None:
                 self._decision_planner.add_obstacles(new_obs)
+        cleared = self.mapper.cleared
+        if len(cleared):
+            self.planner.remove_obstacles(cleared)
+            if self._decision_planner is not None:  # the given map's cells stay obstacle
+                keep = self._decision_map[cleared[:, 0], cleared[:, 1]]
+                self._decision_planner.remove_obstacles(cleared[~keep])
         t3 = time.perf_counter()
         self.timing["render"] += t1 - t0
         self.timing["mapping"] += t2 - t1
@@ -332,6 +342,7 @@ class Simulator:
         if obstacle_map is None:
             return self._navigate(self.planner, target_xy, region, max_steps, episode_steps)
         self._decision_planner = self.planner_for(obstacle_map)
+        self._decision_map = np.asarray(obstacle_map, bool)
         try:
             return self._navigate(
                 self._decision_planner, target_xy, region, max_steps, episode_steps

@@ -26,3 +26,28 @@ def test_nts_eval_hands_the_temperature_and_search_to_the_nts_agent():
     agent = nts_eval._agent("nts10", None, None, {"max_considered": 2}, temperature=0.25)
     assert agent.temperature == 0.25 and agent.cfg.max_considered == 2
     assert nts_eval._agent("nts10", None, None).temperature == 0.0  # greedy unless asked
+
+
+def test_nts_eval_hands_the_planner_map_and_clear_ratio_on(tmp_path, monkeypatch):
+    import importlib
+    import json
+
+    import nts_eval
+
+    ev = importlib.import_module("lab.evaluation.evaluate")  # the package exports the function
+
+    assert nts_eval._agent("nts10", None, None, planner_map="predicted").planner_map == "predicted"
+    assert nts_eval._agent("nts10", None, None).planner_map == "sensor"
+    seen = []
+
+    class Env(ev.ExplorationEnv):
+        def __init__(self, *a, **kw):
+            seen.append(kw.get("map_clear_ratio"))
+            super().__init__(*a, **kw)
+
+    monkeypatch.setattr(ev, "ExplorationEnv", Env)
+    out = tmp_path / "t.json"
+    assert nts_eval.main(["--agents", "random", "--episodes", "1", "--noise", "--clear-ratio", "2",
+                          "--json", str(out)]) == 0
+    assert seen == [2]
+    assert list(json.loads(out.read_text())["suites"]) == ["val, noise, map clear ratio 2"]

@@ -54,3 +54,51 @@ def test_far_points_are_dropped(box):
     cols = np.nonzero(m.explored.any(axis=0))[0]
     assert cols.max() * box.resolution <= 0.3 + 3.2 * math.sqrt(2) + 0.05
     assert not m.obstacle[:, 80:].any()  # the far wall at x = 4.1 is not mapped
+
+
+def _misplaced_then_right(box, ratio: int):
+    """One turn in place mapped 6 deg off, then two turns at the right pose."""
+    cam = Camera(box, 128)
+    m = Mapper(box.shape, box.origin, box.resolution, box.explorable, clear_ratio=ratio)
+    x, y = 2.1, 2.1
+    for k in range(0, 36, 3):
+        th = math.radians(10 * k)
+        _, depth = cam.render((x, y, th), rgb=False)
+        m.integrate(depth, (x, y, th + math.radians(6)))
+    misplaced = m.obstacle.copy()
+    cleared = []
+    for k in range(72):
+        th = math.radians(10 * k)
+        _, depth = cam.render((x, y, th), rgb=False)
+        m.integrate(depth, (x, y, th))
+        cleared.append(m.cleared)
+    return misplaced, m, np.concatenate(cleared)
+
+
+def test_floor_seen_later_clears_an_obstacle_mapped_with_a_wrong_pose(box):
+    solid = box.grid != FREE
+    misplaced, ans, none = _misplaced_then_right(box, 0)
+    phantom = (misplaced & ~solid).sum()
+    assert phantom > 50  # the wrong heading put wall points on open floor
+    assert (ans.obstacle & ~solid).sum() == phantom and len(none) == 0  # ANS's map keeps them
+    _, m, cleared = _misplaced_then_right(box, 2)
+    assert (m.obstacle & ~solid).sum() < 0.2 * phantom  # seen as floor often enough: gone
+    assert len(cleared) >= phantom - (m.obstacle & ~solid).sum()
+    assert not (m.obstacle & ~ans.obstacle).any()
+    walls = ans.obstacle & solid
+    assert (m.obstacle & walls).sum() >= 0.95 * walls.sum()  # the walls seen stay
+
+
+def test_clearing_changes_nothing_without_pose_error(box):
+    cam = Camera(box, 128)
+    maps = [Mapper(box.shape, box.origin, box.resolution, box.explorable, clear_ratio=r)
+            for r in (0, 1)]
+    for x, y in ((2.1, 2.1), (1.0, 3.0), (3.2, 0.9)):
+        for k in range(36):
+            pose = (x, y, math.radians(10 * k))
+            _, depth = cam.render(pose, rgb=False)
+            for m in maps:
+                m.integrate(depth, pose)
+    assert (maps[0].obstacle == maps[1].obstacle).all()
+    assert (maps[0].obstacle_votes[maps[0].obstacle] > 0).all()
+    assert not (maps[1].floor_votes[maps[1].obstacle] > 0).any()

@@ -145,3 +145,43 @@ def test_a_robot_pinned_beside_its_own_path_gets_free():
     env.close()
     moved = max(math.hypot(p[0] - pinned[0], p[1] - pinned[1]) for p in poses)
     assert moved > 1.0, moved
+
+
+def test_removing_obstacles_gives_the_planner_of_those_left():
+    a, b = np.array([[10, 8], [11, 8], [12, 8]]), np.array([[10, 12], [4, 4]])
+    p = Planner((24, 24), (0.0, 0.0), 0.05)
+    p.add_obstacles(np.concatenate([a, b]))
+    p.add_collisions(np.array([[12, 9]]))
+    p.set_goal((11, 20))
+    blocked = p.distance(2.5 * 0.05, 11.5 * 0.05)
+    p.remove_obstacles(a)
+    fresh = Planner((24, 24), (0.0, 0.0), 0.05)
+    fresh.add_obstacles(b)
+    fresh.add_collisions(np.array([[12, 9]]))
+    fresh.set_goal((11, 20))
+    assert (p.traversible == fresh.traversible).all()
+    assert not p.traversible[12, 9]  # a collision mark is not the mapper's to clear
+    after = p.distance(2.5 * 0.05, 11.5 * 0.05)
+    assert after == pytest.approx(fresh.distance(2.5 * 0.05, 11.5 * 0.05)) and after < blocked
+
+
+def test_cells_the_mapper_clears_reach_the_planner(box):
+    from lab.sim.motion import TURN_LEFT
+    from lab.sim.simulator import Simulator
+
+    sim = Simulator(box, 128, map_clear_ratio=2)
+    sim.reset((2.1, 2.1, 0.0))
+    x, y, th = sim.true_pose
+    sim.sensor_pose = (x, y, th + math.radians(6))  # the heading goes wrong for four steps
+    for _ in range(4):
+        sim.step_motion(TURN_LEFT)
+    phantom = int((sim.mapper.obstacle & ~sim.solid).sum())
+    assert phantom > 20
+    sim.sensor_pose = sim.true_pose
+    for _ in range(72):
+        sim.step_motion(TURN_LEFT)
+    assert (sim.mapper.obstacle & ~sim.solid).sum() < 0.2 * phantom
+    fresh = Planner(box.shape, box.origin, box.resolution)
+    fresh.add_obstacles(np.argwhere(sim.mapper.obstacle))
+    fresh.add_visited(np.argwhere(sim.planner.forced))
+    assert (sim.planner.traversible == fresh.traversible).all()
