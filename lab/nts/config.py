@@ -114,7 +114,9 @@ class NTSConfig:
       learner's updates, one round of parameters behind; `lab.agent.actor.LocalActing`),
       noise and pose_estimator (self-play, demonstrations and warm-start rollouts in the env
       with ANS's actuation and pose-sensor noise, and its scan-matching pose estimator; the
-      pose target stays the true pose, so the SLAM head learns to correct the sensor's).
+      pose target stays the true pose, so the SLAM head learns to correct the sensor's),
+      late_start (that share of self-play episodes begins after a frontier prefix of up to
+      late_start_max_steps env steps, unrecorded: more endgame samples; `lab.nts.latestart`).
     """
 
     name: str = "small"
@@ -173,6 +175,8 @@ class NTSConfig:
     overlap_acting: bool = True
     noise: bool = False  # train under ANS noise (ExplorationEnv(noise=...))
     pose_estimator: bool = False  # with noise: the env's scan-matching pose estimator
+    late_start: float = 0.0  # share of self-play episodes that frontier starts (lab.nts.latestart)
+    late_start_max_steps: int = 700  # the longest such frontier prefix, env steps
     reward_scale: float = 10.0
     warm_start_steps: int = 0  # supervised SLAM (+ prior) updates on baseline rollouts first
     warm_start_episodes: int = 10  # rollouts per baseline driver for the warm start
@@ -240,6 +244,8 @@ class NTSConfig:
             (isinstance(self.noise, bool) and isinstance(self.pose_estimator, bool),
              "noise and pose_estimator must be True or False"),
             (self.noise or not self.pose_estimator, "pose_estimator needs noise"),
+            (0.0 <= self.late_start <= 1.0, "late_start must be in [0, 1]"),
+            (100 <= self.late_start_max_steps <= 900, "late_start_max_steps must be in [100, 900]"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
             (isinstance(self.frontier_min_cells, int) and self.frontier_min_cells >= 0,
              "frontier_min_cells must be an integer >= 0"),

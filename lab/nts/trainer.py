@@ -41,6 +41,7 @@ from lab.agent.actor import Actor, EnvList, EpisodeEnd, LocalActing
 from lab.agent.loop import Counters, Loop, LoopHooks
 from lab.nts.checkpoints import load_nts, save_nts
 from lab.nts.config import NTSConfig, make_config
+from lab.nts.latestart import LateStart
 from lab.nts.loss import make_nts_loss
 from lab.nts.model import build_model, init_params, train_config
 from lab.nts.preprocess import preprocess
@@ -202,7 +203,14 @@ def make_env(cfg: NTSConfig, scenes: Any, max_steps: int) -> Any:
 
 
 def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
-    return EnvList([NTSInputs(make_env(cfg, scenes, max_steps), cfg) for _ in range(n)])
+    """The self-play envs: `make_env`, late starts if asked, the NTS observation function."""
+    def one():
+        env = make_env(cfg, scenes, max_steps)
+        if cfg.late_start > 0.0:
+            env = LateStart(env, cfg.late_start, cfg.late_start_max_steps)
+        return NTSInputs(env, cfg)
+
+    return EnvList([one() for _ in range(n)])
 
 
 def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable[[dict], None],
