@@ -17,7 +17,8 @@ MIN_PREFIX_STEPS = 100
 
 class LateStart(gym.Wrapper):
     """On reset, with probability `fraction`, frontier drives for k ~ U[100, `max_steps`] env
-    steps (whole decisions; k below the env's own budget) before the episode is handed over.
+    steps (whole decisions; k at most the env's budget less one decision) before the episode
+    is handed over.
     Deterministic given the reset seed.
 
     Args:
@@ -42,13 +43,15 @@ class LateStart(gym.Wrapper):
         self.prefix_steps = 0
         if self.fraction <= 0.0 or rng.random() >= self.fraction:
             return obs, info
-        hi = min(self.max_steps, self.env.unwrapped.max_steps - 1)  # leave the agent a part
+        # a decision runs at most local_steps steps, so stopping before k + local_steps leaves
+        # the agent at least one step of the budget
+        base = self.env.unwrapped
+        hi = min(self.max_steps, base.max_steps - base.local_steps - 1)
+        if hi < 1:
+            return obs, info
         k = int(rng.integers(min(MIN_PREFIX_STEPS, hi), hi + 1))
         self.frontier.reset(obs, info, seed=int(rng.integers(2**31)))
         while info["steps"] < k:
-            obs, _, terminated, truncated, info = self.env.step(self.frontier.act(obs, info).action)
-            if terminated or truncated:  # a prefix never uses the whole budget: start over
-                obs, info = self.env.reset(seed=seed, options=options)
-                return obs, info
+            obs, *_, info = self.env.step(self.frontier.act(obs, info).action)
         self.prefix_steps = int(info["steps"])
         return obs, info

@@ -34,6 +34,9 @@ def test_late_starts_come_at_the_asked_share(scene):
         _, info = env.reset(seed=seed)
         starts.append(info["steps"])
         assert info["steps"] < 120  # never the whole budget
+    tiny = LateStart(ExplorationEnv(scenes=scene, frame_size=32, map_size=48, max_steps=20),
+                     fraction=1.0, max_steps=900)
+    assert tiny.reset(seed=0)[1]["steps"] == 0  # no room for a prefix and a decision
     assert 2 <= sum(s > 0 for s in starts) <= 10
     plain = LateStart(ExplorationEnv(scenes=scene, frame_size=32, map_size=48, max_steps=120),
                       fraction=0.0, max_steps=900)
