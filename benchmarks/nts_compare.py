@@ -6,8 +6,9 @@
 Each side is ``JSON[:AGENT]`` (the agent may be left out when the file holds one); with several
 suites in a file, ``--suite`` picks one. Prints, as JSON: each side's mean coverage ratio at the
 end and auc_ratio, the paired difference A - B with its standard error, how many scenes A is
-ahead or behind by more than `--margin` (and those behind: scene, A, B), and the same means
-over the first `--first` episodes and over the rest. ``--episodes N`` compares only the first
+ahead or behind by more than `--margin` (and those behind: scene, A, B), the same means
+over the first `--first` episodes and over the rest, and `headroom`: 1 - B's mean, the largest
+A - B any agent could reach, since a coverage ratio is at most 1. ``--episodes N`` compares only the first
 N episodes of each side (a 20-episode run against a 50-episode one's first 20).
 """
 
@@ -54,7 +55,8 @@ def compare(a: list[dict], b: list[dict], first: int = 20, margin: float = 0.005
            "behind": [[e["scene"], round(float(x), 3), round(float(y), 3)]
                       for e, x, y, z in zip(a, ca, cb, d) if z < -margin],
            f"first_{first}": [mean(ca[:first]), mean(cb[:first])],
-           "rest": [mean(ca[first:]), mean(cb[first:])]}
+           "rest": [mean(ca[first:]), mean(cb[first:])],
+           "headroom": round(1.0 - float(cb.mean()), 4)}
     if all("auc_ratio" in e for e in a + b):
         out["auc_ratio"] = [round(float(np.mean([e["auc_ratio"] for e in x])), 4) for x in (a, b)]
     return out

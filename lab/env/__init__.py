@@ -42,7 +42,8 @@ render_rgb_every_step=False, vector_info=False)`
   ``render_rgb_every_step``.
 - ``pose_estimator=True`` (with noise): the robot's pose is refined at every step by
   scan-to-map matching (`lab.sim.scanmatch`) before its maps are built, so ``sensor_pose``
-  and the observation's ``pose`` are the refined pose.
+  and the observation's ``pose`` are the refined pose. ``pose_estimator="true"`` puts the
+  true pose there instead: no robot has it, but it bounds what any estimator could give.
 
 Vector envs: `make_vector_env(num_envs, mode="sync" | "async", **env_kwargs)`. Gymnasium's
 vector envs batch an array info only if its shape never varies, so they need

@@ -7,7 +7,7 @@ the scene choice and the seeding (``super().reset(seed=...)`` and ``self.np_rand
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -19,7 +19,7 @@ from lab.sim.camera import MAX_DEPTH
 from lab.sim.coverage import REWARD_SCALE
 from lab.sim.mapframe import MapFrame
 from lab.sim.noise import NoiseModel
-from lab.sim.simulator import NavResult, Simulator
+from lab.sim.simulator import NavResult, PoseEstimator, Simulator
 
 SPLIT_NAMES = ("train", "val", "test")
 MODES = ("goal", "motion")
@@ -45,8 +45,10 @@ class ExplorationEnv(gym.Env):
       noise: ANS's actuation and pose-sensor noise (True, or a `NoiseModel`).
       pose_estimator: under noise, refine the odometry at every step, so that the robot's
         maps and plans use the refined pose: True for scan-to-map matching
-        (`lab.sim.scanmatch`), or a factory of any `lab.sim.simulator.PoseEstimator` (e.g. a
-        learned frame-to-frame one, `lab.nts.pose_net.learned_estimator`).
+        (`lab.sim.scanmatch`), "true" for the true pose (`lab.sim.simulator.TruePose`: not an
+        estimator a robot has, the bound a perfect one gives), or a factory of any
+        `lab.sim.simulator.PoseEstimator` (e.g. a learned frame-to-frame one,
+        `lab.nts.pose_net.learned_estimator`).
       map_clear_ratio: the robot's obstacle map forgets a cell seen as floor in this many
         frames per frame that saw an obstacle in it (`lab.sim.mapping.Mapper`); 0, ANS's rule,
         never forgets.
@@ -70,7 +72,7 @@ class ExplorationEnv(gym.Env):
         map_size: int = 240,
         mode: str = "goal",
         noise: bool | NoiseModel = False,
-        pose_estimator: bool = False,
+        pose_estimator: bool | str | Callable[[], PoseEstimator] = False,
         map_clear_ratio: int = 0,
         max_steps: int = 1000,
         local_steps: int = 25,
@@ -103,8 +105,8 @@ class ExplorationEnv(gym.Env):
         )
         if isinstance(pose_estimator, (bool, np.bool_)):
             pose_estimator = bool(pose_estimator)
-        elif not callable(pose_estimator):
-            raise EnvError("pose_estimator must be True, False or a factory of pose "
+        elif pose_estimator != "true" and not callable(pose_estimator):
+            raise EnvError("pose_estimator must be True, False, \"true\" or a factory of pose "
                            f"estimators, got {pose_estimator!r}")
         self.pose_estimator = pose_estimator
         if (not isinstance(map_clear_ratio, (int, np.integer)) or isinstance(map_clear_ratio, bool)

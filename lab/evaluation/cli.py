@@ -36,33 +36,35 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-POSE_ESTIMATORS = ("scan", "learned", "learned+scan")
+POSE_ESTIMATORS = ("scan", "learned", "learned+scan", "true")
 
 
 def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
-    """``--pose-estimator [scan|learned|learned+scan]`` and ``--pose-net CKPT`` (read with
+    """``--pose-estimator [scan|learned|learned+scan|true]`` and ``--pose-net CKPT`` (read with
     `estimator_option`)."""
     p.add_argument("--pose-estimator", nargs="?", const="scan", default=None,
                    choices=POSE_ESTIMATORS,
                    help="with --noise: refine the odometry at every step, by scan matching "
                         "(scan, the default; lab.sim.scanmatch), the learned frame-to-frame "
-                        "estimator (learned; lab.nts.pose_net) or both in turn (learned+scan)")
+                        "estimator (learned; lab.nts.pose_net), both in turn (learned+scan), or "
+                        "the true pose (true: no robot's estimator, the bound a perfect one "
+                        "gives)")
     p.add_argument("--pose-net", default=None,
                    help="pose net checkpoint for --pose-estimator learned (default: shipped)")
 
 
 def estimator_option(kind: str | None, path: str | Path | None = None):
     """The env's ``pose_estimator`` for a CLI choice: None -> False (odometry alone), "scan"
-    -> True (`lab.sim.scanmatch`), "learned" -> `lab.nts.pose_net.learned_estimator(path)`,
+    -> True (`lab.sim.scanmatch`), "true" -> "true" (the true pose), "learned" -> `lab.nts.pose_net.learned_estimator(path)`,
     "learned+scan" -> the learned estimate refined by scan matching
     (`lab.sim.framematch.FrameThenScan`). The network is imported only for the learned ones."""
     if kind is not None and kind not in POSE_ESTIMATORS:
         raise ValueError(f"unknown pose estimator {kind!r}; choose one of "
                          f"{', '.join(POSE_ESTIMATORS)}")
-    if kind in (None, "scan"):
+    if kind in (None, "scan", "true"):
         if path is not None:
             raise ValueError("a pose net checkpoint needs --pose-estimator learned")
-        return kind == "scan"
+        return "true" if kind == "true" else kind == "scan"
     from lab.nts.pose_net import learned_estimator
     from lab.sim.framematch import FrameThenScan
 

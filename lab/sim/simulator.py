@@ -34,6 +34,22 @@ class PoseEstimator(Protocol):
                prior_std: tuple[float, float] | None) -> tuple[float, float, float]: ...
 
 
+class TruePose:
+    """The perfect pose estimator: the true pose at every step. Not a robot's estimator but an
+    upper bound, what any pose estimator could give an agent under noise
+    (``Simulator(pose_estimator="true")``)."""
+
+    def __init__(self, sim: Simulator):
+        self._sim = sim
+
+    def reset(self, extent: tuple[float, float], origin: tuple[float, float]) -> None:
+        pass
+
+    def update(self, depth: np.ndarray, guess: tuple[float, float, float],
+               prior_std: tuple[float, float] | None) -> tuple[float, float, float]:
+        return self._sim.true_pose
+
+
 COLLISION_THRESHOLD = 0.20  # a forward step shorter than this is a collision (ANS)
 STUCK_COLLISIONS = 3  # consecutive collisions that give up a goal
 NO_PROGRESS_STEPS = 30  # steps without getting closer that give up a goal
@@ -83,7 +99,8 @@ class Simulator:
     Attributes:
       true_pose, sensor_pose: (x, y, heading). The sensor pose is the robot's own estimate,
         which its maps and plans use: odometry, refined with `pose_estimator` (True: scan
-        matching, `ScanMatcher`; or a factory of any `PoseEstimator`, one per episode).
+        matching, `ScanMatcher`; "true": `TruePose`, the bound a perfect estimator gives; or a
+        factory of any `PoseEstimator`, one per episode).
       odometry_pose: the odometry chain alone, for reports (sensor_pose without a pose
         estimator).
       steps: low-level steps taken this episode.
@@ -99,7 +116,7 @@ class Simulator:
         noise: NoiseModel | None = None,
         rng: np.random.Generator | None = None,
         render_rgb_every_step: bool = False,
-        pose_estimator: bool | Callable[[], PoseEstimator] = False,
+        pose_estimator: bool | str | Callable[[], PoseEstimator] = False,
         map_clear_ratio: int = 0,
     ):
         self.scene = scene
@@ -111,8 +128,15 @@ class Simulator:
         # only noise makes the sensor pose wrong, so only then is there anything to refine
         if noise is None or pose_estimator is False:
             self.matcher = None
+        elif pose_estimator is True:
+            self.matcher = ScanMatcher()
+        elif pose_estimator == "true":
+            self.matcher = TruePose(self)
+        elif callable(pose_estimator):
+            self.matcher = pose_estimator()
         else:
-            self.matcher = ScanMatcher() if pose_estimator is True else pose_estimator()
+            raise ValueError("pose_estimator must be True, False, \"true\" or a factory of "
+                             f"pose estimators, got {pose_estimator!r}")
         self._prior_std = (0.0, 0.0)
         self.solid = np.ascontiguousarray(scene.grid != FREE)
         self.explorable = np.ascontiguousarray(scene.explorable, bool)

@@ -30,6 +30,7 @@ def test_paired_figures_by_hand(tmp_path, capsys):
     assert (out["a_ahead"], out["a_behind"]) == (2, 1)
     assert out["behind"] == [["val-0", 0.9, 1.0]]
     assert out["first_2"] == [0.95, 1.0] and out["rest"] == [0.875, 0.8]
+    assert out["headroom"] == 0.1  # 1 - 0.9: no agent could be further ahead of frontier
     assert out["auc_ratio"] == pytest.approx([0.45625, 0.45], abs=1e-4)
 
 

@@ -158,6 +158,11 @@ def test_pose_estimator_keeps_the_robot_pose_near_the_truth(scene):
     est0, odo0, info0 = run(False)
     assert info0["pose_estimator"] is False
     assert est0 == odo0
+    # "true", the bound a perfect estimator gives: the maps use the true pose, and the
+    # odometry beside it drifts as before
+    est1, odo1, info1 = run("true")
+    assert info1["pose_estimator"] is True
+    assert est1 == 0.0 and odo1 > 0.05, (est1, odo1)
     with pytest.raises(EnvError, match="pose_estimator"):
         ExplorationEnv(scenes=scene, noise=True, pose_estimator="yes")
 

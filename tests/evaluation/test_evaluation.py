@@ -170,6 +170,7 @@ def test_pose_estimator_option():
 
     assert estimator_option(None) is False
     assert estimator_option("scan") is True
+    assert estimator_option("true") == "true"
     assert isinstance(estimator_option("learned")(), FrameMatcher)  # the shipped net
     chain = estimator_option("learned+scan")()
     assert isinstance(chain, FrameThenScan) and chain.first.readout is not None

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from lab.sim import Camera, Simulator
+from lab.sim import Camera, NoiseModel, Simulator
+from lab.sim.motion import FORWARD, TURN_LEFT
 from lab.sim.scanmatch import ScanMatcher
 
 from .pose_helpers import drive, scan_shift
@@ -67,3 +68,18 @@ def test_estimator_bounds_the_drift(closed_rooms, seed):
 def test_estimator_is_off_without_noise(rooms):
     sim = Simulator(rooms, 128, None, pose_estimator=True)
     assert sim.matcher is None
+
+
+def test_true_pose_estimator_maps_as_the_truth_does(rooms):
+    """``pose_estimator="true"``, the bound a perfect estimator gives: under noise the robot's
+    map is the true-pose map the coverage metric counts, while the odometry drifts."""
+    est, odo = drive(rooms, "true", seed=3)
+    assert est == 0.0 and odo > 0.05, (est, odo)
+    sim = Simulator(rooms, 128, NoiseModel(), np.random.default_rng(3), pose_estimator="true")
+    sim.reset((1.2, 1.5, 0.0))
+    for _ in range(30):
+        sim.step_motion(FORWARD if sim.steps % 3 else TURN_LEFT)
+    assert np.array_equal(sim.mapper.explored, sim.truth.explored)
+    assert np.array_equal(sim.mapper.obstacle, sim.truth.obstacle)
+    with pytest.raises(ValueError, match="pose_estimator"):
+        Simulator(rooms, 128, NoiseModel(), pose_estimator="perfect")
