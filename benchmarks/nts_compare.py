@@ -8,8 +8,8 @@ suites in a file, ``--suite`` picks one. Prints, as JSON: each side's mean cover
 end and auc_ratio, the paired difference A - B with its standard error, how many scenes A is
 ahead or behind by more than `--margin` (and those behind: scene, A, B), the same means
 over the first `--first` episodes and over the rest, and `headroom`: 1 - B's mean, the largest
-A - B any agent could reach, since a coverage ratio is at most 1. ``--episodes N`` compares only the first
-N episodes of each side (a 20-episode run against a 50-episode one's first 20).
+A - B any agent could reach, since a coverage ratio is at most 1. ``--episodes N`` compares
+only the first N episodes of each side (a 20-episode run against a 50-episode one's first 20).
 """
 
 from __future__ import annotations

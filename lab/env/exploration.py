@@ -105,7 +105,8 @@ class ExplorationEnv(gym.Env):
         )
         if isinstance(pose_estimator, (bool, np.bool_)):
             pose_estimator = bool(pose_estimator)
-        elif pose_estimator != "true" and not callable(pose_estimator):
+        elif not (isinstance(pose_estimator, str) and pose_estimator == "true"
+                  or callable(pose_estimator)):
             raise EnvError("pose_estimator must be True, False, \"true\" or a factory of pose "
                            f"estimators, got {pose_estimator!r}")
         self.pose_estimator = pose_estimator

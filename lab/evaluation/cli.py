@@ -55,9 +55,10 @@ def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
 
 def estimator_option(kind: str | None, path: str | Path | None = None):
     """The env's ``pose_estimator`` for a CLI choice: None -> False (odometry alone), "scan"
-    -> True (`lab.sim.scanmatch`), "true" -> "true" (the true pose), "learned" -> `lab.nts.pose_net.learned_estimator(path)`,
-    "learned+scan" -> the learned estimate refined by scan matching
-    (`lab.sim.framematch.FrameThenScan`). The network is imported only for the learned ones."""
+    -> True (`lab.sim.scanmatch`), "true" -> "true" (the true pose), "learned" ->
+    `lab.nts.pose_net.learned_estimator(path)`, "learned+scan" -> the learned estimate refined
+    by scan matching (`lab.sim.framematch.FrameThenScan`). The network is imported only for the
+    learned ones."""
     if kind is not None and kind not in POSE_ESTIMATORS:
         raise ValueError(f"unknown pose estimator {kind!r}; choose one of "
                          f"{', '.join(POSE_ESTIMATORS)}")

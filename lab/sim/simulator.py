@@ -130,7 +130,7 @@ class Simulator:
             self.matcher = None
         elif pose_estimator is True:
             self.matcher = ScanMatcher()
-        elif pose_estimator == "true":
+        elif isinstance(pose_estimator, str) and pose_estimator == "true":
             self.matcher = TruePose(self)
         elif callable(pose_estimator):
             self.matcher = pose_estimator()

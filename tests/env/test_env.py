@@ -163,8 +163,9 @@ def test_pose_estimator_keeps_the_robot_pose_near_the_truth(scene):
     est1, odo1, info1 = run("true")
     assert info1["pose_estimator"] is True
     assert est1 == 0.0 and odo1 > 0.05, (est1, odo1)
-    with pytest.raises(EnvError, match="pose_estimator"):
-        ExplorationEnv(scenes=scene, noise=True, pose_estimator="yes")
+    for bad in ("yes", np.zeros(3)):
+        with pytest.raises(EnvError, match="pose_estimator"):
+            ExplorationEnv(scenes=scene, noise=True, pose_estimator=bad)
 
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
