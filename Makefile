@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test bench clean fuzz
+.PHONY: setup run test lint clean fuzz
 
 setup: $(STAMP)
 
@@ -18,6 +18,9 @@ run: setup
 
 test: setup
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+lint: setup
+	$(BIN)/ruff check .
 
 # The fuzz suite at length: thousands of mutated files and checkpoints in bounded child
 # processes, and the Hypothesis parsers (CI runs a few hundred of each with `make test`).

@@ -1,8 +1,9 @@
 """CartPole-v1 through `lab.agent.fit`: env steps to a first solve and to "stays solved".
 
-    nice -n 5 .venv/bin/python benchmarks/cartpole.py --seed 0 --json benchmarks/cartpole_seed0.json
-    .venv/bin/python benchmarks/cartpole.py --summarise benchmarks/cartpole_seed{0,1,2,3,4}.json \
-        --json benchmarks/cartpole_results.json --png benchmarks/cartpole_curve.png
+    nice -n 5 .venv/bin/python benchmarks/cartpole.py --seed 0 --max-steps 15000 \
+        --json runs/cartpole_seed0.json
+    .venv/bin/python benchmarks/cartpole.py --summarise runs/cartpole_seed{0,1,2,3,4}.json \
+        --json benchmarks/results/cartpole.json --png docs/images/cartpole_curve.png
 
 A greedy evaluation = the mean return of 20 greedy episodes (fresh seeds, no root noise,
 temperature 0), every --eval-every env steps, read from fit's metric records (on_metrics).
@@ -15,7 +16,6 @@ the budget and the evaluation cadence are given (plus any --set, recorded in the
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
 import json
 import sys
@@ -25,23 +25,24 @@ from pathlib import Path
 import gymnasium as gym
 
 from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, TrainControl, fit
+from lab.overrides import OverrideError, parse_sets
 
 SOLVE = 475.0
 STAY = 5  # consecutive evaluations
 
 
 def parse_overrides(items: list[str]) -> dict[str, dict]:
-    """["train.td_steps=5", ...] -> {"model": {}, "search": {}, "train": {"td_steps": 5}}."""
+    """["train.td_steps=5", ...] -> {"model": {}, "search": {}, "train": {"td_steps": 5}}
+    (`lab.overrides`' grammar, the toolkit's three sections)."""
     out: dict[str, dict] = {"model": {}, "search": {}, "train": {}}
-    for item in items:
-        key, sep, value = item.partition("=")
-        section, _, field = key.partition(".")
-        if not sep or section not in out or not field:
-            raise SystemExit(f"bad --set {item!r}: expected model|search|train.FIELD=VALUE")
-        try:
-            out[section][field] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[section][field] = value
+    try:
+        sets = parse_sets(items)
+    except OverrideError as e:
+        raise SystemExit(str(e)) from None
+    for section, fields in sets.items():
+        if section not in out:
+            raise SystemExit(f"bad --set {section}.*: the sections are model, search, train")
+        out[section].update(fields)
     return out
 
 

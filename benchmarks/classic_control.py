@@ -1,7 +1,7 @@
 """`lab.agent.fit`'s unchanged defaults on discrete classic-control tasks, several seeds each.
 
     nice -n 5 .venv/bin/python benchmarks/classic_control.py --seeds 0 1 2 \
-        --json benchmarks/classic_control_results.json
+        --json benchmarks/results/classic_control.json
 
 Per task and seed, the only settings given are the task's action count, its published solve
 threshold (fit stops at the first greedy evaluation that reaches it), the seed and the

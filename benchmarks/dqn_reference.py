@@ -1,18 +1,17 @@
 """A DQN reference: what a tuned DQN-class agent reaches within the classic-control budget.
 
     .venv/bin/python benchmarks/dqn_reference.py --tasks Acrobot-v1 MountainCar-v0 --seeds 0 1 2 \
-        --json benchmarks/classic_s12/dqn_reference.json
+        --json benchmarks/results/dqn_reference.json
 
-Issue 10 asks `fit`'s defaults to reach a task's solve threshold "where the task has one that
-DQN-class methods reach in that budget" (50,000 env steps). This measures that clause rather
-than assuming it: DQN as Stable-Baselines3 implements it (Mnih et al. 2015: Huber loss, a hard
-target-network copy every `target_update_interval` env steps, linear epsilon decay over
-`exploration_fraction` of the run, Adam, gradients clipped at norm 10), with RL Baselines3
-Zoo's tuned hyperparameters for each task (`HYPERPARAMS`, rl-baselines3-zoo
-`hyperparams/dqn.yml`). The zoo's runs are longer than the budget (Acrobot 100,000 steps,
-MountainCar 120,000), so the schedules follow the zoo's length and the budget is the first
-50,000 steps of the zoo's own run. Greedy evaluations as in `classic_control.py`: 20 episodes
-every 5,000 env steps, fresh seeds.
+How far a DQN-class method gets in the classic-control budget (50,000 env steps), as the
+yardstick for `fit`'s defaults: DQN as Stable-Baselines3 implements it (Mnih et al. 2015:
+Huber loss, a hard target-network copy every `target_update_interval` env steps, linear
+epsilon decay over `exploration_fraction` of the run, Adam, gradients clipped at norm 10),
+with RL Baselines3 Zoo's tuned hyperparameters for each task (`HYPERPARAMS`,
+rl-baselines3-zoo `hyperparams/dqn.yml`). The zoo's runs are longer than the budget (Acrobot
+100,000 steps, MountainCar 120,000), so the schedules follow the zoo's length and the budget
+is the first 50,000 steps of the zoo's own run. Greedy evaluations as in
+`classic_control.py`: 20 episodes every 5,000 env steps, fresh seeds.
 """
 
 from __future__ import annotations
@@ -127,7 +126,9 @@ def run_one(task: str, seed: int, budget: int, eval_every: int) -> dict:
         if step % eval_every == 0:
             mean = _evaluate(task, greedy, state.params, EVAL_SEED + len(evals) * 1000)
             evals.append({"env_steps": step, "eval_mean": mean})
-            print(json.dumps({"task": task, "seed": seed, **evals[-1]}), file=sys.stderr, flush=True)
+            print(
+                json.dumps({"task": task, "seed": seed, **evals[-1]}), file=sys.stderr, flush=True
+            )
             if solved_at is None and solve is not None and mean >= solve:
                 solved_at = step
     env.close()

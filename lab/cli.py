@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
+    args.argv = argv  # the command as given, for the JSON outputs that record it
     try:
         return int(args.func(args) or 0)
     except (CLIError, SceneError, FileNotFoundError, ValueError) as e:

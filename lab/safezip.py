@@ -29,8 +29,9 @@ import numpy as np
 from lab import limits
 
 # What a corrupt or hostile archive makes zipfile/zlib/numpy raise.
-READ_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError,
-               NotImplementedError, RuntimeError, KeyError, OverflowError, struct.error, MemoryError)
+READ_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError,
+               ValueError, NotImplementedError, RuntimeError, KeyError, OverflowError,
+               struct.error, MemoryError)
 _EOCD = b"PK\x05\x06"
 _NUMERIC_KINDS = "biufc"
 
@@ -52,7 +53,9 @@ def entry_count(fp: IO[bytes], name: str, error: type[Exception], max_entries: i
         raise _fail(error, f"cannot read {name}: {type(e).__name__}") from None
     at = tail.rfind(_EOCD)
     if at < 0 or at + 22 > len(tail):
-        raise _fail(error, f"{name} is not a readable zip file (corrupt or truncated: no end record)")
+        raise _fail(
+            error, f"{name} is not a readable zip file (corrupt or truncated: no end record)"
+        )
     disk_entries, total, cd_size = struct.unpack("<HHI", tail[at + 8:at + 16])
     if total == 0xFFFF or disk_entries != total:
         raise _fail(error, f"{name} is a multi-part or zip64 archive with too many entries")
@@ -87,7 +90,9 @@ def check_name(entry: str, name: str, error: type[Exception]) -> PurePosixPath:
     if rel.is_absolute() or ".." in parts or not parts:
         raise _fail(error, f"{name} holds an unsafe path {entry[:80]!r}")
     if len(parts) > limits.MAX_ZIP_DEPTH + 1:
-        raise _fail(error, f"{name} nests {entry[:80]!r} deeper than {limits.MAX_ZIP_DEPTH} folders")
+        raise _fail(
+            error, f"{name} nests {entry[:80]!r} deeper than {limits.MAX_ZIP_DEPTH} folders"
+        )
     return PurePosixPath(*parts)
 
 
@@ -149,7 +154,9 @@ def read_entry(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, error: typ
     except READ_ERRORS as e:
         if isinstance(e, error):
             raise
-        raise _fail(error, f"{name}: entry {info.filename[:80]!r} is corrupt ({type(e).__name__})") from None
+        raise _fail(
+            error, f"{name}: entry {info.filename[:80]!r} is corrupt ({type(e).__name__})"
+        ) from None
     if got != info.file_size:
         raise _fail(error, f"{name}: entry {info.filename[:80]!r} is truncated")
     return b"".join(chunks)
@@ -207,13 +214,17 @@ def npy_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str,
     return tuple(shape), dtype, nbytes
 
 
-def read_npy(zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, error: type[Exception]) -> np.ndarray:
+def read_npy(
+    zf: zipfile.ZipFile, info: zipfile.ZipInfo, name: str, error: type[Exception]
+) -> np.ndarray:
     """The array of a ``.npy`` entry whose header `npy_header` has checked."""
     try:
         with zf.open(info) as f:
             return np.lib.format.read_array(f, allow_pickle=False)
     except Exception as e:  # as in npy_header: the header is parsed again here
-        raise _fail(error, f"{name}: array {info.filename[:80]!r} is corrupt ({type(e).__name__})") from None
+        raise _fail(
+            error, f"{name}: array {info.filename[:80]!r} is corrupt ({type(e).__name__})"
+        ) from None
 
 
 def read_npz(fp: IO[bytes], name: str, error: type[Exception], *, max_entries: int,
@@ -241,6 +252,8 @@ def read_npz(fp: IO[bytes], name: str, error: type[Exception], *, max_entries: i
                                    f"more than {max_member // limits.MIB} MiB")
             total += nbytes
             if total > max_total:
-                raise _fail(error, f"{name} holds more than {max_total // limits.MIB} MiB of arrays")
+                raise _fail(
+                    error, f"{name} holds more than {max_total // limits.MIB} MiB of arrays"
+                )
             headers[key] = info
         return {key: read_npy(zf, info, name, error) for key, info in headers.items()}

@@ -1,11 +1,10 @@
 """Train MuZero on CartPole-v1 with lab.agent's defaults.
 
 Only the task's facts are given: two actions, the solve score (475) and a budget. Everything
-else is the toolkit's default (see `lab.agent`'s docstring): symlog two-hot value and reward
-supports that fit any return scale, a search that explores by root noise and temperature
-(ez-greedy options are one setting away: `SearchConfig(explore_epsilon=0.2)`), n-step targets
-with reanalysis and one update per env step. `benchmarks/classic_control.py` runs the same
-defaults on Acrobot-v1 and MountainCar-v0 (what they reach: `benchmarks/README.md`). fit
+else is the toolkit's default (docs/toolkit.md): symlog two-hot value and reward supports
+that fit any return scale, a search that explores by root noise and temperature, n-step
+targets with reanalysis and one update per env step. `benchmarks/classic_control.py` runs the
+same defaults on Acrobot-v1 and MountainCar-v0 (what they reach: docs/results.md). fit
 evaluates greedily every 1,000 steps and stops once 20 greedy episodes average 475.
 Checkpoints and metrics.jsonl go to --out.
 

@@ -1,10 +1,11 @@
-"""Run one exploration episode with the frontier agent and save what the robot saw.
+r"""Run one exploration episode with the frontier agent and save what the robot saw.
 
 Drives `lab/Exploration-v0` on a bundled scene with `FrontierAgent`, prints the coverage
 every decision, and writes the last RGB-D frame, the robot's maps and the coverage curve as
 PNGs into --out.
 
-    .venv/bin/python examples/02_exploration/01_frontier_episode.py --scene cosy-flat --out runs/explore
+    .venv/bin/python examples/02_exploration/01_frontier_episode.py \
+        --scene cosy-flat --out runs/explore
 """
 
 from __future__ import annotations

@@ -15,7 +15,10 @@ def main(decisions: int = 5) -> None:
     print("agent:", session.agent_name, session.agent_note)
     for _ in range(decisions):
         snap = session.step()
-        print(f"decision -> coverage {snap['coverage_m2']:.1f} m^2 ({100 * snap['coverage_ratio']:.1f} %)")
+        print(
+            f"decision -> coverage {snap['coverage_m2']:.1f} m^2 "
+            f"({100 * snap['coverage_ratio']:.1f} %)"
+        )
     step = session.step(goal=0)  # a goal cell picked by hand; the agent's own choice is kept
     print("hand-picked goal 0; the agent would have chosen", step["agent_action"])
     tree = session.snapshot()["tree"]  # plain arrays: parent, action, visits, value, q, prior

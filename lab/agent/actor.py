@@ -30,9 +30,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from lab.agent.episode_cap import episode_cap
-from lab.agent.explore import Explorer
-from lab.agent.spaces import default_obs_fn, zero_based
+from lab.agent.flat_tasks import FlatExplorer, imitate
 from lab.agent.search import run_search
+from lab.agent.spaces import default_obs_fn, zero_based
 from lab.agent.types import AgentError, Episode, Params, SearchConfig
 
 
@@ -162,12 +162,6 @@ class _Builder:
         )
 
 
-def _imitate(policies: np.ndarray, actions: np.ndarray, share: float) -> np.ndarray:
-    """policies [T, A], actions [T] -> [T, A]: share of each row moved onto the action taken."""
-    onehot = np.eye(policies.shape[1], dtype=policies.dtype)[actions]
-    return (1.0 - share) * policies + share * onehot
-
-
 @functools.lru_cache(maxsize=32)
 def _per_env_plan(model: Any, search: SearchConfig, config: Any) -> Callable:
     """jit(vmap(search of one env)): params, keys [N], obs [N, ...], invalid [N, A] bool,
@@ -194,8 +188,10 @@ class Actor:
     Generator seeded with (seed, env id) and its search key each round is
     ``fold_in(rng, env id)``; so runs are reproducible, no two envs share a seed stream, and
     the episodes do not depend on how the envs are grouped into actors (except through
-    `SearchConfig.explore_when_flat`, whose test of flat returns and whose elite random
-    policies pool an actor's envs).
+    ``flat_task_aids``, whose test of flat returns and whose elite random policies pool an
+    actor's envs).
+
+    flat_task_aids: explore and imitate while the returns are flat (`lab.agent.flat_tasks`).
     """
 
     def __init__(
@@ -211,6 +207,7 @@ class Actor:
         record: bool = True,
         max_episode_steps: int | None = None,
         env_offset: int = 0,
+        flat_task_aids: bool = False,
     ):
         self.model = model
         self.envs = envs if isinstance(envs, EnvList) else _VectorAdapter(envs)
@@ -226,7 +223,8 @@ class Actor:
         self.env_steps = 0
         self.episodes_done = 0
         self._plan = _per_env_plan(model, self.search, model.config)
-        self._explorer = Explorer(model.config.num_actions, seed, self.env_ids)  # explore.py
+        self._explorer = (FlatExplorer(model.config.num_actions, seed, self.env_ids)
+                          if flat_task_aids else None)
         obs, infos = self.envs.reset([self._new_seed(i) for i in range(self.num_envs)])
         self._obs, self._infos = obs, infos
         self._builders = [_Builder() for _ in range(self.num_envs)]
@@ -264,7 +262,8 @@ class Actor:
             jnp.float32(dirichlet_fraction),
         )
         actions, weights, values = jax.device_get((action, weights, value))
-        actions = self._explorer(actions, invalid, self.search, temperature, net_obs)
+        if self._explorer is not None:
+            actions = self._explorer(actions, invalid, temperature, net_obs)
         obs, reward, term, trunc, infos = self.envs.step(np.asarray(actions))
         self.env_steps += self.num_envs
         for i, b in enumerate(self._builders):
@@ -288,8 +287,10 @@ class Actor:
             trunc = trunc | (lengths >= self.max_episode_steps)
         done = term | trunc
         finished = self._finish(done, term, obs, infos, params) if done.any() else []
-        self._explorer.observe([e.ret for e in self.finished], [e.env for e in self.finished])
-        self._explorer.new_episodes(np.flatnonzero(done))
+        if self._explorer is not None:
+            self._explorer.observe([e.ret for e in self.finished],
+                                   [e.env for e in self.finished])
+            self._explorer.new_episodes(np.flatnonzero(done))
         if done.any():
             new_obs, new_infos = self.envs.reset(
                 [self._new_seed(i) if d else None for i, d in enumerate(done)]
@@ -317,9 +318,9 @@ class Actor:
                     else {}
                 )
                 episode = b.finish(_split(final, i), extras, float(boot[i]), bool(term[i]))
-                share = self.search.explore_imitate
-                if share > 0.0 and self._explorer.imitated(int(i), float(self._returns[i])):
-                    episode.policies[:] = _imitate(episode.policies, episode.actions, share)
+                if (self._explorer is not None
+                        and self._explorer.imitated(int(i), float(self._returns[i]))):
+                    episode.policies[:] = imitate(episode.policies, episode.actions)
                 episodes.append(episode)
             self._builders[i] = _Builder()
             self._returns[i] = 0.0

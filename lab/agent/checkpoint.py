@@ -87,7 +87,9 @@ def _parse_meta(path: Path, raw: np.ndarray) -> dict:
     for ch in text:  # bound nesting before json recurses (brackets in strings count too)
         depth += (ch in "[{") - (ch in "]}")
         if depth > limits.MAX_JSON_DEPTH:
-            raise CheckpointError(f"checkpoint {path} has metadata nested deeper than {limits.MAX_JSON_DEPTH}")
+            raise CheckpointError(
+                f"checkpoint {path} has metadata nested deeper than {limits.MAX_JSON_DEPTH}"
+            )
     try:
         meta = json.loads(text)
     except (ValueError, RecursionError) as e:  # also a 5000-digit integer
@@ -98,7 +100,11 @@ def _parse_meta(path: Path, raw: np.ndarray) -> dict:
 
 
 def _is_entry(key: str) -> bool:
-    return key == _META or (key.startswith("p/") and "\n" in key) or (key.startswith("o/") and key[2:].isdigit())
+    return (
+        key == _META
+        or (key.startswith("p/") and "\n" in key)
+        or (key.startswith("o/") and key[2:].isdigit())
+    )
 
 
 def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
@@ -113,7 +119,9 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
     try:
         fp = open(path, "rb")
     except OSError as e:
-        raise CheckpointError(f"checkpoint {path} is unreadable: {e.strerror or type(e).__name__}") from None
+        raise CheckpointError(
+            f"checkpoint {path} is unreadable: {e.strerror or type(e).__name__}"
+        ) from None
     with fp:
         arrays = safezip.read_npz(
             fp, f"checkpoint {path}", CheckpointError, max_entries=limits.MAX_CHECKPOINT_ENTRIES,
@@ -130,15 +138,19 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         )
     shapes = meta.get("shapes")
     if not isinstance(shapes, dict) or set(shapes) != set(arrays):
-        raise CheckpointError(f"checkpoint {path} is inconsistent: its arrays and metadata disagree")
+        raise CheckpointError(
+            f"checkpoint {path} is inconsistent: its arrays and metadata disagree"
+        )
     for k, entry in shapes.items():
         a = arrays[k]
         ok = isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], list)
         if not ok or list(a.shape) != entry[0] or a.dtype.str != entry[1]:
             raise CheckpointError(f"checkpoint {path} is inconsistent at {k[:80]!r}")
         if k.startswith("p/") and a.dtype.kind != "f":
-            raise CheckpointError(f"checkpoint {path}: parameter {k[2:].replace(chr(10), '/')[:80]!r} "
-                                  f"has dtype {a.dtype}, not floating point")
+            raise CheckpointError(
+                f"checkpoint {path}: parameter {k[2:].replace(chr(10), '/')[:80]!r} "
+                f"has dtype {a.dtype}, not floating point"
+            )
     n_opt = meta.get("num_opt_leaves", 0)
     if (isinstance(n_opt, bool) or not isinstance(n_opt, int)
             or sum(k.startswith("o/") for k in arrays) != n_opt

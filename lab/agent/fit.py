@@ -4,11 +4,17 @@ fit supplies the loop's hooks for a Gymnasium task: an env-step budget, the temp
 schedule over it, a training-return record every `log_every` env steps, greedy evaluation
 every `eval_every` (best.npz, early stop at `solve_score`) and periodic checkpoints
 (last.npz). Acting is `LocalActing` over `num_envs` vector envs unless `acting` is given.
+
+A probe of 1,000 random steps (`lab.agent.probe`) comes first: an auto `support_bound` (None)
+is fixed from its largest reward (`MuZeroModel.adapt_support`), so the model's config holds it
+from then on; and where it finds the task flat (every reward and return the same),
+`flat_task_aids` is on and the config sets no consistency_weight, fit's own loss (no loss_fn
+or learner given) adds the consistency loss (`lab.agent.flat_tasks`). The first metrics record
+holds what it found.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 import time
@@ -25,9 +31,10 @@ from lab.agent.actor import Actor, EpisodeEnd, LocalActing, evaluate, make_vecto
 from lab.agent.checkpoint import load_checkpoint, save_checkpoint
 from lab.agent.control import TrainControl
 from lab.agent.episode_cap import episode_cap
+from lab.agent.flat_tasks import flat_consistency
 from lab.agent.learner import Learner
 from lab.agent.loop import Acting, Counters, Loop, LoopHooks
-from lab.agent.probe import RandomProbe, random_probe
+from lab.agent.probe import random_probe
 from lab.agent.replay import ReplayBuffer
 from lab.agent.spaces import default_obs_fn, zero_based
 from lab.agent.types import AgentError, LossFn, TrainConfig, TrainState, config_to_dict
@@ -59,15 +66,6 @@ class JsonLog:
         self.control.report(metrics=record)
         if self.on_metrics is not None:
             self.on_metrics(record)
-
-
-def flat_consistency(cfg: TrainConfig, probe: RandomProbe) -> TrainConfig:
-    """cfg with the mse consistency at cfg.consistency_when_flat where the probe finds the
-    task flat and cfg sets no consistency_weight of its own; else cfg unchanged."""
-    if cfg.consistency_weight or not cfg.consistency_when_flat or not probe.flat:
-        return cfg
-    return dataclasses.replace(cfg, consistency_weight=cfg.consistency_when_flat,
-                               consistency_metric="mse")
 
 
 class _EnvFacts(NamedTuple):
@@ -164,14 +162,65 @@ class _FitHooks(LoopHooks):
             self.log(rec)
             if score > self.best_score:
                 self.best_score = score
-                self.save("best.npz", loop)
+                self.save("best.npz", loop, self.counters(loop))
             if cfg.solve_score is not None and score >= cfg.solve_score:
                 self.solved = c.decisions
                 return True
         if self.next_ckpt is not None and c.decisions >= self.next_ckpt:
             self.next_ckpt += cfg.checkpoint_every
-            self.save("last.npz", loop)
+            self.save("last.npz", loop, self.counters(loop))
         return False
+
+
+def _probe_task(model: Any, env_fn, cfg: TrainConfig, own_loss: bool, mask_fn,
+                max_episode_steps: int | None) -> tuple[TrainConfig, dict | None]:
+    """-> (cfg, what the probe found, or None without a probe). The auto bound and the flat
+    task's consistency are fixed from one random probe, before anything is compiled or
+    pickled; the consistency needs fit's own loss."""
+    may_ground = own_loss and not cfg.consistency_weight and cfg.flat_task_aids
+    if not (model.config.auto_support or may_ground):
+        return cfg, None
+    probe = random_probe(env_fn, seed=cfg.seed, mask_fn=mask_fn,
+                         max_episode_steps=max_episode_steps)
+    if model.config.auto_support:
+        model.adapt_support(probe.scale)
+    cfg = flat_consistency(cfg, probe) if may_ground else cfg
+    return cfg, {"reward_scale": probe.scale, "support_bound": model.config.support_bound,
+                 "returns_flat": probe.flat, "consistency_weight": cfg.consistency_weight}
+
+
+def _saver(out: Path | None, meta: dict) -> Callable:
+    """save(name, loop, counters): the loop's parameters and optimiser state into out/name."""
+    def save(name: str, loop: Loop, counters: dict) -> None:
+        if out is not None:
+            save_checkpoint(out / name, jax.device_get(loop.state.params),
+                            jax.device_get(loop.state.opt_state), meta, counters)
+
+    return save
+
+
+def _evaluate(model: Any, env_fn, episodes: int, hooks: dict, params, seed: int) -> list[float]:
+    return evaluate(model, params, env_fn, episodes, seed=seed, **hooks)
+
+
+def _replay(model: Any, cfg: TrainConfig, seed: int) -> ReplayBuffer:
+    return ReplayBuffer(model.config.num_actions, cfg.unroll_steps, cfg.td_steps,
+                        model.config.discount, cfg.buffer_capacity, cfg.priority_alpha,
+                        cfg.priority_beta, seed=seed, next_obs=cfg.consistency_weight > 0)
+
+
+def _default_acting(model: Any, env_fn, cfg: TrainConfig, seed: int, hooks: dict,
+                    actors: int, ray_address: str | None) -> Acting:
+    """`LocalActing` over cfg.num_envs vector envs, or `RayActing` for several actors or a
+    cluster address; hooks: the Actor's obs_fn, targets_fn, mask_fn, max_episode_steps."""
+    if actors > 1 or ray_address is not None:
+        from lab.agent.ray_acting import ActorRecipe, RayActing
+
+        recipe = ActorRecipe(model, functools.partial(make_vector_env, env_fn), seed=seed,
+                             flat_task_aids=cfg.flat_task_aids, **hooks)
+        return RayActing(recipe, actors, cfg.num_envs, address=ray_address)
+    envs = make_vector_env(env_fn, cfg.num_envs, cfg.async_envs)
+    return LocalActing(Actor(model, envs, seed=seed, flat_task_aids=cfg.flat_task_aids, **hooks))
 
 
 def fit(
@@ -196,15 +245,9 @@ def fit(
     actors: int = 1,
     ray_address: str | None = None,
 ) -> FitResult:
-    """Train `model` on `env_fn()` environments.
+    """Train `model` on `env_fn()` environments, after a random probe (module docstring).
 
     out_dir: where best.npz, last.npz and metrics.jsonl go (None: nothing written).
-    A probe of 1,000 random steps (`lab.agent.probe`) comes first: an auto `support_bound`
-    (None) is fixed from its largest reward (`MuZeroModel.adapt_support`), so the model's
-    config holds it from then on; and where it finds the task flat (every reward and return
-    the same) and cfg sets no consistency_weight, fit's own loss (no loss_fn or learner given)
-    adds the mse consistency at cfg.consistency_when_flat (`flat_consistency`). The first
-    metrics record holds what it found.
     env_fn: () -> a Gymnasium env with a Discrete(A) action space; with start=s, the search's
       index i steps it with s + i (`lab.agent.spaces.zero_based`).
     obs_fn: obs -> network input; None gives one-hot codes for a Discrete, MultiDiscrete,
@@ -220,79 +263,39 @@ def fit(
       on Ray (`lab.agent.ray_acting.RayActing`: `actors` processes of `cfg.num_envs` envs
       each; no address = a local loopback runtime); env_fn and the hooks must then pickle.
     """
-    cfg = config
     if actors < 1:
         raise AgentError(f"actors must be >= 1, got {actors}")
-    env_fn = zero_based(env_fn)  # the search's indices start at 0, the env's may not (evaluate
-    # wraps its env_fn itself)
+    # the search's indices start at 0, the env's may not (evaluate wraps its env_fn itself)
+    env_fn = zero_based(env_fn)
     t0 = time.perf_counter()
     control = control or TrainControl()
-    # The auto bound and the flat task's consistency are fixed from one random probe, before
-    # anything is compiled or pickled; the consistency needs fit's own loss.
-    own_loss = learner is None and loss_fn is None
-    may_ground = own_loss and not cfg.consistency_weight and cfg.consistency_when_flat > 0
-    probe = None
-    if model.config.auto_support or may_ground:
-        probe = random_probe(env_fn, seed=cfg.seed, mask_fn=mask_fn,
-                             max_episode_steps=max_episode_steps)
-        if model.config.auto_support:
-            model.adapt_support(probe.scale)
-        if may_ground:
-            cfg = flat_consistency(cfg, probe)
+    cfg, probe = _probe_task(model, env_fn, config, learner is None and loss_fn is None,
+                             mask_fn, max_episode_steps)
     learner = learner or Learner(model, cfg, loss_fn)
     out = Path(out_dir) if out_dir is not None else None
     log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
     state, saved, facts = _init_state(learner, env_fn, obs_fn, cfg, resume, max_episode_steps)
     obs_fn, cap = facts.obs_fn, facts.cap
-    counters = Counters(saved.get("env_steps", 0), saved.get("updates", 0),
-                        saved.get("episodes", 0))
+    counters = Counters(*(saved.get(k, 0) for k in ("env_steps", "updates", "episodes")))
     if probe is not None:
-        log({"env_steps": counters.decisions, "updates": counters.updates,
-             "reward_scale": probe.scale, "support_bound": model.config.support_bound,
-             "returns_flat": probe.flat, "consistency_weight": cfg.consistency_weight})
-    meta = config_to_dict(model.config, model.search, cfg)
-    buffer = ReplayBuffer(
-        model.config.num_actions,
-        cfg.unroll_steps,
-        cfg.td_steps,
-        model.config.discount,
-        cfg.buffer_capacity,
-        cfg.priority_alpha,
-        cfg.priority_beta,
-        seed=cfg.seed + counters.decisions,
-        next_obs=cfg.consistency_weight > 0,
-    )
-    if acting is None and (actors > 1 or ray_address is not None):
-        from lab.agent.ray_acting import ActorRecipe, RayActing
-
-        recipe = ActorRecipe(model, functools.partial(make_vector_env, env_fn),
-                             seed=cfg.seed + counters.decisions, obs_fn=obs_fn,
-                             targets_fn=targets_fn, mask_fn=mask_fn,
-                             max_episode_steps=cap)
-        acting = RayActing(recipe, actors, cfg.num_envs, address=ray_address)
+        log({"env_steps": counters.decisions, "updates": counters.updates, **probe})
     if acting is None:
-        envs = make_vector_env(env_fn, cfg.num_envs, cfg.async_envs)
-        acting = LocalActing(Actor(model, envs, seed=cfg.seed + counters.decisions,
-                                   obs_fn=obs_fn, targets_fn=targets_fn, mask_fn=mask_fn,
-                                   max_episode_steps=cap))
+        acting = _default_acting(model, env_fn, cfg, cfg.seed + counters.decisions,
+                                 dict(obs_fn=obs_fn, targets_fn=targets_fn, mask_fn=mask_fn,
+                                      max_episode_steps=cap), actors, ray_address)
     bar = tqdm(total=cfg.max_env_steps, initial=counters.decisions, disable=not progress,
                desc="fit", unit="step")
-
-    def save(name: str, loop: Loop) -> None:
-        if out is not None:
-            save_checkpoint(out / name, jax.device_get(loop.state.params),
-                            jax.device_get(loop.state.opt_state), meta, hooks.counters(loop))
-
-    def evaluate_fn(params, seed: int) -> list[float]:
-        return evaluate(model, params, eval_env_fn or env_fn, cfg.eval_episodes, seed=seed,
-                        obs_fn=obs_fn, mask_fn=mask_fn, max_episode_steps=max_episode_steps)
-
+    save = _saver(out, config_to_dict(model.config, model.search, cfg))
+    evaluate_fn = functools.partial(_evaluate, model, eval_env_fn or env_fn, cfg.eval_episodes,
+                                    dict(obs_fn=obs_fn, mask_fn=mask_fn,
+                                         max_episode_steps=max_episode_steps))
     hooks = _FitHooks(cfg, saved, evaluate_fn, save, log, bar, t0)
-    loop = Loop(acting, learner, buffer, state, cfg, hooks, control=control, counters=counters,
-                log=log, on_params=on_params, rng=jax.random.PRNGKey(cfg.seed + 1 + counters.decisions))
+    loop = Loop(acting, learner, _replay(model, cfg, cfg.seed + counters.decisions), state, cfg,
+                hooks, control=control, counters=counters, log=log, on_params=on_params,
+                rng=jax.random.PRNGKey(cfg.seed + 1 + counters.decisions))
     try:
         loop.run()
-        save("last.npz", loop)
+        save("last.npz", loop, hooks.counters(loop))
     finally:
         bar.close()
         acting.close()

@@ -1,9 +1,9 @@
 """The learner: an optax optimiser and whole-update jitted steps.
 
 `update(state, batch)` is one gradient step; `update_many(state, batches)` runs U steps over
-U pre-sampled batches (leaves [U, B, ...]) in ONE jitted call (an unrolled `lax.scan`): loss, gradient,
-clipping, Adam and the priorities of every step stay on the device, and the host sees one
-dispatch and one transfer per U updates. Both donate the incoming `TrainState` (its buffers
+U pre-sampled batches (leaves [U, B, ...]) in ONE jitted call (an unrolled `lax.scan`): loss,
+gradient, clipping, Adam and the priorities of every step stay on the device, and the host sees
+one dispatch and one transfer per U updates. Both donate the incoming `TrainState` (its buffers
 are reused for the new one), so a caller must not keep the old state; hand copies of the
 parameters to anything that outlives an update (`params_copy`).
 """
@@ -92,7 +92,6 @@ class Learner:
         def body(s, batch):
             return self._update(s, batch)
 
-        # Unrolled: XLA:CPU runs a rolled scan's convolutions ~7x slower than the same ops
-        # straight-line (NTS small, U = 4: 1,430 against 205 ms an update, idle 2-core
-        # machine, benchmarks/train_profile.py); unrolling costs U x the compile time.
+        # Unrolled: XLA:CPU runs a rolled scan's convolutions several times slower than the
+        # same ops straight-line; unrolling costs U x the compile time.
         return jax.lax.scan(body, state, batches, unroll=True)

@@ -291,7 +291,10 @@ class Loop:
         value_fn = None
         if cfg.reanalyse_fraction:
             params = self.state.params
-            value_fn = lambda o: self.learner.model.value(params, o)
+
+            def value_fn(o):
+                return self.learner.model.value(params, o)
+
         if u == 1:
             return self.replay.sample(cfg.batch_size, value_fn, cfg.reanalyse_fraction)
         return self.replay.sample_many(u, cfg.batch_size, value_fn, cfg.reanalyse_fraction)

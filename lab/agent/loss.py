@@ -69,31 +69,20 @@ def weighted_mean(per_sample: jax.Array, batch: Batch) -> jax.Array:
     return jnp.mean(jnp.asarray(batch.weights, jnp.float32) * per_sample)
 
 
-def consistency_loss(
-    model: Any, params: Params, un: Unrolled, batch: Batch, metric: str = "cosine"
-) -> jax.Array:
-    """Per-sample [B] negative cosine (metric "cosine") or mean squared error over the features
-    ("mse") between each unrolled hidden state g^k(s, a_1..a_k) and the representation of the
-    real observation k steps on (stop-gradient: the dynamics moves towards the encoder, as in
-    EfficientZero's temporal consistency). With ModelConfig.projection_dim > 0 it compares,
-    as EfficientZero does, the predictor's output on the unrolled state's projection with the
-    target's projection; otherwise the hidden states themselves. Needs batch.extras["next_obs"]
-    (leaves [B, K, ...]); steps past the episode's end count 0."""
+def consistency_loss(model: Any, params: Params, un: Unrolled, batch: Batch) -> jax.Array:
+    """Per-sample [B] mean squared error over the features between each unrolled hidden state
+    g^k(s, a_1..a_k) and the representation of the real observation k steps on
+    (stop-gradient: the dynamics moves towards the encoder, EfficientZero's temporal
+    consistency). A squared error, not EfficientZero's cosine, because a cosine over the
+    min-max-scaled state hardly sees a slowly varying feature such as CartPole's cart
+    position. Needs batch.extras["next_obs"] (leaves [B, K, ...]); steps past the episode's
+    end count 0."""
     nxt = batch.extras["next_obs"]
     b, k = batch.actions.shape
     flat = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (b * k,) + x.shape[2:]), nxt)
-    target = model.represent(params, flat)
-    pred = un.hidden[:, 1:].reshape((b * k,) + un.hidden.shape[2:])
-    if model.config.projection_dim:
-        target = model.project(params, target)[0]
-        pred = model.project(params, pred)[1]
-    target = jax.lax.stop_gradient(target).reshape(b, k, -1)
-    pred = pred.reshape(b, k, -1)
-    if metric == "mse":
-        err = jnp.mean(jnp.square(pred - target), -1)  # [B, K]
-    else:
-        err = -jnp.sum(pred * target, -1) / (
-            jnp.linalg.norm(pred, axis=-1) * jnp.linalg.norm(target, axis=-1) + 1e-8)
+    target = jax.lax.stop_gradient(model.represent(params, flat)).reshape(b, k, -1)
+    pred = un.hidden[:, 1:].reshape(b, k, -1)
+    err = jnp.mean(jnp.square(pred - target), -1)  # [B, K]
     live = jnp.asarray(batch.state_mask, jnp.float32)[:, 1:]
     return jnp.sum(err * live * step_scale(k + 1)[1:], axis=1)
 
@@ -105,7 +94,7 @@ def muzero_loss(model: Any, params: Params, batch: Batch, cfg: TrainConfig):
     l2 = l2_penalty(params)
     total = terms.total
     if cfg.consistency_weight:
-        cons = consistency_loss(model, params, un, batch, cfg.consistency_metric)
+        cons = consistency_loss(model, params, un, batch)
         total = total + cfg.consistency_weight * cons
     loss = weighted_mean(total, batch) + cfg.weight_decay * l2
     aux = {

@@ -80,7 +80,6 @@ class MuZeroModel:
             rep = representation() if representation else rep
             pred = prediction() if prediction else pred
             dyn = dynamics() if dynamics else dyn
-            proj = networks.Projection(config) if config.projection_dim else None
             head_mods = {}
             for name in self.head_names:
                 with hk.name_scope(f"head_{name}"):
@@ -99,20 +98,13 @@ class MuZeroModel:
             def head(h):
                 return {name: m(h) for name, m in head_mods.items()}
 
-            def project(h):
-                if proj is None:
-                    raise AgentError("the model has no projection (ModelConfig.projection_dim 0)")
-                return proj(h)
-
             def init(obs):
                 h = represent(obs)
                 predict(h)
                 nxt, _ = dynamic(h, jnp.zeros((h.shape[0],), jnp.int32))
                 head(nxt)
-                if proj is not None:
-                    proj(nxt)
 
-            return init, (represent, predict, dynamic, head, project)
+            return init, (represent, predict, dynamic, head)
 
         self._net = hk.without_apply_rng(hk.multi_transform(forward))
         self._plan_cache: dict[SearchConfig, Callable] = {}
@@ -136,11 +128,6 @@ class MuZeroModel:
     def apply_heads(self, params: Params, hidden: jax.Array) -> dict:
         """All extra heads on hidden [B, ...] -> dict name -> [B, ...]."""
         return self._net.apply[3](params, hidden)
-
-    def project(self, params: Params, hidden: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """hidden [B, ...] -> (projection [B, P], predicted projection [B, P]); needs
-        ModelConfig.projection_dim > 0."""
-        return self._net.apply[4](params, hidden)
 
     def apply_head(self, params: Params, name: str, hidden: jax.Array) -> Any:
         if name not in self.head_names:

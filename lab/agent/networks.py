@@ -90,21 +90,6 @@ class MLPDynamics(hk.Module):
         return nxt, self.reward(nxt)
 
 
-class Projection(hk.Module):
-    """EfficientZero's consistency heads: hidden [B, ...] -> (projection z [B, P], prediction
-    of the target's projection p [B, P]); only the online branch uses p."""
-
-    def __init__(self, cfg: ModelConfig, name: str = "projection"):
-        super().__init__(name=name)
-        d = cfg.projection_dim
-        self.projector = hk.nets.MLP([d, d], activation=jax.nn.elu, name="projector")
-        self.predictor = hk.nets.MLP([max(d // 2, 1), d], activation=jax.nn.elu, name="predictor")
-
-    def __call__(self, h: jax.Array) -> tuple[jax.Array, jax.Array]:
-        z = self.projector(jnp.reshape(h, (h.shape[0], -1)))
-        return z, self.predictor(z)
-
-
 # --- convolutional ---------------------------------------------------------------------------
 
 

@@ -1,13 +1,11 @@
 """What a short uniform-random rollout tells `fit` about a task before it trains.
 
 Two of fit's defaults adapt to the task from it: the auto value/reward support bound (the
-largest |reward|) and the consistency loss where the returns are flat. A task is *flat* when
-every reward of the rollout is the same and every episode it finished returned the same:
-Acrobot and MountainCar (-1 a step until a goal that random play does not reach, so every
-episode ends at the time limit's return), not CartPole (+1 a step, but random episodes end
-at different lengths). There the value and reward targets carry nothing to shape the dynamics
-by until a goal is found, so `fit` grounds the dynamics in the real successor states
-instead (`TrainConfig.consistency_when_flat`; benchmarks/README.md, fifteenth session).
+largest |reward|) and, where the returns are flat, the consistency loss
+(`lab.agent.flat_tasks`). A task is *flat* when every reward of the rollout is the same and
+every episode it finished returned the same: Acrobot and MountainCar (-1 a step until a goal
+that random play does not reach, so every episode ends at the time limit's return), not
+CartPole (+1 a step, but random episodes end at different lengths).
 """
 
 from __future__ import annotations

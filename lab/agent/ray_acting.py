@@ -76,7 +76,8 @@ class ActorRecipe:
     """How an actor process builds its `Actor` (everything here is pickled to it).
 
     envs_fn(n) -> a `gymnasium.vector.VectorEnv` (autoreset disabled) or an `EnvList` of n
-    envs; obs_fn / targets_fn / mask_fn / search / max_episode_steps: see `Actor`.
+    envs; obs_fn / targets_fn / mask_fn / search / max_episode_steps / flat_task_aids: see
+    `Actor`.
     """
 
     model: Any
@@ -88,12 +89,14 @@ class ActorRecipe:
     search: Any = None
     max_episode_steps: int | None = None
     dirichlet_fraction: float | None = None
+    flat_task_aids: bool = False
 
     def build(self, num_envs: int, env_offset: int, restart: int = 0) -> Actor:
         return Actor(self.model, self.envs_fn(num_envs),
                      seed=self.seed + RESTART_SEED_STRIDE * int(restart), obs_fn=self.obs_fn,
                      targets_fn=self.targets_fn, mask_fn=self.mask_fn, search=self.search,
-                     max_episode_steps=self.max_episode_steps, env_offset=env_offset)
+                     max_episode_steps=self.max_episode_steps, env_offset=env_offset,
+                     flat_task_aids=self.flat_task_aids)
 
 
 class ChunkWorker:

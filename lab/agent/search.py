@@ -2,26 +2,12 @@
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Callable
 
 import jax
-import jax.numpy as jnp
 import mctx
 
 from lab.agent.types import PlanOutput, SearchConfig
-
-
-def qtransform_with_floor(tree: mctx.Tree, node_index: Any, *, floor: float) -> jax.Array:
-    """mctx's min-max Q normalisation over V(node) and its children -> [A] in [0, 1], with the
-    denominator at least ``floor * (1 + |V(node)|)``.
-
-    Plain min-max stretches any spread to [0, 1], so an untrained model's noise-level Q
-    differences win over the prior and the search spends nearly all simulations on one
-    arbitrary action in every state.
-    """
-    eps = jnp.maximum(floor * (1.0 + jnp.abs(tree.node_values[node_index])), 1e-8)
-    return mctx.qtransform_by_parent_and_siblings(tree, node_index, epsilon=eps)
 
 
 def run_search(
@@ -56,8 +42,6 @@ def run_search(
             pb_c_init=search.pb_c_init,
             pb_c_base=search.pb_c_base,
             temperature=temperature,
-            qtransform=(functools.partial(qtransform_with_floor, floor=search.q_floor)
-                        if search.q_floor > 0 else mctx.qtransform_by_parent_and_siblings),
         )
     else:
         out = mctx.gumbel_muzero_policy(

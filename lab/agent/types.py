@@ -48,21 +48,13 @@ class ModelConfig:
     image_key: str | None = None  # conv: which leaf of a dict observation is the image
     # Supports (lab.agent.support): 2S+1 two-hot bins after a squashing transform. "symlog"
     # bins span [-support_bound, support_bound]; None (default) sizes the bound to the task
-    # (support.auto_bound, from the rewards fit measures in 1,000 random steps: 6 for
-    # |r| <= 1), as 12 (|x| up to 1.6e5) left CartPole ~23 of 121 bins: it stays solved on 3
-    # seeds of 5 against 2 (benchmarks/README.md, eighth session). "h" is MuZero's h(x) on
-    # the integers [-S, S] (no bound).
+    # (support.auto_bound, from the largest reward of fit's random probe), so the bins go to
+    # returns the task can produce. "h" is MuZero's h(x) on the integers [-S, S] (no bound).
     value_transform: str = "symlog"
     support_bound: float | None = None
-    # 121 value bins: over a bound of 12, 481 kept CartPole solved on 4 of 5 seeds (121: 2 of
-    # 5) but stopped Acrobot learning, as did 241 (benchmarks/README.md, seventh session)
     value_support: int = 60
     reward_support: int = 60
     discount: float = 0.99  # horizon ~100 steps: suits classic control's 200-500-step caps
-    # > 0: a projector (2 layers of this width) and a predictor (half, then this width) on the
-    # flattened hidden state, for TrainConfig.consistency_weight (EfficientZero's SimSiam form:
-    # the cosine then shapes a projection, not the latent itself); 0 compares hidden states
-    projection_dim: int = 0
 
     def __post_init__(self) -> None:
         if self.value_transform not in ("symlog", "h"):
@@ -72,8 +64,6 @@ class ModelConfig:
             raise AgentError("value_support, reward_support and support_bound must be > 0")
         if self.num_actions < 1:
             raise AgentError(f"num_actions must be >= 1, got {self.num_actions}")
-        if self.projection_dim < 0:
-            raise AgentError(f"projection_dim must be >= 0, got {self.projection_dim}")
         if self.backbone not in ("mlp", "resnet", "efficientzero"):
             raise AgentError(f"unknown backbone {self.backbone!r} (mlp, resnet, efficientzero)")
         if not 0.0 < self.discount <= 1.0:
@@ -108,55 +98,12 @@ class SearchConfig:
     pb_c_base: float = 19652.0
     max_num_considered_actions: int = 16
     gumbel_scale: float = 1.0
-    # muzero: Q ranges inside a node below q_floor x (1 + |V(node)|) count as ties (the prior
-    # decides) instead of being min-max stretched to [0, 1] (0 = mctx's plain min-max, which
-    # turns float-noise-level Q differences into a full-scale preference). Off by default:
-    # 0.01 slowed CartPole (benchmarks/README.md, "the search collapse at initialisation").
-    q_floor: float = 0.0
-    # Acting only (lab.agent.explore, "ez-greedy"): while acting with temperature > 0, an env
-    # starts with probability explore_epsilon an option that repeats one random legal action
-    # for n ~ zeta(explore_mu) steps, 1 <= n <= explore_max_repeat. Off (0) by default: at 0.2
-    # it cost CartPole its solves (benchmarks/README.md); 0.2 is the setting to try where a
-    # per-step random policy never reaches the reward.
-    # explore_anneal: scale epsilon by the acting temperature, so that options fade with the
-    # temperature schedule (TrainConfig.temperature_schedule) instead of staying at full rate.
-    explore_epsilon: float = 0.0
-    # while an actor's last 20 returns are all its worst (no reward signal: Acrobot / MountainCar
-    # time out at their worst return until the goal is reached), explore at this rate, fading
-    # to 0 as half of them come to beat the worst (lab.agent.explore). explore_flat_policy
-    # "linear": the rate is the chance that a new episode is played by a random linear policy
-    # of the standardised observation, half of them noisy replays of one that once beat the
-    # worst return (MountainCar learns with it, not with options); "options": the eighth
-    # session's ez-greedy options at that rate (benchmarks/README.md, ninth session).
-    explore_when_flat: float = 1.0
-    explore_flat_policy: str = "linear"
-    explore_mu: float = 2.0
-    explore_max_repeat: int = 100
-    explore_anneal: bool = False
-    # Self-imitation (as in Oh et al. 2018) of the random policies: in a random-policy episode
-    # that beat the worst return (one that becomes an elite), this share of each step's policy
-    # target goes to the action taken, the rest stays the search's. The search's targets stay
-    # near uniform until the value has learnt the rare successes, so without it the agent may
-    # watch elites succeed all run and never follow them (Acrobot seed 1: -492.6 at 0, -148.7
-    # at 1, -193.3 at 0.5; benchmarks/README.md, tenth session). 0 turns it off.
-    explore_imitate: float = 1.0
 
     def __post_init__(self) -> None:
         if self.policy not in ("muzero", "gumbel"):
             raise AgentError(f"unknown search policy {self.policy!r} (muzero, gumbel)")
         if self.num_simulations < 1:
             raise AgentError(f"num_simulations must be >= 1, got {self.num_simulations}")
-        if not self.q_floor >= 0.0:
-            raise AgentError(f"q_floor must be >= 0, got {self.q_floor}")
-        if not 0.0 <= self.explore_epsilon <= 1.0 or self.explore_max_repeat < 1:
-            raise AgentError("explore_epsilon must be in [0, 1] and explore_max_repeat >= 1")
-        if not 0.0 <= self.explore_when_flat <= 1.0:
-            raise AgentError(f"explore_when_flat must be in [0, 1], got {self.explore_when_flat}")
-        if not 0.0 <= self.explore_imitate <= 1.0:
-            raise AgentError(f"explore_imitate must be in [0, 1], got {self.explore_imitate}")
-        if self.explore_flat_policy not in ("linear", "options"):
-            raise AgentError(f"unknown explore_flat_policy {self.explore_flat_policy!r} "
-                             "(linear, options)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,17 +123,12 @@ class TrainConfig:
     value_weight: float = 0.5
     reward_weight: float = 1.0
     policy_weight: float = 1.0
-    # > 0: unrolled hidden states are pulled (by consistency_metric) towards the encoding of the
+    # > 0: unrolled hidden states are pulled (mean squared error) towards the encoding of the
     # real later observations (EfficientZero's temporal consistency; the replay carries them)
     consistency_weight: float = 0.0
-    # "cosine" (EfficientZero's) or "mse": the mean squared error over the features, where every
-    # feature's deviation counts (a cosine over the min-max-scaled state hardly sees a slowly
-    # varying one, such as CartPole's cart position; benchmarks/README.md, fourteenth session)
-    consistency_metric: str = "cosine"
-    # fit only, with its own loss and consistency_weight 0: the weight of the mse consistency
-    # where the random probe finds the task flat (`lab.agent.probe`: every reward and random
-    # return the same, as in Acrobot and MountainCar, not CartPole); 0: never
-    consistency_when_flat: float = 20.0
+    # fit only: the aids for tasks that random play finds flat (`lab.agent.flat_tasks`:
+    # random-policy exploration, imitation of its successes, and the consistency loss)
+    flat_task_aids: bool = True
     buffer_capacity: int = 100_000  # steps
     priority_alpha: float = 0.6  # prioritised replay's published exponent
     priority_beta: float = 1.0
@@ -211,11 +153,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.unroll_steps < 1 or self.td_steps < 1 or self.batch_size < 1:
             raise AgentError("unroll_steps, td_steps and batch_size must be >= 1")
-        if self.consistency_weight < 0 or self.consistency_when_flat < 0:
-            raise AgentError("consistency_weight and consistency_when_flat must be >= 0")
-        if self.consistency_metric not in ("cosine", "mse"):
-            raise AgentError(f"unknown consistency_metric {self.consistency_metric!r} "
-                             "(cosine, mse)")
+        if self.consistency_weight < 0:
+            raise AgentError(f"consistency_weight must be >= 0, got {self.consistency_weight}")
 
     def temperature(self, progress: float) -> float:
         """The acting temperature at `progress` in [0, 1] of max_env_steps."""
@@ -243,9 +182,7 @@ def _tuplify(x: Any) -> Any:
 def config_from_dict(d: dict) -> tuple[ModelConfig, SearchConfig, TrainConfig | None]:
     """Inverse of `config_to_dict`; raises AgentError on unknown or missing fields."""
     try:
-        fields = {k: _tuplify(v) for k, v in d["model"].items()}
-        fields.setdefault("value_transform", "h")  # checkpoints older than the field used h(x)
-        model = ModelConfig(**fields)
+        model = ModelConfig(**{k: _tuplify(v) for k, v in d["model"].items()})
         search = SearchConfig(**d.get("search", {}))
         train = (
             TrainConfig(**{k: _tuplify(v) for k, v in d["train"].items()})

@@ -27,7 +27,7 @@ _BLACKLIST_CELLS = 10  # 0.5 m around a failed target
 # The camera sees the floor only from ~1.25 m ahead and maps up to 3.2 m, so a frontier point
 # nearer than ~3 m is mostly the robot's own blind spot, cleared by turning rather than driving:
 # such points are skipped while farther ones exist. 60 cells (3 m) and regions of >= 30 cells
-# were chosen on train-split scenes 0-5 (mean coverage 0.993 against 0.958 for 1.5 m / 10).
+# were chosen on train-split scenes 0-5 (ahead of 1.5 m and 10 cells there).
 MIN_TARGET_CELLS = 60
 _ARRIVED_CELLS = 10
 _MAX_TRIES = 2  # decisions aimed at (nearly) the same frontier point before it is dropped

@@ -1,4 +1,5 @@
-"""`lab bench env|search|train|ui`: performance benchmarks that print (and optionally write) JSON."""
+"""`lab bench env|search|train|ui`: performance benchmarks that print (and optionally
+write) JSON."""
 
 from __future__ import annotations
 

@@ -116,12 +116,15 @@ def run(args: argparse.Namespace) -> dict:
             model = MuZeroModel(cfg)
             params = model.init(jax.random.PRNGKey(0), obs)
             net = _net_fn(model, args.simulations)
-            net_ms = _time(lambda: net(params, obs), args.budget_s)
+            net_ms = _time(lambda net=net, params=params, obs=obs: net(params, obs), args.budget_s)
             for policy in args.policies:
                 search = SearchConfig(policy=policy, num_simulations=args.simulations)
                 rng = jax.random.PRNGKey(1)
                 ms = _time(
-                    lambda: model.plan(params, rng, obs, search=search).action, args.budget_s
+                    lambda model=model, params=params, rng=rng, obs=obs, search=search: (
+                        model.plan(params, rng, obs, search=search).action
+                    ),
+                    args.budget_s,
                 )
                 results.append(
                     {

@@ -29,8 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=120.0, help="measured window after warm-up")
     p.add_argument("--num-envs", type=int, default=None, help="self-play envs (default: config)")
     p.add_argument("--max-steps", type=int, default=1000, help="low-level steps per episode")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="any other NTS setting, e.g. --set replay_ratio=1.0 (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="any other NTS setting, e.g. --set train.replay_ratio=1.0 (repeatable)")
     p.add_argument("--warmup-timeout-s", type=float, default=900.0,
                    help="give up if the first update has not happened by then")
     p.add_argument("--actors", type=int, nargs="+", default=None, metavar="N",
@@ -42,11 +42,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _overrides(items: list[str]) -> dict[str, Any]:
     from lab.cli_errors import CLIError
-    from lab.nts.config import ConfigError, parse_overrides
+    from lab.nts.config import ConfigError, flatten_sections
+    from lab.overrides import OverrideError, parse_sets
 
     try:
-        return parse_overrides(items)
-    except ConfigError as e:
+        return flatten_sections(parse_sets(items))
+    except (ConfigError, OverrideError) as e:
         raise CLIError(str(e)) from None
 
 
@@ -59,8 +60,9 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
             ray_address: str | None = None) -> dict:
     """One measured run of `cfg` (an NTSConfig) -> the pace row (see PACE_KEYS).
 
-    learning=False sets the replay ratio to 0 (acting alone). The warm-up ends with the first
-    update (learning) or the first decision round (acting alone). actors/ray_address: self-play
+    learning=False sets the replay ratio to 0 (acting alone). The warm start is skipped: the
+    pace is self-play's. The warm-up ends with the first update (learning) or the first
+    decision round (acting alone). actors/ray_address: self-play
     on Ray (`lab.nts.trainer.make_loop`; ray_address "local" puts even one actor on Ray)."""
     import dataclasses
 
@@ -69,7 +71,7 @@ def measure(cfg: Any, seconds: float, *, learning: bool = True, max_steps: int =
 
     if not learning:
         cfg = dataclasses.replace(cfg, replay_ratio=0.0)
-    cfg = dataclasses.replace(cfg, episodes=1000, max_minutes=10_000.0)
+    cfg = dataclasses.replace(cfg, episodes=1000, max_minutes=10_000.0, warm_start_steps=0)
     control = TrainControl()
     window: dict[str, Any] = {}
     finished = threading.Event()

@@ -100,14 +100,72 @@ def _agent(args: argparse.Namespace):
     return make_agent(config=args.train_config, goals=10), f"untrained {args.train_config} ({note})"
 
 
-def run(args: argparse.Namespace) -> dict:
+def _wait_for_updates(session, warmup_s: float) -> dict:
+    """Wait up to `warmup_s` for the trainer's first parameter update (or for it to stop
+    running); the trainer's status after the wait."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < warmup_s:
+        st = session.train.status()
+        if st["param_rounds"] > 0 or st["state"] not in ("running", "paused"):
+            break
+        time.sleep(0.5)
+    return session.train.status()
+
+
+def _training_phase(session, app, args: argparse.Namespace, idle: list[dict]) -> dict:
+    """The second phase: the same decisions timed while `args.train_config` trains.
+
+    Returns the keys `run` adds to its result; only ``training`` (why it was skipped) when
+    the trainer cannot start.
+    """
     import tempfile
 
+    from lab.session import SessionError
+
+    with tempfile.TemporaryDirectory() as out:
+        try:
+            # self-play from the start: the phase measures stepping beside updates
+            session.train.start({"name": args.train_config, "warm_start_steps": 0},
+                                out_dir=out)
+        except SessionError as e:
+            return {"training": {"skipped": str(e)}}
+        st = _wait_for_updates(session, args.warmup_s)
+        # warm: updates are running, not just the first episode's acting
+        warm = st["param_rounds"] > 0
+        # Untimed: takes in the first trained parameters (an agent switch and its
+        # compile if the acting agent is of another config).
+        if session.summary()["done"]:
+            session.reset()
+        session.step()
+        app.refresh(images=True)
+        training = _phase(session, app, args.decisions, args.interval)
+        st_after = session.train.status()
+        try:
+            session.train.stop()
+        except SessionError:
+            pass
+    ratio = _stats(training, "total_ms")["p50"] / max(_stats(idle, "total_ms")["p50"], 1e-9)
+    return {
+        "training": {
+            "config": args.train_config,
+            "trainer_warm_before_timing": warm,
+            "trainer_state": st_after["state"],
+            "trainer_error": st_after["error"],
+            "param_rounds_during_timing": st_after["param_rounds"] - st["param_rounds"],
+            **_summary(training),
+        },
+        "train_over_idle_total_p50": round(ratio, 2),
+        "target_train_ratio": TARGET_TRAIN_RATIO,
+        "training_ok": ratio <= TARGET_TRAIN_RATIO,
+    }
+
+
+def run(args: argparse.Namespace) -> dict:
     from lab.session.xla import prefer_single_threaded_xla
 
     single_thread = prefer_single_threaded_xla()  # as `lab serve` runs
     from lab.server.launch import start
-    from lab.session import Session, SessionError
+    from lab.session import Session
 
     agent, weights = _agent(args)
     session = Session(args.scene, agent=agent, seed=args.seed)
@@ -137,45 +195,7 @@ def run(args: argparse.Namespace) -> dict:
             "idle_overhead_ok": _stats(idle, "overhead_ms")["p50"] <= TARGET_OVERHEAD_MS,
         }
         if not args.no_train:
-            with tempfile.TemporaryDirectory() as out:
-                try:
-                    session.train.start(args.train_config, out_dir=out)
-                except SessionError as e:
-                    result["training"] = {"skipped": str(e)}
-                    return result
-                t0 = time.monotonic()
-                while time.monotonic() - t0 < args.warmup_s:
-                    st = session.train.status()
-                    if st["param_rounds"] > 0 or st["state"] not in ("running", "paused"):
-                        break
-                    time.sleep(0.5)
-                st = session.train.status()
-                # warm: updates are running, not just the first episode's acting
-                warm = st["param_rounds"] > 0
-                # Untimed: takes in the first trained parameters (an agent switch and its
-                # compile if the acting agent is of another config).
-                if session.summary()["done"]:
-                    session.reset()
-                session.step()
-                app.refresh(images=True)
-                training = _phase(session, app, args.decisions, args.interval)
-                st_after = session.train.status()
-                try:
-                    session.train.stop()
-                except SessionError:
-                    pass
-            ratio = _stats(training, "total_ms")["p50"] / max(_stats(idle, "total_ms")["p50"], 1e-9)
-            result["training"] = {
-                "config": args.train_config,
-                "trainer_warm_before_timing": warm,
-                "trainer_state": st_after["state"],
-                "trainer_error": st_after["error"],
-                "param_rounds_during_timing": st_after["param_rounds"] - st["param_rounds"],
-                **_summary(training),
-            }
-            result["train_over_idle_total_p50"] = round(ratio, 2)
-            result["target_train_ratio"] = TARGET_TRAIN_RATIO
-            result["training_ok"] = ratio <= TARGET_TRAIN_RATIO
+            result.update(_training_phase(session, app, args, idle))
         return result
     finally:
         session.close()

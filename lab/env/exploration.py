@@ -49,9 +49,6 @@ class ExplorationEnv(gym.Env):
         estimator a robot has, the bound a perfect one gives), or a factory of any
         `lab.sim.simulator.PoseEstimator` (e.g. a learned frame-to-frame one,
         `lab.nts.pose_net.learned_estimator`).
-      map_clear_ratio: the robot's obstacle map forgets a cell seen as floor in this many
-        frames per frame that saw an obstacle in it (`lab.sim.mapping.Mapper`); 0, ANS's rule,
-        never forgets.
       max_steps: low-level steps per episode (then truncated).
       local_steps: low-level steps per goal decision at most.
       render_mode: None or "rgb_array" (`render()` returns the current RGB frame).
@@ -73,7 +70,6 @@ class ExplorationEnv(gym.Env):
         mode: str = "goal",
         noise: bool | NoiseModel = False,
         pose_estimator: bool | str | Callable[[], PoseEstimator] = False,
-        map_clear_ratio: int = 0,
         max_steps: int = 1000,
         local_steps: int = 25,
         render_mode: str | None = None,
@@ -110,10 +106,6 @@ class ExplorationEnv(gym.Env):
             raise EnvError("pose_estimator must be True, False, \"true\" or a factory of pose "
                            f"estimators, got {pose_estimator!r}")
         self.pose_estimator = pose_estimator
-        if (not isinstance(map_clear_ratio, (int, np.integer)) or isinstance(map_clear_ratio, bool)
-                or map_clear_ratio < 0):
-            raise EnvError(f"map_clear_ratio must be an integer >= 0, got {map_clear_ratio!r}")
-        self.map_clear_ratio = int(map_clear_ratio)
         self.max_steps = int(max_steps)
         self.local_steps = int(local_steps)
         self.render_mode = render_mode
@@ -212,7 +204,7 @@ class ExplorationEnv(gym.Env):
         noise_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
         sim = Simulator(
             scene, self.frame_size, self.noise_model, noise_rng, self.render_rgb_every_step,
-            pose_estimator=self.pose_estimator, map_clear_ratio=self.map_clear_ratio,
+            pose_estimator=self.pose_estimator,
         )
         try:
             sim.reset(start)
@@ -265,7 +257,11 @@ class ExplorationEnv(gym.Env):
                 sp = np.asarray(sensor_pose, np.float64)
             except (TypeError, ValueError):
                 sp = np.zeros(0)
-            if sp.shape != (3,) or not np.all(np.isfinite(sp)) or np.any(np.abs(sp[:2]) > _POSE_LIMIT):
+            if (
+                sp.shape != (3,)
+                or not np.all(np.isfinite(sp))
+                or np.any(np.abs(sp[:2]) > _POSE_LIMIT)
+            ):
                 raise EnvError(f"sensor_pose must be a finite (x, y, heading), got {sensor_pose!r}")
             th = (float(sp[2]) + np.pi) % (2 * np.pi) - np.pi
             sim.sensor_pose = (float(sp[0]), float(sp[1]), th)

@@ -1,54 +1,66 @@
-"""`lab eval`: coverage of an agent over scenes and seeds (JSON and a curve plot)."""
+"""`lab eval`: agents on the same episodes, one table, paired comparisons, JSON and a plot."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
+from lab.cli_errors import CLIError
+
+POSE_ESTIMATORS = ("scan", "learned", "true")
+
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("eval", help="evaluate an agent's coverage (JSON, coverage-curve plot)")
-    p.add_argument("--agent", default="frontier", choices=("random", "frontier", "nts"))
-    p.add_argument(
-        "--scenes",
-        nargs="+",
-        default=["val"],
-        metavar="SCENE",
-        help="split names (train/val/test), bundled or user scene names, or files "
-        "that `lab scenes import` accepts (default: val)",
-    )
-    p.add_argument(
-        "--episodes",
-        type=int,
-        default=5,
-        help="episodes per scene; for a split, that many of its scenes (default 5)",
-    )
+    p = sub.add_parser(
+        "eval", help="evaluate agents' coverage on the same episodes (table, JSON, plot)",
+        description="Run each agent on the same episodes (episode i: the i-th scene, seed "
+        "seed + i) and print one table with standard errors; --compare A B adds their paired "
+        "difference. docs/results.md has the commands behind every published figure.")
+    who = p.add_mutually_exclusive_group()
+    who.add_argument("--agent", default=None,
+                     help="one agent: random, frontier, nts (with --goals/--checkpoint), "
+                     "nts10, nts4 or an NTS checkpoint file (default: frontier)")
+    who.add_argument("--agents", nargs="+", default=None, metavar="AGENT",
+                     help="several agents, each on the same episodes; an NTS agent may carry "
+                     "its own search settings, e.g. nts10:stale_window=0 or "
+                     "nts10:num_simulations=1,max_considered=1")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--split", default=None, choices=("train", "val", "test"),
+                       help="the first --episodes scenes of a split (default: val)")
+    where.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
+                       help="split names, bundled or user scene names, or files that `lab "
+                       "scenes import` accepts (--episodes episodes each)")
+    p.add_argument("--episodes", type=int, default=5,
+                   help="episodes per scene; for a split, that many of its scenes (default 5)")
     p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
     p.add_argument("--goals", type=int, default=None, help="G of the G x G goal grid (default 10)")
-    p.add_argument("--checkpoint", default=None, help="NTS checkpoint (default: the shipped one)")
+    p.add_argument("--checkpoint", default=None, help="the NTS checkpoint for --agent nts")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="search.FIELD=VALUE",
+                   help="NTS agents act with this search setting (policy, num_simulations, "
+                   "max_considered, temperature, planner_map, stale_window); repeatable")
     p.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
     p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
     add_pose_estimator_arguments(p)
+    p.add_argument("--compare", nargs=2, action="append", default=[], metavar=("A", "B"),
+                   help="the paired difference A - B (both among --agents); repeatable")
     p.add_argument("--json", dest="json_path", type=Path, default=None, help="write the JSON here")
     p.add_argument("--plot", type=Path, default=None, help="write the coverage-curve PNG here")
     p.set_defaults(func=run)
 
 
-POSE_ESTIMATORS = ("scan", "learned", "learned+scan", "true")
-
-
 def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
-    """``--pose-estimator [scan|learned|learned+scan|true]`` and ``--pose-net CKPT`` (read with
+    """``--pose-estimator [scan|learned|true]`` and ``--pose-net CKPT`` (read with
     `estimator_option`)."""
     p.add_argument("--pose-estimator", nargs="?", const="scan", default=None,
                    choices=POSE_ESTIMATORS,
                    help="with --noise: refine the odometry at every step, by scan matching "
-                        "(scan, the default; lab.sim.scanmatch), the learned frame-to-frame "
-                        "estimator (learned; lab.nts.pose_net), both in turn (learned+scan), or "
-                        "the true pose (true: no robot's estimator, the bound a perfect one "
-                        "gives)")
+                        "(scan, the default; lab.sim.scanmatch), by the learned frame-to-frame "
+                        "estimator (learned; lab.nts.pose_net), or map with the true pose "
+                        "(true: the bound a perfect estimator gives)")
     p.add_argument("--pose-net", default=None,
                    help="pose net checkpoint for --pose-estimator learned (default: shipped)")
 
@@ -56,71 +68,106 @@ def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
 def estimator_option(kind: str | None, path: str | Path | None = None):
     """The env's ``pose_estimator`` for a CLI choice: None -> False (odometry alone), "scan"
     -> True (`lab.sim.scanmatch`), "true" -> "true" (the true pose), "learned" ->
-    `lab.nts.pose_net.learned_estimator(path)`, "learned+scan" -> the learned estimate refined
-    by scan matching (`lab.sim.framematch.FrameThenScan`). The network is imported only for the
-    learned ones."""
+    `lab.nts.pose_net.learned_estimator(path)`. The network is imported only for "learned"."""
     if kind is not None and kind not in POSE_ESTIMATORS:
         raise ValueError(f"unknown pose estimator {kind!r}; choose one of "
                          f"{', '.join(POSE_ESTIMATORS)}")
-    if kind in (None, "scan", "true"):
+    if kind != "learned":
         if path is not None:
             raise ValueError("a pose net checkpoint needs --pose-estimator learned")
         return "true" if kind == "true" else kind == "scan"
     from lab.nts.pose_net import learned_estimator
-    from lab.sim.framematch import FrameThenScan
 
-    make = learned_estimator(path)
-    if kind == "learned+scan":
-        return lambda: FrameThenScan(make())
-    return make
+    return learned_estimator(path)
+
+
+def agent_spec(spec: str) -> tuple[str, dict]:
+    """``"nts10:stale_window=0,max_considered=4"`` -> ("nts10", {"stale_window": 0,
+    "max_considered": 4}); a plain name has no settings."""
+    from lab.overrides import OverrideError, parse_sets
+
+    name, sep, rest = spec.partition(":")
+    if not sep:
+        return spec, {}
+    try:
+        return name, parse_sets([f"search.{kv}" for kv in rest.split(",")]).get("search", {})
+    except OverrideError as e:
+        raise CLIError(f"agent {spec!r}: {e}") from None
+
+
+def _check(args: argparse.Namespace) -> tuple[list[str], dict]:
+    """The agent names and the search settings, or CLIError before any work."""
+    from lab.overrides import OverrideError, parse_sets
+
+    names = args.agents or [args.agent or "frontier"]
+    if len(set(names)) != len(names):
+        raise CLIError("--agents: each agent once")
+    if args.episodes < 1:
+        raise CLIError(f"--episodes must be at least 1, got {args.episodes}")
+    if args.max_steps < 1:
+        raise CLIError(f"--max-steps must be at least 1, got {args.max_steps}")
+    if args.pose_estimator and not args.noise:
+        raise CLIError("--pose-estimator only has a drifting pose to refine with --noise")
+    if args.goals is not None and args.goals < 1:
+        raise CLIError(f"--goals must be at least 1, got {args.goals}")
+    for a, b in args.compare:
+        missing = [n for n in (a, b) if n not in names]
+        if missing:
+            raise CLIError(f"--compare {a} {b}: {missing[0]} is not among the agents")
+    try:
+        sets = parse_sets(args.overrides)
+    except OverrideError as e:
+        raise CLIError(str(e)) from None
+    if set(sets) - {"search"}:
+        raise CLIError(f"--set {sorted(set(sets) - {'search'})[0]}.*: lab eval sets only "
+                       "search.* (the agent's training settings are its checkpoint's)")
+    return names, sets.get("search", {})
 
 
 def run(args: argparse.Namespace) -> int:
-    from lab.evaluation.evaluate import EPISODE_KEYS, evaluate
+    from lab.evaluation.compare import describe, paired, row, table
+    from lab.evaluation.evaluate import evaluate
     from lab.evaluation.plot import plot_curves
-    from lab.evaluation.registry import make_agent
+    from lab.evaluation.registry import is_nts, make_agent
 
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
-    if args.max_steps < 1:
-        raise ValueError(f"--max-steps must be at least 1, got {args.max_steps}")
-    if args.pose_estimator and not args.noise:
-        raise ValueError("--pose-estimator only has a drifting pose to refine with --noise")
-    if args.goals is not None and args.goals < 1:
-        raise ValueError(f"--goals must be at least 1, got {args.goals}")
+    names, search = _check(args)
+    if args.json_path is not None and args.json_path.is_dir():
+        raise CLIError(f"--json {args.json_path} is a folder")
     estimator = estimator_option(args.pose_estimator, args.pose_net)
-    agent = make_agent(args.agent, goals=args.goals, seed=args.seed, checkpoint=args.checkpoint)
+    scenes = args.scenes or [args.split or "val"]
+    agents = {}
+    for spec in names:
+        name, own = agent_spec(spec)
+        agents[spec] = make_agent(name, goals=args.goals, seed=args.seed,
+                                  checkpoint=args.checkpoint,
+                                  search={**search, **own} if is_nts(name) else own)
+    results = {}
+    for name, agent in agents.items():
+        def progress(done: int, total: int, name: str = name) -> None:
+            print(f"\r{name}: episode {done}/{total}", end="", file=sys.stderr, flush=True)
 
-    def progress(done: int, total: int) -> None:
-        print(f"\r{args.agent}: episode {done}/{total}", end="", file=sys.stderr, flush=True)
-
-    result = evaluate(
-        agent,
-        args.scenes,
-        episodes=args.episodes,
-        seed=args.seed,
-        max_steps=args.max_steps,
-        env_kwargs={"noise": bool(args.noise), "pose_estimator": estimator},
-        progress=progress,
-    )
-    print(file=sys.stderr)
-    for e in result["episodes"]:
-        print(
-            f"{e['scene']:>20s} seed {e['seed']:4d}: {e['coverage_m2']:7.2f} m^2  "
-            f"{e['coverage_ratio']:.3f}"
-        )
-    print(
-        f"{result['agent']}: mean coverage {result['mean_coverage_ratio']:.3f} "
-        f"(std {result['std_coverage_ratio']:.3f}), {result['mean_coverage_m2']:.2f} m^2 "
-        f"(std {result['std_coverage_m2']:.2f}) over {len(result['episodes'])} episodes"
-    )
-    extra = [f"{key} {result[f'mean_{key}']:.3f}" for key in EPISODE_KEYS if f"mean_{key}" in result]
-    if extra:
-        print(f"{result['agent']}: mean " + ", ".join(extra))
-    text = json.dumps(result, indent=2)
+        results[name] = evaluate(agent, scenes, episodes=args.episodes, seed=args.seed,
+                                 max_steps=args.max_steps, progress=progress,
+                                 env_kwargs={"noise": bool(args.noise),
+                                             "pose_estimator": estimator})
+        print(file=sys.stderr)
+    rows = [row(n, r) for n, r in results.items()]
+    comparisons = [paired(a, results[a], b, results[b]) for a, b in args.compare]
+    if len(names) == 1:
+        for e in results[names[0]]["episodes"]:
+            print(f"{e['scene']:>20s} seed {e['seed']:4d}: {e['coverage_m2']:7.2f} m^2  "
+                  f"{e['coverage_ratio']:.3f}")
+    print(table(rows, args.max_steps))
+    for c in comparisons:
+        print(describe(c))
+    out = {"command": shlex.join(["lab", *getattr(args, "argv", [])]),
+           "scenes": scenes, "episodes": args.episodes, "seed": args.seed,
+           "max_steps": args.max_steps, "noise": bool(args.noise),
+           "pose_estimator": args.pose_estimator, "search": search,
+           "rows": rows, "comparisons": comparisons, "agents": results}
     if args.json_path:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)
-        args.json_path.write_text(text + "\n")
+        args.json_path.write_text(json.dumps(out, indent=1) + "\n")
     if args.plot:
-        plot_curves(result, args.plot)
+        plot_curves(list(results.values()), args.plot)
     return 0

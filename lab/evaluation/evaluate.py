@@ -1,6 +1,8 @@
 """Run an agent for whole episodes and summarise coverage as `lab eval` reports it.
 
 Per episode and as means over episodes (``mean_<key>``, ``std_<key>``):
+  coverage_ratio_500 (every agent): the coverage ratio at step 500 (the episode's end if it
+    is shorter), where the order in which rooms are visited shows before everything is seen;
   auc_ratio (every agent): the coverage ratio averaged over the episode's curve (one point
     every CURVE_EVERY steps), so an agent that covers early scores higher;
   sensor_pose_error_m (every agent, with pose noise): the robot's own pose error (m) at each
@@ -23,12 +25,13 @@ import numpy as np
 
 from lab.env.exploration import SPLIT_NAMES, ExplorationEnv
 from lab.scenes.scene import Scene
+from lab.sim.coverage import CURVE_EVERY
 
 # per-decision metrics an agent may put in `Decision.extras` (averaged per episode)
 SLAM_KEYS = ("obstacle_iou", "explored_iou", "pose_error_m")
 # episode metrics summarised as mean/std over the episodes that have them
-EPISODE_KEYS = ("auc_ratio", "sensor_pose_error_m", "odometry_pose_error_m", *SLAM_KEYS,
-                "tree_depth", "simulations")
+EPISODE_KEYS = ("coverage_ratio_500", "auc_ratio", "sensor_pose_error_m", "odometry_pose_error_m",
+                *SLAM_KEYS, "tree_depth", "simulations")
 
 
 def auc_ratio(curve: Sequence[float], explorable_m2: float, final_ratio: float) -> float:
@@ -39,6 +42,18 @@ def auc_ratio(curve: Sequence[float], explorable_m2: float, final_ratio: float) 
     if len(curve) == 0:
         return float(final_ratio)
     return float(np.mean(np.asarray(curve, np.float64)) / explorable_m2)
+
+
+def coverage_at(curve: Sequence[float], step: int, explorable_m2: float,
+                final_ratio: float) -> float:
+    """The coverage ratio after ``step`` steps from an episode's curve (one point every
+    CURVE_EVERY steps); ``final_ratio`` when the episode ended before it was sampled."""
+    k = step // CURVE_EVERY - 1
+    if step % CURVE_EVERY or k < 0:
+        raise ValueError(f"step must be a positive multiple of {CURVE_EVERY}, got {step}")
+    if k >= len(curve):
+        return float(final_ratio)
+    return float(curve[k]) / explorable_m2
 
 
 def _tree_stats(tree) -> tuple[int, int] | None:
@@ -133,6 +148,8 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
         "decisions": decisions,
         "collisions": int(info["collisions"]),
         "wall_s": round(time.perf_counter() - t0, 3),
+        "coverage_ratio_500": round(coverage_at(info["curve"], 500, scene.explorable_m2,
+                                                info["coverage_ratio"]), 5),
         "auc_ratio": round(auc_ratio(info["curve"], scene.explorable_m2,
                                      info["coverage_ratio"]), 5),
     }

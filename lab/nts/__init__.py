@@ -3,10 +3,9 @@
 Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpoints) and
 `lab.env` (the exploration task). Public API:
 
-  make_agent(checkpoint=None, goals=10, planner_map="sensor"|"predicted", temperature=0.0,
-             seed=0, config=None, stale_window=4) -> NTSAgent  # None: static/checkpoints/nts{G}.ckpt
-      (stale_window: goal cells of the last N decisions that grew the robot's explored map by
-       < 0.25 m^2 are masked at the root, with the unreachable ones; 0 turns it off)
+  make_agent(checkpoint=None, goals=10, seed=0, config=None, search=None) -> NTSAgent
+      (None: static/checkpoints/nts{G}.ckpt; search: {"max_considered": 4, "stale_window":
+       0, "planner_map": "predicted", ...} replaces the checkpoint's search and acting ones)
   NTSAgent.act(obs, info) -> Decision(action, weights [G*G], value, tree: TreeView,
       extras={"predicted_map": [2, M, M], "predicted_pose": [3], "stale_goals": [k] int,
               "obstacle_iou", "explored_iou", "pose_error_m", "heading_error_deg",
@@ -14,13 +13,11 @@ Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpo
               "planner_obstacle": [H, W] bool (planner_map="predicted" only),
               "corrected_pose": [3] (under pose noise: the env's `step_goal(sensor_pose=)`)})
   NTSAgent.slam_summary() -> mean/std over episodes of those metrics
-  warm_start_slam(params, cfg, frames, steps=|seconds=) (lab.nts.warmstart): supervised SLAM
-      head (+ policy prior) fit on frontier/random rollouts
   NTSAgent.decode(node) -> {"map": [2, M, M], "pose": [3]};  set_params(params);
       save(path); load(path)  (CheckpointError, agent unchanged on failure)
   train(config="small"|"paper"|dict, out_dir, control=None, on_metrics=None, on_params=None,
         resume=False, goals=None, episodes=None) -> dict   # blocking
-  make_config / resolve_config(name | dict | NTSConfig, **overrides) -> NTSConfig; PRESETS
+  make_config(name | dict | NTSConfig, **overrides) -> NTSConfig; PRESETS
   build_model(cfg) -> lab.agent.MuZeroModel (heads={"slam": SlamHead});
   nts_loss / make_nts_loss; preprocess(obs, info, cfg) -> [S, S, C] uint8
   pose_net (lab.nts.pose_net): the learned frame-to-frame pose estimator; collect(scenes,
@@ -36,10 +33,8 @@ from lab.nts.model import SLAM, build_model
 from lab.nts.preprocess import preprocess
 from lab.nts.trainer import train
 
-resolve_config = make_config
-
 __all__ = [
     "PRESETS", "SLAM", "ConfigError", "NTSAgent", "NTSConfig", "build_model", "load_nts",
-    "make_agent", "make_config", "make_nts_loss", "nts_loss", "preprocess", "resolve_config",
-    "save_nts", "shipped_checkpoint", "train",
+    "make_agent", "make_config", "make_nts_loss", "nts_loss", "preprocess", "save_nts",
+    "shipped_checkpoint", "train",
 ]

@@ -10,12 +10,12 @@ same for any node of the last search tree. With ``planner_map="predicted"`` the 
 carry ``planner_obstacle``: the predicted obstacles on the scene grid, for the env's planner.
 
 Pose correction (ANS's pose estimator's role): when the env's pose sensor is noisy
-(``info["pose_noise"]``, with the heatmap pose head; or always with ``pose_correction="on"``)
-the extras carry ``corrected_pose``: the sensor pose moved towards the SLAM head's root pose
+(``info["pose_noise"]``) and the env runs no pose estimator of its own, the extras carry
+``corrected_pose``: the sensor pose moved towards the SLAM head's root pose
 by at most `MAX_CORRECTION_M` / `MAX_CORRECTION_RAD` per decision (a residual on the
 odometry, so one bad decoding cannot throw the map away), and the env (``step_goal(...,
 sensor_pose=...)``, as `lab.evaluation` does) continues its odometry, hence the robot's own
-map, from it. Without noise the sensor pose is exact, and "auto" leaves it alone.
+map, from it. Without noise the sensor pose is exact and is left alone.
 When the info has the ground truth, the extras also carry the root decoding's metrics
 (`lab.nts.slam_metrics.frame_metrics`) beside the sensor pose's error.
 """
@@ -32,13 +32,17 @@ import numpy as np
 from lab.agent import CheckpointError, tree_depth, tree_view
 from lab.env.agent import Decision
 from lab.nts.checkpoints import check_params, load_nts, save_nts, shipped_checkpoint
-from lab.nts.config import PLANNER_MAPS, ConfigError, NTSConfig, make_config, with_search
+from lab.nts.config import SEARCH_FIELDS, ConfigError, NTSConfig, make_config, with_search
 from lab.nts.model import SLAM, build_model, init_params
 from lab.nts.preprocess import preprocess
 from lab.nts.slam_metrics import frame_metrics
 from lab.nts.targets import SlamTargets, decode_pose
 
-POSE_CORRECTIONS = ("auto", "on", "off")
+# Acting settings a checkpoint can be evaluated with (`make_agent(search=...)`, `lab eval
+# --set search.X=...`), beside the config's own search fields.
+ACTING_FIELDS = ("temperature", "planner_map", "stale_window")
+# "sensor": the env plans on the robot's own map; "predicted": on the SLAM head's (the paper's).
+PLANNER_MAPS = ("sensor", "predicted")
 # Per decision (~25 steps), ANS-noise odometry drifts by a few cm and ~2 deg; a larger jump
 # is more likely a decoding error than drift, so a correction is clipped to these.
 MAX_CORRECTION_M = 0.25
@@ -70,21 +74,15 @@ class NTSAgent:
         decision carries the SLAM head's obstacle map for the planner, the paper's choice).
       temperature: search temperature (gumbel: noise scale; 0 = greedy, the default).
       seed: base seed of the search keys (re-seeded by `reset(seed=...)`).
-      pose_correction: "auto" (hand the env a corrected pose when ``info["pose_noise"]``, the
-        env runs no pose estimator of its own and the config has the heatmap pose head; the
-        shipped linear heads never learnt a pose),
-        "on" (always) or "off" (never).
+      stale_window: goal cells chosen in the last N decisions that grew the robot's explored
+        map by < 0.25 m^2 are masked at the root too (0 turns it off).
     """
 
     def __init__(self, cfg: NTSConfig, params: Any, planner_map: str = "sensor",
                  temperature: float = 0.0, seed: int = 0, stale_window: int = 4,
-                 stale_gain_m2: float = 0.25, pose_correction: str = "auto"):
+                 stale_gain_m2: float = 0.25):
         if planner_map not in PLANNER_MAPS:
             raise ConfigError(f"planner_map must be one of {PLANNER_MAPS}, got {planner_map!r}")
-        if pose_correction not in POSE_CORRECTIONS:
-            raise ConfigError(f"pose_correction must be one of {POSE_CORRECTIONS}, "
-                              f"got {pose_correction!r}")
-        self.pose_correction = pose_correction
         check_params(params, cfg)
         self.cfg = cfg
         self.goals = cfg.goals
@@ -122,7 +120,9 @@ class NTSAgent:
     def _close_slam_episode(self) -> None:
         if self.slam_log:
             keys = self.slam_log[0].keys()
-            self.slam_episodes.append({k: float(np.mean([r[k] for r in self.slam_log])) for k in keys})
+            self.slam_episodes.append(
+                {k: float(np.mean([r[k] for r in self.slam_log])) for k in keys}
+            )
         self.slam_log = []
 
     def slam_summary(self) -> dict:
@@ -161,15 +161,13 @@ class NTSAgent:
         decoded = self.decode(0)
         action = int(np.asarray(out.action)[0])
         self._last_action = action
-        extras: dict[str, Any] = {"predicted_map": decoded["map"], "predicted_pose": decoded["pose"],
+        extras: dict[str, Any] = {"predicted_map": decoded["map"],
+                                  "predicted_pose": decoded["pose"],
                                   "stale_goals": np.flatnonzero(stale).astype(np.int64),
                                   "tree_depth": tree_depth(out.tree, 0),
                                   "simulations": int(cfg.num_simulations)}
         extras.update(self._slam_metrics(decoded, info))
-        if self.pose_correction == "on" or (self.pose_correction == "auto"
-                                            and cfg.pose_head == "heatmap"
-                                            and bool(info.get("pose_noise", False))
-                                            and not info.get("pose_estimator", False)):
+        if bool(info.get("pose_noise", False)) and not info.get("pose_estimator", False):
             extras["corrected_pose"] = bounded_correction(np.asarray(obs["pose"]),
                                                           decoded["pose"])
         if self.planner_map == "predicted" and "grid_origin" in info:
@@ -242,8 +240,10 @@ class NTSAgent:
         ox, oy = info["grid_origin"]
         res = float(info["resolution"])
         m = obstacle_prob.shape[0]
-        cols = np.clip(((ox + (np.arange(w) + 0.5) * res - x0) / side * m).astype(np.int64), 0, m - 1)
-        rows = np.clip(((oy + (np.arange(h) + 0.5) * res - y0) / side * m).astype(np.int64), 0, m - 1)
+        cols = np.clip(((ox + (np.arange(w) + 0.5) * res - x0) / side * m).astype(np.int64),
+                       0, m - 1)
+        rows = np.clip(((oy + (np.arange(h) + 0.5) * res - y0) / side * m).astype(np.int64),
+                       0, m - 1)
         return obstacle_prob[rows[:, None], cols[None, :]] > 0.5
 
     # -- parameters and checkpoints -------------------------------------------------------------
@@ -276,28 +276,29 @@ class NTSAgent:
         self._tree = None
 
 
-def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10,
-               planner_map: str = "sensor", temperature: float = 0.0, seed: int = 0,
-               config: str | dict | None = None, stale_window: int = 4,
-               pose_correction: str = "auto",
-               search: dict | None = None) -> NTSAgent:
+def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10, seed: int = 0,
+               config: str | dict | None = None, search: dict | None = None) -> NTSAgent:
     """An NTS agent from ``checkpoint`` (None: the shipped ``static/checkpoints/nts{G}.ckpt``).
 
     ``goals``: G; with an explicit checkpoint it must match the file's G (None: the file's).
-
     ``config`` (no checkpoint only, for tests and fresh runs): build an untrained agent.
-    ``search``: search settings (`lab.nts.config.SEARCH_FIELDS`) that replace the
-    checkpoint's or config's, e.g. ``{"num_simulations": 30, "max_considered": 4}``.
+    ``search``: settings that replace the checkpoint's or config's search (`SEARCH_FIELDS`:
+    policy, num_simulations, max_considered) and the acting ones (`ACTING_FIELDS`:
+    temperature, planner_map, stale_window), e.g. ``{"max_considered": 4, "stale_window": 0}``.
     Raises CheckpointError (missing/corrupt/mismatched file) or ConfigError.
     """
+    search = dict(search or {})
+    acting = {k: search.pop(k) for k in ACTING_FIELDS if k in search}
+    unknown = sorted(set(search) - set(SEARCH_FIELDS))
+    if unknown:
+        raise ConfigError(f"unknown search setting(s): {', '.join(unknown)}; choose from "
+                          f"{', '.join(SEARCH_FIELDS + ACTING_FIELDS)}")
     if config is not None and checkpoint is None:
         cfg = with_search(make_config(config, goals=goals or 10), search)
-        return NTSAgent(cfg, init_params(build_model(cfg), cfg, seed), planner_map,
-                        temperature, seed, stale_window, pose_correction=pose_correction)
+        return NTSAgent(cfg, init_params(build_model(cfg), cfg, seed), seed=seed, **acting)
     path = Path(checkpoint) if checkpoint is not None else shipped_checkpoint(goals or 10)
     cfg, params, _, _ = load_nts(path)
     cfg = with_search(cfg, search)
     if checkpoint is not None and goals is not None and cfg.goals != goals:
         raise CheckpointError(f"checkpoint {path} is for G={cfg.goals} goal cells, not {goals}")
-    return NTSAgent(cfg, params, planner_map, temperature, seed, stale_window,
-                    pose_correction=pose_correction)
+    return NTSAgent(cfg, params, seed=seed, **acting)

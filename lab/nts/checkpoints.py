@@ -40,10 +40,10 @@ CONFIG_RANGES: dict[str, tuple[float, float]] = {
     "hidden_channels": (1, 512), "repr_blocks": (0, 32), "dynamics_blocks": (0, 32),
     "head_channels": (1, 256), "map_size": (8, 512), "value_support": (1, 1000),
     "reward_support": (1, 1000), "num_simulations": (1, 1000), "max_considered": (1, 1000),
-    "temperature": (0.0, 1e3), "unroll_steps": (1, 50), "td_steps": (1, 1000),
+    "unroll_steps": (1, 50), "td_steps": (1, 1000),
     "discount": (0.0, 1.0), "value_weight": (0.0, 1e6), "reward_weight": (0.0, 1e6),
     "policy_weight": (0.0, 1e6), "map_weight": (0.0, 1e6), "pose_weight": (0.0, 1e6),
-    "obstacle_pos_weight": (0.0, 1e6), "pose_huber_m": (0.0, 1e6), "l2": (0.0, 1.0),
+    "obstacle_pos_weight": (0.0, 1e6), "l2": (0.0, 1.0),
     "trajectories": (1, 1024), "samples_per_trajectory": (1, 1024), "learning_rate": (0.0, 10.0),
     "warmup_updates": (0, 10_000_000), "max_grad_norm": (0.0, 1e6), "replay_ratio": (0.0, 1000.0),
     "warmup_decisions": (0, 10_000_000), "reward_scale": (0.0, 1e6), "episodes": (1, 1000),
@@ -64,7 +64,8 @@ def check_config_dict(d: Any, where: str) -> dict:
         default = defaults[key]
         if isinstance(default, tuple):
             ok = (isinstance(value, list) and 1 <= len(value) <= MAX_STAGES
-                  and all(type(c) is int and CHANNEL_RANGE[0] <= c <= CHANNEL_RANGE[1] for c in value))
+                  and all(type(c) is int and CHANNEL_RANGE[0] <= c <= CHANNEL_RANGE[1]
+                          for c in value))
             if not ok:
                 raise CheckpointError(f"{where}: NTS setting {key} must be 1-{MAX_STAGES} channel "
                                       f"widths in {list(CHANNEL_RANGE)}")
@@ -80,12 +81,15 @@ def check_config_dict(d: Any, where: str) -> dict:
         else:
             ok = type(value) in (int, float) and math.isfinite(value)
         if not ok:
-            raise CheckpointError(f"{where}: NTS setting {key} must be "
-                                  f"{'an integer' if isinstance(default, int) else 'a finite number'}, "
-                                  f"got {str(value)[:40]}")
+            raise CheckpointError(
+                f"{where}: NTS setting {key} must be "
+                f"{'an integer' if isinstance(default, int) else 'a finite number'}, "
+                f"got {str(value)[:40]}"
+            )
         lo, hi = CONFIG_RANGES.get(key, (-math.inf, math.inf))
         if not lo <= value <= hi:
-            raise CheckpointError(f"{where}: NTS setting {key} = {str(value)[:40]} is outside [{lo:g}, {hi:g}]")
+            raise CheckpointError(f"{where}: NTS setting {key} = {str(value)[:40]} "
+                                  f"is outside [{lo:g}, {hi:g}]")
     return d
 
 
@@ -95,7 +99,7 @@ def check_params(params: Any, cfg: NTSConfig, where: str = "parameters") -> None
     want = param_shapes(cfg)
     if jax.tree_util.tree_structure(params) != jax.tree_util.tree_structure(want):
         raise CheckpointError(f"{where} do not match the NTS model of config {cfg.name!r} "
-                              f"(G={cfg.goals}, inputs={cfg.inputs!r})")
+                              f"(G={cfg.goals}); was it made by another version of the lab?")
     for got, exp in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(want)):
         if tuple(np.shape(got)) != tuple(exp.shape):
             raise CheckpointError(f"{where}: a parameter has shape {np.shape(got)}, the model "
@@ -125,8 +129,8 @@ def load_nts(path: str | Path, opt_state_template: Any = None):
         raise CheckpointError(f"checkpoint {path} is not an NTS checkpoint (no NTS config)")
     for leaf in jax.tree_util.tree_leaves(ckpt.params):  # before any model is built from the file
         if np.dtype(leaf.dtype) != np.float32:
-            raise CheckpointError(f"checkpoint {path}: parameters have dtype {leaf.dtype}; NTS models "
-                                  f"are float32")
+            raise CheckpointError(f"checkpoint {path}: parameters have dtype {leaf.dtype}; "
+                                  f"NTS models are float32")
     check_config_dict(meta["nts"], f"checkpoint {path}")
     try:
         cfg = config_from_dict(meta["nts"])

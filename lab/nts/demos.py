@@ -1,4 +1,4 @@
-"""Demonstration episodes: frontier-agent rollouts in replay format, for the "demos" warm start.
+"""Demonstration episodes: frontier-agent rollouts in replay format, for the warm start.
 
 The lab's departure from the paper (which starts from random parameters). The frontier agent
 drives the simulator on `train` scenes and every decision is stored as a replay `Episode`
@@ -20,6 +20,7 @@ import numpy as np
 
 from lab.agent.types import Episode
 from lab.nts.config import NTSConfig
+from lab.nts.envs import SlamTargetsFn, goal_mask, make_env
 from lab.nts.preprocess import preprocess
 
 
@@ -46,10 +47,9 @@ def demo_episodes(cfg: NTSConfig, scenes: Any = "train", episodes: int = 10, see
 
     Each is T decisions long: obs leaves [T+1, S, S, C] uint8, policies [T, A], values
     [T+1], legal [T, A] and extras "map" [T+1, R, R, 2] / "pose" [T+1, 4] / "side" [T+1]
-    (the targets self-play stores, `lab.nts.trainer.SlamTargetsFn`).
+    (the targets self-play stores, `lab.nts.envs.SlamTargetsFn`).
     """
-    from lab.baselines import FrontierAgent
-    from lab.nts.trainer import SlamTargetsFn, goal_mask, make_env
+    from lab.baselines import FrontierAgent  # the baselines sit beside the env, not in NTS
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")

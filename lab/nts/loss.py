@@ -1,18 +1,18 @@
 """The NTS loss: lab.agent's MuZero terms + the SLAM head's map and pose terms.
 
-  l = sum_k scale_k [ l_r + l_v + l_p + w_map * L_map(m^k, d_{t+k}) + w_pose * L_pose(l^k, e_{t+k}) ]
+  l = sum_k scale_k [ l_r + l_v + l_p + w_map * L_map(m^k, d_{t+k})
+                      + w_pose * L_pose(l^k, e_{t+k}) ]
       + c ||theta||^2,
 with scale_0 = 1 and scale_k = 1/K (lab.agent's `step_scale`), importance-weighted over the
 batch. With ``slam_steps="root+one"`` (default) the SLAM terms' sum over k = 1..K is
 estimated by one step per sample, k_b = 1 + (b mod K), weighted 1 (`slam_step_index`).
-  L_map ("bce"): per-cell BCE summed over the two channels, the obstacle channel's positive
-    class weighted by ``obstacle_pos_weight``; ("dice+bce", default) that + ``dice_weight``
-    x soft dice loss of the obstacle channel, which scores the overlap with the few wall
-    cells and so cannot be won by predicting "no obstacle" everywhere.
-  L_pose ("heatmap", default): cross-entropy of the head's position logit map against the
-    true position spread bilinearly over its 4 nearest cell centres (so the soft-argmax of a
-    perfect map is the exact position) + |sin/cos error|^2; ("l2") |l - e|^2 on the
-    normalised pose; ("huber_m") a Huber loss on the position error in metres + |sin/cos|^2.
+  L_map: per-cell BCE summed over the two channels, the obstacle channel's positive class
+    weighted by ``obstacle_pos_weight`` (walls are a few percent of the map, so plain BCE
+    learns "no obstacle"), + ``dice_weight`` x soft dice loss of the obstacle channel, which
+    scores the overlap with the few wall cells and so cannot be won by predicting nothing.
+  L_pose: cross-entropy of the head's position logit map against the true position spread
+    bilinearly over its 4 nearest cell centres (so the soft-argmax of a perfect map is the
+    exact position) + |sin/cos error|^2.
 Extra per-step targets in ``batch.extras`` (`lab.nts.targets.SlamTargets`):
   "map":  [B, K+1, R, R, 2] uint8 (0 or 255) occupancy of obstacles-in-explored and explored;
   "pose": [B, K+1, 4] float32 normalised true pose (x, y, sin, cos);
@@ -49,13 +49,10 @@ def soft_dice_loss(logits, target, smooth: float = 1.0):
     return 1.0 - (2.0 * inter + smooth) / (total + smooth)
 
 
-def map_loss(map_logits, map_t, kind: str = "dice+bce", obstacle_pos_weight: float = 1.0,
-             dice_weight: float = 1.0):
+def map_loss(map_logits, map_t, obstacle_pos_weight: float = 1.0, dice_weight: float = 1.0):
     """Per-sample map loss [...] from logits/targets [..., R, R, 2] (targets in [0, 1])."""
     pos_w = jnp.asarray([obstacle_pos_weight, 1.0], jnp.float32)  # [2]: obstacle, explored
     bce = jnp.mean(jnp.sum(weighted_bce(map_logits, map_t, pos_w), axis=-1), axis=(-2, -1))
-    if kind == "bce":
-        return bce
     return bce + dice_weight * soft_dice_loss(map_logits[..., 0], map_t[..., 0])
 
 
@@ -78,38 +75,26 @@ def heatmap_ce(pos_logits, pose_t):
     return -jnp.sum(target * log_p, axis=(-2, -1))
 
 
-def pose_loss(pose, pose_t, side, kind: str = "heatmap", huber_m: float = 1.0, pos_logits=None):
-    """Per-step pose loss [...] from pose/pose_t [..., 4], the frame side [...] in metres and,
-    for ``kind="heatmap"``, the head's position logits [..., R, R]."""
+def pose_loss(pose, pose_t, pos_logits):
+    """Per-step pose loss [...] from pose/pose_t [..., 4] and the head's position logits
+    [..., R, R]."""
     heading = jnp.sum(jnp.square(pose[..., 2:] - pose_t[..., 2:]), axis=-1)
-    if kind == "heatmap":
-        if pos_logits is None:
-            raise ValueError('pose_loss "heatmap" needs the heatmap pose head\'s position logits')
-        return heatmap_ce(pos_logits, pose_t) + heading
-    if kind == "l2":
-        return jnp.sum(jnp.square(pose - pose_t), axis=-1)
-    # Huber on the Euclidean position error in metres: gradient ~1 per metre whatever the
-    # frame side (the normalised squared error's gradient is ~side^2 times smaller).
-    d = (pose[..., :2] - pose_t[..., :2]) * side[..., None]
-    err = jnp.sqrt(jnp.sum(jnp.square(d), axis=-1) + 1e-8)
-    pos = jnp.where(err <= huber_m, 0.5 * jnp.square(err), huber_m * (err - 0.5 * huber_m))
-    return pos + heading
+    return heatmap_ce(pos_logits, pose_t) + heading
 
 
-def slam_loss(head_out, map_t, pose_t, side, cfg: NTSConfig):
+def slam_loss(head_out, map_t, pose_t, cfg: NTSConfig):
     """The SLAM terms per sample, any leading shape [...].
 
     Args:
       head_out: the SLAM head's (map logits [..., R, R, 2], pose [..., 4], position logits
-        [..., R, R] or None).
-      map_t: [..., R, R, 2] float targets in [0, 1]; pose_t: [..., 4]; side: [...] metres.
+        [..., R, R]).
+      map_t: [..., R, R, 2] float targets in [0, 1]; pose_t: [..., 4].
     Returns:
       (map loss [...], pose loss [...]), unweighted.
     """
     map_logits, pose, pos_logits = head_out
-    map_l = map_loss(map_logits, map_t, cfg.map_loss, cfg.obstacle_pos_weight, cfg.dice_weight)
-    pose_l = pose_loss(pose, pose_t, side, cfg.pose_loss, cfg.pose_huber_m, pos_logits)
-    return map_l, pose_l
+    map_l = map_loss(map_logits, map_t, cfg.obstacle_pos_weight, cfg.dice_weight)
+    return map_l, pose_loss(pose, pose_t, pos_logits)
 
 
 def slam_terms(head_out, batch: Batch, cfg: NTSConfig):
@@ -118,7 +103,7 @@ def slam_terms(head_out, batch: Batch, cfg: NTSConfig):
     map_t = jnp.asarray(batch.extras["map"], jnp.float32) / 255.0  # [B, K+1, R, R, 2]
     pose_t = jnp.asarray(batch.extras["pose"], jnp.float32)  # [B, K+1, 4]
     sides = jnp.asarray(batch.extras["side"], jnp.float32)  # [B, K+1]
-    map_l, pose_l = slam_loss(head_out, map_t, pose_t, sides, cfg)
+    map_l, pose_l = slam_loss(head_out, map_t, pose_t, cfg)
     map_logits, pose = head_out[0], head_out[1]
     metrics = batch_metrics(map_logits[:, 0], pose[:, 0], map_t[:, 0], pose_t[:, 0], sides[:, 0])
     return map_l, pose_l, metrics

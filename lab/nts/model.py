@@ -13,7 +13,8 @@ from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig
 from lab.nts.config import NTSConfig
 from lab.nts.networks import Dynamics, Prediction, Representation, SlamHead, scale_hidden
 
-SLAM = "slam"  # name of the extra head: hidden [B, h, h, c] -> (map logits [B, R, R, 2], pose [B, 4])
+# name of the extra head: hidden [B, h, h, c] -> (map logits [B, R, R, 2], pose [B, 4])
+SLAM = "slam"
 
 
 def model_config(cfg: NTSConfig) -> ModelConfig:
@@ -33,11 +34,6 @@ def search_config(cfg: NTSConfig) -> SearchConfig:
         policy=cfg.policy,
         num_simulations=cfg.num_simulations,
         max_num_considered_actions=min(cfg.max_considered, cfg.num_actions),
-        # NTS explores through the search's Gumbel noise and temperature; lab.agent's
-        # ez-greedy options (a random goal held for many decisions) stay off, flat returns
-        # or not (coverage returns are never flat).
-        explore_epsilon=0.0,
-        explore_when_flat=0.0,
     )
 
 

@@ -4,21 +4,22 @@ Shapes (B batch, S input pixels, C input channels, h hidden size, c hidden chann
 A = G*G goal cells, V / W = 2 * value_support / reward_support + 1, R SLAM map size):
   Representation: obs [B, S, S, C] in [0, 1]        -> hidden [B, h, h, c] in [0, 1]
   Prediction:     hidden [B, h, h, c]                -> policy logits [B, A], value logits [B, V]
-  Dynamics:       hidden [B, h, h, c], action [B]    -> next hidden [B, h, h, c], reward logits [B, W]
+  Dynamics:       hidden [B, h, h, c], action [B]    -> next hidden [B, h, h, c],
+                                                        reward logits [B, W]
   SlamHead:       hidden [B, h, h, c]                -> map logits [B, R, R, 2], pose [B, 4],
                                                         position logits [B, R, R] or None
-With ``cfg.map_memory`` the hidden state is [B, h, h, c + M]: c learnt channels, then M =
-``cfg.memory_channels`` holding the robot's own map at the SLAM map's resolution (see
-`map_memory`); only the learnt part is min-max scaled (`scale_hidden`).
+The hidden state is [B, h, h, c + M]: c learnt channels, then M = ``cfg.memory_channels``
+holding the robot's own map at the SLAM map's resolution (`map_memory`, the lab's departure
+from the paper: every node of the tree then carries a full-resolution imagined map); only
+the learnt part is min-max scaled (`scale_hidden`).
 All kernels are 3x3 (the paper's choice). `lab.agent.MuZeroModel` min-max scales every
-hidden state these modules return to [0, 1] and halves the gradient entering the dynamics. The map head's two channels are (obstacle,
-explored) over the env's square map frame, row 0 = lowest y, like the env's obs map. The
-pose is (x, y) normalised to the map frame's side in [0, 1], then (sin, cos) of the heading.
+hidden state these modules return to [0, 1] and halves the gradient entering the dynamics.
+The map head's two channels are (obstacle, explored) over the env's square map frame, row
+0 = lowest y, like the env's obs map. The pose is (x, y) normalised to the map frame's side
+in [0, 1], then (sin, cos) of the heading.
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import haiku as hk
 import jax
@@ -60,10 +61,8 @@ def map_memory(obs: jnp.ndarray, cfg: NTSConfig) -> jnp.ndarray:
     return space_to_depth(planes, cfg.map_size // cfg.hidden_size)
 
 
-def split_hidden(hidden: jnp.ndarray, cfg: NTSConfig) -> tuple[jnp.ndarray, jnp.ndarray | None]:
-    """hidden [B, h, h, c + M] -> (learnt [B, h, h, c], memory [B, h, h, M] or None)."""
-    if not cfg.memory_channels:
-        return hidden, None
+def split_hidden(hidden: jnp.ndarray, cfg: NTSConfig) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """hidden [B, h, h, c + M] -> (learnt [B, h, h, c], memory [B, h, h, M])."""
     return hidden[..., :cfg.hidden_channels], hidden[..., cfg.hidden_channels:]
 
 
@@ -77,15 +76,12 @@ def scale_hidden(hidden: jnp.ndarray, channels: int) -> jnp.ndarray:
 def action_planes(cfg: NTSConfig) -> np.ndarray:
     """The dynamics' action encoding for every goal cell: ``[A, h, h] float32`` in [0, 1].
 
-    "spatial": cell (i, j) of the hidden grid holds the fraction of it that goal cell
-    ``a = row * G + col`` covers (the goal grid and the hidden grid span the same square
-    map frame), so *where* the goal lies is visible to the convolutions. "scalar": the
-    paper's constant plane ``a / (A - 1)``.
+    Cell (i, j) of the hidden grid holds the fraction of it that goal cell
+    ``a = row * G + col`` covers (the goal grid and the hidden grid span the same square map
+    frame), so *where* the goal lies is visible to the convolutions; the paper's constant
+    plane ``a / (A - 1)`` hides it behind a number.
     """
     g, h, a = cfg.goals, cfg.hidden_size, cfg.num_actions
-    if cfg.action_encoding == "scalar":
-        vals = np.arange(a, dtype=np.float32) / max(a - 1, 1)
-        return np.broadcast_to(vals[:, None, None], (a, h, h)).astype(np.float32).copy()
     lo_g, hi_g = np.arange(g) / g, (np.arange(g) + 1) / g  # [G]
     lo_h, hi_h = np.arange(h) / h, (np.arange(h) + 1) / h  # [h]
     overlap = np.clip(
@@ -125,12 +121,11 @@ class _Tower(hk.Module):
 
 
 class Representation(hk.Module):
-    """obs [B, S, S, C] uint8 (see `lab.nts.preprocess`) -> hidden [B, h, h, c].
+    """obs [B, S, S, C] uint8 (see `lab.nts.preprocess`) -> hidden [B, h, h, c + M].
 
-    With ``inputs="rgb+map"`` the egocentric RGB frame and the allocentric map planes go
-    through separate towers (their pixels are unrelated) and meet at the hidden grid, which
-    stays aligned with the map frame, hence with the goal grid. With a map memory, it is
-    appended after the learnt channels.
+    The egocentric RGB frame and the allocentric map planes go through separate towers
+    (their pixels are unrelated) and meet at the hidden grid, which stays aligned with the
+    map frame, hence with the goal grid. The map memory is appended after the learnt channels.
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "representation"):
@@ -140,16 +135,12 @@ class Representation(hk.Module):
     def __call__(self, obs: jnp.ndarray) -> jnp.ndarray:
         cfg = self.cfg
         obs = obs.astype(jnp.float32) / 255.0  # the paper's [0, 1] rescaling
-        feats = [_Tower(cfg.repr_channels, name="rgb_tower")(obs[..., :3])]
-        if cfg.inputs == "rgb+map":
-            feats.append(_Tower(cfg.repr_channels, name="map_tower")(obs[..., 3:]))
-        x = jnp.concatenate(feats, axis=-1)
+        x = jnp.concatenate([_Tower(cfg.repr_channels, name="rgb_tower")(obs[..., :3]),
+                             _Tower(cfg.repr_channels, name="map_tower")(obs[..., 3:])], axis=-1)
         x = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K3)(x))
         for i in range(cfg.repr_blocks):
             x = ResBlock(cfg.hidden_channels, name=f"block_{i}")(x)
-        if cfg.memory_channels:
-            x = jnp.concatenate([x, map_memory(obs, cfg)], axis=-1)
-        return x
+        return jnp.concatenate([x, map_memory(obs, cfg)], axis=-1)
 
 
 def _flat_head(x: jnp.ndarray, channels: int, out: int, hidden: int | None, name: str,
@@ -186,7 +177,7 @@ class Prediction(hk.Module):
     def __init__(self, cfg: NTSConfig, name: str | None = "prediction"):
         super().__init__(name=name)
         self.cfg = cfg
-        self.planes = jnp.asarray(action_planes(dataclasses.replace(cfg, action_encoding="spatial")))
+        self.planes = jnp.asarray(action_planes(cfg))
 
     def __call__(self, hidden: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
         cfg = self.cfg
@@ -204,40 +195,35 @@ class Dynamics(hk.Module):
     """(hidden [B, h, h, c], action [B] int) -> (next hidden [B, h, h, c], reward logits [B, W]).
 
     The action enters as one extra plane (`action_planes`). The reward head also sees the
-    input features averaged over the goal cell's region (always the spatial region, whatever
-    the encoding) and the output features averaged over the grid. A map memory enters
-    through a 1x1 convolution to c channels and leaves as itself plus a learnt 1x1 residual
-    of the next state (zero at initialisation: an untrained model imagines an unchanged map).
+    input features averaged over the goal cell's region and the output features averaged
+    over the grid. The map memory enters through a 1x1 convolution to c channels and leaves
+    as itself plus a learnt 1x1 residual of the next state (zero at initialisation: an
+    untrained model imagines an unchanged map).
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "dynamics"):
         super().__init__(name=name)
         self.cfg = cfg
         self.planes = jnp.asarray(action_planes(cfg))  # [A, h, h]
-        self.regions = jnp.asarray(action_planes(dataclasses.replace(cfg, action_encoding="spatial")))
 
     def __call__(self, hidden: jnp.ndarray, action: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
         cfg = self.cfg
         a = action.astype(jnp.int32)
         plane = self.planes[a][..., None]  # [B, h, h, 1]
-        region = self.regions[a]  # [B, h, h]
+        region = self.planes[a]  # [B, h, h]
         region = region / jnp.maximum(jnp.sum(region, axis=(1, 2), keepdims=True), 1e-6)
         at_goal = jnp.einsum("bij,bijc->bc", region, hidden)  # [B, c (+ M)]
         latent, memory = split_hidden(hidden, cfg)
-        parts = [latent, plane.astype(hidden.dtype)]
-        if memory is not None:
-            parts.insert(1, jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K1, name="memory_in")(memory)))
-        x = jnp.concatenate(parts, axis=-1)
+        memory_in = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K1, name="memory_in")(memory))
+        x = jnp.concatenate([latent, memory_in, plane.astype(hidden.dtype)], axis=-1)
         x = jax.nn.relu(hk.Conv2D(cfg.hidden_channels, K3)(x))
         for i in range(cfg.dynamics_blocks):
             x = ResBlock(cfg.hidden_channels, name=f"block_{i}")(x)
         pooled = jnp.concatenate([at_goal, jnp.mean(x, axis=(1, 2))], axis=-1)
         reward = _flat_head(x, cfg.head_channels, 2 * cfg.reward_support + 1, 64, "reward",
                             pooled=pooled)
-        if memory is not None:
-            delta = hk.Conv2D(cfg.memory_channels, K1, w_init=jnp.zeros, name="memory_update")(x)
-            x = jnp.concatenate([x, jnp.clip(memory + delta, 0.0, 1.0)], axis=-1)
-        return x, reward
+        delta = hk.Conv2D(cfg.memory_channels, K1, w_init=jnp.zeros, name="memory_update")(x)
+        return jnp.concatenate([x, jnp.clip(memory + delta, 0.0, 1.0)], axis=-1), reward
 
 
 def soft_argmax(logits: jnp.ndarray) -> jnp.ndarray:
@@ -254,20 +240,17 @@ def soft_argmax(logits: jnp.ndarray) -> jnp.ndarray:
 
 
 class SlamHead(hk.Module):
-    """hidden [B, h, h, c] -> (map logits [B, R, R, 2], pose [B, 4], position logits).
+    """hidden [B, h, h, c + M] -> (map logits [B, R, R, 2], pose [B, 4], position logits
+    [B, R, R]).
 
-    Deconvolutions (stride-2 transposed 3x3 convs) up to the map resolution, a 3x3 conv to
-    the two map channels, then the pose estimator:
-      pose_head="heatmap": a logit map [B, R, R] over the map frame from its own deconvolutions;
-        (x, y) is its soft-argmax, so the position is read where the features put the robot
-        (the input's position plane), at any offset, sub-cell by interpolation; the heading
-        (sin, cos) is linear in the grid-mean features (the heading planes are constant);
-      pose_head="linear": stride-2 convolutions over the decoded map (and deconv features)
-        and linear layers (the v1 checkpoints); its position logits are None.
-    With a map memory, the map logits are the memory's (obstacle, explored) planes through a
-    per-channel gain and bias, plus the 3x3 conv over the deconvolved features and the
-    memory: the head starts from the robot's own map (gain 20, bias -1: a cell is marked
-    once 5% of it is) and learns the correction. The pose reads only the learnt channels.
+    Map: the memory's (obstacle, explored) planes through a per-channel gain and bias, plus a
+    3x3 conv over deconvolved features (stride-2 transposed 3x3 convs up to R) and the
+    memory: the head starts from the robot's own map (gain 20, bias -1: a cell is marked once
+    5% of it is) and learns the correction.
+    Pose, from the learnt channels only: a logit map [B, R, R] over the map frame from its own
+    deconvolutions; (x, y) is its soft-argmax, so the position is read where the features put
+    the robot (the input's position plane), at any offset, sub-cell by interpolation; the
+    heading (sin, cos) is linear in the grid-mean features (the heading planes are constant).
     """
 
     def __init__(self, cfg: NTSConfig, name: str | None = "slam"):
@@ -277,37 +260,20 @@ class SlamHead(hk.Module):
     def __call__(self, hidden: jnp.ndarray):
         cfg = self.cfg
         latent, memory = split_hidden(hidden, cfg)
-        x, feats = latent, []
+        x = latent
         for c in cfg.slam_channels:
             x = jax.nn.relu(hk.Conv2DTranspose(c, K3, stride=2)(x))
-            feats.append(x)
-        if memory is None:
-            map_logits = hk.Conv2D(2, K3, name="map_out")(x)  # [B, R, R, 2]
-        else:
-            img = depth_to_space(memory, cfg.map_size // cfg.hidden_size)  # [B, R, R, 3]
-            gain = hk.get_parameter("memory_gain", (2,), init=hk.initializers.Constant(20.0))
-            bias = hk.get_parameter("memory_bias", (2,), init=hk.initializers.Constant(-1.0))
-            map_logits = (hk.Conv2D(2, K3, name="map_out")(jnp.concatenate([x, img], -1))
-                          + img[..., :2] * gain + bias)
-        hidden = latent  # the pose estimators below read the learnt channels only
-        if cfg.pose_head == "heatmap":
-            # its own deconvolutions: sharing the map's, the position's sharp cross-entropy
-            # starved the map of features (explored IoU 0 after 300 warm-start updates)
-            y = hidden
-            for i in range(len(cfg.slam_channels)):
-                y = jax.nn.relu(hk.Conv2DTranspose(8, K3, stride=2, name=f"pos_up_{i}")(y))
-            pos_logits = hk.Conv2D(1, K3, name="pos_out")(y)[..., 0]  # [B, R, R]
-            g = jax.nn.relu(hk.Linear(64, name="heading_in")(jnp.mean(hidden, axis=(1, 2))))
-            heading = hk.Linear(2, name="heading_out")(g)  # (sin, cos)
-            return map_logits, jnp.concatenate([soft_argmax(pos_logits), heading], -1), pos_logits
-        # Pose estimator on the decoded map (pooled to R/2) and the R/2 deconv features:
-        # the same information as at R, at a quarter of the cost.
-        b, r = map_logits.shape[0], map_logits.shape[1]
-        pooled = jnp.mean(jax.nn.sigmoid(map_logits).reshape(b, r // 2, 2, r // 2, 2, 2), axis=(2, 4))
-        y = jnp.concatenate([pooled, feats[-2] if len(feats) > 1 else hidden], axis=-1)
-        for c in (16, 32):
-            y = jax.nn.relu(hk.Conv2D(c, K3, stride=2)(y))
-        y = hk.Flatten()(y)
-        y = jax.nn.relu(hk.Linear(128)(y))
-        pose = hk.Linear(4, name="pose_out")(y)  # (x, y, sin, cos)
-        return map_logits, pose, None
+        img = depth_to_space(memory, cfg.map_size // cfg.hidden_size)  # [B, R, R, 3]
+        gain = hk.get_parameter("memory_gain", (2,), init=hk.initializers.Constant(20.0))
+        bias = hk.get_parameter("memory_bias", (2,), init=hk.initializers.Constant(-1.0))
+        map_logits = (hk.Conv2D(2, K3, name="map_out")(jnp.concatenate([x, img], -1))
+                      + img[..., :2] * gain + bias)
+        # its own deconvolutions: sharing the map's, the position's sharp cross-entropy
+        # starves the map of features
+        y = latent
+        for i in range(len(cfg.slam_channels)):
+            y = jax.nn.relu(hk.Conv2DTranspose(8, K3, stride=2, name=f"pos_up_{i}")(y))
+        pos_logits = hk.Conv2D(1, K3, name="pos_out")(y)[..., 0]  # [B, R, R]
+        g = jax.nn.relu(hk.Linear(64, name="heading_in")(jnp.mean(latent, axis=(1, 2))))
+        heading = hk.Linear(2, name="heading_out")(g)  # (sin, cos)
+        return map_logits, jnp.concatenate([soft_argmax(pos_logits), heading], -1), pos_logits

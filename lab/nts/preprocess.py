@@ -2,11 +2,10 @@
 
 Channels (S = cfg.input_size):
   0-2  RGB frame resized to S x S (the network divides by 255: the paper's [0, 1] range);
-  with ``inputs="rgb+map"`` also, over the env's square map frame (row 0 = lowest y):
+  then, over the env's square map frame (row 0 = lowest y), the lab's departure from the
+  paper's RGB-only input:
   3    obstacle (robot's own map), 4 explored, 5 visited,
-  6    frontier (explored free cells next to unexplored ones, dilated to survive resizing;
-       with ``cfg.frontier_min_cells`` N > 0 as the frontier baseline sees it: one-cell holes
-       in the explored map closed first and 8-connected regions under N cells dropped),
+  6    frontier (explored free cells next to unexplored ones, dilated to survive resizing),
   7    robot position (a disk), 8-9 (sin, cos) of the sensor heading as constant planes
        mapped from [-1, 1] to [0, 255].
 Everything is derived from the observation the robot has (its sensor pose and its own map);
@@ -19,7 +18,6 @@ import cv2
 import numpy as np
 
 from lab.nts.config import NTSConfig
-from lab.sim.frontier import closed_frontier_regions
 
 
 def _resize(img: np.ndarray, size: int) -> np.ndarray:
@@ -41,26 +39,11 @@ def frontier(obstacle: np.ndarray, explored: np.ndarray) -> np.ndarray:
     return free & near
 
 
-def clean_frontier(obstacle: np.ndarray, explored: np.ndarray, min_cells: int) -> np.ndarray:
-    """The frontier baseline's frontier: [M, M] bool maps -> [M, M] bool.
-
-    The depth point cloud leaves one-cell holes in far floor, each a frontier of its own;
-    closing them and dropping regions under ``min_cells`` keeps only the edges of unexplored
-    space. (The holes still count as uncovered, which is why the raw plane is the default.)
-    """
-    return closed_frontier_regions(obstacle, explored, min_cells)[0] > 0
-
-
-def map_planes(obs_map: np.ndarray, pose: np.ndarray, map_frame, size: int,
-               frontier_min_cells: int = 0) -> np.ndarray:
-    """The map-derived planes: ``[3, M, M]`` uint8 map + sensor pose -> ``[S, S, 7]`` uint8.
-    ``frontier_min_cells`` > 0: the frontier plane is `clean_frontier`'s."""
+def map_planes(obs_map: np.ndarray, pose: np.ndarray, map_frame, size: int) -> np.ndarray:
+    """The map-derived planes: ``[3, M, M]`` uint8 map + sensor pose -> ``[S, S, 7]`` uint8."""
     m = obs_map.shape[-1]
     obstacle, explored, visited = (obs_map[i] > 0 for i in range(3))
-    if frontier_min_cells > 0:
-        front = clean_frontier(obstacle, explored, frontier_min_cells)
-    else:
-        front = frontier(obstacle, explored)
+    front = frontier(obstacle, explored)
     scale = max(m // size, 1)
     if scale > 1:  # keep thin frontiers visible after area averaging
         front = cv2.dilate(front.astype(np.uint8), np.ones((scale, scale), np.uint8)) > 0
@@ -85,8 +68,6 @@ def preprocess(obs: dict, info: dict, cfg: NTSConfig) -> np.ndarray:
     if rgb.ndim != 3 or rgb.shape[-1] != 3:
         raise ValueError(f"obs['rgb'] must be [S, S, 3], got shape {rgb.shape}")
     rgb = _resize(rgb.astype(np.uint8), cfg.input_size)
-    if cfg.inputs == "rgb":
-        return np.ascontiguousarray(rgb)
     planes = map_planes(np.asarray(obs["map"]), np.asarray(obs["pose"]), info["map_frame"],
-                        cfg.input_size, cfg.frontier_min_cells)
+                        cfg.input_size)
     return np.ascontiguousarray(np.concatenate([rgb, planes], axis=-1))

@@ -63,7 +63,9 @@ def frame_metrics(pred_map: np.ndarray, target_map: np.ndarray, pred_pose: np.nd
     """
     pred_map, target_map = np.asarray(pred_map), np.asarray(target_map)
     if pred_map.shape != target_map.shape or pred_map.ndim != 3 or pred_map.shape[-1] != 2:
-        raise ValueError(f"maps must both be [R, R, 2], got {pred_map.shape} and {target_map.shape}")
+        raise ValueError(
+            f"maps must both be [R, R, 2], got {pred_map.shape} and {target_map.shape}"
+        )
     out = {
         "obstacle_iou": obstacle_iou(pred_map[..., 0], target_map[..., 0], target_map[..., 1]),
         "explored_iou": explored_iou(pred_map[..., 1], target_map[..., 1]),

@@ -47,18 +47,21 @@ def resample(mask: np.ndarray, index: FrameIndex) -> np.ndarray:
     """Fraction of each target cell covered by ``mask`` ``[H, W] bool`` -> ``[R, R] float32``."""
     counts = np.bincount(index.flat, weights=mask[index.keep].astype(np.float64),
                          minlength=index.size * index.size)
-    return np.clip(counts / index.cells_per_target, 0.0, 1.0).reshape(index.size, index.size).astype(np.float32)
+    return (np.clip(counts / index.cells_per_target, 0.0, 1.0)
+            .reshape(index.size, index.size).astype(np.float32))
 
 
 def occupancy(mask: np.ndarray, index: FrameIndex) -> np.ndarray:
-    """1 where ANY fine cell of ``mask`` ``[H, W] bool`` lies in a target cell -> ``[R, R] float32``."""
+    """1 where ANY fine cell of ``mask`` ``[H, W] bool`` lies in a target cell ->
+    ``[R, R] float32``."""
     hit = np.zeros(index.size * index.size, bool)
     hit[index.flat[mask[index.keep]]] = True
     return hit.reshape(index.size, index.size).astype(np.float32)
 
 
 def map_target(gt_obstacle: np.ndarray, explored: np.ndarray, index: FrameIndex) -> np.ndarray:
-    """``[H, W]`` bool ground-truth obstacles and explored area -> ``[R, R, 2] float32`` in {0, 1}."""
+    """``[H, W]`` bool ground-truth obstacles and explored area -> ``[R, R, 2] float32`` in
+    {0, 1}."""
     obstacle = occupancy(gt_obstacle & explored, index)
     seen = occupancy(explored, index)
     return np.stack([obstacle, seen], axis=-1)
@@ -79,7 +82,8 @@ def decode_pose(pose4: np.ndarray, map_frame: MapFrame) -> np.ndarray:
 
 
 class SlamTargets:
-    """Per-scene cache of the frame index; `__call__(info)` -> (map ``[R, R, 2] uint8``, pose ``[4]``)."""
+    """Per-scene cache of the frame index; `__call__(info)` -> (map ``[R, R, 2] uint8``,
+    pose ``[4]``)."""
 
     def __init__(self, size: int):
         self.size = size

@@ -11,8 +11,8 @@ NTS supplies what is NTS-specific and nothing else:
 
 Out dir: ``metrics.jsonl``, ``curve.png``, ``last.npz`` (params, optimiser state, counters;
 ``resume=True`` continues from it, the replay restarts empty), ``agent.ckpt`` (params only,
-the format of the shipped checkpoints), ``config.json``, ``summary.json``; with the "demos"
-warm start also ``warm_start.ckpt`` (params at the end of the warm start).
+the format of the shipped checkpoints), ``config.json``, ``summary.json``; with a warm start
+also ``warm_start.ckpt`` (params after the updates on the demonstrations).
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import jax
 import numpy as np
 from tqdm.auto import tqdm
@@ -41,11 +40,10 @@ from lab.agent.actor import Actor, EnvList, EpisodeEnd, LocalActing
 from lab.agent.loop import Counters, Loop, LoopHooks
 from lab.nts.checkpoints import load_nts, save_nts
 from lab.nts.config import NTSConfig, make_config
-from lab.nts.latestart import LateStart
+from lab.nts.demos import demo_episodes
+from lab.nts.envs import NTSInputs, SlamTargetsFn, goal_mask, make_env
 from lab.nts.loss import make_nts_loss
 from lab.nts.model import build_model, init_params, train_config
-from lab.nts.preprocess import preprocess
-from lab.nts.targets import SlamTargets
 
 MAX_UPDATES_PER_DECISION = 4  # catch-up pace once the first episodes are in the replay
 LOG_EVERY_UPDATES = 20
@@ -53,51 +51,6 @@ DECISIONS_PER_EPISODE = 45  # typical on the train split (decisions end early at
 REPLAY_CAPACITY = 200_000  # decisions
 TEMPERATURE_SCHEDULE = ((0.0, 1.0), (0.5, 0.5), (0.75, 0.25))  # over the episode budget
 PLOT_EVERY_S = 20.0  # the curve PNG costs ~1 s to draw: at most this often (and at the end)
-
-
-class NTSInputs(gym.Wrapper):
-    """The NTS observation function as an env wrapper: obs -> `preprocess(obs, info)`
-    ``[S, S, C] uint8``, reward -> reward x ``cfg.reward_scale``; infos pass through."""
-
-    def __init__(self, env: gym.Env, cfg: NTSConfig):
-        super().__init__(env)
-        self.cfg = cfg
-        s, c = cfg.input_size, cfg.input_channels
-        self.observation_space = gym.spaces.Box(0, 255, (s, s, c), np.uint8)
-
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return preprocess(obs, info, self.cfg), info
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return (preprocess(obs, info, self.cfg), float(reward) * self.cfg.reward_scale,
-                terminated, truncated, info)
-
-
-class SlamTargetsFn:
-    """targets_fn(info) -> {"map": [R, R, 2] uint8, "pose": [4], "side": [] float32}; one
-    frame-index cache per scene (N envs on different scenes do not evict each other)."""
-
-    def __init__(self, cfg: NTSConfig):
-        self.size = cfg.map_size
-        self._by_scene: dict[Any, SlamTargets] = {}
-
-    def __call__(self, info: dict) -> dict:
-        key = (info.get("scene_name"), tuple(info["map_frame"]))
-        targets = self._by_scene.get(key)
-        if targets is None:
-            if len(self._by_scene) > 64:
-                self._by_scene.clear()
-            targets = self._by_scene[key] = SlamTargets(self.size)
-        m, pose = targets(info, info["grid_origin"], info["resolution"])
-        return {"map": m, "pose": pose, "side": np.float32(info["map_frame"][2])}
-
-
-def goal_mask(info: dict) -> np.ndarray:
-    """mask_fn(info): the reachable goal cells, or all of them when none is known reachable."""
-    legal = np.asarray(info["valid_goals"], bool)
-    return legal if legal.any() else np.ones_like(legal)
 
 
 def plot_curve(records: list[dict], path: Path) -> None:
@@ -192,25 +145,9 @@ class NTSHooks(LoopHooks):
         save_nts(self.out / "agent.ckpt", loop.state.params, self.cfg, counters=counters)
 
 
-def make_env(cfg: NTSConfig, scenes: Any, max_steps: int) -> Any:
-    """The ExplorationEnv that training acts in: cfg's goals, frame size, noise and pose
-    estimator (self-play, demonstrations and warm-start rollouts alike)."""
-    from lab.env import ExplorationEnv  # the env is heavy; only training needs it
-
-    return ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
-                          max_steps=max_steps, noise=cfg.noise,
-                          pose_estimator=cfg.pose_estimator)
-
-
 def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
-    """The self-play envs: `make_env`, late starts if asked, the NTS observation function."""
-    def one():
-        env = make_env(cfg, scenes, max_steps)
-        if cfg.late_start > 0.0:
-            env = LateStart(env, cfg.late_start, cfg.late_start_max_steps)
-        return NTSInputs(env, cfg)
-
-    return EnvList([one() for _ in range(n)])
+    """The self-play envs: `make_env` with the NTS observation function."""
+    return EnvList([NTSInputs(make_env(cfg, scenes, max_steps), cfg) for _ in range(n)])
 
 
 def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable[[dict], None],
@@ -225,20 +162,11 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
     model = build_model(cfg) if learner is None else learner.model
     if learner is None:
         est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
-        if cfg.warm_start_mode == "demos":
-            est += cfg.warm_start_steps
+        est += cfg.warm_start_steps
         tcfg = train_config(cfg, total_updates=est)
         learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
     tcfg = learner.config
-    params0 = init_params(model, cfg, cfg.seed)
-    warm_s = 0.0  # the warm start's wall time counts against the run's budget
-    warm = cfg.warm_start_steps > 0 and not resume
-    demos = warm and cfg.warm_start_mode == "demos"  # after the loop is built: it uses replay
-    if warm and not demos:
-        t0 = time.perf_counter()
-        params0 = _warm_start(params0, cfg, scenes, max_steps, log)
-        warm_s = time.perf_counter() - t0
-    state = learner.init_from_params(params0)
+    state = learner.init_from_params(init_params(model, cfg, cfg.seed))
     saved: dict = {"episodes": 0, "decisions": 0, "updates": 0, "elapsed_s": 0.0}
     if resume:
         last = out / "last.npz"
@@ -274,8 +202,8 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
     loop = Loop(acting, learner, replay, state, loop_config(cfg, tcfg, acting.num_envs), hooks,
                 control=control, counters=counters, log=log, on_params=on_params,
                 rng=jax.random.PRNGKey(cfg.seed + 7919 * counters.episodes),
-                t_offset=float(saved["elapsed_s"]) + warm_s)
-    if demos:
+                t_offset=float(saved["elapsed_s"]))
+    if cfg.warm_start_steps > 0 and not resume:  # after the loop is built: it uses the replay
         _demo_start(loop, cfg, out, scenes, max_steps, log)
     return loop, hooks
 
@@ -285,34 +213,15 @@ def _demo_start(loop: Loop, cfg: NTSConfig, out: Path, scenes: Any, max_steps: i
     """Demonstrations into the replay, then warm_start_steps updates on them (`Loop.pretrain`,
     inside the run's wall budget and its update records); one "warm_start" record and
     ``warm_start.ckpt`` (the parameters before self-play, to compare against the end)."""
-    from lab.nts.demos import demo_episodes
-
     t0 = time.perf_counter()
     eps = demo_episodes(cfg, scenes, episodes=cfg.warm_start_episodes, seed=cfg.seed,
                         max_steps=max_steps)
     collect_s = time.perf_counter() - t0
     done = loop.pretrain(eps, cfg.warm_start_steps)
     save_nts(out / "warm_start.ckpt", loop.state.params, cfg, counters={"updates": done})
-    log({"kind": "warm_start", "mode": "demos", "episodes": len(eps),
+    log({"kind": "warm_start", "episodes": len(eps),
          "decisions": int(sum(e.length for e in eps)), "steps": done,
          "collect_s": collect_s, "wall_s": time.perf_counter() - t0, **loop.latest_metrics()})
-
-
-def _warm_start(params: Any, cfg: NTSConfig, scenes: Any, max_steps: int,
-                log: Callable[[dict], None]) -> Any:
-    """Supervised start on frontier + random rollouts (`lab.nts.warmstart`); one log record."""
-    from lab.nts.warmstart import collect_frames, warm_start_slam
-
-    t0 = time.perf_counter()
-    frames = collect_frames(cfg, scenes, episodes=cfg.warm_start_episodes, seed=cfg.seed,
-                            max_steps=max_steps, noise=cfg.noise,
-                            pose_estimator=cfg.pose_estimator)
-    params, wlog = warm_start_slam(params, cfg, frames=frames, steps=cfg.warm_start_steps,
-                                   policy_weight=cfg.warm_start_policy_weight, seed=cfg.seed)
-    log({"kind": "warm_start", "frames": len(frames), "steps": cfg.warm_start_steps,
-         "wall_s": time.perf_counter() - t0, **{k: v for k, v in wlog[-1].items()
-                                               if k not in ("step", "time_s")}})
-    return params
 
 
 def loop_config(cfg: NTSConfig, tcfg, num_envs: int):

@@ -48,7 +48,8 @@ def check_zip_bytes(data: bytes, name: str) -> list[str]:
 
 def parse_meta(raw: Any, name: str) -> dict:
     """A saved scene's JSON metadata (a 0-d unicode array), bounded in size and depth."""
-    text = str(raw) if isinstance(raw, np.ndarray) and raw.ndim == 0 and raw.dtype.kind == "U" else None
+    text = (str(raw) if isinstance(raw, np.ndarray) and raw.ndim == 0 and raw.dtype.kind == "U"
+            else None)
     if text is None:
         raise SceneError(f"scene file {name} has malformed metadata")
     if len(text) > limits.MAX_META_BYTES:
@@ -76,7 +77,8 @@ def _check_shapes(headers: dict[str, tuple], name: str) -> None:
     """Grid-shaped arrays within MAX_GRID_CELLS and agreeing; small arrays small."""
     want_ndim = {"grid": 2, "heights": 2, "colors": 3, "origin": 1, "resolution": 0,
                  "start_poses": 2, "wall_height": 0, "meta": 0, "mesh_glb": 1}
-    for key in ("grid", "heights", "colors", "origin", "resolution", "start_poses", "wall_height", "meta"):
+    for key in ("grid", "heights", "colors", "origin", "resolution", "start_poses", "wall_height",
+                "meta"):
         if key not in headers:
             raise SceneError(f"scene file {name} is unreadable or corrupt (no {key!r})")
     for key, (shape, dtype) in headers.items():
@@ -105,7 +107,9 @@ def read_scene_arrays(path: Path) -> dict[str, np.ndarray]:
     try:
         fp = open(path, "rb")
     except OSError as e:
-        raise SceneError(f"cannot read scene file {name}: {e.strerror or type(e).__name__}") from None
+        raise SceneError(
+            f"cannot read scene file {name}: {e.strerror or type(e).__name__}"
+        ) from None
     with fp:
         zf = safezip.open_zip(fp, name, SceneError, len(SCENE_KEYS))
         with zf:
@@ -115,15 +119,22 @@ def read_scene_arrays(path: Path) -> dict[str, np.ndarray]:
             for info in infos:
                 key = info.filename[:-4] if info.filename.endswith(".npy") else None
                 if key not in SCENE_KEYS:
-                    raise SceneError(f"scene file {name} holds an unexpected entry {info.filename[:80]!r}")
+                    raise SceneError(
+                        f"scene file {name} holds an unexpected entry {info.filename[:80]!r}"
+                    )
                 shape, dtype, nbytes = safezip.npy_header(zf, info, name, SceneError)
                 if key == "meta" and nbytes > 4 * limits.MAX_META_BYTES:
                     raise SceneError(f"scene file {name} has {nbytes:,} bytes of metadata")
                 if key == "mesh_glb" and nbytes > limits.MAX_FILE_BYTES:
-                    raise SceneError(f"scene file {name} holds a mesh over {limits.MAX_FILE_BYTES // limits.MIB} MiB")
+                    raise SceneError(
+                        f"scene file {name} holds a mesh over "
+                        f"{limits.MAX_FILE_BYTES // limits.MIB} MiB"
+                    )
                 headers[key], by_key[key] = (shape, dtype), info
             _check_shapes(headers, name)
-            return {key: safezip.read_npy(zf, info, name, SceneError) for key, info in by_key.items()}
+            return {
+                key: safezip.read_npy(zf, info, name, SceneError) for key, info in by_key.items()
+            }
 
 
 def read_scene_meta(path: Path) -> dict:
@@ -132,14 +143,18 @@ def read_scene_meta(path: Path) -> dict:
     try:
         fp = open(path, "rb")
     except OSError as e:
-        raise SceneError(f"cannot read scene file {name}: {e.strerror or type(e).__name__}") from None
+        raise SceneError(
+            f"cannot read scene file {name}: {e.strerror or type(e).__name__}"
+        ) from None
     with fp:
         zf = safezip.open_zip(fp, name, SceneError, len(SCENE_KEYS))
         with zf:
             try:
                 info = zf.getinfo("meta.npy")
             except KeyError:
-                raise SceneError(f"scene file {name} is unreadable or corrupt (no metadata)") from None
+                raise SceneError(
+                    f"scene file {name} is unreadable or corrupt (no metadata)"
+                ) from None
             safezip.check_entries(zf, name, SceneError, max_total=limits.MAX_FILE_BYTES * 2,
                                   max_entry=limits.MAX_FILE_BYTES)
             _, dtype, nbytes = safezip.npy_header(zf, info, name, SceneError)

@@ -97,7 +97,9 @@ def _check_grid(grid: Any) -> np.ndarray:
                                  or np.issubdtype(arr.dtype, np.floating)):
         raise SceneError(f"occupancy grid must hold integers 0/1/2, got dtype {arr.dtype}")
     if not np.all(np.isin(arr, (FREE, OBSTACLE, UNKNOWN))):
-        raise SceneError("occupancy grid holds values other than 0 (free), 1 (obstacle), 2 (unknown)")
+        raise SceneError(
+            "occupancy grid holds values other than 0 (free), 1 (obstacle), 2 (unknown)"
+        )
     return arr.astype(np.uint8)
 
 
@@ -190,6 +192,91 @@ def _choose_start_poses(component: np.ndarray, dist: np.ndarray, origin: tuple[f
     return np.asarray(poses, np.float32)
 
 
+def _check_wall_height(wall_height: Any) -> float:
+    """`wall_height` as a float, refused unless finite and in [0.5, 10] metres."""
+    wall_height = float(wall_height)
+    if not math.isfinite(wall_height) or not 0.5 <= wall_height <= 10.0:
+        raise SceneError(f"wall height {wall_height} m is not in [0.5, 10]")
+    return wall_height
+
+
+def _check_extent(g: np.ndarray, res: float, max_extent_m: float) -> None:
+    """Refuse a grid whose longer side is more than `max_extent_m` metres."""
+    height_m, width_m = g.shape[0] * res, g.shape[1] * res
+    if max(width_m, height_m) > max_extent_m + 1e-9:
+        raise SceneError(f"scene is {width_m:.1f} m x {height_m:.1f} m, larger than the "
+                         f"{max_extent_m:g} m x {max_extent_m:g} m limit")
+
+
+def _check_origin(origin: Sequence[float]) -> tuple[float, float]:
+    """The world (x, y) of the outer corner of cell (0, 0), refused unless finite."""
+    ox, oy = (float(v) for v in origin)
+    if not (math.isfinite(ox) and math.isfinite(oy)):
+        raise SceneError(f"scene origin {tuple(origin)} is not finite")
+    return ox, oy
+
+
+def _close_border(g: np.ndarray) -> None:
+    """Turn the free cells of the outermost rows and columns of `g` into obstacles, in place."""
+    g[0, :][g[0, :] == FREE] = OBSTACLE
+    g[-1, :][g[-1, :] == FREE] = OBSTACLE
+    g[:, 0][g[:, 0] == FREE] = OBSTACLE
+    g[:, -1][g[:, -1] == FREE] = OBSTACLE
+
+
+def _traversable_regions(g: np.ndarray, res: float) -> np.ndarray:
+    """``[H, W]`` labels of the 4-connected traversable regions (0: not traversable).
+
+    Raises SceneError when there is no traversable cell at all.
+    """
+    trav = traversable_mask(g, res)
+    labels, n = ndimage.label(trav, structure=_FOUR)
+    if n == 0:
+        raise SceneError("scene has no explorable space (no free area wide enough for the robot)")
+    return labels
+
+
+def _check_start_poses(start_poses: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
+    """Given start poses as a non-empty ``[N, 3] float64`` array of finite values."""
+    poses = np.asarray(start_poses, dtype=np.float64)
+    if (poses.ndim != 2 or poses.shape[1] != 3 or len(poses) == 0
+            or not np.all(np.isfinite(poses))):
+        raise SceneError(f"start poses must be a non-empty [N, 3] array of finite "
+                         f"(x, y, heading), got shape {poses.shape}")
+    return poses
+
+
+def _region_of_poses(poses: np.ndarray, labels: np.ndarray, origin: tuple[float, float],
+                     res: float) -> np.ndarray:
+    """The ``[H, W] bool`` region of `labels` that holds every start pose.
+
+    Raises SceneError when a pose lies outside the scene, off the traversable space, or in a
+    different region from the others.
+    """
+    ox, oy = origin
+    cols = np.floor((poses[:, 0] - ox) / res).astype(np.int64)
+    rows = np.floor((poses[:, 1] - oy) / res).astype(np.int64)
+    inside = (rows >= 0) & (rows < labels.shape[0]) & (cols >= 0) & (cols < labels.shape[1])
+    if not inside.all():
+        raise SceneError(f"start pose {tuple(poses[~inside][0])} lies outside the scene")
+    ids = labels[rows, cols]
+    if (ids == 0).any():
+        raise SceneError(f"start pose {tuple(np.round(poses[ids == 0][0], 3))} is not on "
+                         f"free space the robot fits in")
+    if len(set(ids.tolist())) > 1:
+        raise SceneError("start poses lie in separate regions; every start pose must reach "
+                         "every explorable cell")
+    return labels == ids[0]
+
+
+def _check_area(explorable: np.ndarray, res: float) -> None:
+    """Refuse an explorable region smaller than MIN_EXPLORABLE_M2."""
+    area = float(explorable.sum()) * res * res
+    if area < MIN_EXPLORABLE_M2:
+        raise SceneError(f"scene has only {area:.2f} m^2 of explorable space "
+                         f"(at least {MIN_EXPLORABLE_M2:g} m^2 needed)")
+
+
 def finalize_scene(
     name: str,
     source: str,
@@ -222,56 +309,23 @@ def finalize_scene(
       SceneError naming the first problem found.
     """
     res = check_resolution(resolution)
-    wall_height = float(wall_height)
-    if not math.isfinite(wall_height) or not 0.5 <= wall_height <= 10.0:
-        raise SceneError(f"wall height {wall_height} m is not in [0.5, 10]")
+    wall_height = _check_wall_height(wall_height)
     g = _check_grid(grid)
-    height_m, width_m = g.shape[0] * res, g.shape[1] * res
-    if max(width_m, height_m) > max_extent_m + 1e-9:
-        raise SceneError(f"scene is {width_m:.1f} m x {height_m:.1f} m, larger than the "
-                         f"{max_extent_m:g} m x {max_extent_m:g} m limit")
-    ox, oy = (float(v) for v in origin)
-    if not (math.isfinite(ox) and math.isfinite(oy)):
-        raise SceneError(f"scene origin {tuple(origin)} is not finite")
+    _check_extent(g, res, max_extent_m)
+    ox, oy = _check_origin(origin)
 
-    g[0, :][g[0, :] == FREE] = OBSTACLE
-    g[-1, :][g[-1, :] == FREE] = OBSTACLE
-    g[:, 0][g[:, 0] == FREE] = OBSTACLE
-    g[:, -1][g[:, -1] == FREE] = OBSTACLE
+    _close_border(g)
     h = _check_heights(heights, g, wall_height)
     c = _check_colors(colors, g, h, wall_height)
 
-    trav = traversable_mask(g, res)
-    labels, n = ndimage.label(trav, structure=_FOUR)
-    if n == 0:
-        raise SceneError("scene has no explorable space (no free area wide enough for the robot)")
-
+    labels = _traversable_regions(g, res)
     if start_poses is None:
         sizes = np.bincount(labels.ravel())[1:]
         explorable = labels == (int(np.argmax(sizes)) + 1)
     else:
-        poses = np.asarray(start_poses, dtype=np.float64)
-        if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) == 0 or not np.all(np.isfinite(poses)):
-            raise SceneError(f"start poses must be a non-empty [N, 3] array of finite (x, y, heading), "
-                             f"got shape {poses.shape}")
-        cols = np.floor((poses[:, 0] - ox) / res).astype(np.int64)
-        rows = np.floor((poses[:, 1] - oy) / res).astype(np.int64)
-        inside = (rows >= 0) & (rows < g.shape[0]) & (cols >= 0) & (cols < g.shape[1])
-        if not inside.all():
-            raise SceneError(f"start pose {tuple(poses[~inside][0])} lies outside the scene")
-        ids = labels[rows, cols]
-        if (ids == 0).any():
-            raise SceneError(f"start pose {tuple(np.round(poses[ids == 0][0], 3))} is not on "
-                             f"free space the robot fits in")
-        if len(set(ids.tolist())) > 1:
-            raise SceneError("start poses lie in separate regions; every start pose must reach "
-                             "every explorable cell")
-        explorable = labels == ids[0]
-
-    area = float(explorable.sum()) * res * res
-    if area < MIN_EXPLORABLE_M2:
-        raise SceneError(f"scene has only {area:.2f} m^2 of explorable space "
-                         f"(at least {MIN_EXPLORABLE_M2:g} m^2 needed)")
+        poses = _check_start_poses(start_poses)
+        explorable = _region_of_poses(poses, labels, (ox, oy), res)
+    _check_area(explorable, res)
 
     if start_poses is None:
         dist = ndimage.distance_transform_edt(g == FREE)

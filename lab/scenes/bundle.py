@@ -70,7 +70,9 @@ class Plan:
         return self
 
     def scene(self, name: str, source: str = "bundled") -> Scene:
-        idx = ndimage.distance_transform_edt(self.room_id == 0, return_distances=False, return_indices=True)
+        idx = ndimage.distance_transform_edt(
+            self.room_id == 0, return_distances=False, return_indices=True
+        )
         nearest = self.room_id[idx[0], idx[1]] - 1
         walls, floors = np.array(self.wall_rgb, np.uint8), np.array(self.floor_rgb, np.uint8)
         colors = np.where((self.grid == FREE)[..., None], floors[nearest], walls[nearest])
@@ -83,7 +85,8 @@ class Plan:
 
 
 WOOD, DARK, WHITE, GREY, BLUE, RED, GREEN = ((150, 104, 66), (60, 52, 48), (228, 224, 214),
-                                             (128, 128, 134), (62, 90, 140), (160, 58, 48), (70, 120, 84))
+                                             (128, 128, 134), (62, 90, 140), (160, 58, 48),
+                                             (70, 120, 84))
 
 
 def studio() -> Scene:
@@ -114,7 +117,8 @@ def open_plan() -> Scene:
     p.box(6.15, 10.4, 14.2, 11.0, 0.9, WOOD)  # counter
     p.box(1.2, 9.2, 4.6, 10.2, 0.75, DARK)  # meeting table
     p.box(0.2, 0.2, 0.7, 3.0, 2.0, WOOD).box(0.2, 4.2, 0.7, 7.0, 2.0, WOOD)  # shelves
-    p.box(12.0, 0.8, 13.8, 1.8, 0.8, BLUE).box(12.6, 2.4, 13.4, 3.2, 0.45, WHITE)  # sofa, coffee table
+    # sofa, coffee table
+    p.box(12.0, 0.8, 13.8, 1.8, 0.8, BLUE).box(12.6, 2.4, 13.4, 3.2, 0.45, WHITE)
     p.box(4.6, 0.9, 6.2, 1.7, 0.75, GREY).box(8.2, 0.9, 9.8, 1.7, 0.75, GREY)  # desks
     p.box(4.6, 6.2, 6.2, 7.0, 0.75, GREY).box(8.2, 6.2, 9.8, 7.0, 0.75, GREY)
     p.box(13.6, 4.0, 14.2, 7.6, 1.8, RED)  # cabinets

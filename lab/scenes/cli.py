@@ -20,7 +20,8 @@ def add_parser(sub: "argparse._SubParsersAction") -> None:
     imp.add_argument("path", type=Path)
     imp.add_argument("--name", default=None, help="scene name (default: the file's stem)")
     imp.add_argument("--resolution", type=float, default=None,
-                     help="metres per pixel of a floor plan (default 0.05) or ROS map (default: its yaml)")
+                     help="metres per pixel of a floor plan (default 0.05) or ROS map "
+                          "(default: its yaml)")
     imp.add_argument("--y-up", action="store_true", help="the mesh's up axis is +y (default +z)")
     imp.add_argument("--force", action="store_true", help="overwrite a user scene of that name")
     imp.add_argument("--max-extent", type=float, default=50.0, metavar="M",
@@ -48,7 +49,8 @@ def _list(args: argparse.Namespace) -> int:
         ext = s.get("extent_m") or ["?", "?"]
         mark = " (default)" if s.get("default") else ""
         err = f"  [{s['error']}]" if s.get("error") else ""
-        print(f"{s['name']:<20} {s['origin']:<8} {area:>11}  {ext[0]} x {ext[1]} m  {s['source']}{mark}{err}")
+        print(f"{s['name']:<20} {s['origin']:<8} {area:>11}  {ext[0]} x {ext[1]} m  "
+              f"{s['source']}{mark}{err}")
     return 0
 
 
@@ -72,8 +74,9 @@ def _show(args: argparse.Namespace) -> int:
     scene = load_scene(args.name)
     summary = scene_summary(scene)
     if args.out is not None:
-        from lab.scenes.storage import write_atomic
         import cv2
+
+        from lab.scenes.storage import write_atomic
 
         img = preview_image(scene, scale=args.scale)
         ok, png = cv2.imencode(".png", img[..., ::-1])

@@ -93,7 +93,9 @@ def _strip(rng: np.random.Generator, r0: int, r1: int, c0: int, c1: int, k: int)
 def _office(rng: np.random.Generator, rows: int, cols: int, n: int) -> list[_Room]:
     corridor_w = int(rng.integers(30, 44))  # 1.5-2.2 m
     if rows < 2 * _MIN_ROOM + corridor_w:  # too narrow for two sides: one row of rooms
-        return [_Room(0, corridor_w, 0, cols, corridor=True)] + _strip(rng, corridor_w, rows, 0, cols, n - 1)
+        return [_Room(0, corridor_w, 0, cols, corridor=True)] + _strip(
+            rng, corridor_w, rows, 0, cols, n - 1
+        )
     low = int(rng.integers(_MIN_ROOM, rows - corridor_w - _MIN_ROOM + 1))
     n_low = max(1, (n - 1) // 2 + int(rng.integers(0, 2)) * ((n - 1) % 2))
     rooms = [_Room(low, low + corridor_w, 0, cols, corridor=True)]
@@ -185,7 +187,8 @@ def _furnish(rng: np.random.Generator, room: _Room, grid: np.ndarray, heights: n
     def place(pr0: int, pc0: int, dr: int, dc: int, height: float) -> bool:
         if pr0 < r0 or pc0 < c0 or pr0 + dr > r1 or pc0 + dc > c1:
             return False
-        ring = (slice(max(pr0 - clear, 0), pr0 + dr + clear), slice(max(pc0 - clear, 0), pc0 + dc + clear))
+        ring = (slice(max(pr0 - clear, 0), pr0 + dr + clear),
+                slice(max(pc0 - clear, 0), pc0 + dc + clear))
         if occupied[ring].any() or keepout[pr0:pr0 + dr, pc0:pc0 + dc].any():
             return False
         fp = (slice(pr0, pr0 + dr), slice(pc0, pc0 + dc))
@@ -223,7 +226,9 @@ def _furnish(rng: np.random.Generator, room: _Room, grid: np.ndarray, heights: n
                 break
 
 
-def _layout(rng: np.random.Generator, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+def _layout(
+    rng: np.random.Generator, kind: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """One attempt: (grid, heights, colors, wall_height)."""
     target = rng.uniform(28.0, 140.0)  # explorable m^2 aimed at
     gross = target * rng.uniform(1.35, 1.6)  # footprint m^2 incl. walls, furniture, clearance
@@ -242,7 +247,8 @@ def _layout(rng: np.random.Generator, kind: str) -> tuple[np.ndarray, np.ndarray
         rooms = _bsp(rng, _Room(0, rows, 0, cols), n)
     # L-shapes: drop a corner room (apartments of 4+ rooms), if the rest stays connected.
     if kind == "apartment" and len(rooms) >= 4 and rng.random() < 0.35:
-        corners = [i for i, r in enumerate(rooms) if (r.r0 == 0 or r.r1 == rows) and (r.c0 == 0 or r.c1 == cols)]
+        corners = [i for i, r in enumerate(rooms)
+                   if (r.r0 == 0 or r.r1 == rows) and (r.c0 == 0 or r.c1 == cols)]
         drop = int(rng.choice(corners))
         rest = rooms[:drop] + rooms[drop + 1:]
         adj = np.zeros((len(rest), len(rest)), bool)

@@ -42,7 +42,9 @@ def _png(data: bytes, name: str) -> ImageInfo:
     width, height, depth, color = struct.unpack(">IIBB", data[16:26])
     channels = {0: 1, 2: 3, 3: 4, 4: 4, 6: 4}.get(color)  # palette/grey+alpha decode to 3-4 planes
     if channels is None or depth not in (1, 2, 4, 8, 16):
-        raise SceneError(f"image {name} is unreadable or corrupt (PNG colour type {color}, depth {depth})")
+        raise SceneError(
+            f"image {name} is unreadable or corrupt (PNG colour type {color}, depth {depth})"
+        )
     return ImageInfo("png", width, height, channels, 2 if depth == 16 else 1)
 
 
@@ -62,13 +64,17 @@ def _jpeg(data: bytes, name: str) -> ImageInfo:
             break  # end of image or start of scan before any frame header
         (length,) = struct.unpack(">H", data[pos + 2:pos + 4])
         if length < 2:
-            raise SceneError(f"image {name} is unreadable or corrupt (JPEG segment length {length})")
+            raise SceneError(
+                f"image {name} is unreadable or corrupt (JPEG segment length {length})"
+            )
         if marker in _SOF:
             if pos + 10 > len(data):
                 break
             precision, height, width, comps = struct.unpack(">BHHB", data[pos + 4:pos + 10])
             if height == 0:
-                raise SceneError(f"image {name} is unreadable or corrupt (a JPEG without a declared height)")
+                raise SceneError(
+                    f"image {name} is unreadable or corrupt (a JPEG without a declared height)"
+                )
             return ImageInfo("jpeg", width, height, max(comps, 1), 2 if precision > 8 else 1)
         pos += 2 + length
     raise SceneError(f"image {name} is unreadable or corrupt (a JPEG without a frame header)")
@@ -97,7 +103,9 @@ def _pnm(data: bytes, name: str) -> ImageInfo:
     pos = 2
     head = data[:4096]  # width, height and maxval come first, with comments
     while len(tokens) < need:
-        while pos < len(head) and head[pos:pos + 1] in (b" ", b"\t", b"\n", b"\r", b"\v", b"\f", b"#"):
+        while pos < len(head) and head[pos:pos + 1] in (
+            b" ", b"\t", b"\n", b"\r", b"\v", b"\f", b"#"
+        ):
             if head[pos:pos + 1] == b"#":
                 nl = head.find(b"\n", pos)
                 pos = len(head) if nl < 0 else nl
@@ -106,13 +114,17 @@ def _pnm(data: bytes, name: str) -> ImageInfo:
         while pos < len(head) and head[pos:pos + 1].isdigit():
             pos += 1
         if start == pos or pos - start > 9:
-            raise SceneError(f"image {name} is unreadable or corrupt (a malformed P{kind.decode()} header)")
+            raise SceneError(
+                f"image {name} is unreadable or corrupt (a malformed P{kind.decode()} header)"
+            )
         tokens.append(int(head[start:pos]))
     width, height = tokens[0], tokens[1]
     maxval = tokens[2] if need == 3 else 1
     if not 0 < maxval < 65536:
         raise SceneError(f"image {name} is unreadable or corrupt (maxval {maxval})")
-    return ImageInfo("pnm", width, height, 3 if kind in (b"3", b"6") else 1, 2 if maxval > 255 else 1)
+    return ImageInfo(
+        "pnm", width, height, 3 if kind in (b"3", b"6") else 1, 2 if maxval > 255 else 1
+    )
 
 
 def image_info(data: bytes, name: str) -> ImageInfo:
@@ -129,7 +141,9 @@ def image_info(data: bytes, name: str) -> ImageInfo:
         return _bmp(bytes(data[:64]), name)
     if len(head) >= 3 and head[:1] == b"P" and head[1:2] in b"123456" and head[2:3].isspace():
         return _pnm(data, name)
-    raise SceneError(f"image {name} is unreadable or corrupt (not a PNG, JPEG, BMP or PGM/PPM image)")
+    raise SceneError(
+        f"image {name} is unreadable or corrupt (not a PNG, JPEG, BMP or PGM/PPM image)"
+    )
 
 
 def check_image(data: bytes, name: str, max_pixels: int = limits.MAX_IMAGE_PIXELS) -> ImageInfo:
@@ -142,6 +156,7 @@ def check_image(data: bytes, name: str, max_pixels: int = limits.MAX_IMAGE_PIXEL
                          f"{max_pixels:,}-pixel limit")
     if info.decoded_bytes > limits.MAX_DECODED_IMAGE_BYTES:
         raise SceneError(f"image {name} would decode to {info.decoded_bytes / limits.MIB:.0f} MiB "
-                         f"({info.width}x{info.height}x{info.channels}, {8 * info.sample_bytes} bit), "
+                         f"({info.width}x{info.height}x{info.channels}, "
+                         f"{8 * info.sample_bytes} bit), "
                          f"more than {limits.MAX_DECODED_IMAGE_BYTES // limits.MIB} MiB")
     return info

@@ -97,7 +97,8 @@ def load_scene(ref: "str | Path | Scene") -> Scene:
         if path.suffix.lower() == ".npz":
             return _read(path)
         return import_scene(path, save=False)
-    users = sorted(p.stem for p in paths.user_scenes_dir().glob("*.npz")) if paths.user_scenes_dir().is_dir() else []
+    users = (sorted(p.stem for p in paths.user_scenes_dir().glob("*.npz"))
+             if paths.user_scenes_dir().is_dir() else [])
     raise SceneError(f"no scene or file {text!r} (bundled: {', '.join(BUNDLED)}"
                      f"{'; user: ' + ', '.join(users) if users else ''}; or e.g. train-0, val-3)")
 
@@ -153,9 +154,11 @@ def _import_zip(path: Path, name: str | None, source_name: str | None = None, **
             hits = sorted(p for p in files if p.suffix.lower() in group)
             if hits:
                 if len(hits) > 1 and group is not IMAGE_SUFFIXES:
-                    raise SceneError(f"{path.name} holds several {hits[0].suffix} files; put one scene per zip")
-                return _import_file(hits[0], name or path.stem, source_name=source_name or path.name,
-                                    root=root, **kw)
+                    raise SceneError(
+                        f"{path.name} holds several {hits[0].suffix} files; put one scene per zip"
+                    )
+                return _import_file(hits[0], name or path.stem,
+                                    source_name=source_name or path.name, root=root, **kw)
         raise SceneError(f"{path.name} holds no ROS map yaml, mesh or floor-plan image")
 
 
@@ -203,7 +206,9 @@ def import_scene(path: "str | Path", name: str | None = None, resolution: float 
     Raises:
       SceneError naming the problem; nothing is written then.
     """
-    return _import_and_save(Path(path).expanduser(), name, resolution, y_up, save, force, max_extent_m)
+    return _import_and_save(
+        Path(path).expanduser(), name, resolution, y_up, save, force, max_extent_m
+    )
 
 
 def _import_and_save(path: Path, name: str | None, resolution: float | None, y_up: bool, save: bool,
@@ -222,8 +227,8 @@ def _import_and_save(path: Path, name: str | None, resolution: float | None, y_u
     final_name = safe_name(name if name is not None else path.stem)
     if save:
         _check_target(final_name, force)
-    scene = _import_file(path, final_name, resolution=resolution, y_up=y_up, max_extent_m=max_extent_m,
-                         source_name=source_name)
+    scene = _import_file(path, final_name, resolution=resolution, y_up=y_up,
+                         max_extent_m=max_extent_m, source_name=source_name)
     if save:
         _check_target(final_name, force)
         save_scene(scene, user_scene_path(final_name))
@@ -248,7 +253,9 @@ def import_scene_bytes(filename: str, data: bytes, **kw: Any) -> Scene:
         raise SceneError(f"unsupported scene file type {suffix or '(none)'!r} for {filename!r} "
                          f"(supported: {', '.join(SUPPORTED_SUFFIXES)})")
     if suffix in YAML_SUFFIXES:
-        raise SceneError("a ROS map yaml needs its image: upload a .zip holding the yaml and the image")
+        raise SceneError(
+            "a ROS map yaml needs its image: upload a .zip holding the yaml and the image"
+        )
     if not isinstance(data, (bytes, bytearray, memoryview)) or len(data) == 0:
         raise SceneError(f"upload {base!r} is empty")
     if len(data) > MAX_UPLOAD_BYTES:
@@ -258,6 +265,6 @@ def import_scene_bytes(filename: str, data: bytes, **kw: Any) -> Scene:
     with tempfile.TemporaryDirectory(prefix="lab-upload-") as tmp:
         path = Path(tmp) / f"{safe_name(stem)}{suffix}"
         path.write_bytes(bytes(data))
-        return _import_and_save(path, kw.pop("name"), kw.pop("resolution", None), kw.pop("y_up", False),
-                                kw.pop("save", True), kw.pop("force", False),
+        return _import_and_save(path, kw.pop("name"), kw.pop("resolution", None),
+                                kw.pop("y_up", False), kw.pop("save", True), kw.pop("force", False),
                                 kw.pop("max_extent_m", MAX_EXTENT_M), source_name=base, **kw)

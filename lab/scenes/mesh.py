@@ -44,7 +44,8 @@ def _rectangles(key: np.ndarray, skip: int) -> np.ndarray:
 
 
 def _quads(corners: np.ndarray, colors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """corners ``[Q, 4, 3]`` counter-clockwise seen from outside -> (vertices, faces, face colours)."""
+    """corners ``[Q, 4, 3]`` counter-clockwise seen from outside -> (vertices, faces, face
+    colours)."""
     q = len(corners)
     verts = corners.reshape(-1, 3)
     base = 4 * np.arange(q)[:, None]
@@ -104,17 +105,18 @@ def grid_mesh(scene: Scene):
 
         lit = np.clip(color.astype(np.float32) * 1.08 + 6, 0, 255).astype(np.uint8)
         add(np.stack([p(x0, y0, top), p(x1, y0, top), p(x1, y1, top), p(x0, y1, top)], 1), lit)
-        add(np.stack([p(x0, y0, z0), p(x1, y0, z0), p(x1, y0, top), p(x0, y0, top)], 1), color)  # -y
-        add(np.stack([p(x1, y1, z0), p(x0, y1, z0), p(x0, y1, top), p(x1, y1, top)], 1), color)  # +y
-        add(np.stack([p(x0, y1, z0), p(x0, y0, z0), p(x0, y0, top), p(x0, y1, top)], 1), color)  # -x
-        add(np.stack([p(x1, y0, z0), p(x1, y1, z0), p(x1, y1, top), p(x1, y0, top)], 1), color)  # +x
+        # the sides, in order -y, +y, -x, +x
+        add(np.stack([p(x0, y0, z0), p(x1, y0, z0), p(x1, y0, top), p(x0, y0, top)], 1), color)
+        add(np.stack([p(x1, y1, z0), p(x0, y1, z0), p(x0, y1, top), p(x1, y1, top)], 1), color)
+        add(np.stack([p(x0, y1, z0), p(x0, y0, z0), p(x0, y0, top), p(x0, y1, top)], 1), color)
+        add(np.stack([p(x1, y0, z0), p(x1, y1, z0), p(x1, y1, top), p(x1, y0, top)], 1), color)
 
     verts = np.concatenate(parts_v).astype(np.float64)
     faces = np.concatenate(parts_f).astype(np.int64)
     colors = np.concatenate(parts_c)
     alpha = np.full((len(colors), 1), 255, np.uint8)
-    return trimesh.Trimesh(vertices=verts, faces=faces, face_colors=np.concatenate([colors, alpha], 1),
-                           process=False)
+    return trimesh.Trimesh(vertices=verts, faces=faces,
+                           face_colors=np.concatenate([colors, alpha], 1), process=False)
 
 
 def scene_mesh(scene: Scene):
@@ -132,7 +134,8 @@ def scene_mesh(scene: Scene):
     if scene.mesh is None:
         mesh = grid_mesh(scene)
     elif isinstance(scene.mesh, trimesh.Scene):
-        mesh = scene.mesh.to_geometry() if hasattr(scene.mesh, "to_geometry") else scene.mesh.dump(concatenate=True)
+        mesh = (scene.mesh.to_geometry() if hasattr(scene.mesh, "to_geometry")
+                else scene.mesh.dump(concatenate=True))
     else:
         mesh = scene.mesh
     with _LOCK:

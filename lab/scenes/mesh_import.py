@@ -75,7 +75,8 @@ def _read_mesh(path: Path, root: Path | None):
     resolver = SafeResolver(path.parent if root is None else root)
     check_mesh_bytes(data, suffix, path.name, resolver)
     try:
-        loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:], resolver=resolver, force="scene")
+        loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:], resolver=resolver,
+                              force="scene")
         geoms = _geometries(loaded)
     except SceneError:
         raise
@@ -107,7 +108,8 @@ def load_mesh(path: Path, y_up: bool = False, root: Path | None = None):
             continue
         faces, verts = np.asarray(geom.faces), np.asarray(geom.vertices)
         if verts.ndim != 2 or verts.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
-            raise SceneError(f"mesh {path.name} has vertices or faces of shape {verts.shape} / {faces.shape}")
+            raise SceneError(f"mesh {path.name} has vertices or faces of shape {verts.shape} / "
+                             f"{faces.shape}")
         if faces.min() < 0 or faces.max() >= len(geom.vertices):
             raise SceneError(f"mesh {path.name} has faces referencing missing vertices")
         total += len(faces)
@@ -125,7 +127,8 @@ def load_mesh(path: Path, y_up: bool = False, root: Path | None = None):
         for verts, faces, _, fc in parts:
             fc = np.full((len(faces), 3), 160, np.uint8) if fc is None else fc
             m = trimesh.Trimesh(verts.copy(), faces.copy(), process=False)
-            m.visual.face_colors = np.concatenate([fc, np.full((len(fc), 1), 255, np.uint8)], axis=1)
+            m.visual.face_colors = np.concatenate([fc, np.full((len(fc), 1), 255, np.uint8)],
+                                                  axis=1)
             meshes.append(m)
         mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
     if not np.all(np.isfinite(mesh.vertices)):
@@ -189,7 +192,8 @@ def _corner_edges(tris: np.ndarray, spacing: float):
     """Per triangle: the corner opposite its longest edge, its two edges, their lattice counts
     (float, so that a far vertex cannot overflow) and the lattice's point count."""
     lengths = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2)  # [T, 3]: edge k ends at k
-    apex = (np.argmax(lengths, axis=1) + 1) % 3  # corner k+1 is opposite edge (k, k+1)? no: see below
+    # corner k+1 is opposite edge (k, k+1)? no: see below
+    apex = (np.argmax(lengths, axis=1) + 1) % 3
     # edge k joins corners k-1 and k, so the corner opposite edge k is k+1 (mod 3)
     t = np.arange(len(tris))
     v0 = tris[t, apex]
@@ -304,8 +308,8 @@ def _fill_solids(grid: np.ndarray, heights: np.ndarray, colors: np.ndarray | Non
         colors[fill] = colors[idx[0], idx[1]][fill]
 
 
-def floor_cells(tris: np.ndarray, xy_lo: np.ndarray, shape: tuple[int, int], res: float = RESOLUTION,
-                max_pairs: int = limits.MESH_SAMPLE_CHUNK):
+def floor_cells(tris: np.ndarray, xy_lo: np.ndarray, shape: tuple[int, int],
+                res: float = RESOLUTION, max_pairs: int = limits.MESH_SAMPLE_CHUNK):
     """Cells touched by the xy projection of (nearly horizontal) triangles, in pieces.
 
     A cell is touched when its centre lies inside the triangle or an edge sample (every
@@ -319,7 +323,8 @@ def floor_cells(tris: np.ndarray, xy_lo: np.ndarray, shape: tuple[int, int], res
     xy = tris[:, :, :2]
     lo = np.floor((xy.min(axis=1) - xy_lo) / res).astype(np.int64)  # [T, 2] (col, row)
     hi = np.floor((xy.max(axis=1) - xy_lo) / res).astype(np.int64)
-    lo, hi = np.clip(lo, 0, [shape[1] - 1, shape[0] - 1]), np.clip(hi, 0, [shape[1] - 1, shape[0] - 1])
+    lo, hi = (np.clip(lo, 0, [shape[1] - 1, shape[0] - 1]),
+              np.clip(hi, 0, [shape[1] - 1, shape[0] - 1]))
     span = hi - lo + 1
     boxes = span[:, 0] * span[:, 1]
     a, b, c = xy[:, 0], xy[:, 1], xy[:, 2]
@@ -330,7 +335,8 @@ def floor_cells(tris: np.ndarray, xy_lo: np.ndarray, shape: tuple[int, int], res
         base = ends[start - 1] if start else 0
         stop = max(int(np.searchsorted(ends, base + max_pairs, side="right")), start + 1)
         t = np.repeat(np.arange(start, stop), boxes[start:stop])
-        local = np.arange(len(t)) - np.repeat(ends[start:stop] - boxes[start:stop] - base, boxes[start:stop])
+        local = np.arange(len(t)) - np.repeat(ends[start:stop] - boxes[start:stop] - base,
+                                              boxes[start:stop])
         col = lo[t, 0] + local % span[t, 0]
         row = lo[t, 1] + local // span[t, 0]
         px = xy_lo[0] + (col + 0.5) * res
@@ -353,10 +359,34 @@ def floor_cells(tris: np.ndarray, xy_lo: np.ndarray, shape: tuple[int, int], res
             base = edge_ends[start - 1] if start else 0
             stop = max(int(np.searchsorted(edge_ends, base + max_pairs, side="right")), start + 1)
             t = np.repeat(np.arange(start, stop), n[start:stop] + 1)
-            step = np.arange(len(t)) - np.repeat(edge_ends[start:stop] - n[start:stop] - 1 - base, n[start:stop] + 1)
+            step = np.arange(len(t)) - np.repeat(
+                edge_ends[start:stop] - n[start:stop] - 1 - base, n[start:stop] + 1
+            )
             f = (step / n[t])[:, None]
             yield u[t] + f * (v[t] - u[t]), t
             start = stop
+
+
+def _point_cells(p: np.ndarray, xy_lo: np.ndarray, shape: tuple[int, int],
+                 res: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cells of points `p` in the ``shape`` grid of cell size `res` whose cell (0, 0) starts
+    at `xy_lo`: (rows, cols, point index), a point near a boundary twice."""
+    eps = 1e-4 / res  # geometry within 0.1 mm of a cell boundary marks both cells (format rounding)
+    fy = (p[:, 1] - xy_lo[1]) / res
+    fx = (p[:, 0] - xy_lo[0]) / res
+    r, c = np.floor(fy).astype(np.int64), np.floor(fx).astype(np.int64)
+    idx = np.arange(len(p))
+    # xy_lo is a cell below the bounds, so only the shifted copies can leave the grid
+    rs, cs, ids = [np.clip(r, 0, shape[0] - 1)], [np.clip(c, 0, shape[1] - 1)], [idx]
+    for shift_r, shift_c, near in (
+        (-1, 0, fy - r < eps), (1, 0, fy - r > 1 - eps),
+        (0, -1, fx - c < eps), (0, 1, fx - c > 1 - eps),
+    ):
+        near = np.flatnonzero(near)
+        rs.append(np.clip(r[near] + shift_r, 0, shape[0] - 1))
+        cs.append(np.clip(c[near] + shift_c, 0, shape[1] - 1))
+        ids.append(near)
+    return np.concatenate(rs), np.concatenate(cs), np.concatenate(ids)
 
 
 def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
@@ -376,26 +406,8 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
         wall_height = float(np.clip(top, 2.0, 5.0))
     xy_lo = (np.floor(mesh.bounds[0, :2] / res + 1e-3) - 1) * res  # one spare cell below
     xy_hi = mesh.bounds[1, :2]
-    shape = (int(np.ceil((xy_hi[1] - xy_lo[1]) / res)) + 1, int(np.ceil((xy_hi[0] - xy_lo[0]) / res)) + 1)
-
-    eps = 1e-4 / res  # geometry within 0.1 mm of a cell boundary marks both cells (format rounding)
-
-    def cells(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Cells of points `p`: (rows, cols, point index), a point near a boundary twice."""
-        fy = (p[:, 1] - xy_lo[1]) / res
-        fx = (p[:, 0] - xy_lo[0]) / res
-        r, c = np.floor(fy).astype(np.int64), np.floor(fx).astype(np.int64)
-        idx = np.arange(len(p))
-        # xy_lo is a cell below the bounds, so only the shifted copies can leave the grid
-        rs, cs, ids = [np.clip(r, 0, shape[0] - 1)], [np.clip(c, 0, shape[1] - 1)], [idx]
-        for shift_r, shift_c, near in (
-            (-1, 0, fy - r < eps), (1, 0, fy - r > 1 - eps), (0, -1, fx - c < eps), (0, 1, fx - c > 1 - eps),
-        ):
-            near = np.flatnonzero(near)
-            rs.append(np.clip(r[near] + shift_r, 0, shape[0] - 1))
-            cs.append(np.clip(c[near] + shift_c, 0, shape[1] - 1))
-            ids.append(near)
-        return np.concatenate(rs), np.concatenate(cs), np.concatenate(ids)
+    shape = (int(np.ceil((xy_hi[1] - xy_lo[1]) / res)) + 1,
+             int(np.ceil((xy_hi[0] - xy_lo[0]) / res)) + 1)
 
     face_rgb = np.asarray(mesh.visual.face_colors)[:, :3] if colored else None
     grid = np.full(shape, UNKNOWN, np.uint8)
@@ -409,7 +421,7 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
         in lattice order), across batches through `top` (best z per cell so far); in place."""
         order = np.argsort(p[:, 2], kind="stable")
         p, tri = p[order], tri[order]
-        r, c, k = cells(p)
+        r, c, k = _point_cells(p, xy_lo, shape, res)
         if colored:
             by_k = np.argsort(k, kind="stable")  # writes in sample order: the last one wins
             rk, ck, kk = r[by_k], c[by_k], k[by_k]
@@ -427,7 +439,8 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
             _, r, c, _ = paint(np.column_stack([fxy, level[fi]]), floor_ids[fi], top)
             grid[r, c] = FREE
         # Close pinholes between floor samples of a coarse, tilted or noisy floor.
-        filled = ndimage.binary_closing(grid == FREE, structure=np.ones((3, 3), bool), border_value=0)
+        filled = ndimage.binary_closing(grid == FREE, structure=np.ones((3, 3), bool),
+                                        border_value=0)
         grid[filled & (grid == UNKNOWN)] = FREE
     else:  # no floor geometry: everything under the mesh's footprint is floor
         grid[:] = FREE
@@ -436,7 +449,7 @@ def mesh_layers(mesh, colored: bool, wall_height: float | None = None):
         band_ids, top = np.flatnonzero(band), np.full(shape, -np.inf)
         for bp, bi in _batches(tris[band], SAMPLE_SPACING):
             in_band = (bp[:, 2] >= lo_band) & (bp[:, 2] <= hi_band)
-            r, c, _ = cells(bp[in_band])
+            r, c, _ = _point_cells(bp[in_band], xy_lo, shape, res)
             grid[r, c] = OBSTACLE
             # Heights: the top of any band-crossing geometry in the cell; colours: of the
             # highest sample (what is seen from above).
@@ -464,8 +477,8 @@ def import_mesh(path: Path, name: str | None = None, y_up: bool = False,
         raise SceneError(f"mesh {path.name} is {ext[0]:.1f} m x {ext[1]:.1f} m, larger than the "
                          f"{max_extent_m:g} m limit (is it in millimetres, or Y-up?)")
     if ext[2] > max_extent_m:
-        raise SceneError(f"mesh {path.name} is {ext[2]:.3g} m tall, more than the {max_extent_m:g} m "
-                         f"limit (is it in millimetres, or Y-up?)")
+        raise SceneError(f"mesh {path.name} is {ext[2]:.3g} m tall, more than the "
+                         f"{max_extent_m:g} m limit (is it in millimetres, or Y-up?)")
     floor = find_floor(mesh)
     mesh.apply_translation([0.0, 0.0, -floor])
     grid, heights, colors, origin, wall_height = mesh_layers(mesh, colored)

@@ -26,15 +26,17 @@ _WS = np.zeros(256, bool)
 _WS[[9, 32]] = True
 _END = np.zeros(256, bool)
 _END[[9, 10, 13, 32]] = True
-_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".gif", ".tif", ".tiff", ".webp", ".tga")
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".gif", ".tif", ".tiff",
+                   ".webp", ".tga")
 
 
 def _check_counts(name: str, faces: int, vertices: int) -> None:
     if faces > limits.MAX_MESH_FACES:
-        raise SceneError(f"mesh {name} has {faces:,} triangles, more than {limits.MAX_MESH_FACES:,} "
-                         f"(simplify it, e.g. with a decimate modifier)")
+        raise SceneError(f"mesh {name} has {faces:,} triangles, more than "
+                         f"{limits.MAX_MESH_FACES:,} (simplify it, e.g. with a decimate modifier)")
     if vertices > limits.MAX_MESH_VERTICES:
-        raise SceneError(f"mesh {name} has {vertices:,} vertices, more than {limits.MAX_MESH_VERTICES:,}")
+        raise SceneError(f"mesh {name} has {vertices:,} vertices, more than "
+                         f"{limits.MAX_MESH_VERTICES:,}")
 
 
 def _line_chunks(data: bytes, pos: int, chunk: int, name: str):
@@ -98,7 +100,9 @@ def _parse_json(raw: bytes | str, name: str) -> dict:
     for m in re.finditer(r"[\[\]{}]", text[:limits.MAX_META_BYTES * 16]):
         depth += 1 if m.group() in "[{" else -1
         if depth > limits.MAX_JSON_DEPTH:
-            raise SceneError(f"mesh {name} has glTF JSON nested deeper than {limits.MAX_JSON_DEPTH}")
+            raise SceneError(
+                f"mesh {name} has glTF JSON nested deeper than {limits.MAX_JSON_DEPTH}"
+            )
     try:
         doc = json.loads(text)
     except (ValueError, RecursionError):
@@ -122,13 +126,15 @@ def count_gltf(doc: dict, name: str) -> tuple[int, int]:
         raise SceneError(f"mesh {name} has malformed glTF accessors or meshes")
     uses = [0] * len(meshes)
     for node in doc.get("nodes") or []:
-        if isinstance(node, dict) and isinstance(node.get("mesh"), int) and 0 <= node["mesh"] < len(meshes):
+        if (isinstance(node, dict) and isinstance(node.get("mesh"), int)
+                and 0 <= node["mesh"] < len(meshes)):
             uses[node["mesh"]] += 1
     if len(doc.get("nodes") or []) > limits.MAX_MESH_FACES:
         raise SceneError(f"mesh {name} has too many glTF nodes")
 
     def count(i: Any) -> int:
-        if not isinstance(i, int) or not 0 <= i < len(accessors) or not isinstance(accessors[i], dict):
+        if (not isinstance(i, int) or not 0 <= i < len(accessors)
+                or not isinstance(accessors[i], dict)):
             raise SceneError(f"mesh {name} references a missing glTF accessor")
         return _int(accessors[i].get("count", 0), name, "accessor count")
 
@@ -158,7 +164,9 @@ def check_gltf_images(doc: dict, binary: bytes, name: str, resolver: SafeResolve
             view = views[image["bufferView"]]
             if isinstance(view, dict) and view.get("buffer", 0) == 0:
                 off = _int(view.get("byteOffset", 0), name, "byteOffset")
-                data = binary[off:off + min(_int(view.get("byteLength", 0), name, "byteLength"), 1 << 20)]
+                data = binary[
+                    off:off + min(_int(view.get("byteLength", 0), name, "byteLength"), 1 << 20)
+                ]
         elif isinstance(image.get("uri"), str):
             uri = image["uri"]
             if uri.startswith("data:"):
@@ -166,7 +174,9 @@ def check_gltf_images(doc: dict, binary: bytes, name: str, resolver: SafeResolve
                 try:
                     data = base64.b64decode(payload[:len(payload) // 4 * 4])
                 except ValueError:
-                    raise SceneError(f"mesh {name} has a malformed data URI for image {i}") from None
+                    raise SceneError(
+                        f"mesh {name} has a malformed data URI for image {i}"
+                    ) from None
             elif resolver is not None:
                 try:
                     data = resolver.get(uri)[:1 << 20]
@@ -206,7 +216,9 @@ def count_ply(data: bytes, name: str, chunk: int = 16 * limits.MIB) -> tuple[int
                 else:
                     elements[-1][2] += _PLY_SIZES[w[1]]
         except (KeyError, ValueError):
-            raise SceneError(f"cannot read mesh {name}: a malformed PLY header line {line[:60]!r}") from None
+            raise SceneError(
+                f"cannot read mesh {name}: a malformed PLY header line {line[:60]!r}"
+            ) from None
     counts = {e[0]: e[1] for e in elements}
     faces_n, verts = counts.get("face", 0), counts.get("vertex", 0)
     if faces_n > limits.MAX_MESH_FACES or verts > limits.MAX_MESH_VERTICES:
@@ -245,7 +257,8 @@ def count_stl(data: bytes) -> tuple[int, int]:
     return n, 3 * n
 
 
-def check_mesh_bytes(data: bytes, suffix: str, name: str, resolver: SafeResolver | None = None) -> None:
+def check_mesh_bytes(data: bytes, suffix: str, name: str,
+                     resolver: SafeResolver | None = None) -> None:
     """Refuse (SceneError) a mesh whose counts or textures pass the limits; reads no geometry."""
     if suffix == ".obj":
         faces, verts = count_obj(data, name)
@@ -296,7 +309,8 @@ class SafeResolver:
         if size < 0:
             raise FileNotFoundError(text)  # a missing texture: trimesh keeps the geometry
         if size > limits.MAX_FILE_BYTES:
-            raise self._refuse(f"its file {text[:80]!r} is larger than {limits.MAX_FILE_BYTES // limits.MIB} MiB")
+            raise self._refuse(f"its file {text[:80]!r} is larger than "
+                               f"{limits.MAX_FILE_BYTES // limits.MIB} MiB")
         data = path.read_bytes()
         if ref.suffix.lower() in _IMAGE_SUFFIXES:
             try:

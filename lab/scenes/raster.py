@@ -91,7 +91,8 @@ def resample_classes(grid: np.ndarray, src_res: float, dst_res: float = RESOLUTI
         return cv2.resize(grid.astype(np.uint8), (out_w, out_h), interpolation=cv2.INTER_NEAREST)
     frac = {}
     for cls in (FREE, OBSTACLE):
-        frac[cls] = cv2.resize((grid == cls).astype(np.float32), (out_w, out_h), interpolation=cv2.INTER_AREA)
+        frac[cls] = cv2.resize((grid == cls).astype(np.float32), (out_w, out_h),
+                               interpolation=cv2.INTER_AREA)
     out = np.full((out_h, out_w), UNKNOWN, np.uint8)
     out[frac[FREE] >= 0.5] = FREE
     out[frac[OBSTACLE] > 0.1] = OBSTACLE
@@ -125,7 +126,8 @@ def denoise(grid: np.ndarray, speckle_cells: int = 6, gap_cells: int = 2) -> np.
         small = (sizes <= speckle_cells)[blobs] & obstacle
         box = np.ones((5, 5), bool)
         by_wall = ndimage.binary_dilation(obstacle & ~small, structure=box)
-        groups, m = ndimage.label(ndimage.binary_dilation(small, structure=box), structure=np.ones((3, 3), bool))
+        groups, m = ndimage.label(ndimage.binary_dilation(small, structure=box),
+                                  structure=np.ones((3, 3), bool))
         count = np.bincount(groups[small], minlength=m + 1)
         blocked = np.bincount(groups[(g == UNKNOWN) | (small & by_wall)], minlength=m + 1) > 0
         speckle = (count <= speckle_cells) & ~blocked
@@ -136,7 +138,9 @@ def denoise(grid: np.ndarray, speckle_cells: int = 6, gap_cells: int = 2) -> np.
     disk = xx**2 + yy**2 <= gap_cells**2
     # Pad so that closing does not erode at the map border.
     padded = np.pad(solid, gap_cells + 1, constant_values=False)
-    closed = ndimage.binary_closing(padded, structure=disk)[gap_cells + 1:-gap_cells - 1, gap_cells + 1:-gap_cells - 1]
+    closed = ndimage.binary_closing(padded, structure=disk)[
+        gap_cells + 1:-gap_cells - 1, gap_cells + 1:-gap_cells - 1
+    ]
     g[closed & ~solid] = OBSTACLE
     free = g == FREE
     labels, n = ndimage.label(free, structure=ndimage.generate_binary_structure(2, 1))
@@ -161,7 +165,8 @@ def crop_known(grid: np.ndarray, origin: tuple[float, float], margin: int = 3,
     known = grid != UNKNOWN
     if not known.any():
         raise SceneError("map has no known cells (everything is unknown)")
-    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))  # not nonzero(): no index per cell
+    # not nonzero(): no index per cell
+    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
     r0, r1 = max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, grid.shape[0])
     c0, c1 = max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, grid.shape[1])
     return grid[r0:r1, c0:c1], (origin[0] + c0 * res, origin[1] + r0 * res)

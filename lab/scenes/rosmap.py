@@ -41,7 +41,8 @@ def image_reference(meta: dict, name: str) -> PurePosixPath:
         raise SceneError(f"{name}: 'image' must be a file name, got {short(raw)}")
     text = raw.strip().replace("\\", "/")
     ref = PurePosixPath(posixpath.normpath(text))
-    if ref.is_absolute() or ":" in text or "\x00" in text or ".." in ref.parts or text.startswith("~"):
+    if (ref.is_absolute() or ":" in text or "\x00" in text or ".." in ref.parts
+            or text.startswith("~")):
         raise SceneError(f"{name} names its image {short(raw)} outside its own folder; "
                          f"the image must sit beside the yaml (e.g. 'map.pgm')")
     return ref
@@ -112,8 +113,8 @@ def import_rosmap(path: Path, name: str | None = None, resolution: float | None 
     occ = _number(meta, "occupied_thresh", 0.65, path)
     free = _number(meta, "free_thresh", 0.196, path)
     if not 0.0 <= free <= occ <= 1.0:
-        raise SceneError(f"{path.name}: thresholds must satisfy 0 <= free_thresh <= occupied_thresh <= 1, "
-                         f"got {free} and {occ}")
+        raise SceneError(f"{path.name}: thresholds must satisfy "
+                         f"0 <= free_thresh <= occupied_thresh <= 1, got {free} and {occ}")
     mode = meta.get("mode", "trinary")
     if not isinstance(mode, str) or mode.lower() not in ("trinary", "scale", "raw"):
         raise SceneError(f"{path.name}: unknown mode {short(mode)} (trinary, scale or raw)")
@@ -130,7 +131,9 @@ def import_rosmap(path: Path, name: str | None = None, resolution: float | None 
         except (OSError, RuntimeError):
             inside = False
         if not inside:
-            raise SceneError(f"{path.name} names its image {short(meta['image'])} outside its own folder")
+            raise SceneError(
+                f"{path.name} names its image {short(meta['image'])} outside its own folder"
+            )
     else:
         raw = meta["image"]
         if not isinstance(raw, str) or not raw.strip() or "\x00" in raw:

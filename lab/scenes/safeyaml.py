@@ -64,8 +64,11 @@ def load_yaml(data: bytes | str, name: str) -> Any:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise SceneError(f"{name} is not valid YAML{where}") from None
-    except (ValueError, OverflowError, RecursionError, TypeError) as e:  # constructors on odd scalars
-        raise SceneError(f"{name} holds a value YAML cannot represent ({type(e).__name__})") from None
+    except (ValueError, OverflowError, RecursionError, TypeError) as e:
+        # constructors on odd scalars
+        raise SceneError(
+            f"{name} holds a value YAML cannot represent ({type(e).__name__})"
+        ) from None
     finally:
         if loader is not None:
             loader.dispose()

@@ -113,8 +113,10 @@ def _load_glb(data: bytes, name: str):
 
     check_mesh_bytes(data, ".glb", f"in {name}")
     try:
-        loaded = trimesh.load(io.BytesIO(data), file_type="glb", force="scene", resolver=SafeResolver(None))
-        return loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
+        loaded = trimesh.load(io.BytesIO(data), file_type="glb", force="scene",
+                              resolver=SafeResolver(None))
+        return (loaded.to_geometry() if hasattr(loaded, "to_geometry")
+                else loaded.dump(concatenate=True))
     except Exception as e:  # trimesh raises many types on bad bytes
         raise SceneError(f"scene file {name} holds a corrupt mesh ({type(e).__name__})") from None
 
@@ -141,7 +143,9 @@ def read_scene(path: str | Path) -> Scene:
         start_poses, wall_height = data["start_poses"], float(data["wall_height"])
         version = int(meta.get("format", 0))
     except (ValueError, TypeError, OverflowError) as e:
-        raise SceneError(f"scene file {path.name} is unreadable or corrupt ({type(e).__name__})") from None
+        raise SceneError(
+            f"scene file {path.name} is unreadable or corrupt ({type(e).__name__})"
+        ) from None
     if version > FORMAT_VERSION:
         raise SceneError(f"scene file {path.name} has format {version}, newer than "
                          f"this lab reads ({FORMAT_VERSION})")

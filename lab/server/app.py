@@ -84,7 +84,27 @@ class LabApp:
         # Docked on both sides, the 3D view is the free space between the panels.
         gui.main_panel.dock_right()
         gui.main_panel.set_width(400)
-        # What the robot sees and believes, docked left so it stays in view beside the 3D scene.
+        self._build_views(gui, snap)
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Explore"):
+            self._build_explore(gui, snap)
+        with tabs.add_tab("Tree"):
+            self.tree = TreePanel(self.server, self.session, self.layer, self._guard,
+                                  self._push_lock)
+        with tabs.add_tab("Race"):
+            self.race_panel = RacePanel(self.server, self.session, self.layer, self._guard,
+                                        self._push_lock)  # fmt: skip
+        with tabs.add_tab("Replay"):
+            self.replay_panel = ReplayPanel(self.server, self.session, self._guard,
+                                            self._push_lock)  # fmt: skip
+        with tabs.add_tab("Train"):
+            self._build_train(gui, checkpoint_path, train_configs)
+        with tabs.add_tab("Help"):
+            gui.add_markdown(HELP_MARKDOWN)
+
+    def _build_views(self, gui: Any, snap: dict) -> None:
+        """What the robot sees and believes, docked left so it stays in view beside the 3D
+        scene."""
         views = gui.add_panel()
         views.dock_left()
         views.set_width(380)
@@ -96,111 +116,91 @@ class LabApp:
             )
             self.maps_img = gui.add_image(self._maps_panel(snap), label="maps", format="png")
         self.views_panel = views
-        tabs = gui.add_tab_group()
-        with tabs.add_tab("Explore"):
-            self.coverage_md = gui.add_markdown(_coverage_text(snap))
-            self.status_md = gui.add_markdown("")
-            with gui.add_folder("Episode"):
-                names = [r["name"] for r in self.session.list_scenes()]
-                if snap["scene"] not in names:
-                    names.append(snap["scene"])
-                self.scene_dd = gui.add_dropdown("Scene", names, initial_value=snap["scene"])
-                self.seed_num = gui.add_number(
-                    "Seed", initial_value=int(snap["seed"]), min=0, step=1
-                )
-                self.reset_btn = gui.add_button(
-                    "Reset", hint="new episode in the chosen scene and seed"
-                )
-                self.step_btn = gui.add_button(
-                    "Step",
-                    hint=f"one decision: search, then drive up to {self.session.local_steps} steps",
-                )
-                self.run_btn = gui.add_button("Run")
-                self.pause_btn = gui.add_button("Pause", disabled=True)
-                self.speed = gui.add_slider(
-                    "Speed (decisions/s)", min=0.5, max=MAX_SPEED, step=0.5, initial_value=2.0
-                )
-                self.upload = gui.add_upload_button(
-                    "Upload scene",
-                    hint="floor plan (PNG/JPG), ROS map (zip of YAML + image), mesh (OBJ/GLB/PLY/STL)",
-                )
-                gui.add_markdown("*Click a goal cell on the floor to send the robot there.*")
-            with gui.add_folder("Teleop"):
-                self.tele_fwd = gui.add_button("W Forward")
-                self.tele_left = gui.add_button("A Left")
-                self.tele_right = gui.add_button("D Right")
-            self._cov_fig = self._coverage_fig(snap)
-            self.coverage_plot = gui.add_plotly(self._cov_fig, aspect=1.8)
-            with gui.add_folder("Display"):
-                self.overlay_dd = gui.add_dropdown(
-                    "Floor overlay", OVERLAYS, initial_value=self.layer.overlay
-                )
-                self.heat_cb = gui.add_checkbox("Goal heatmap", initial_value=True)
-                self.mesh_cb = gui.add_checkbox("Scene mesh", initial_value=True)
-        with tabs.add_tab("Tree"):
-            self.tree = TreePanel(self.server, self.session, self.layer, self._guard,
-                                  self._push_lock)
-        with tabs.add_tab("Race"):
-            self.race_panel = RacePanel(self.server, self.session, self.layer, self._guard,
-                                        self._push_lock)  # fmt: skip
-        with tabs.add_tab("Replay"):
-            self.replay_panel = ReplayPanel(self.server, self.session, self._guard,
-                                            self._push_lock)  # fmt: skip
-        with tabs.add_tab("Train"):
-            self.config_dd = gui.add_dropdown(
-                "Config", list(train_configs), initial_value=train_configs[0]
-            )
-            self.train_start = gui.add_button("Start training")
-            self.train_pause = gui.add_button("Pause training", disabled=True)
-            self.train_resume = gui.add_button("Resume training", disabled=True)
-            self.train_stop = gui.add_button("Stop training", disabled=True)
-            self.train_bar = gui.add_progress_bar(0.0)
-            self.train_md = gui.add_markdown("Training: idle")
-            self._loss_fig = render.curve_figure({}, "loss", "loss")
-            self._train_cov_fig = render.curve_figure({}, "training coverage", "ratio")
-            self.loss_plot = gui.add_plotly(self._loss_fig, aspect=1.8)
-            self.train_cov_plot = gui.add_plotly(self._train_cov_fig, aspect=1.8)
-            with gui.add_folder("Checkpoint"):
-                self.ckpt_text = gui.add_text("Path", initial_value=checkpoint_path)
-                self.save_btn = gui.add_button("Save checkpoint")
-                self.load_btn = gui.add_button("Load checkpoint")
-        with tabs.add_tab("Help"):
-            gui.add_markdown(HELP_MARKDOWN)
 
+    def _build_explore(self, gui: Any, snap: dict) -> None:
+        """The Explore tab: coverage, the episode's controls, teleop, the curve, display."""
         g = self._guard
-        self.reset_btn.on_click(
-            g(
-                "Reset",
-                lambda e: self.session.reset(
-                    scene=self.scene_dd.value, seed=int(self.seed_num.value)
-                ),
+        self.coverage_md = gui.add_markdown(_coverage_text(snap))
+        self.status_md = gui.add_markdown("")
+        with gui.add_folder("Episode"):
+            names = [r["name"] for r in self.session.list_scenes()]
+            if snap["scene"] not in names:
+                names.append(snap["scene"])
+            self.scene_dd = gui.add_dropdown("Scene", names, initial_value=snap["scene"])
+            self.seed_num = gui.add_number("Seed", initial_value=int(snap["seed"]), min=0, step=1)
+            self.reset_btn = gui.add_button("Reset",
+                                            hint="new episode in the chosen scene and seed")
+            self.reset_btn.on_click(g("Reset", lambda e: self.session.reset(
+                scene=self.scene_dd.value, seed=int(self.seed_num.value))))
+            self.step_btn = gui.add_button(
+                "Step",
+                hint=f"one decision: search, then drive up to {self.session.local_steps} steps",
             )
+            self.step_btn.on_click(g("Step", lambda e: self.session.step()))
+            self.run_btn = gui.add_button("Run")
+            self.run_btn.on_click(g("Run", lambda e: self.session.run(speed=self.speed.value)))
+            self.pause_btn = gui.add_button("Pause", disabled=True)
+            self.pause_btn.on_click(g("Pause", lambda e: self.session.pause()))
+            self.speed = gui.add_slider(
+                "Speed (decisions/s)", min=0.5, max=MAX_SPEED, step=0.5, initial_value=2.0
+            )
+            self.speed.on_update(g("Speed", lambda e: self.session.set_speed(self.speed.value)))
+            self.upload = gui.add_upload_button(
+                "Upload scene",
+                hint="floor plan (PNG/JPG), ROS map (zip of YAML + image), mesh (OBJ/GLB/PLY/STL)",
+            )
+            self.upload.on_upload(g("Upload", self._on_upload))
+            gui.add_markdown("*Click a goal cell on the floor to send the robot there.*")
+        with gui.add_folder("Teleop"):
+            self.tele_fwd = gui.add_button("W Forward")
+            self.tele_fwd.on_click(g("Teleop", lambda e: self.session.teleop("forward")))
+            self.tele_left = gui.add_button("A Left")
+            self.tele_left.on_click(g("Teleop", lambda e: self.session.teleop("left")))
+            self.tele_right = gui.add_button("D Right")
+            self.tele_right.on_click(g("Teleop", lambda e: self.session.teleop("right")))
+        self._cov_fig = self._coverage_fig(snap)
+        self.coverage_plot = gui.add_plotly(self._cov_fig, aspect=1.8)
+        with gui.add_folder("Display"):
+            self.overlay_dd = gui.add_dropdown(
+                "Floor overlay", OVERLAYS, initial_value=self.layer.overlay
+            )
+            self.overlay_dd.on_update(
+                g("Overlay", lambda e: self.layer.set_overlay(self.overlay_dd.value)))
+            self.heat_cb = gui.add_checkbox("Goal heatmap", initial_value=True)
+            self.heat_cb.on_update(g("Heatmap", lambda e: setattr(
+                self.layer.heatmap, "visible", self.heat_cb.value)))
+            self.mesh_cb = gui.add_checkbox("Scene mesh", initial_value=True)
+            self.mesh_cb.on_update(g("Mesh", lambda e: setattr(
+                self.layer.mesh, "visible", self.mesh_cb.value)))
+
+    def _build_train(self, gui: Any, checkpoint_path: str,
+                     train_configs: tuple[str, ...]) -> None:
+        """The Train tab: start / pause / resume / stop, progress, curves, checkpoints."""
+        g = self._guard
+        self.config_dd = gui.add_dropdown(
+            "Config", list(train_configs), initial_value=train_configs[0]
         )
-        self.step_btn.on_click(g("Step", lambda e: self.session.step()))
-        self.run_btn.on_click(g("Run", lambda e: self.session.run(speed=self.speed.value)))
-        self.pause_btn.on_click(g("Pause", lambda e: self.session.pause()))
-        self.speed.on_update(g("Speed", lambda e: self.session.set_speed(self.speed.value)))
-        self.upload.on_upload(g("Upload", self._on_upload))
-        self.tele_fwd.on_click(g("Teleop", lambda e: self.session.teleop("forward")))
-        self.tele_left.on_click(g("Teleop", lambda e: self.session.teleop("left")))
-        self.tele_right.on_click(g("Teleop", lambda e: self.session.teleop("right")))
-        self.overlay_dd.on_update(
-            g("Overlay", lambda e: self.layer.set_overlay(self.overlay_dd.value))
-        )
-        self.heat_cb.on_update(
-            g("Heatmap", lambda e: setattr(self.layer.heatmap, "visible", self.heat_cb.value))
-        )
-        self.mesh_cb.on_update(
-            g("Mesh", lambda e: setattr(self.layer.mesh, "visible", self.mesh_cb.value))
-        )
+        self.train_start = gui.add_button("Start training")
         self.train_start.on_click(
-            g("Training", lambda e: self.session.train.start(self.config_dd.value))
-        )
+            g("Training", lambda e: self.session.train.start(self.config_dd.value)))
+        self.train_pause = gui.add_button("Pause training", disabled=True)
         self.train_pause.on_click(g("Training", lambda e: self.session.train.pause()))
+        self.train_resume = gui.add_button("Resume training", disabled=True)
         self.train_resume.on_click(g("Training", lambda e: self.session.train.resume()))
+        self.train_stop = gui.add_button("Stop training", disabled=True)
         self.train_stop.on_click(g("Training", self._on_train_stop))
-        self.save_btn.on_click(g("Save checkpoint", self._on_save))
-        self.load_btn.on_click(g("Load checkpoint", self._on_load))
+        self.train_bar = gui.add_progress_bar(0.0)
+        self.train_md = gui.add_markdown("Training: idle")
+        self._loss_fig = render.curve_figure({}, "loss", "loss")
+        self._train_cov_fig = render.curve_figure({}, "training coverage", "ratio")
+        self.loss_plot = gui.add_plotly(self._loss_fig, aspect=1.8)
+        self.train_cov_plot = gui.add_plotly(self._train_cov_fig, aspect=1.8)
+        with gui.add_folder("Checkpoint"):
+            self.ckpt_text = gui.add_text("Path", initial_value=checkpoint_path)
+            self.save_btn = gui.add_button("Save checkpoint")
+            self.save_btn.on_click(g("Save checkpoint", self._on_save))
+            self.load_btn = gui.add_button("Load checkpoint")
+            self.load_btn.on_click(g("Load checkpoint", self._on_load))
 
     def _guard(self, title: str, fn: Callable[[Any], Any]) -> Callable[[Any], None]:
         """Run a callback; any failure becomes an error notification for the client that acted."""
@@ -417,9 +417,11 @@ class LabApp:
     def _map_images(self, snap: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Truth, sensor and predicted maps as display images of the map frame (top = high y)."""
         frame, m = snap["map_frame"], snap["obs_map"].shape[-1]
-        rs = lambda g: render.resample_to_frame(
-            g, snap["scene_origin"], snap["resolution"], frame, m
-        )
+
+        def rs(grid: np.ndarray) -> np.ndarray:
+            return render.resample_to_frame(grid, snap["scene_origin"], snap["resolution"],
+                                            frame, m)
+
         truth = render.truth_map_rgb(
             rs(snap["gt_obstacle"]), rs(snap["gt_explorable"]), rs(snap["map_explored"])
         )
@@ -499,9 +501,8 @@ class LabApp:
             self.train_bar.animated = state == "running"
             lines = [f"Training: **{state}**" + (f" ({st['config']})" if st["config"] else "")]
             if st["updates"] or st["env_steps"]:
-                lines.append(
-                    f"{st['updates']} updates · {st['env_steps']} env steps · {st['elapsed_s']:.0f} s"
-                )
+                lines.append(f"{st['updates']} updates · {st['env_steps']} env steps · "
+                             f"{st['elapsed_s']:.0f} s")
             shown = {k: v for k, v in st["metrics"].items() if isinstance(v, float)}
             if shown:
                 lines.append(" · ".join(f"{k} {v:.4g}" for k, v in list(shown.items())[:6]))

@@ -104,7 +104,8 @@ def serve(args: argparse.Namespace) -> int:
         checkpoint_path=str(ckpt_dir / "lab-agent.ckpt"),
     )
     print(
-        f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, agent {session.agent_name}; Ctrl+C to stop)",
+        f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, "
+        f"agent {session.agent_name}; Ctrl+C to stop)",
         flush=True,
     )
     # Ctrl+C must stop the lab even when it was started with SIGINT ignored (a disposition a

@@ -90,7 +90,10 @@ def _move(layer: SceneLayer, pose: np.ndarray) -> None:
 
 def _update_overlay(layer: SceneLayer, view: dict) -> None:
     frame, m = view["map_frame"], view["obs_map"].shape[-1]
-    rs = lambda g: render.resample_to_frame(g, view["scene_origin"], view["resolution"], frame, m)
+
+    def rs(g):
+        return render.resample_to_frame(g, view["scene_origin"], view["resolution"], frame, m)
+
     truth = render.truth_map_rgb(
         rs(view["gt_obstacle"]), rs(view["gt_explorable"]), rs(view["map_explored"])
     )

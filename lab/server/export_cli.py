@@ -28,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {out['html']} ({out['bytes'] / 2**20:.1f} MB, {out['seconds']:.0f} s of playback)"
     )
     if out["viser"]:
-        line += f" and {out['viser']} (open client/index.html?playbackPath=../{Path(out['viser']).name})"
+        line += (f" and {out['viser']} "
+                 f"(open client/index.html?playbackPath=../{Path(out['viser']).name})")
     print(line)
     return 0

@@ -4,7 +4,8 @@ HELP_MARKDOWN = """
 ### How to read this
 
 **The room.** The 3D view shows the scene; the red ball with its frustum is the robot and
-what its camera sees (the red ball floating above the walls marks where it is). The blue line is where it has been, the orange line the path the
+what its camera sees (the red ball floating above the walls marks where it is). The blue \
+line is where it has been, the orange line the path the
 planner is following to the current goal (orange ball).
 
 **The goal grid.** The floor is divided into G x G goal cells. At every decision the agent

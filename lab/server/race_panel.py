@@ -70,10 +70,12 @@ class RacePanel:
         options = list(RACE_AGENTS)
         self.agent_a = gui.add_dropdown("Agent A (red)", options, initial_value="frontier")
         self.agent_b = gui.add_dropdown("Agent B (blue)", options, initial_value="random")
-        self.checkpoint = gui.add_text("or B from checkpoint", initial_value="",
-                                       hint="a checkpoint file; empty: use the dropdown")  # fmt: skip
-        self.mode = gui.add_dropdown("Lockstep", MODES, initial_value="step",
-                                     hint="by env step (fair in distance) or by decision")  # fmt: skip
+        self.checkpoint = gui.add_text(
+            "or B from checkpoint", initial_value="",
+            hint="a checkpoint file; empty: use the dropdown")  # fmt: skip
+        self.mode = gui.add_dropdown(
+            "Lockstep", MODES, initial_value="step",
+            hint="by env step (fair in distance) or by decision")  # fmt: skip
         self.start_btn = gui.add_button("Start race", hint="both agents, this scene and seed")
         self.run_btn = gui.add_button("Run race", disabled=True)
         self.pause_btn = gui.add_button("Pause race", disabled=True)

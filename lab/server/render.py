@@ -48,7 +48,8 @@ def resample_to_frame(
 def sensor_map_rgb(
     obstacle: np.ndarray, explored: np.ndarray, visited: np.ndarray | None = None
 ) -> np.ndarray:
-    """The robot's own map: unknown / free / obstacle (+ visited cells). ``[H, W] -> [H, W, 3] uint8``."""
+    """The robot's own map: unknown / free / obstacle (+ visited cells).
+    ``[H, W] -> [H, W, 3] uint8``."""
     img = np.empty(obstacle.shape + (3,), np.uint8)
     img[:] = UNKNOWN_RGB
     img[explored.astype(bool)] = FREE_RGB
@@ -157,7 +158,8 @@ def camera_panel(rgb: np.ndarray, depth: np.ndarray, size: int = 256) -> np.ndar
 def heatmap_rgba(
     weights: np.ndarray | None, goals: int, valid: np.ndarray | None = None, cell_px: int = 16
 ) -> np.ndarray:
-    """Root visit distribution ``[G*G]`` -> a translucent floor texture ``[G*k, G*k, 4]`` (top = high y).
+    """Root visit distribution ``[G*G]`` -> a translucent floor texture ``[G*k, G*k, 4]``
+    (top = high y).
 
     Unreachable goal cells are hatched grey; cells the search never visited stay clear.
     """
@@ -190,7 +192,8 @@ def grid_segments(frame: tuple[float, float, float], goals: int, z: float) -> np
 
 
 def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
-    """Points ``[n, >=2]`` -> consecutive segments ``[max(n-1, 1), 2, 3]`` at height z (degenerate if n < 2)."""
+    """Points ``[n, >=2]`` -> consecutive segments ``[max(n-1, 1), 2, 3]`` at height z
+    (degenerate if n < 2)."""
     pts = np.asarray(points, np.float32)
     if pts.shape[0] == 0:
         pts = np.zeros((1, 2), np.float32)

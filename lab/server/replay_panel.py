@@ -26,8 +26,9 @@ class ReplayPanel:
         self._syncing = False
         self._player: threading.Thread | None = None
         self._play_stop = threading.Event()
-        self.record_cb = gui.add_checkbox("Record episodes", initial_value=session.recording,
-                                          hint="each episode goes to LAB_HOME/recordings")  # fmt: skip
+        self.record_cb = gui.add_checkbox(
+            "Record episodes", initial_value=session.recording,
+            hint="each episode goes to LAB_HOME/recordings")  # fmt: skip
         self.files_dd = gui.add_dropdown("Recording", [NONE])
         self.rescan_btn = gui.add_button("Refresh list")
         self.open_btn = gui.add_button("Open recording")
@@ -38,8 +39,9 @@ class ReplayPanel:
         self.speed = gui.add_slider("Replay speed (decisions/s)", min=0.5, max=10.0, step=0.5,
                                     initial_value=2.0)  # fmt: skip
         self.live_btn = gui.add_button("Back to live", disabled=True, color="green")
-        self.export_btn = gui.add_button("Download as HTML", disabled=True,
-                                         hint="one file that plays offline in any browser")  # fmt: skip
+        self.export_btn = gui.add_button(
+            "Download as HTML", disabled=True,
+            hint="one file that plays offline in any browser")  # fmt: skip
         self.status_md = gui.add_markdown("Live: the current episode is shown.")
         g = guard
         self.record_cb.on_update(

@@ -72,7 +72,8 @@ def imagined_explored_m2(pred: np.ndarray, frame: tuple[float, float, float]) ->
 
 
 def draw_goal_cell(img: np.ndarray, cell: int, goals: int, color=GOAL_RGB) -> np.ndarray:
-    """Outline goal cell ``cell`` (row-major, row 0 = lowest y) on a display image (top = high y)."""
+    """Outline goal cell ``cell`` (row-major, row 0 = lowest y) on a display image
+    (top = high y)."""
     import cv2
 
     n = img.shape[0]

@@ -57,7 +57,10 @@ def recordings_dir() -> Path:
 def recording_name(scene: str, seed: int, agent: str, when: float | None = None) -> str:
     """``<scene>-<seed>-<agent>-<time>.npz`` with file-safe parts."""
     stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
-    safe = lambda s: "".join(c if c.isalnum() or c in "._-" else "_" for c in str(s)) or "x"
+
+    def safe(s):
+        return "".join(c if c.isalnum() or c in "._-" else "_" for c in str(s)) or "x"
+
     return f"{safe(scene)}-{int(seed)}-{safe(agent)}-{stamp}.npz"
 
 
@@ -270,7 +273,8 @@ class Recording:
             raise SessionError(f"{path.name!r} is not a lab recording")
         if meta.get("version") != VERSION:
             raise SessionError(
-                f"{path.name!r} is a version {meta.get('version')} recording; this lab reads {VERSION}"
+                f"{path.name!r} is a version {meta.get('version')} recording; "
+                f"this lab reads {VERSION}"
             )
         self.meta = meta
         self.data = data
@@ -368,7 +372,10 @@ class Recording:
             raise SessionError(f"frame {frame} is outside the recording (0..{self.frames - 1})")
         d, m, i = self.data, self.meta, frame
         h, w = m["shape"]
-        unpack = lambda bits: np.unpackbits(bits, count=h * w).reshape(h, w).astype(bool)
+
+        def unpack(bits):
+            return np.unpackbits(bits, count=h * w).reshape(h, w).astype(bool)
+
         maps = self._maps(i)
         rgb, depth = self._images(int(d["image_frame"][i]))
         tree = None

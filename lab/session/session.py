@@ -432,7 +432,8 @@ class Session(RecordAndReplay, AgentParameters):
         return snap
 
     def decode(self, node: int) -> dict:
-        """The map ``[2, M, M]`` (obstacle, explored) and pose ``[3]`` that a node of the last tree imagines."""
+        """The map ``[2, M, M]`` (obstacle, explored) and pose ``[3]`` that a node of the last
+        tree imagines."""
         with self._lock:
             ep = self._episode
             last = ep.last
@@ -442,7 +443,9 @@ class Session(RecordAndReplay, AgentParameters):
                     "no search tree yet: take a step with an agent that searches (NTS)"
                 )
             if self._replay is not None:
-                raise SessionError("a replayed tree cannot be decoded (no hidden states are recorded)")
+                raise SessionError(
+                    "a replayed tree cannot be decoded (no hidden states are recorded)"
+                )
             if not isinstance(self._agent, Decoding):
                 raise SessionError(f"agent {self.agent_name!r} cannot decode tree nodes")
             node = as_node(node, int(np.asarray(tree.parent).shape[0]))
@@ -455,7 +458,8 @@ class Session(RecordAndReplay, AgentParameters):
 
     # -- geometry helpers for views --------------------------------------------------------
     def goal_of_xy(self, x: float, y: float) -> int:
-        """The goal cell that contains the metric point (x, y); SessionError outside the map frame."""
+        """The goal cell that contains the metric point (x, y); SessionError outside the map
+        frame."""
         with self._lock:
             x, y = as_float(x, "x"), as_float(y, "y")
             x0, y0, side = (float(v) for v in self._episode.info["map_frame"])

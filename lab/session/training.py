@@ -181,7 +181,8 @@ class Training:
         thread.join(timeout)
         if thread.is_alive():
             raise SessionError(
-                f"training did not stop within {timeout:.0f} s; it will stop at its next pause point"
+                f"training did not stop within {timeout:.0f} s; "
+                f"it will stop at its next pause point"
             )
         return self.status()
 
@@ -257,7 +258,8 @@ class Training:
 
 
 def _resolve_config(nts, config, goals: int):
-    """The validated `NTSConfig` for the session's G; a bad config fails before the thread starts."""
+    """The validated `NTSConfig` for the session's G; a bad config fails before the thread
+    starts."""
     try:
         cfg = nts.make_config(config)
         if isinstance(config, str) or "goals" not in config:

@@ -67,7 +67,8 @@ def check_upload(filename: Any, data: Any, max_bytes: int) -> tuple[str, bytes]:
     data = bytes(data)
     if len(data) > max_bytes:
         raise SessionError(
-            f"upload {filename!r} is {len(data) / 2**20:.1f} MB, over the {max_bytes / 2**20:.0f} MB limit"
+            f"upload {filename!r} is {len(data) / 2**20:.1f} MB, "
+            f"over the {max_bytes / 2**20:.0f} MB limit"
         )
     if len(data) == 0:
         raise SessionError(f"upload {filename!r} is empty")

@@ -7,7 +7,7 @@ Gymnasium shell is `lab.env.ExplorationEnv`.
 from lab.sim.camera import FOV_DEG, FRAME_SIZES, Camera, is_mesh_scene
 from lab.sim.coverage import CELL_AREA, CURVE_EVERY, REWARD_SCALE, coverage_m2, coverage_ratio
 from lab.sim.fmm import BIG, fmm_distance, short_term_goal
-from lab.sim.framematch import FrameMatcher, FrameThenScan
+from lab.sim.framematch import FrameMatcher
 from lab.sim.frontier import frontier_cells, frontier_regions
 from lab.sim.mapframe import MapFrame
 from lab.sim.mapping import DU_SCALE, VISION_RANGE_M, Mapper, integrate_depth
@@ -44,7 +44,6 @@ __all__ = [
     "VISION_RANGE_M",
     "Camera",
     "FrameMatcher",
-    "FrameThenScan",
     "MapFrame",
     "Mapper",
     "NavResult",

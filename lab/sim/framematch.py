@@ -28,7 +28,7 @@ import numpy as np
 from lab.scenes.scene import CAMERA_HEIGHT, OBSTACLE_BAND
 from lab.sim.mapping import DU_SCALE, VISION_RANGE_M
 from lab.sim.noise import compose, relative_motion
-from lab.sim.scanmatch import _MAX_POINTS, FIELD_RES, ScanMatcher, _score, scan_points, stamp
+from lab.sim.scanmatch import _MAX_POINTS, FIELD_RES, _score, scan_points, stamp
 
 # the previous frame's field, in its robot frame (forward x, left y; 90 deg field of view)
 _FIELD_X0, _FIELD_Y0 = -0.5, -VISION_RANGE_M - 0.3
@@ -130,11 +130,6 @@ class FrameMatcher:
                     self.span, self._volume)
         return self._volume.copy()
 
-    def moved_to(self, pose: tuple[float, float, float]) -> None:
-        """The last frame's pose was refined elsewhere: read the next odometry from `pose`."""
-        if self._prev is not None:
-            self._prev = tuple(float(v) for v in pose)
-
     def update(self, depth: np.ndarray, guess: tuple[float, float, float],
                prior_std: tuple[float, float] | None) -> tuple[float, float, float]:
         """One step: the pose of this frame. `guess` is the previous estimate moved by the
@@ -158,31 +153,4 @@ class FrameMatcher:
                 pose = compose(self._prev, (rel[0] + sxy * du[1], rel[1] + sxy * du[2],
                                             rel[2] + sth * du[0]))
         self._keep(n, pose)
-        return pose
-
-
-@dataclasses.dataclass
-class FrameThenScan:
-    """A frame-to-frame estimate refined by scan-to-map matching (`ScanMatcher`).
-
-    The scan matcher's guess is the frame matcher's estimate, its prior the sensor's noise
-    times `prior_scale` (what is left of it after the first stage); the frame matcher reads the
-    next step's odometry from the final pose.
-    """
-
-    first: FrameMatcher
-    then: ScanMatcher = dataclasses.field(default_factory=ScanMatcher)
-    prior_scale: float = 0.55
-
-    def reset(self, extent: tuple[float, float], origin: tuple[float, float]) -> None:
-        self.first.reset(extent, origin)
-        self.then.reset(extent, origin)
-
-    def update(self, depth: np.ndarray, guess: tuple[float, float, float],
-               prior_std: tuple[float, float] | None) -> tuple[float, float, float]:
-        pose = self.first.update(depth, guess, prior_std)
-        std = None if prior_std is None else (prior_std[0] * self.prior_scale,
-                                              prior_std[1] * self.prior_scale)
-        pose = self.then.update(depth, pose, std)
-        self.first.moved_to(pose)
         return pose

@@ -100,30 +100,6 @@ def _block(cells, offsets, count, collision, forced, trav, collide, changed):
 
 
 @numba.njit(cache=True, nogil=True)
-def _unblock(cells, offsets, count, collision, trav, changed):
-    """Take obstacle cells back out (the inverse of `_block` with collide=False).
-
-    Returns: number of cells that became traversible, written to ``changed``.
-    """
-    H, W = trav.shape
-    n = 0
-    for k in range(cells.shape[0]):
-        i, j = cells[k, 0], cells[k, 1]
-        for o in range(offsets.shape[0]):
-            a = i + offsets[o, 0]
-            b = j + offsets[o, 1]
-            if 0 <= a < H and 0 <= b < W and count[a, b] > 0:
-                count[a, b] -= 1
-                if count[a, b] == 0 and not collision[a, b] and not trav[a, b]:
-                    trav[a, b] = True
-                    if n < changed.shape[0]:
-                        changed[n, 0] = a
-                        changed[n, 1] = b
-                    n += 1
-    return n
-
-
-@numba.njit(cache=True, nogil=True)
 def _force(cells, forced, trav, changed):
     """Force `cells` traversible; returns the number that changed."""
     H, W = trav.shape
@@ -320,16 +296,6 @@ class Planner:
     def add_obstacles(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` newly seen as obstacle (dilated by the robot footprint)."""
         self._block(cells, collision=False)
-
-    def remove_obstacles(self, cells: np.ndarray) -> None:
-        """Cells ``[n, 2]`` that were added as obstacle and are no longer (the mapper cleared
-        them); their footprint frees wherever no other obstacle or collision holds it."""
-        cells = np.asarray(cells, np.int64).reshape(-1, 2)
-        self._apply(
-            _unblock(cells, self.offsets, self._count, self.collision, self.traversible,
-                     self._changed),
-            blocked=False,
-        )
 
     def add_collisions(self, cells: np.ndarray) -> None:
         """Cells ``[n, 2]`` marked by a collision (not dilated, as ANS)."""

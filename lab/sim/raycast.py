@@ -28,6 +28,7 @@ MAX_DEPTH = 10.0  # metres; the sensor clips here, as Habitat's does
 CEILING_RGB = (232, 230, 224)
 
 
+# Kept whole: a numba kernel, one jitted loop nest; helper calls inside it would cost per ray.
 @numba.njit(cache=True, fastmath=False, nogil=True)
 def raycast_heightfield(
     heights,  # [H, W] float32 metres

@@ -18,8 +18,8 @@ The field is kept at 2 cm from the points themselves rather than read off the 5 
 map: a raster wall face lies on a cell boundary and its points are binned into the cell
 behind it, so matching against cell centres pulls every scan half a cell into the walls.
 
-The lab departs from ANS here: the correction is hand-written, not learned (see
-``benchmarks/README.md`` for the errors it leaves).
+The lab departs from ANS here: the correction is hand-written, not learned (the learned
+one is `lab.nts.pose_net`; docs/results.md has the errors each leaves).
 """
 
 from __future__ import annotations

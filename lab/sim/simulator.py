@@ -106,7 +106,6 @@ class Simulator:
       steps: low-level steps taken this episode.
       curve: coverage m^2 after every CURVE_EVERY steps.
       visited: ``[H, W] bool`` cells the sensor pose passed through.
-      map_clear_ratio: the robot map's `Mapper.clear_ratio` (0: ANS's map, never cleared).
     """
 
     def __init__(
@@ -117,10 +116,8 @@ class Simulator:
         rng: np.random.Generator | None = None,
         render_rgb_every_step: bool = False,
         pose_estimator: bool | str | Callable[[], PoseEstimator] = False,
-        map_clear_ratio: int = 0,
     ):
         self.scene = scene
-        self.map_clear_ratio = int(map_clear_ratio)
         self.camera = Camera(scene, frame_size)
         self.noise = noise
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -162,8 +159,7 @@ class Simulator:
         self.sensor_pose = (x, y, th)
         self.odometry_pose = (x, y, th)
         self.steps = 0
-        self.mapper = Mapper(shape, self.scene.origin, self.res, self.explorable,
-                             clear_ratio=self.map_clear_ratio)
+        self.mapper = Mapper(shape, self.scene.origin, self.res, self.explorable)
         # coverage uses the true pose (as ANS); without noise it is the robot's own map
         self.truth = (
             Mapper(shape, self.scene.origin, self.res, self.explorable) if self.noise else None
@@ -226,12 +222,6 @@ class Simulator:
             self.planner.add_obstacles(new_obs)
             if self._decision_planner is not None:
                 self._decision_planner.add_obstacles(new_obs)
-        cleared = self.mapper.cleared
-        if len(cleared):
-            self.planner.remove_obstacles(cleared)
-            if self._decision_planner is not None:  # the given map's cells stay obstacle
-                keep = self._decision_map[cleared[:, 0], cleared[:, 1]]
-                self._decision_planner.remove_obstacles(cleared[~keep])
         t3 = time.perf_counter()
         self.timing["render"] += t1 - t0
         self.timing["mapping"] += t2 - t1
@@ -366,7 +356,6 @@ class Simulator:
         if obstacle_map is None:
             return self._navigate(self.planner, target_xy, region, max_steps, episode_steps)
         self._decision_planner = self.planner_for(obstacle_map)
-        self._decision_map = np.asarray(obstacle_map, bool)
         try:
             return self._navigate(
                 self._decision_planner, target_xy, region, max_steps, episode_steps
@@ -374,6 +363,7 @@ class Simulator:
         finally:
             self._decision_planner = None
 
+    # Kept whole: splitting the step loop would pass its dozen navigation-state locals each step.
     def _navigate(
         self,
         planner: Planner,

@@ -17,10 +17,10 @@ from lab.agent import (
     TrainConfig,
     fit,
     l2_penalty,
-    make_vector_env,
     muzero_loss_terms,
     weighted_mean,
 )
+from lab.agent.actor import make_vector_env
 
 
 class Corridor(gym.Env):
@@ -141,7 +141,8 @@ def test_fit_with_hooks_and_custom_loss():
 
 def _cartpole_episodes(asynchronous: bool) -> list:
     model = MuZeroModel(
-        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3,
+                    reward_support=2),
         SearchConfig(num_simulations=4),
     )
     params = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
@@ -167,10 +168,9 @@ def test_async_vector_envs_act_like_sync_ones():
 def _episodes_by_env(envs_per_actor: list[int], rounds: int) -> dict[int, list]:
     """Run actors over CartPole whose env ids together are 0..N-1, same seed and keys."""
     model = MuZeroModel(
-        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
-        # explore_when_flat pools an actor's returns, the one thing that depends on grouping
-        SearchConfig(policy="gumbel", num_simulations=4, max_num_considered_actions=2,
-                     explore_when_flat=0.0),
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3,
+                    reward_support=2),
+        SearchConfig(policy="gumbel", num_simulations=4, max_num_considered_actions=2),
     )
     params = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
     out: dict[int, list] = {}
@@ -210,7 +210,8 @@ def _rollouts(overlap: bool, params_seq, keys) -> list:
     from lab.agent.actor import LocalActing
 
     model = MuZeroModel(
-        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3,
+                    reward_support=2),
         SearchConfig(num_simulations=4),
     )
     envs = make_vector_env(lambda: gym.make("CartPole-v1", max_episode_steps=12), 2)
@@ -229,7 +230,8 @@ def _rollouts(overlap: bool, params_seq, keys) -> list:
 @pytest.mark.slow
 def test_overlapped_local_acting_is_the_plain_one_a_round_late():
     model = MuZeroModel(
-        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3, reward_support=2),
+        ModelConfig(num_actions=2, latent_dim=8, hidden_sizes=(8,), value_support=3,
+                    reward_support=2),
         SearchConfig(num_simulations=4),
     )
     a = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 4)))
@@ -237,8 +239,8 @@ def test_overlapped_local_acting_is_the_plain_one_a_round_late():
     keys = list(jax.random.split(jax.random.PRNGKey(3), 24))
     params = [a] * 12 + [b] * 12
     got = _rollouts(True, params, keys)
-    # round 1 runs at once (key folded); round r > 1 ran in the background with the key
-    # and the parameters of call r - 1
+    # the first round runs at once (key folded); each later round ran in the background with
+    # the key and the parameters of the call before
     want = _rollouts(False, [a] + params[:-1], [jax.random.fold_in(keys[0], 1)] + keys[:-1])
     assert sum(len(r) for r in got) >= 3  # episodes finished along the way
     for g, w in zip(got, want):

@@ -104,7 +104,7 @@ def test_failed_save_keeps_old_file(tmp_path, trained):
     assert load_checkpoint(path).counters == {"n": 1}
 
 
-# -- hostile files (issue 12): refused from headers and metadata, typed, before allocating -----
+# -- hostile files: refused from headers and metadata, typed, before allocating ---------------
 def _rewrite(path, change):
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}
@@ -115,7 +115,8 @@ def _rewrite(path, change):
 
 
 def _shapes(meta, arrays):
-    return dict(meta, shapes={k: [list(v.shape), v.dtype.str] for k, v in arrays.items() if k != "__meta__"})
+    return dict(meta, shapes={k: [list(v.shape), v.dtype.str]
+                              for k, v in arrays.items() if k != "__meta__"})
 
 
 def _cast_params(dtype):
@@ -132,11 +133,13 @@ HOSTILE = {
     "text leaf": (lambda m, a: (m, dict(a, **{"o/0": np.array("x")})), "inconsistent"),
     "pickled object": (lambda m, a: (m, dict(a, **{"o/0": np.array([{"a": 1}], dtype=object)})),
                        "unsupported dtype object"),
-    "key without name": (lambda m, a: (m, dict(a, **{"p/odd": np.zeros(2, np.float32)})), "unexpected array"),
+    "key without name": (lambda m, a: (m, dict(a, **{"p/odd": np.zeros(2, np.float32)})),
+                         "unexpected array"),
     "extra array": (lambda m, a: (m, dict(a, **{"o/999": np.zeros(2)})), "inconsistent"),
     "leaf count text": (lambda m, a: (dict(m, num_opt_leaves="3"), a), "optimiser leaves"),
     "config not object": (lambda m, a: (dict(m, config=[1, 2]), a), "config is not an object"),
-    "shapes not list": (lambda m, a: (dict(m, shapes={k: 5 for k in m["shapes"]}), a), "inconsistent"),
+    "shapes not list": (lambda m, a: (dict(m, shapes={k: 5 for k in m["shapes"]}), a),
+                        "inconsistent"),
 }
 
 
@@ -169,8 +172,8 @@ def test_huge_member_and_bad_deflate_refused(tmp_path):
     bad.write_bytes(cases.corrupt_deflate(cases.SHIPPED.read_bytes()))
     with pytest.raises(CheckpointError, match="corrupt|unreadable"):
         load_checkpoint(bad)
-    for text, message in (("[" * 3000 + "]" * 3000, "nested"), ('{"format_version": ' + "1" * 5000 + "}",
-                                                                 "unreadable metadata")):
+    for text, message in (("[" * 3000 + "]" * 3000, "nested"),
+                          ('{"format_version": ' + "1" * 5000 + "}", "unreadable metadata")):
         meta = tmp_path / "m.npz"
         meta.write_bytes(cases.ckpt_meta_text(text))
         with pytest.raises(CheckpointError, match=message):

@@ -19,8 +19,7 @@ from lab.agent import (
     load_checkpoint,
     make_muzero_loss,
 )
-from lab.agent.fit import flat_consistency
-from lab.agent.probe import RandomProbe
+from lab.agent.flat_tasks import CONSISTENCY_WEIGHT
 
 
 def _cartpole():
@@ -87,7 +86,7 @@ def test_pause_resume_stop_from_another_thread(tmp_path):
     control.pause()
     assert _wait(lambda: control.status()["state"] == "paused")
     frozen = control.status()["env_steps"]
-    time.sleep(0.5)
+    time.sleep(0.2)  # a window in which a paused loop must not move
     assert control.status()["env_steps"] == frozen and control.paused
     control.resume()
     assert _wait(lambda: control.status()["env_steps"] > frozen)
@@ -197,27 +196,20 @@ def _train_record(path):
     return ckpt.config["train"], first
 
 
-def test_fit_grounds_a_flat_task_with_the_mse_consistency(tmp_path):
-    """The probe finds _Timeout flat: fit trains it with the mse consistency at
-    consistency_when_flat (the checkpoint and the first record say so); with a loss of its
-    own it does not. (CartPole's returns differ: the auto-bound test above.)"""
-    fit(_model(), _Timeout, _small(max_env_steps=60, consistency_when_flat=7.0),
-        out_dir=tmp_path / "flat", progress=False)
+def test_fit_grounds_a_flat_task_with_the_consistency_loss(tmp_path):
+    """The probe finds _Timeout flat: fit trains it with the consistency loss (the checkpoint
+    and the first record say so); with the aids off, or a loss of its own, it does not.
+    (CartPole's returns differ: the auto-bound test above.)"""
+    fit(_model(), _Timeout, _small(max_env_steps=60), out_dir=tmp_path / "flat", progress=False)
     train, first = _train_record(tmp_path / "flat")
-    assert (train["consistency_weight"], train["consistency_metric"]) == (7.0, "mse")
-    assert first["returns_flat"] is True and first["consistency_weight"] == 7.0
+    assert train["consistency_weight"] == CONSISTENCY_WEIGHT
+    assert first["returns_flat"] is True and first["consistency_weight"] == CONSISTENCY_WEIGHT
+    fit(_model(), _Timeout, _small(max_env_steps=10, flat_task_aids=False),
+        out_dir=tmp_path / "off", progress=False)
+    assert _train_record(tmp_path / "off")[0]["consistency_weight"] == 0.0
     model, cfg = _model(), _small(max_env_steps=10)  # no update: the config is the point
     fit(model, _Timeout, cfg, loss_fn=make_muzero_loss(model, cfg), out_dir=tmp_path / "own",
         progress=False)
     assert _train_record(tmp_path / "own")[0]["consistency_weight"] == 0.0
 
 
-def test_flat_consistency_leaves_a_chosen_weight_and_a_zero_rate_alone():
-    flat, varied = RandomProbe(1.0, (-8.0, -8.0), True), RandomProbe(1.0, (-8.0, -3.0), True)
-    on = flat_consistency(TrainConfig(), flat)
-    assert (on.consistency_weight, on.consistency_metric) == (20.0, "mse")
-    assert flat_consistency(TrainConfig(), varied) == TrainConfig()
-    chosen = TrainConfig(consistency_weight=1.0)
-    assert flat_consistency(chosen, flat) is chosen
-    off = TrainConfig(consistency_when_flat=0.0)
-    assert flat_consistency(off, flat) is off

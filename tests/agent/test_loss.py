@@ -4,17 +4,11 @@ import haiku as hk
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
-from .agent_helpers import fixed_batch, tiny_config
 
-from lab.agent import (
-    Learner,
-    MuZeroModel,
-    l2_penalty,
-    muzero_loss_terms,
-    scale_gradient,
-    weighted_mean,
-)
+from lab.agent import Learner, MuZeroModel, l2_penalty, muzero_loss_terms, weighted_mean
+from lab.agent.model import scale_gradient
+
+from .agent_helpers import fixed_batch, tiny_config
 
 
 def test_scale_gradient():
@@ -81,73 +75,31 @@ def _next_obs_batch():
     return buf.sample(16)
 
 
-@pytest.mark.parametrize("projection_dim", [0, 8])
-def test_consistency_loss_pulls_dynamics_towards_the_encoder(projection_dim, tiny_train):
+def test_consistency_loss_pulls_dynamics_towards_the_encoder(tiny_train):
     import dataclasses
 
-    from lab.agent import consistency_loss
+    from lab.agent.loss import consistency_loss
 
-    tiny_model = MuZeroModel(tiny_config(projection_dim=projection_dim))
+    tiny_model = MuZeroModel(tiny_config())
     batch = _next_obs_batch()
-    cfg = dataclasses.replace(tiny_train, consistency_weight=2.0)
+    cfg = dataclasses.replace(tiny_train, consistency_weight=20.0)
     learner = Learner(tiny_model, cfg)
-    state = learner.init(jax.random.PRNGKey(0), batch.obs)
-    first = float(jnp.mean(consistency_loss(tiny_model, state.params,
-                                            tiny_model.unroll(state.params, batch), batch)))
-    for _ in range(60):
-        state, m = learner.update(state, batch)
-    last = float(jnp.mean(consistency_loss(tiny_model, state.params,
-                                           tiny_model.unroll(state.params, batch), batch)))
-    assert "consistency_loss" in m and -1.0 <= last < first - 0.05
-    # The projector and predictor exist only when asked for, and then the loss trains them.
-    proj = {k: v for k, v in state.params.items() if "projection" in k}
-    assert bool(proj) == bool(projection_dim)
-    if projection_dim:
-        grads = jax.grad(lambda p: jnp.mean(consistency_loss(
-            tiny_model, p, tiny_model.unroll(p, batch), batch)))(state.params)
-        assert any(float(jnp.abs(g).sum()) > 0 for k, v in grads.items() if "predictor" in k
-                   for g in jax.tree_util.tree_leaves(v))
-    # Without the weight the term is absent and nothing needs next_obs.
-    plain = Learner(tiny_model, tiny_train)
-    _, m = plain.update(plain.init(jax.random.PRNGKey(0), batch.obs), fixed_batch())
-    assert "consistency_loss" not in m
-
-
-def test_project_without_projection_is_a_clear_error(tiny_model):
-    from lab.agent import AgentError
-
-    batch = fixed_batch()
-    params = tiny_model.init(jax.random.PRNGKey(0), batch.obs)
-    with pytest.raises(AgentError, match="projection_dim"):
-        tiny_model.project(params, tiny_model.represent(params, batch.obs))
-
-
-def test_consistency_mse_falls_and_counts_every_feature(tiny_train):
-    import dataclasses
-
-    from lab.agent import AgentError, TrainConfig, consistency_loss
-
-    model = MuZeroModel(tiny_config())
-    batch = _next_obs_batch()
-    cfg = dataclasses.replace(tiny_train, consistency_weight=20.0, consistency_metric="mse")
-    learner = Learner(model, cfg)
     state = learner.init(jax.random.PRNGKey(0), batch.obs)
 
     def mse(params):
-        return float(jnp.mean(consistency_loss(model, params, model.unroll(params, batch), batch,
-                                               "mse")))
+        return float(jnp.mean(consistency_loss(tiny_model, params,
+                                               tiny_model.unroll(params, batch), batch)))
 
     first = mse(state.params)
     for _ in range(60):
         state, m = learner.update(state, batch)
     assert float(m["consistency_loss"]) >= 0.0 and mse(state.params) < 0.75 * first
-    # Unlike the cosine, it sees a change of scale: the same directions at twice the size.
-    un = model.unroll(state.params, batch)
+    # A squared error sees a change of scale (a cosine would not): same directions, twice the size.
+    un = tiny_model.unroll(state.params, batch)
     doubled = un._replace(hidden=un.hidden * 2.0)
-    cos = consistency_loss(model, state.params, un, batch)
-    assert np.allclose(cos, consistency_loss(model, state.params, doubled, batch), atol=1e-5)
-    assert not np.allclose(mse(state.params),
-                           float(jnp.mean(consistency_loss(model, state.params, doubled, batch,
-                                                           "mse"))))
-    with pytest.raises(AgentError, match="consistency_metric"):
-        TrainConfig(consistency_metric="l1")
+    assert not np.allclose(consistency_loss(tiny_model, state.params, un, batch),
+                           consistency_loss(tiny_model, state.params, doubled, batch))
+    # Without the weight the term is absent and nothing needs next_obs.
+    plain = Learner(tiny_model, tiny_train)
+    _, m = plain.update(plain.init(jax.random.PRNGKey(0), batch.obs), fixed_batch())
+    assert "consistency_loss" not in m

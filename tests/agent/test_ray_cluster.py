@@ -8,7 +8,8 @@ import functools
 import gymnasium as gym
 import pytest
 
-from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, fit, make_vector_env
+from lab.agent import ModelConfig, MuZeroModel, SearchConfig, TrainConfig, fit
+from lab.agent.actor import make_vector_env
 from lab.agent.ray_acting import ActorRecipe, RayActing
 from lab.agent.ray_runtime import _loopback_only
 

@@ -1,8 +1,10 @@
 import numpy as np
 import pytest
-from .agent_helpers import random_episode
 
-from lab.agent import AgentError, Episode, ReplayBuffer, importance_weights, n_step_targets
+from lab.agent import AgentError, Episode, ReplayBuffer
+from lab.agent.replay import importance_weights, n_step_targets
+
+from .agent_helpers import random_episode
 
 
 def test_n_step_targets_by_hand_termination():

@@ -7,7 +7,9 @@ import mctx
 import numpy as np
 import pytest
 
-from lab.agent import ModelConfig, MuZeroModel, SearchConfig, run_search, scalar_to_support
+from lab.agent import ModelConfig, MuZeroModel, SearchConfig
+from lab.agent.search import run_search
+from lab.agent.support import scalar_to_support
 
 ARMS = jnp.array([0.1, 0.9, 0.3, 0.5])
 
@@ -127,22 +129,3 @@ def test_invalid_actions_never_chosen(policy):
         np.testing.assert_allclose(np.asarray(out.weights)[invalid], 0.0, atol=1e-6)
     greedy = fn(jax.random.PRNGKey(0), 0.0, 0.0)
     np.testing.assert_array_equal(np.asarray(greedy.action), [3, 3, 2])
-
-
-def _noise_recurrent_fn(params, rng, action, embedding):
-    """Every reward 1e-6 x (1 + action): the float noise of an untrained model."""
-    del params, rng
-    b = action.shape[0]
-    return mctx.RecurrentFnOutput(
-        reward=1e-6 * (1.0 + action), discount=jnp.full(b, 0.99),
-        prior_logits=jnp.zeros((b, 3)), value=jnp.zeros(b)), embedding
-
-
-@pytest.mark.parametrize("floor, even", [(0.0, False), (0.01, True)])
-def test_q_floor_keeps_noise_level_q_from_deciding(floor, even):
-    root = mctx.RootFnOutput(prior_logits=jnp.zeros((1, 3)), value=jnp.zeros(1),
-                             embedding=jnp.zeros((1, 1)))
-    out = run_search(None, jax.random.PRNGKey(0), root, _noise_recurrent_fn,
-                     SearchConfig(num_simulations=30, q_floor=floor), dirichlet_fraction=0.0)
-    visits = np.asarray(out.tree.children_visits[0, 0])
-    assert (visits.max() - visits.min() <= 1) == even, visits  # plain min-max: 1e-6 decides

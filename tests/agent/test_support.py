@@ -3,7 +3,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lab.agent import (
+from lab.agent.support import (
     from_two_hot,
     h_inverse,
     h_transform,

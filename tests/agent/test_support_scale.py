@@ -9,9 +9,16 @@ import numpy as np
 import optax
 import pytest
 
-from lab.agent import ModelConfig, logits_to_scalar, scalar_to_support
+from lab.agent import ModelConfig
 from lab.agent.loss import cross_entropy
-from lab.agent.support import auto_bound, symexp, symlog, two_hot
+from lab.agent.support import (
+    auto_bound,
+    logits_to_scalar,
+    scalar_to_support,
+    symexp,
+    symlog,
+    two_hot,
+)
 
 S, BOUND = ModelConfig.value_support, 12.0
 SCALES = [1e-2, 1.0, 1e2, 1e4, 5e4]  # x 2 stays inside e^12 - 1 = 1.6e5

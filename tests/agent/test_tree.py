@@ -8,7 +8,8 @@ import mctx
 import numpy as np
 import pytest
 
-from lab.agent import SearchConfig, run_search, tree_depth, tree_view
+from lab.agent import SearchConfig, tree_depth, tree_view
+from lab.agent.search import run_search
 from lab.agent.tree import node_depths
 
 

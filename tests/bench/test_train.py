@@ -12,8 +12,9 @@ from lab.cli import main
 def test_bench_train_writes_every_key(tmp_path, capsys):
     out = tmp_path / "train.json"
     args = ["bench", "train", "--json", str(out), "--seconds", "2", "--max-steps", "30",
-            "--num-envs", "2", "--set", "trajectories=1", "--set", "samples_per_trajectory=2",
-            "--set", "unroll_steps=1", "--set", "td_steps=2", "--set", "warmup_decisions=0"]
+            "--num-envs", "2", "--set", "train.trajectories=1", "--set",
+            "train.samples_per_trajectory=2", "--set", "loss.unroll_steps=1", "--set",
+            "loss.td_steps=2", "--set", "train.warmup_decisions=0"]
     assert main(args) == 0
     result = json.loads(out.read_text())
     assert json.loads(capsys.readouterr().out) == result
@@ -24,14 +25,15 @@ def test_bench_train_writes_every_key(tmp_path, capsys):
     assert result["samples_per_min"] == pytest.approx(2 * result["updates_per_min"], rel=1e-3)
     shares = [result[k] for k in ("acting_share", "learning_share", "waiting_share")]
     assert all(0.0 <= s <= 1.0 for s in shares) and sum(shares) <= 1.0 + 1e-6
-    # small's local self-play overlaps the learner, and says how busy its thread was
+    # small's local self-play overlaps the learner, and says how busy its thread was (how busy
+    # depends on the machine's load: a 2 s window may see it idle)
     assert result["overlap_acting"] is True
-    assert 0.0 < result["background_acting_share"] <= 1.0 + 1e-6
+    assert 0.0 <= result["background_acting_share"] <= 1.0 + 1e-6
 
 
 def test_bench_train_rejects_bad_settings(capsys):
-    assert main(["bench", "train", "--set", "no_such_setting=1"]) == 2
+    assert main(["bench", "train", "--set", "train.no_such_setting=1"]) == 2
     err = capsys.readouterr().err
     assert "no_such_setting" in err and "Traceback" not in err
     assert main(["bench", "train", "--set", "oops"]) == 2
-    assert "KEY=VALUE" in capsys.readouterr().err
+    assert "SECTION.FIELD=VALUE" in capsys.readouterr().err

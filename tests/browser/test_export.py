@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 import pytest
 
-from tests.browser.test_page import CHROMIUM, FLAGS
+from tests.browser.helpers import CHROMIUM, FLAGS, canvas_pixels, changed, wait_for
 
 VIEWPORT = {"width": 800, "height": 500}  # software WebGL: a small canvas screenshots faster
 
@@ -34,15 +33,6 @@ def exported(tmp_path_factory):
     assert (tmp / "hosted" / "episode.viser").is_file()
     assert (tmp / "hosted" / "client" / "index.html").is_file()
     return Path(out["html"])
-
-
-def canvas_pixels(page) -> np.ndarray:
-    import cv2
-
-    box = page.locator("canvas").first.bounding_box()
-    # an element screenshot would wait for the (animated) canvas to rest
-    png = page.screenshot(clip=box, timeout=120_000)
-    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(np.int16)
 
 
 def test_exported_html_plays_offline_from_file(exported):
@@ -72,22 +62,24 @@ def test_exported_html_plays_offline_from_file(exported):
             page.goto(exported.as_uri())
             page.locator("canvas").first.wait_for(timeout=60_000)
             clock = page.locator("input").first  # viser's playback time (seconds)
-            time.sleep(3.0)  # the recording decodes, the scene paints, the robot sets off
-            a = canvas_pixels(page)
-            assert a.std() > 5, "the scene did not render"
-            t_a = float(clock.input_value())
-            time.sleep(2.0)
-            b = canvas_pixels(page)
-            assert float(clock.input_value()) != t_a, "the timeline did not move"  # (it loops)
-            moved = np.abs(a - b).max(axis=-1) > 40
-            assert moved.sum() > 20, "nothing moved while playing"
+            # the recording decodes, the scene paints, the robot sets off
+            wait_for(lambda: canvas_pixels(page).std() > 5, 60, "the scene to render")
+            a, t_a = canvas_pixels(page), float(clock.input_value())
+            wait_for(lambda: float(clock.input_value()) != t_a, 30, "the timeline to move")
+            wait_for(lambda: changed(a, canvas_pixels(page)) > 20, 30, "the robot to move")
             page.keyboard.press("Space")  # viser's player: space pauses
-            time.sleep(0.5)
+            stopped: list[float] = []
+
+            def clock_stopped() -> bool:
+                stopped.append(float(clock.input_value()))
+                return len(stopped) >= 3 and stopped[-1] == stopped[-2] == stopped[-3]
+
+            wait_for(clock_stopped, 30, "the playback to pause")
             c, t_c = canvas_pixels(page), float(clock.input_value())
-            time.sleep(1.5)
+            time.sleep(1.0)  # the span over which a paused player must stay still
             d, t_d = canvas_pixels(page), float(clock.input_value())
             assert t_c == t_d, "paused playback still advanced"
-            assert (np.abs(c - d).max(axis=-1) > 40).sum() <= 5, "paused playback still moved"
+            assert changed(c, d) <= 5, "paused playback still moved"
         finally:
             browser.close()
     assert not remote, f"the page asked the network for {remote[:3]}"

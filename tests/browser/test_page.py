@@ -7,36 +7,27 @@ from __future__ import annotations
 
 import os
 import shutil
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
+from tests.browser.helpers import (
+    CHROMIUM,
+    FLAGS,
+    canvas_pixels,
+    open_tab,
+    wait_for,
+    wait_until_settled,
+)
+
+# The page's tabs, each pictured in docs/page.md (LAB_SCREENSHOT_DIR retakes them).
+TABS = ("Explore", "Tree", "Race", "Replay", "Train", "Help")
+
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 VIEWPORT = {"width": 1440, "height": 900}
-
-
-def wait_for(cond, timeout=30.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 @pytest.fixture(scope="module")
@@ -122,9 +113,10 @@ def test_click_on_a_map_cell_sends_the_robot_there(served, page, tmp_path):
     cx, cy = session.cell_center(goal)
     client = next(iter(served.server.get_clients().values()))
     # look straight down at the cell: the ray through the middle of the view meets it
+    before = canvas_pixels(page)
     client.camera.position = (cx, cy - 0.05, 10.0)
     client.camera.look_at = (cx, cy, 0.0)
-    time.sleep(1.5)  # the camera message travels, the view re-renders
+    wait_until_settled(page, what="the view from above the cell", since=before)
     clicked = []
     handle_click = served.app.handle_click
     served.app.handle_click = lambda o, d: clicked.append(handle_click(o, d)) or clicked[-1]
@@ -193,18 +185,27 @@ def test_mid_episode_screenshot(served, browser, tmp_path):
         new_client = next(
             c for k, c in served.server.get_clients().items() if k not in clients_before
         )
+        before = canvas_pixels(pg)
         new_client.camera.position = (x0 + side / 2, y0 - 0.05 * side, 1.15 * side)
         new_client.camera.look_at = (x0 + side / 2, y0 + 0.48 * side, 0.0)
-        time.sleep(4.0)  # throttled images arrive, textures paint
+        # throttled images arrive, textures paint
+        wait_until_settled(pg, what="the overview", since=before, quiet=4)
         # the headless browser's "software WebGL" notice would cover part of the picture
         pg.add_style_tag(content="#webgl-software-rendering { display: none !important; }")
-        time.sleep(0.5)
+        wait_for(lambda: not pg.locator("#webgl-software-rendering").is_visible(), 10,
+                 "the notice to hide")
         out = tmp_path / "lab.png"
         pg.screenshot(path=str(out))
-        assert out.stat().st_size > 20_000
+        shots = [out]
+        for name in TABS:  # every tab opens and shows its panel
+            open_tab(pg, name)
+            shots.append(tmp_path / f"tab-{name.lower()}.png")
+            pg.screenshot(path=str(shots[-1]))
+        assert all(p.stat().st_size > 20_000 for p in shots)
         target = os.environ.get("LAB_SCREENSHOT_DIR")
         if target:
             Path(target).mkdir(parents=True, exist_ok=True)
-            shutil.copy(out, Path(target) / "lab.png")
+            for p in shots:
+                shutil.copy(p, Path(target) / p.name)
     finally:
         pg.close()

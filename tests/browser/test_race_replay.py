@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import os
-import time
 
 import numpy as np
 import pytest
 
-from tests.browser.test_page import CHROMIUM, FLAGS, wait_for
+from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 VIEWPORT = {"width": 1280, "height": 800}
@@ -54,12 +53,6 @@ def page(served):
         pg.add_style_tag(content="#webgl-software-rendering { display: none !important; }")
         yield pg
         browser.close()
-
-
-def open_tab(page, name: str) -> None:
-    tab = page.get_by_role("tab", name=name)
-    tab.click(timeout=60_000)
-    wait_for(lambda: tab.get_attribute("aria-selected") == "true", 30, f"the {name} tab")
 
 
 def test_race_tab_shows_two_robots_and_two_curves(served, page, tmp_path):

@@ -199,9 +199,6 @@ def test_bad_input_is_one_clear_error(scene):
         ExplorationEnv(scenes=scene, goals=0)
     with pytest.raises(EnvError, match="scenes"):
         ExplorationEnv(scenes=[])
-    for bad in (-1, 1.5, True):
-        with pytest.raises(EnvError, match="map_clear_ratio"):
-            ExplorationEnv(scenes=scene, map_clear_ratio=bad)
     env = ExplorationEnv(scenes=scene, **SMALL)
     with pytest.raises(EnvError, match="reset"):
         env.step(0)
@@ -266,12 +263,3 @@ def test_step_goal_continues_odometry_from_a_corrected_pose(scene):
     assert np.hypot(*(info["sensor_pose"][:2] - info["pose"][:2])) < 0.1 < drift
     _, info = ExplorationEnv(scenes=scene, **SMALL).reset(seed=0)
     assert info["pose_noise"] is False
-
-
-def test_map_clear_ratio_reaches_the_robot_map(scene):
-    env = ExplorationEnv(scenes=scene, map_clear_ratio=3, **SMALL)
-    env.reset(seed=0)
-    assert env.unwrapped.sim.mapper.clear_ratio == 3
-    env = ExplorationEnv(scenes=scene, **SMALL)
-    env.reset(seed=0)
-    assert env.unwrapped.sim.mapper.clear_ratio == 0  # ANS's map unless asked

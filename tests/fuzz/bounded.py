@@ -29,7 +29,8 @@ MAX_RSS_MB = 1536.0  # lab.limits.MAX_IMPORT_RSS_BYTES
 AS_LIMIT_BYTES = 6 << 30  # address-space backstop (jax and BLAS reserve more than they touch)
 
 
-def run_cases(names: list[str], timeout: float = 300.0, as_limit: int = AS_LIMIT_BYTES) -> list[dict]:
+def run_cases(names: list[str], timeout: float = 300.0,
+              as_limit: int = AS_LIMIT_BYTES) -> list[dict]:
     """Run `names` in one child; returns one dict per case: name, outcome ("accepted",
     "refused" or "bug"), error, message, seconds, rss_mb. A child that dies early leaves the
     remaining cases as outcome "died"."""
@@ -39,8 +40,8 @@ def run_cases(names: list[str], timeout: float = 300.0, as_limit: int = AS_LIMIT
                    XLA_FLAGS="--xla_force_host_platform_device_count=1", PYTHONHASHSEED="0")
         spec = json.dumps({"cases": names, "as_limit": as_limit, "home": home})
         try:
-            proc = subprocess.run([sys.executable, "-m", "tests.fuzz.bounded", spec], cwd=REPO, env=env,
-                                  capture_output=True, text=True, timeout=timeout)
+            proc = subprocess.run([sys.executable, "-m", "tests.fuzz.bounded", spec], cwd=REPO,
+                                  env=env, capture_output=True, text=True, timeout=timeout)
             out, err = proc.stdout, proc.stderr
         except subprocess.TimeoutExpired as e:
             out = e.stdout.decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
@@ -50,8 +51,9 @@ def run_cases(names: list[str], timeout: float = 300.0, as_limit: int = AS_LIMIT
     done = {r["name"] for r in results}
     for name in names:
         if name not in done:
-            results.append({"name": name, "outcome": "died", "error": err.strip()[-400:], "message": "",
-                            "seconds": float("nan"), "cpu_seconds": float("nan"), "rss_mb": float("nan")})
+            results.append({"name": name, "outcome": "died", "error": err.strip()[-400:],
+                            "message": "", "seconds": float("nan"),
+                            "cpu_seconds": float("nan"), "rss_mb": float("nan")})
     for r in results:
         r["written"] = written
     return results
@@ -63,7 +65,8 @@ def load_slack() -> float:
     return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
 
 
-def problems(results: list[dict], max_seconds: float = MAX_SECONDS, max_rss_mb: float = MAX_RSS_MB) -> list[str]:
+def problems(results: list[dict], max_seconds: float = MAX_SECONDS,
+             max_rss_mb: float = MAX_RSS_MB) -> list[str]:
     """One line per case that escaped with an untyped error, ran long, used too much memory
     or wrote a file."""
     bad = []

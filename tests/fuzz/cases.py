@@ -1,4 +1,4 @@
-"""Named cases for `tests.fuzz.bounded`: issue 12's hostile inputs and mutated seeds.
+"""Named cases for `tests.fuzz.bounded`: the hostile inputs and mutated seeds.
 
 ``build(name, scratch)`` makes the case's input (files go under `scratch`) and returns the
 call to time. Regression cases are listed in REGRESSION with the outcome they must have
@@ -85,7 +85,8 @@ def write_ckpt(meta: dict, arrays: dict[str, np.ndarray], fix_shapes: bool = Tru
 
 def ckpt_cast(dtype: str) -> bytes:
     meta, arrays = read_ckpt()
-    return write_ckpt(meta, {k: v.astype(dtype) if k.startswith("p/") else v for k, v in arrays.items()})
+    return write_ckpt(meta, {k: v.astype(dtype) if k.startswith("p/") else v
+                             for k, v in arrays.items()})
 
 
 def ckpt_config(**changes: Any) -> bytes:
@@ -98,20 +99,23 @@ def ckpt_big_member(gib: float = 4.5) -> bytes:
     """About 5 MB: a checkpoint whose one parameter is `gib` GiB of deflated zeros."""
     n = int(gib * (1 << 30)) // 4
     head = h.npy_header((n,), "<f4")
-    meta = {"format_version": 1, "config": {}, "counters": {}, "opt_structure": "", "num_opt_leaves": 0,
-            "shapes": {"p/m\nw": [[n], "<f4"]}}
+    meta = {"format_version": 1, "config": {}, "counters": {}, "opt_structure": "",
+            "num_opt_leaves": 0, "shapes": {"p/m\nw": [[n], "<f4"]}}
     member = io.BytesIO()
     np.lib.format.write_array(member, np.array(json.dumps(meta)))
     raw = member.getvalue()
-    return h.raw_zip([{"name": "__meta__.npy", "data": raw, "method": 0, "size": len(raw), "crc": zlib.crc32(raw)},
-                      {"name": "p/m\nw.npy", "data": h.deflate_zeros(head, 4 * n), "size": len(head) + 4 * n}])
+    return h.raw_zip([{"name": "__meta__.npy", "data": raw, "method": 0, "size": len(raw),
+                       "crc": zlib.crc32(raw)},
+                      {"name": "p/m\nw.npy", "data": h.deflate_zeros(head, 4 * n),
+                       "size": len(head) + 4 * n}])
 
 
 def ckpt_meta_text(text: str) -> bytes:
     member = io.BytesIO()
     np.lib.format.write_array(member, np.array(text))
     raw = member.getvalue()
-    return h.raw_zip([{"name": "__meta__.npy", "data": raw, "method": 0, "size": len(raw), "crc": zlib.crc32(raw)}])
+    return h.raw_zip([{"name": "__meta__.npy", "data": raw, "method": 0, "size": len(raw),
+                       "crc": zlib.crc32(raw)}])
 
 
 def corrupt_deflate(data: bytes) -> bytes:
@@ -123,7 +127,8 @@ def corrupt_deflate(data: bytes) -> bytes:
         co = zlib.compressobj(6, zlib.DEFLATED, -15)
         packed = bytearray(co.compress(raw) + co.flush())
         packed[len(packed) // 3: len(packed) // 3 + 8] = b"\xff" * 8
-        entries.append({"name": info.filename, "data": bytes(packed), "size": len(raw), "crc": zlib.crc32(raw)})
+        entries.append({"name": info.filename, "data": bytes(packed), "size": len(raw),
+                        "crc": zlib.crc32(raw)})
     return h.raw_zip(entries)
 
 
@@ -136,51 +141,68 @@ def _regression() -> dict[str, tuple[str, Callable[[Path], Callable[[], Any]]]]:
     dotdot = "../" * 12 + str(LSE_PGM).lstrip("/")
     return {
         # hangs
-        "yaml_laughs_mode": ("refused", lambda s: upload("m.zip", _zip_yaml(h.yaml_laughs("mode")))),
-        "yaml_laughs_origin": ("refused", lambda s: upload("m.zip", _zip_yaml(h.yaml_laughs("origin")))),
-        "yaml_laughs_file": ("refused", lambda s: file_import(_write(s, "m.yaml", h.yaml_laughs("mode")))),
+        "yaml_laughs_mode": ("refused", lambda s: upload(
+            "m.zip", _zip_yaml(h.yaml_laughs("mode")))),
+        "yaml_laughs_origin": ("refused", lambda s: upload(
+            "m.zip", _zip_yaml(h.yaml_laughs("origin")))),
+        "yaml_laughs_file": ("refused", lambda s: file_import(
+            _write(s, "m.yaml", h.yaml_laughs("mode")))),
         # reads outside the upload
-        "zip_image_absolute": ("refused", lambda s: upload("m.zip", h.zip_of({"m.yaml": h.ros_yaml(str(LSE_PGM))}))),
-        "zip_image_dotdot": ("refused", lambda s: upload("m.zip", h.zip_of({"m.yaml": h.ros_yaml(dotdot)}))),
+        "zip_image_absolute": ("refused", lambda s: upload(
+            "m.zip", h.zip_of({"m.yaml": h.ros_yaml(str(LSE_PGM))}))),
+        "zip_image_dotdot": ("refused", lambda s: upload(
+            "m.zip", h.zip_of({"m.yaml": h.ros_yaml(dotdot)}))),
         "yaml_first_absolute": ("refused", lambda s: yaml_first(h.ros_yaml(str(LSE_PGM)))),
         "yaml_first_dotdot": ("refused", lambda s: yaml_first(h.ros_yaml(dotdot))),
         # memory
         "png_24000_rgba16": ("refused", lambda s: upload("bomb.png", h.png_bomb())),
         "npz_grid_20000": ("refused", lambda s: upload("big.npz", h.npz_big_grid())),
-        "npz_grid_20000_saved": ("refused", lambda s: saved(_write(s, "big.npz", h.npz_big_grid()))),
+        "npz_grid_20000_saved": ("refused", lambda s: saved(
+            _write(s, "big.npz", h.npz_big_grid()))),
         "obj_room_49_9m": ("any", lambda s: upload("wide.obj", h.room_obj(49.9, 49.9))),
         "obj_vertex_z_1e12": ("refused", lambda s: upload("far.obj", h.room_obj(far_z=1e12))),
         "ckpt_member_4_5gib": ("refused", lambda s: ckpt(_write(s, "big.ckpt", ckpt_big_member()))),
-        "ckpt_num_simulations_1e9": ("refused", lambda s: nts(_write(s, "sims.ckpt", ckpt_config(num_simulations=1e9)))),
-        "ckpt_num_simulations_5000": ("refused", lambda s: nts(_write(s, "sims.ckpt", ckpt_config(num_simulations=5000)))),
+        "ckpt_num_simulations_1e9": ("refused", lambda s: nts(
+            _write(s, "sims.ckpt", ckpt_config(num_simulations=1e9)))),
+        "ckpt_num_simulations_5000": ("refused", lambda s: nts(
+            _write(s, "sims.ckpt", ckpt_config(num_simulations=5000)))),
         "zip_entry_1000b_holds_1gib": ("refused", lambda s: upload("liar.zip", h.zip_liar())),
         "obj_5m_faces": ("refused", lambda s: upload("huge.obj", h.obj_faces(5_000_000))),
-        "obj_polygon_3m_corners": ("refused", lambda s: upload("poly.obj", h.obj_polygon(3_000_000))),
+        "obj_polygon_3m_corners": ("refused", lambda s: upload(
+            "poly.obj", h.obj_polygon(3_000_000))),
         # wrong exception types
-        "zlib_saved_scene": ("refused", lambda s: saved(_write(s, "z.npz", corrupt_deflate(h.scene_npz())))),
-        "zlib_checkpoint": ("refused", lambda s: ckpt(_write(s, "z.ckpt", corrupt_deflate(SHIPPED.read_bytes())))),
-        "cv2_png_garbage": ("refused", lambda s: upload("g.png", h.png_header(200, 200, 8, 0, b"\x78\x9cgarbage"))),
+        "zlib_saved_scene": ("refused", lambda s: saved(
+            _write(s, "z.npz", corrupt_deflate(h.scene_npz())))),
+        "zlib_checkpoint": ("refused", lambda s: ckpt(
+            _write(s, "z.ckpt", corrupt_deflate(SHIPPED.read_bytes())))),
+        "cv2_png_garbage": ("refused", lambda s: upload(
+            "g.png", h.png_header(200, 200, 8, 0, b"\x78\x9cgarbage"))),
         "yaml_5000_digits": ("refused", lambda s: upload("m.zip", _zip_yaml(h.yaml_big_int()))),
         "yaml_3000_deep": ("refused", lambda s: upload("m.zip", _zip_yaml(h.yaml_deep_list()))),
         "yaml_first_5000_digits": ("refused", lambda s: yaml_first(h.yaml_big_int())),
         "yaml_first_3000_deep": ("refused", lambda s: yaml_first(h.yaml_deep_list())),
         "name_too_long_load": ("refused", lambda s: _load_scene("x" * 10000)),
-        "name_too_long_import": ("refused", lambda s: file_import(Path("/tmp/" + "x" * 5000 + ".png"))),
+        "name_too_long_import": ("refused", lambda s: file_import(
+            Path("/tmp/" + "x" * 5000 + ".png"))),
         "generated_5000_digits": ("refused", lambda s: _load_scene("train-" + "9" * 5000)),
-        "zip_file_and_folder": ("refused", lambda s: upload("fe.zip", h.zip_of({"a": b"x", "a/m.yaml": h.ros_yaml()}))),
+        "zip_file_and_folder": ("refused", lambda s: upload(
+            "fe.zip", h.zip_of({"a": b"x", "a/m.yaml": h.ros_yaml()}))),
         "zip_duplicate_entry": ("refused", lambda s: upload("dup.zip", h.raw_zip(
-            [{"name": "m.yaml", "data": b"x", "method": 0}, {"name": "m.yaml", "data": b"y", "method": 0}]))),
+            [{"name": "m.yaml", "data": b"x", "method": 0},
+             {"name": "m.yaml", "data": b"y", "method": 0}]))),
         "zip_method_9": ("refused", lambda s: upload("m9.zip", h.zip_entry(method=9))),
         "zip_method_99": ("refused", lambda s: upload("m99.zip", h.zip_entry(method=99))),
         "zip_encrypted": ("refused", lambda s: upload("enc.zip", h.zip_entry(flags=1))),
         "zip_symlink": ("refused", lambda s: upload("ln.zip", h.zip_symlink())),
         "zip_5000_entries": ("refused", lambda s: upload("many.zip", h.raw_zip(
             [{"name": f"{i}.txt", "data": b"", "method": 0} for i in range(5000)]))),
-        "zip_zip64_entry_count": ("refused", lambda s: upload("z64.zip", h.zip_entry()[:-14] + b"\xff\xff\xff\xff" + h.zip_entry()[-10:])),
+        "zip_zip64_entry_count": ("refused", lambda s: upload(
+            "z64.zip", h.zip_entry()[:-14] + b"\xff\xff\xff\xff" + h.zip_entry()[-10:])),
         "ckpt_float16": ("refused", lambda s: nts(_write(s, "f16.ckpt", ckpt_cast("float16")))),
         "ckpt_int64": ("refused", lambda s: nts(_write(s, "i64.ckpt", ckpt_cast("int64")))),
         "ckpt_complex64": ("refused", lambda s: nts(_write(s, "c64.ckpt", ckpt_cast("complex64")))),
-        "ckpt_meta_3000_deep": ("refused", lambda s: ckpt(_write(s, "d.ckpt", ckpt_meta_text("[" * 3000 + "]" * 3000)))),
+        "ckpt_meta_3000_deep": ("refused", lambda s: ckpt(_write(s, "d.ckpt", ckpt_meta_text(
+            "[" * 3000 + "]" * 3000)))),
         "ckpt_meta_5000_digits": ("refused", lambda s: ckpt(_write(s, "n.ckpt", ckpt_meta_text(
             '{"format_version": ' + "1" * 5000 + "}")))),
         # a real feature
@@ -215,8 +237,8 @@ SEEDS: dict[str, Callable[[], tuple[str, bytes]]] = {
     "ckpt": lambda: ("agent.ckpt", SHIPPED.read_bytes()),
 }
 _INTERESTING = [0, 1, 0x7F, 0x80, 0xFF, 0x7FFF, 0xFFFF, 0x7FFFFFFF, 0xFFFFFFFF]
-_TEXT_TOKENS = [b"&a ", b"*a", b"[" * 64, b"9" * 400, b"-1", b"1e308", b"nan", b"/etc/passwd", b"../",
-                b"\x00", b"\n", b" 1 2 3" * 50, b"f 1 2 3\n" * 20, b"v 1e12 0 0\n"]
+_TEXT_TOKENS = [b"&a ", b"*a", b"[" * 64, b"9" * 400, b"-1", b"1e308", b"nan", b"/etc/passwd",
+                b"../", b"\x00", b"\n", b" 1 2 3" * 50, b"f 1 2 3\n" * 20, b"v 1e12 0 0\n"]
 
 
 def mutate(data: bytes, rng: np.random.Generator, text: bool) -> bytes:
@@ -232,14 +254,18 @@ def mutate(data: bytes, rng: np.random.Generator, text: bool) -> bytes:
         elif op == 1:
             value = _INTERESTING[int(rng.integers(0, len(_INTERESTING)))]
             width = int(rng.choice([1, 2, 4]))
-            buf[at:at + width] = (value & ((1 << 8 * width) - 1)).to_bytes(width, str(rng.choice(["little", "big"])))
+            buf[at:at + width] = (value & ((1 << 8 * width) - 1)).to_bytes(
+                width, str(rng.choice(["little", "big"]))
+            )
         elif op == 2:
             buf = buf[:at]
         elif op == 3:
             n = int(rng.integers(1, 256))
             buf[at:at] = buf[at:at + n] * int(rng.integers(1, 16))
         elif op == 4:
-            buf[at:at + int(rng.integers(1, 64))] = rng.integers(0, 256, int(rng.integers(1, 64)), np.uint8).tobytes()
+            buf[at:at + int(rng.integers(1, 64))] = rng.integers(
+                0, 256, int(rng.integers(1, 64)), np.uint8
+            ).tobytes()
         else:
             buf[at:at] = _TEXT_TOKENS[int(rng.integers(0, len(_TEXT_TOKENS)))]
         if not buf:
@@ -258,7 +284,9 @@ def mutate_zip(data: bytes, rng: np.random.Generator) -> bytes:
     key = list(members)[int(rng.integers(0, len(members)))]
     members[key] = mutate(members[key], rng, text=key.endswith((".yaml", ".json")))
     if rng.random() < 0.2:
-        members[str(rng.choice(["../x.yaml", "/abs.pgm", "a\\b.pgm", "m.yaml/x", "C:/x.pgm"]))] = b"x"
+        members[
+            str(rng.choice(["../x.yaml", "/abs.pgm", "a\\b.pgm", "m.yaml/x", "C:/x.pgm"]))
+        ] = b"x"
     return h.zip_of(members)
 
 

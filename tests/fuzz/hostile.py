@@ -1,4 +1,4 @@
-"""Builders of hostile inputs: every case of issue 12 on the scene and checkpoint paths, and
+"""Builders of hostile inputs: every named case on the scene and checkpoint paths, and
 the valid seeds the mutation fuzzer starts from. Pure functions of their arguments (bytes
 out); nothing here imports the code under test except to build valid seeds.
 
@@ -54,9 +54,10 @@ def raw_zip(entries: list[dict]) -> bytes:
         version = 45 if big else 20
         out.write(struct.pack("<4sHHHHHIIIHH", b"PK\x03\x04", version, flags, method, 0, 0x21,
                               crc, c32, s32, len(name), len(extra)) + name + extra + data)
-        central.write(struct.pack("<4sBBHHHHHIIIHHHHHII", b"PK\x01\x02", version, e.get("system", 3),
-                                  version, flags, method, 0, 0x21, crc, c32, s32, len(name),
-                                  len(extra), 0, 0, 0, e.get("attr", 0o100644 << 16), offset)
+        central.write(struct.pack("<4sBBHHHHHIIIHHHHHII", b"PK\x01\x02", version,
+                                  e.get("system", 3), version, flags, method, 0, 0x21, crc, c32,
+                                  s32, len(name), len(extra), 0, 0, 0,
+                                  e.get("attr", 0o100644 << 16), offset)
                       + name + extra)
     cd = central.getvalue()
     n = len(entries)
@@ -111,17 +112,20 @@ def encode(img: np.ndarray, ext: str = ".png") -> bytes:
     return buf.tobytes()
 
 
-def ros_yaml(image: str = "map.pgm", mode: str = "trinary", origin: str = "[0.0, 0.0, 0.0]") -> bytes:
+def ros_yaml(image: str = "map.pgm", mode: str = "trinary",
+             origin: str = "[0.0, 0.0, 0.0]") -> bytes:
     return (f"image: {image}\nresolution: 0.05\norigin: {origin}\nnegate: 0\n"
             f"occupied_thresh: 0.65\nfree_thresh: 0.196\nmode: {mode}\n").encode()
 
 
 def ros_zip(yaml_text: bytes | None = None, image_name: str = "map.pgm") -> bytes:
     """A zipped ROS map: the floor plan as a PGM beside its yaml."""
-    return zip_of({"map.yaml": yaml_text or ros_yaml(image_name), image_name: encode(plan_image(), ".pgm")})
+    return zip_of({"map.yaml": yaml_text or ros_yaml(image_name),
+                   image_name: encode(plan_image(), ".pgm")})
 
 
-def room_obj(width: float = 6.0, depth: float = 5.0, z_top: float = 2.5, far_z: float | None = None) -> bytes:
+def room_obj(width: float = 6.0, depth: float = 5.0, z_top: float = 2.5,
+             far_z: float | None = None) -> bytes:
     """A room of 6 boxes (floor, 4 walls, a table) as OBJ text: 48 vertices."""
     boxes = [((0, 0, -0.1), (width, depth, 0.0)), ((0, 0, 0), (width, 0.2, z_top)),
              ((0, depth - 0.2, 0), (width, depth, z_top)), ((0, 0, 0), (0.2, depth, z_top)),
@@ -134,7 +138,8 @@ def room_obj(width: float = 6.0, depth: float = 5.0, z_top: float = 2.5, far_z: 
             for y in (y0, y1):
                 for z in (z0, z1):
                     lines.append(f"v {x} {y} {z}")
-        lines += [f"f {base + a + 1} {base + b + 1} {base + c + 1} {base + d + 1}" for a, b, c, d in quads]
+        lines += [f"f {base + a + 1} {base + b + 1} {base + c + 1} {base + d + 1}"
+                  for a, b, c, d in quads]
         base += 8
     if far_z is not None:  # one wall corner pulled far up: a vertex at z = far_z
         lines[9] = f"v 0 0 {far_z}"
@@ -181,7 +186,7 @@ def scene_npz() -> bytes:
     return scene_to_bytes(load_scene("studio"))
 
 
-# -- the cases of issue 12 ------------------------------------------------------------------
+# -- the named hostile cases --------------------------------------------------------------
 def yaml_laughs(key: str = "mode", depth: int = 9) -> bytes:
     """A map yaml under 1 KB whose `key` expands to 10**depth strings through aliases."""
     lines = ['a0: &a0 ["lol","lol","lol","lol","lol","lol","lol","lol","lol","lol"]']
@@ -199,10 +204,12 @@ def yaml_big_int(digits: int = 5000) -> bytes:
     return ros_yaml().replace(b"negate: 0", b"negate: " + b"9" * digits)
 
 
-def png_header(width: int, height: int, depth: int = 16, color: int = 6, idat: bytes = b"") -> bytes:
+def png_header(width: int, height: int, depth: int = 16, color: int = 6,
+               idat: bytes = b"") -> bytes:
     """A PNG whose IHDR declares `width` x `height` (RGBA16 by default)."""
     def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data)))
 
     ihdr = struct.pack(">IIBBBBB", width, height, depth, color, 0, 0, 0)
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
@@ -217,7 +224,8 @@ def png_bomb() -> bytes:
 
 def npz_big_grid(side: int = 20000) -> bytes:
     """About 0.5 MB: a saved scene whose grid is `side`^2 cells at 2.5 mm, deflated."""
-    small = {"origin": np.zeros(2), "resolution": np.asarray(0.0025), "wall_height": np.asarray(2.5),
+    small = {"origin": np.zeros(2), "resolution": np.asarray(0.0025),
+             "wall_height": np.asarray(2.5),
              "start_poses": np.asarray([[1.0, 1.0, 0.0]], np.float32),
              "meta": np.asarray('{"format": 1, "name": "big", "source": "x"}')}
     entries = []
@@ -225,7 +233,8 @@ def npz_big_grid(side: int = 20000) -> bytes:
                               ("colors", (side, side, 3), "|u1")):
         head = npy_header(shape, dtype)
         n = int(np.prod(shape)) * np.dtype(dtype).itemsize
-        entries.append({"name": f"{key}.npy", "data": deflate_zeros(head, n), "size": len(head) + n})
+        entries.append({"name": f"{key}.npy", "data": deflate_zeros(head, n),
+                        "size": len(head) + n})
     for key, arr in small.items():
         member = io.BytesIO()
         np.lib.format.write_array(member, arr)
@@ -243,8 +252,8 @@ def zip_liar(declared: int = 1000, actual: int = 1 << 30) -> bytes:
 def zip_entry(name: str = "plan.png", data: bytes = b"", **fields) -> bytes:
     """A one-entry zip with arbitrary header fields (method, flags, attr, ...)."""
     raw = data or encode(plan_image())
-    return raw_zip([{"name": name, "data": raw, "method": 0, "size": len(raw), "crc": zlib.crc32(raw),
-                     **fields}])
+    return raw_zip([{"name": name, "data": raw, "method": 0, "size": len(raw),
+                     "crc": zlib.crc32(raw), **fields}])
 
 
 def zip_symlink(target: str = "/etc/passwd") -> bytes:

@@ -44,12 +44,14 @@ def test_mutation_is_deterministic(tmp_path):
     assert a == b
     rng = __import__("numpy").random.default_rng(3)
     data = b"0123456789" * 20
-    assert cases.mutate(data, __import__("numpy").random.default_rng(3), True) == cases.mutate(data, rng, True)
+    assert (cases.mutate(data, __import__("numpy").random.default_rng(3), True)
+            == cases.mutate(data, rng, True))
 
 
 _fuzz_settings = settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow])
-_PREFIXES = [b"", b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", b"\xff\xd8\xff", b"BM", b"P5\n", b"P2 ", b"P6\n# c\n"]
+_PREFIXES = [b"", b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", b"\xff\xd8\xff", b"BM", b"P5\n",
+             b"P2 ", b"P6\n# c\n"]
 
 
 @_fuzz_settings
@@ -96,7 +98,8 @@ def test_obj_face_count_matches_a_line_by_line_count(lines):
 def test_mesh_counters_only_raise_scene_error(data, suffix):
     from lab.scenes.meshcheck import check_mesh_bytes
 
-    head = {".glb": b"glTF\x02\x00\x00\x00", ".ply": b"ply\nformat binary_little_endian 1.0\n"}.get(suffix, b"")
+    head = {".glb": b"glTF\x02\x00\x00\x00",
+            ".ply": b"ply\nformat binary_little_endian 1.0\n"}.get(suffix, b"")
     try:
         check_mesh_bytes(head + data, suffix, "m" + suffix)
     except SceneError:
@@ -109,7 +112,8 @@ def test_zip_reader_only_raises_scene_error(data):
     from lab import safezip
 
     try:
-        zf = safezip.open_zip(io.BytesIO(b"PK\x03\x04" + data + b"PK\x05\x06" + data[:18]), "z.zip", SceneError)
+        zf = safezip.open_zip(io.BytesIO(b"PK\x03\x04" + data + b"PK\x05\x06" + data[:18]),
+                              "z.zip", SceneError)
         with zf:
             for info in safezip.check_entries(zf, "z.zip", SceneError):
                 safezip.read_entry(zf, info, "z.zip", SceneError)

@@ -74,7 +74,9 @@ def upload(s, filename: str, data: bytes) -> str:
         outcome = "accepted" if row["status"] == "imported" else "waiting"
         assert state(s)[:4] == before[:4], f"{filename}: the episode moved"
     elapsed = time.monotonic() - t0
-    assert elapsed <= limits.MAX_IMPORT_SECONDS * bounded.load_slack(), f"{filename}: {elapsed:.1f} s"
+    assert elapsed <= limits.MAX_IMPORT_SECONDS * bounded.load_slack(), (
+        f"{filename}: {elapsed:.1f} s"
+    )
     return outcome
 
 

@@ -7,9 +7,11 @@ import numpy as np
 from lab.agent import Batch
 
 # `small` with a tiny batch so every test compiles and runs fast; the architecture is kept.
-TINY = {"name": "small", "trajectories": 1, "samples_per_trajectory": 4, "unroll_steps": 2}
+TINY = {"name": "small", "trajectories": 1, "samples_per_trajectory": 4, "unroll_steps": 2,
+        "warm_start_steps": 0}
 # `paper` architecture (16x16x64 hidden, 8 residual blocks, 128-px input) with batch 2 and K = 1.
-PAPER_TINY = {"name": "paper", "trajectories": 1, "samples_per_trajectory": 2, "unroll_steps": 1}
+PAPER_TINY = {"name": "paper", "trajectories": 1, "samples_per_trajectory": 2, "unroll_steps": 1,
+              "warm_start_steps": 0}
 
 
 def fake_obs_info(cfg, m: int = 60, valid=None, seed: int = 0):
@@ -50,6 +52,7 @@ def fixed_batch(cfg, seed: int = 0) -> Batch:
         rewards=np.full((b, k), 1.5, np.float32), values=np.full((b, k + 1), 3.0, np.float32),
         policies=policies, step_mask=np.ones((b, k + 1), np.float32),
         state_mask=np.ones((b, k + 1), np.float32), legal=np.ones((b, k + 1, a), bool),
-        extras={"map": maps, "pose": np.tile(np.array([0.3, 0.6, 0.0, 1.0], np.float32), (b, k + 1, 1)),
+        extras={"map": maps,
+                "pose": np.tile(np.array([0.3, 0.6, 0.0, 1.0], np.float32), (b, k + 1, 1)),
                 "side": np.full((b, k + 1), 8.0, np.float32)},
         weights=np.ones(b, np.float32), index=np.zeros((b, 2), np.int64))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -11,7 +9,6 @@ from lab.agent import CheckpointError, TreeView
 from lab.nts import NTSAgent, make_agent
 from lab.nts.agent import bounded_correction
 from lab.nts.config import ConfigError
-from lab.nts.model import build_model, init_params
 
 from .nts_helpers import TINY, fake_obs_info
 
@@ -137,24 +134,18 @@ def test_paper_config_acts():
 
 
 def test_pose_correction_under_noise(agent):
+    """Under pose noise with no pose estimator in the env, the decision carries the bounded
+    correction towards the SLAM head's pose; without noise, or with the env's own estimator,
+    it does not."""
     obs, info = fake_obs_info(agent.cfg)
     noisy = dict(info, pose_noise=True, sensor_pose=np.array([2.3, 2.1, 0.2], np.float32))
-    for mode, expect in (("auto", True), ("on", True), ("off", False)):
-        a = NTSAgent(agent.cfg, agent.params, pose_correction=mode)
-        d = a.act(obs, noisy)
-        assert ("corrected_pose" in d.extras) == expect, mode
-        if expect:
-            np.testing.assert_allclose(d.extras["corrected_pose"],
-                                       bounded_correction(obs["pose"], d.extras["predicted_pose"]))
-        # the sensor's error is reported beside the head's
-        assert d.extras["sensor_pose_error_m"] == pytest.approx(np.hypot(0.3, 0.4), rel=1e-5)
-    assert "corrected_pose" in NTSAgent(agent.cfg, agent.params, pose_correction="on").act(
-        obs, info).extras
-    with pytest.raises(ConfigError, match="pose_correction"):
-        NTSAgent(agent.cfg, agent.params, pose_correction="always")
-    legacy = dataclasses.replace(agent.cfg, pose_head="linear", pose_loss="l2")
-    a = NTSAgent(legacy, init_params(build_model(legacy), legacy, 0))
-    assert "corrected_pose" not in a.act(obs, noisy).extras  # "auto": no heatmap head
+    d = agent.act(obs, noisy)
+    np.testing.assert_allclose(d.extras["corrected_pose"],
+                               bounded_correction(obs["pose"], d.extras["predicted_pose"]))
+    # the sensor's error is reported beside the head's
+    assert d.extras["sensor_pose_error_m"] == pytest.approx(np.hypot(0.3, 0.4), rel=1e-5)
+    assert "corrected_pose" not in agent.act(obs, info).extras
+    assert "corrected_pose" not in agent.act(obs, dict(noisy, pose_estimator=True)).extras
 
 
 def test_bounded_correction_by_hand():
@@ -164,4 +155,38 @@ def test_bounded_correction_by_hand():
     np.testing.assert_allclose(far[:2], [1.3, 1.4], atol=1e-6)  # 0.5 m along (3, 4)
     # heading: 3.1 -> -3.1 is +0.083 rad across the wrap, within the 0.1 bound
     np.testing.assert_allclose(far[2], -3.1, atol=1e-5)
-    np.testing.assert_allclose(bounded_correction(s, [1.0, 1.0, 2.0], max_rad=0.1)[2], 3.0, atol=1e-6)
+    np.testing.assert_allclose(bounded_correction(s, [1.0, 1.0, 2.0], max_rad=0.1)[2], 3.0,
+                               atol=1e-6)
+
+
+def test_the_stale_goal_mask_masks_goals_that_did_not_grow_the_map(agent):
+    """A goal chosen in the last `stale_window` decisions that grew the robot's explored map
+    by less than 0.25 m^2 is masked at the root; a goal whose decision grew it is not; the
+    mask gives way when it would leave no goal; stale_window=0 turns it off."""
+    obs, info = fake_obs_info(agent.cfg)
+    a = NTSAgent(agent.cfg, agent.params, stale_window=2)
+    a.reset(obs, info, seed=0)
+    first = a.act(obs, info)
+    assert first.extras["stale_goals"].size == 0
+    second = a.act(obs, info)  # the same map: the first goal gained nothing
+    assert second.extras["stale_goals"].tolist() == [first.action]
+    assert second.action != first.action and second.weights[first.action] == 0.0
+    third = a.act(obs, info)
+    assert sorted(third.extras["stale_goals"].tolist()) == sorted({first.action, second.action})
+    grown = {**obs, "map": obs["map"].copy()}
+    grown["map"][1, 40:50, 10:40] = 1  # 300 cells of 0.01 m^2: 3 m^2 more explored
+    fourth = a.act(grown, info)
+    # the window holds the last two decisions: the second (no gain) and the third (grew it)
+    assert fourth.extras["stale_goals"].tolist() == [second.action]
+    # with two valid goals, both stale: the search still gets them
+    valid = np.zeros(100, bool)
+    valid[[first.action, second.action]] = True
+    obs2, info2 = fake_obs_info(agent.cfg, valid=valid)
+    b = NTSAgent(agent.cfg, agent.params, stale_window=4)
+    b.reset(obs2, info2, seed=0)
+    picks = [b.act(obs2, info2).action for _ in range(4)]
+    assert set(picks) <= {first.action, second.action}
+    off = NTSAgent(agent.cfg, agent.params, stale_window=0)
+    off.reset(obs, info, seed=0)
+    for _ in range(3):
+        assert off.act(obs, info).extras["stale_goals"].size == 0

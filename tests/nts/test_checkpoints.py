@@ -1,6 +1,6 @@
 """NTS checkpoints: stored configs are range-checked and parameters dtype-checked before a
-model is built from them (issue 12: ``num_simulations: 1e9`` and float16/int64/complex64
-parameters were accepted, then failed or exhausted memory at the next step)."""
+model is built from them (a stored ``num_simulations: 1e9``, or float16/int64/complex64
+parameters, would otherwise fail or exhaust memory at the next step)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def test_presets_pass_the_ranges():
     ("discount", 2.0, "outside"),
     ("repr_channels", [16, 10**5, 32], "channel widths"),
     ("repr_channels", list(range(1, 40)), "channel widths"),
-    ("inputs", ["rgb"], "short string"),
+    ("policy", ["gumbel"], "short string"),
 ])
 def test_out_of_range_settings_are_refused(key, value, message):
     d = dict(PRESETS["small"].to_dict(), **{key: value})

@@ -94,7 +94,7 @@ def test_soft_argmax_of_the_bilinear_target_is_the_position():
 
 def test_dice_sees_the_rare_walls(tiny_cfg):
     """Predicting "no obstacle" everywhere costs the dice term ~1 (its BCE is small: walls are
-    rare); the perfect map costs ~0; the plain "bce" loss has no dice term."""
+    rare); the perfect map costs ~0; dice_weight scales that term alone."""
     batch = fixed_batch(tiny_cfg)
     target, good, _, _ = _perfect(batch)
     none = good.copy()
@@ -102,32 +102,24 @@ def test_dice_sees_the_rare_walls(tiny_cfg):
     t = jnp.asarray(target)
     np.testing.assert_allclose(np.asarray(soft_dice_loss(good[..., 0], t[..., 0])), 0.0, atol=1e-6)
     np.testing.assert_allclose(np.asarray(soft_dice_loss(none[..., 0], t[..., 0])), 1.0, atol=5e-3)
-    with_dice = map_loss(none, t, "dice+bce", dice_weight=2.0)
-    plain = map_loss(none, t, "bce")
+    with_dice = map_loss(none, t, dice_weight=2.0)
+    plain = map_loss(none, t, dice_weight=0.0)
     np.testing.assert_allclose(np.asarray(with_dice - plain), 2.0, atol=1e-2)
 
 
-def test_huber_pose_loss_in_metres_and_obstacle_weight(tiny_cfg):
-    """huber_m: 0.8 m error -> 0.5 * 0.8^2, 3 m -> 3 - 0.5 (linear past 1 m); obstacle_pos_weight
-    scales only the obstacle channel's positive term."""
-    cfg = dataclasses.replace(tiny_cfg, pose_loss="huber_m", pose_huber_m=1.0, map_loss="bce")
+def test_obstacle_weight_scales_only_the_obstacle_positives(tiny_cfg):
+    """obstacle_pos_weight scales only the obstacle channel's positive BCE term."""
+    cfg = dataclasses.replace(tiny_cfg, dice_weight=0.0)
     batch = fixed_batch(cfg)
-    target, good, pose, _ = _perfect(batch)
-    pose[..., 0] += 0.1  # 0.8 m on the 8 m side
-    _, pose_l, _ = slam_terms((good, pose, None), batch, cfg)
-    np.testing.assert_allclose(np.asarray(pose_l), 0.32, rtol=1e-4)
-    pose[..., 0] += 0.275  # 3 m
-    _, pose_l, _ = slam_terms((good, pose, None), batch, cfg)
-    np.testing.assert_allclose(np.asarray(pose_l), 2.5, rtol=1e-4)
+    target, good, pose, logits = _perfect(batch)
     zero = np.zeros_like(good)  # p = 0.5 everywhere: BCE log 2 per cell per channel
-    map1, _, _ = slam_terms((zero, pose, None), batch, cfg)
-    map3, _, _ = slam_terms((zero, pose, None), batch,
+    map1, _, _ = slam_terms((zero, pose, logits), batch,
+                            dataclasses.replace(cfg, obstacle_pos_weight=1.0))
+    map3, _, _ = slam_terms((zero, pose, logits), batch,
                             dataclasses.replace(cfg, obstacle_pos_weight=3.0))
     frac = np.mean(target[..., 0], axis=(-2, -1))  # [B, K+1] mean obstacle target
     np.testing.assert_allclose(np.asarray(map3 - map1), 2.0 * np.log(2.0) * frac, rtol=1e-4,
                                atol=1e-6)
-    with pytest.raises(ValueError, match="heatmap"):
-        slam_terms((zero, pose, None), batch, tiny_cfg)
 
 
 def test_masked_steps_do_not_count(tiny_cfg):
@@ -182,8 +174,10 @@ def test_root_plus_one_slam_loss_is_the_root_and_the_sampled_step(tiny_cfg):
     b, k1 = mask.shape
     rows = np.arange(b)
     k = 1 + rows % (k1 - 1)
-    want_map = np.mean(np.asarray(map_l)[:, 0] * mask[:, 0] + np.asarray(map_l)[rows, k] * mask[rows, k])
-    want_pose = np.mean(np.asarray(pose_l)[:, 0] * mask[:, 0] + np.asarray(pose_l)[rows, k] * mask[rows, k])
+    want_map = np.mean(np.asarray(map_l)[:, 0] * mask[:, 0]
+                       + np.asarray(map_l)[rows, k] * mask[rows, k])
+    want_pose = np.mean(np.asarray(pose_l)[:, 0] * mask[:, 0]
+                        + np.asarray(pose_l)[rows, k] * mask[rows, k])
     one = nts_loss(model, params, batch, cfg_one, tcfg)[1]
     every = nts_loss(model, params, batch, cfg_all, tcfg)[1]
     weights = mask * np.asarray(step_scale(k1))[None, :]  # "all": the MuZero terms' weights

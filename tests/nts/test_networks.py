@@ -95,14 +95,7 @@ def test_spatial_action_plane_marks_the_goal_cell(goals, hidden):
     assert planes[goals - 1, 0, -1] > 0  # row 0, last column
 
 
-def test_scalar_action_plane_is_constant():
-    cfg = make_config("small", action_encoding="scalar")
-    planes = action_planes(cfg)
-    assert np.allclose(planes[7], 7 / 99)
-    assert np.allclose(planes[0], 0.0) and np.allclose(planes[-1], 1.0)
-
-
-@pytest.mark.parametrize("bad", [{"inputs": "depth"}, {"policy": "ucb"}, {"goals": 1},
+@pytest.mark.parametrize("bad", [{"slam_steps": "some"}, {"policy": "ucb"}, {"goals": 1},
                                  {"nonsense": 3}, {"input_size": 48}])
 def test_bad_config_is_rejected(bad):
     with pytest.raises(ConfigError):
@@ -112,15 +105,6 @@ def test_bad_config_is_rejected(bad):
 def test_unknown_preset():
     with pytest.raises(ConfigError, match="unknown NTS config"):
         make_config("huge")
-
-
-def test_rgb_only_input_has_three_channels():
-    cfg = make_config("small", inputs="rgb")
-    assert cfg.input_channels == 3
-    model = build_model(cfg)
-    params = jax.eval_shape(model.init, jax.random.PRNGKey(0), example_obs(cfg))
-    assert not any("map_tower" in k for k in params)
-    assert any("rgb_tower" in k for k in params)
 
 
 def test_space_to_depth_round_trips():
@@ -158,12 +142,3 @@ def test_map_memory_carries_the_robots_map_at_map_resolution(name):
     assert (map_logits[: r // 2, :, 0] > 0).mean() > 0.95  # the given obstacles
     assert (map_logits[r // 2:, :, 0] < 0).mean() > 0.95
     assert (map_logits[:, : r // 4, 1] > 0).mean() > 0.95
-
-
-def test_rgb_only_and_old_configs_have_no_memory():
-    assert make_config("small", inputs="rgb").memory_channels == 0
-    assert make_config("small", map_memory=False).memory_channels == 0
-    from lab.nts.config import config_from_dict
-    old = make_config("small").to_dict()
-    del old["map_memory"]  # a checkpoint from before the setting
-    assert config_from_dict(old).memory_channels == 0

@@ -22,7 +22,7 @@ from lab.nts.slam_metrics import batch_metrics
 SIDE = 6.0  # metres: 32 cells of 0.19 m
 TINY_SLAM = {"name": "small", "input_size": 32, "hidden_size": 8, "repr_channels": (16, 32),
              "map_size": 32, "slam_channels": (16, 8), "trajectories": 1,
-             "samples_per_trajectory": 4, "unroll_steps": 1}
+             "samples_per_trajectory": 4, "unroll_steps": 1, "warm_start_steps": 0}
 
 
 def synthetic_room(rng: np.random.Generator, r: int = 32):
@@ -66,7 +66,7 @@ def test_slam_loss_maps_a_tiny_synthetic_room():
 
     def loss_fn(p):
         head = model.apply_head(p, SLAM, model.represent(p, obs))
-        map_l, pose_l = slam_loss(head, map_t, pose_t, side, cfg)
+        map_l, pose_l = slam_loss(head, map_t, pose_t, cfg)
         return jnp.mean(map_l + pose_l), batch_metrics(head[0], head[1], map_t, pose_t, side)
 
     @jax.jit

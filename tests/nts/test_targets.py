@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lab.nts.config import make_config
-from lab.nts.preprocess import clean_frontier, frontier, map_planes, preprocess
+from lab.nts.preprocess import frontier, map_planes, preprocess
 from lab.nts.targets import (
     SlamTargets,
     decode_pose,
@@ -104,44 +104,6 @@ def test_frontier_by_hand():
     np.testing.assert_array_equal(f, expect)
 
 
-def _room_with_holes():
-    """A 60 x 60 map explored on its left 40 columns, with scattered one-cell holes (the far
-    floor that the every-2nd-pixel point cloud misses)."""
-    explored = np.zeros((60, 60), bool)
-    explored[:, :40] = True
-    explored[5:35:6, 5:35:6] = False  # 25 isolated holes inside the explored room
-    return np.zeros((60, 60), bool), explored
-
-
-def test_clean_frontier_keeps_the_room_edge_and_drops_holes():
-    obstacle, explored = _room_with_holes()
-    raw = frontier(obstacle, explored)
-    clean = clean_frontier(obstacle, explored, min_cells=30)
-    assert raw[:, 39].all() and clean[:, 39].all()  # the real edge, 60 cells long
-    assert raw[:, :38].sum() == 25 * 4  # each hole makes 4 frontier cells around it
-    assert not clean[:, :38].any()  # closed
-    # a short frontier stretch (a 10-cell gap) is dropped at 30 cells, kept at 8
-    explored2 = np.zeros((60, 60), bool)
-    explored2[:, :40] = True
-    obstacle2 = np.zeros((60, 60), bool)
-    obstacle2[:, 39] = True
-    obstacle2[20:30, 39] = False
-    assert not clean_frontier(obstacle2, explored2, 30).any()
-    assert clean_frontier(obstacle2, explored2, 8)[20:30, 39].all()
-
-
-def test_preprocess_frontier_plane_follows_the_config():
-    obstacle, explored = _room_with_holes()
-    obs_map = np.stack([obstacle, explored, np.zeros_like(explored)]).astype(np.uint8)
-    pose, frame = np.array([1.0, 1.0, 0.0]), (0.0, 0.0, 6.0)
-    raw = map_planes(obs_map, pose, frame, 60)[..., 3]
-    clean = map_planes(obs_map, pose, frame, 60, frontier_min_cells=30)[..., 3]
-    assert (raw[:, :38] > 0).sum() == 100 and not (clean[:, :38] > 0).any()
-    assert (clean[:, 39] == 255).all()
-    with pytest.raises(Exception, match="frontier_min_cells"):
-        make_config("small", frontier_min_cells=-1)
-
-
 def test_map_planes_put_the_robot_where_it_is():
     obs_map = np.zeros((3, 40, 40), np.uint8)
     planes = map_planes(obs_map, np.array([1.0, 3.0, np.pi / 2]), (0.0, 0.0, 4.0), 32)
@@ -151,11 +113,10 @@ def test_map_planes_put_the_robot_where_it_is():
     assert planes[0, 0, 5] == 255 and planes[0, 0, 6] == 128  # sin = 1, cos = 0
 
 
-@pytest.mark.parametrize("inputs,channels", [("rgb+map", 10), ("rgb", 3)])
-def test_preprocess_shapes(inputs, channels):
-    cfg = make_config("small", inputs=inputs)
+def test_preprocess_shapes():
+    cfg = make_config("small")
     obs, info = fake_obs_info(cfg)
     x = preprocess(obs, info, cfg)
-    assert x.shape == (64, 64, channels) and x.dtype == np.uint8
+    assert x.shape == (64, 64, 10) and x.dtype == np.uint8
     with pytest.raises(ValueError, match="rgb"):
         preprocess({**obs, "rgb": obs["rgb"][..., 0]}, info, cfg)

@@ -67,11 +67,15 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no checkpoint" in err and "Traceback" not in err
     assert main(["train", "--episodes", "0", "--out", str(tmp_path / "x")]) == 2
-    assert main(["train", "--set", "bogus=1", "--out", str(tmp_path / "y")]) == 2
-    assert "unknown NTS setting(s): bogus" in capsys.readouterr().err
+    assert main(["train", "--set", "loss.bogus=1", "--out", str(tmp_path / "y")]) == 2
+    assert "unknown NTS setting loss.bogus" in capsys.readouterr().err
+    assert main(["train", "--set", "discount=0.9", "--out", str(tmp_path / "y")]) == 2
+    assert "SECTION.FIELD=VALUE" in capsys.readouterr().err
+    assert main(["train", "--set", "train.discount=0.9", "--out", str(tmp_path / "y")]) == 2
+    assert "discount is a loss setting: --set loss.discount" in capsys.readouterr().err
     assert main(["train", "--set", "novalue", "--out", str(tmp_path / "z")]) == 2
-    assert "KEY=VALUE" in capsys.readouterr().err
-    assert main(["train", "--set", "seed=3", "--out", str(tmp_path / "w")]) == 2
+    assert "SECTION.FIELD=VALUE" in capsys.readouterr().err
+    assert main(["train", "--set", "train.seed=3", "--out", str(tmp_path / "w")]) == 2
     assert "--set seed: use its own option" in capsys.readouterr().err
     assert main(["train", "--pose-estimator", "--out", str(tmp_path / "v")]) == 2
     assert "add --noise" in capsys.readouterr().err
@@ -80,41 +84,14 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_warm_start_runs_first_and_counts_in_the_budget(tmp_path, monkeypatch):
-    import lab.nts.warmstart as ws
-
-    calls = []
-    real = ws.warm_start_slam
-
-    def spy(params, cfg, **kw):
-        calls.append(kw)
-        return real(params, cfg, **kw)
-
-    monkeypatch.setattr(ws, "warm_start_slam", spy)
-    cfg = {**QUICK, "warm_start_steps": 3, "warm_start_episodes": 1,
-           "warm_start_policy_weight": 0.5}
-    out = tmp_path / "run"
-    summary = train(cfg, out, episodes=1, max_steps=40, num_envs=1)
-    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
-    assert records[0]["kind"] == "warm_start" and records[0]["steps"] == 3
-    assert records[0]["frames"] > 0 and "obstacle_iou" in records[0]
-    assert calls and calls[0]["steps"] == 3 and calls[0]["policy_weight"] == 0.5
-    assert summary["elapsed_s"] >= records[0]["wall_s"]  # the warm start is in the budget
-    # a resumed run does not warm-start again
-    calls.clear()
-    train(cfg, out, episodes=2, max_steps=40, num_envs=1, resume=True)
-    assert not calls
-
-
-@pytest.mark.slow
 def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
-    cfg = {**QUICK, "warm_start_steps": 4, "warm_start_episodes": 1, "warm_start_mode": "demos"}
+    cfg = {**QUICK, "warm_start_steps": 4, "warm_start_episodes": 1}
     out = tmp_path / "run"
     summary = train(cfg, out, episodes=1, max_steps=40, num_envs=1)
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     kinds = [r["kind"] for r in records]
     warm = records[kinds.index("warm_start")]
-    assert warm["mode"] == "demos" and warm["steps"] == 4 and warm["decisions"] >= 2
+    assert warm["steps"] == 4 and warm["decisions"] >= 2
     for key in ("value_loss", "reward_loss", "policy_loss", "map_loss", "obstacle_iou"):
         assert key in warm, key
     assert kinds.index("update") < kinds.index("warm_start") < kinds.index("episode")
@@ -123,15 +100,19 @@ def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
     assert summary["updates"] > 4 + 0 and summary["updates"] >= 4 + episode["decisions"] - 1
     assert summary["elapsed_s"] >= warm["wall_s"]
     warm_agent = make_agent(checkpoint=out / "warm_start.ckpt", goals=10)  # before self-play
-    assert warm_agent.cfg.warm_start_mode == "demos"
-    with pytest.raises(Exception, match="warm_start_mode"):
-        train({**cfg, "warm_start_mode": "bogus"}, tmp_path / "bad", episodes=1, max_steps=40)
+    assert warm_agent.cfg.warm_start_steps == 4
+    # a resumed run does not warm-start again
+    train(cfg, out, episodes=2, max_steps=40, num_envs=1, resume=True)
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r["kind"] for r in records].count("warm_start") == 1
+    with pytest.raises(Exception, match="warm_start_steps"):
+        train({**cfg, "warm_start_steps": -1}, tmp_path / "bad", episodes=1, max_steps=40)
 
 
 def test_training_envs_follow_the_config_noise_and_target_the_true_pose():
     from lab.nts.config import ConfigError, make_config
+    from lab.nts.envs import SlamTargetsFn, make_env
     from lab.nts.targets import pose_target
-    from lab.nts.trainer import SlamTargetsFn, make_env
     from lab.scenes import SMALL_SCENE
 
     cfg = make_config(TINY, frame_size=64, noise=True, pose_estimator=True)

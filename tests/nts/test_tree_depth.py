@@ -11,8 +11,7 @@ from lab.nts.config import PRESETS, SEARCH_FIELDS, ConfigError, make_config, wit
 
 @pytest.mark.parametrize("which", ["small-preset", "shipped-nts10"])
 def test_search_is_the_paper_budget_with_few_considered_actions(which):
-    # the shipped NTS-10 acts with its checkpoint's search: the `small` preset's 4 considered
-    # goals raised to 8 after training (benchmarks/eval_table.md, eighteenth session)
+    # the shipped NTS-10 acts with its checkpoint's search, the `small` preset's
     cfg = PRESETS["small"] if which == "small-preset" else load_nts(shipped_checkpoint(10))[0]
     search = {k: getattr(cfg, k) for k in SEARCH_FIELDS}
     assert search["num_simulations"] >= 30  # the paper's Table II

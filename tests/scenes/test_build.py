@@ -84,8 +84,9 @@ def test_nonsense_resolution(value):
         check_resolution(value)
 
 
-@pytest.mark.parametrize("raw, clean", [("My Flat", "my-flat"), ("../../etc/passwd", "etc-passwd"),
-                                        ("a/b\\c", "a-b-c"), ("x" * 200, "x" * 64), ("Ok_1", "ok_1")])
+@pytest.mark.parametrize("raw, clean", [("My Flat", "my-flat"),
+                                        ("../../etc/passwd", "etc-passwd"), ("a/b\\c", "a-b-c"),
+                                        ("x" * 200, "x" * 64), ("Ok_1", "ok_1")])
 def test_safe_name(raw, clean):
     assert safe_name(raw) == clean
 

@@ -37,7 +37,8 @@ def test_import_then_list_and_show(capsys, lab_home, tmp_path):
     code, out, _ = run(capsys, "scenes", "import", str(plan), "--name", "My Plan", "--json")
     assert code == 0
     obj = json.loads(out)
-    assert obj["name"] == "my-plan" and obj["source"] == "floorplan:plan.png" and obj["explorable_m2"] > 15
+    assert (obj["name"] == "my-plan" and obj["source"] == "floorplan:plan.png"
+            and obj["explorable_m2"] > 15)
     code, out, _ = run(capsys, "scenes", "list", "--json")
     assert json.loads(out)[-1]["name"] == "my-plan"
     # Importing again needs --force.
@@ -77,5 +78,6 @@ def test_subprocess_error_exit(tmp_path):
                           capture_output=True, text=True, env=env, cwd=paths.REPO_ROOT, timeout=120)
     assert proc.returncode != 0
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "unreadable or corrupt" in lines[0] and "Traceback" not in proc.stderr
+    assert (len(lines) == 1 and "unreadable or corrupt" in lines[0]
+            and "Traceback" not in proc.stderr)
     assert not (tmp_path / "home").exists()

@@ -48,11 +48,13 @@ CASES = [
     ("nothing.zip", zip_of({"readme.txt": b"hi"}), {}, "holds no ROS map yaml"),
     ("evil.zip", zip_of({"../../x.yaml": b"image: a.pgm\n"}), {}, "unsafe path"),
     ("two.zip", zip_of({"a.yaml": b"image: a.pgm\n", "b.yaml": b"image: b.pgm\n"}), {}, "several"),
-    ("noimage.zip", zip_of({"m.yaml": b"image: gone.pgm\nresolution: 0.05\n"}), {}, "does not exist"),
+    ("noimage.zip", zip_of({"m.yaml": b"image: gone.pgm\nresolution: 0.05\n"}), {},
+     "does not exist"),
 ]
 
 
-@pytest.mark.parametrize("filename, data, kwargs, message", CASES, ids=[c[0] + str(i) for i, c in enumerate(CASES)])
+@pytest.mark.parametrize("filename, data, kwargs, message", CASES,
+                         ids=[c[0] + str(i) for i, c in enumerate(CASES)])
 def test_bad_upload(lab_home, filename, data, kwargs, message):
     with pytest.raises(SceneError, match=message):
         import_scene_bytes(filename, data, **kwargs)

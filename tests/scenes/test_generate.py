@@ -2,8 +2,16 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from lab.scenes import (CAMERA_HEIGHT, FREE, OBSTACLE, SPLITS, SceneError, generate, split_scene,
-                        traversable_mask)
+from lab.scenes import (
+    CAMERA_HEIGHT,
+    FREE,
+    OBSTACLE,
+    SPLITS,
+    SceneError,
+    generate,
+    split_scene,
+    traversable_mask,
+)
 
 from .conftest import check_reachability
 
@@ -44,7 +52,8 @@ def test_generated_scene_properties(seed):
     assert (ring == OBSTACLE).all()
     check_reachability(s)
     # One connected region: nothing walled off that the robot could fit into.
-    labels, n = ndimage.label(traversable_mask(s.grid), structure=ndimage.generate_binary_structure(2, 1))
+    labels, n = ndimage.label(traversable_mask(s.grid),
+                              structure=ndimage.generate_binary_structure(2, 1))
     sizes = np.bincount(labels.ravel())[1:]
     assert sizes.max() == s.explorable.sum() and (np.sort(sizes)[:-1] * 0.0025 < 1.0).all()
 

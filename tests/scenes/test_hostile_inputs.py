@@ -1,4 +1,4 @@
-"""Issue 12's hostile inputs: each refused with a typed error, in bounded time and memory,
+"""Hostile inputs: each refused with a typed error, in bounded time and memory,
 before the expensive step, writing nothing; textured meshes import with their colours.
 
 The bounded cases run in child processes (`tests.fuzz.bounded`) so that their peak RSS is
@@ -23,14 +23,16 @@ MESSAGES = {  # what the one-line refusal must say
     "yaml_laughs_mode": "alias|anchor", "yaml_laughs_origin": "alias|anchor",
     "zip_image_absolute": "outside its own folder", "zip_image_dotdot": "outside its own folder",
     "yaml_first_absolute": "outside its own folder", "yaml_first_dotdot": "outside its own folder",
-    "png_24000_rgba16": "24000x24000", "npz_grid_20000": "MiB|cells", "npz_grid_20000_saved": "MiB|cells",
+    "png_24000_rgba16": "24000x24000", "npz_grid_20000": "MiB|cells",
+    "npz_grid_20000_saved": "MiB|cells",
     "obj_vertex_z_1e12": "tall", "obj_5m_faces": "5,000,000 triangles",
     "obj_polygon_3m_corners": "triangles", "zip_entry_1000b_holds_1gib": "corrupt|declared",
     "ckpt_member_4_5gib": "MiB", "ckpt_num_simulations_1e9": "num_simulations",
     "ckpt_num_simulations_5000": "num_simulations", "ckpt_float16": "float16",
     "ckpt_int64": "int64", "ckpt_complex64": "complex64", "yaml_3000_deep": "deeper",
     "yaml_first_3000_deep": "deeper", "zip_method_9": "method 9", "zip_method_99": "method 99",
-    "zip_encrypted": "encrypted", "zip_symlink": "symbolic link", "zip_5000_entries": "5,000 entries",
+    "zip_encrypted": "encrypted", "zip_symlink": "symbolic link",
+    "zip_5000_entries": "5,000 entries",
     "zip_duplicate_entry": "twice", "zip_file_and_folder": "file and a folder",
 }
 
@@ -47,23 +49,23 @@ def _check(results: list[dict]) -> None:
 
 @pytest.mark.parametrize("group", [LIGHT, CHECKPOINTS] + [(n,) for n in HEAVY],
                          ids=["light", "checkpoints"] + list(HEAVY))
-def test_issue_cases_refused_in_bounds(group):
+def test_hostile_cases_refused_in_bounds(group):
     _check(bounded.run_cases(list(group)))
 
 
-def test_every_issue_case_is_covered():
+def test_every_hostile_case_is_covered():
     assert set(LIGHT + CHECKPOINTS + HEAVY) == set(cases.REGRESSION)
     assert len(cases.REGRESSION) >= 40
 
 
 def test_bounds_catch_a_hungry_case():
     """The harness itself: an untyped error and a memory hog are both reported."""
-    results = [{"name": "x", "outcome": "bug", "error": "ValueError", "message": "m", "seconds": 0.1,
-                "cpu_seconds": 0.1, "rss_mb": 10.0},
-               {"name": "y", "outcome": "refused", "error": "SceneError", "message": "m", "seconds": 0.1,
-                "cpu_seconds": 0.1, "rss_mb": 2000.0},
-               {"name": "z", "outcome": "refused", "error": "SceneError", "message": "m", "seconds": 30.0,
-                "cpu_seconds": 30.0, "rss_mb": 10.0}]
+    results = [{"name": "x", "outcome": "bug", "error": "ValueError", "message": "m",
+                "seconds": 0.1, "cpu_seconds": 0.1, "rss_mb": 10.0},
+               {"name": "y", "outcome": "refused", "error": "SceneError", "message": "m",
+                "seconds": 0.1, "cpu_seconds": 0.1, "rss_mb": 2000.0},
+               {"name": "z", "outcome": "refused", "error": "SceneError", "message": "m",
+                "seconds": 30.0, "cpu_seconds": 30.0, "rss_mb": 10.0}]
     assert len(bounded.problems(results)) == 3
 
 
@@ -71,7 +73,8 @@ def test_bounds_catch_a_hungry_case():
 def test_zip_image_must_be_an_entry(lab_home):
     with pytest.raises(SceneError, match="outside its own folder"):
         import_scene_bytes("m.zip", h.zip_of({"m.yaml": h.ros_yaml("/etc/hostname")}))
-    scene = import_scene_bytes("m.zip", h.ros_zip(), save=False)  # the image beside the yaml is fine
+    # the image beside the yaml is fine
+    scene = import_scene_bytes("m.zip", h.ros_zip(), save=False)
     assert scene.explorable_m2 > 2
 
 
@@ -101,11 +104,13 @@ def test_textured_glb_keeps_its_colours(lab_home):
 
     import trimesh
 
-    sent = trimesh.load(io.BytesIO(scene_mesh(scene).export(file_type="glb")), file_type="glb", force="mesh")
+    sent = trimesh.load(io.BytesIO(scene_mesh(scene).export(file_type="glb")), file_type="glb",
+                        force="mesh")
     assert texture_rgb <= {tuple(c) for c in np.asarray(sent.visual.vertex_colors)[:, :3]}
     # and a saved scene keeps them
     back = read_scene(save_scene(scene, lab_home / "t.npz"))
-    np.testing.assert_array_equal(np.asarray(back.mesh.visual.vertex_colors), np.asarray(mesh.visual.vertex_colors))
+    np.testing.assert_array_equal(np.asarray(back.mesh.visual.vertex_colors),
+                                  np.asarray(mesh.visual.vertex_colors))
 
 
 def test_texture_header_checked(lab_home):

@@ -7,8 +7,20 @@ import numpy as np
 import pytest
 
 from lab import paths
-from lab.scenes import (BUNDLED, DEFAULT_SCENE, SMALL_SCENE, Scene, SceneError, finalize_scene, import_scene,
-                        import_scene_bytes, list_scenes, load_scene, preview_image, scene_mesh)
+from lab.scenes import (
+    BUNDLED,
+    DEFAULT_SCENE,
+    SMALL_SCENE,
+    Scene,
+    SceneError,
+    finalize_scene,
+    import_scene,
+    import_scene_bytes,
+    list_scenes,
+    load_scene,
+    preview_image,
+    scene_mesh,
+)
 from lab.scenes.bundle import RECIPES
 from lab.scenes.storage import scene_to_bytes
 
@@ -41,7 +53,9 @@ def test_bundled_scenes(lab_home):
 
 def test_bundled_files_are_reproducible(tmp_path):
     for name in ("studio", "cosy-flat", "lse-arena"):
-        assert scene_to_bytes(RECIPES[name]()) == (paths.BUNDLED_SCENES_DIR / f"{name}.npz").read_bytes(), name
+        assert scene_to_bytes(RECIPES[name]()) == (
+            paths.BUNDLED_SCENES_DIR / f"{name}.npz"
+        ).read_bytes(), name
 
 
 def test_list_scenes_shape(lab_home, tmp_path):

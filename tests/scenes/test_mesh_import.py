@@ -3,7 +3,7 @@ import pytest
 import trimesh
 from scipy import ndimage
 
-from lab.scenes import (FREE, OBSTACLE, UNKNOWN, SceneError, import_scene, load_scene, scene_mesh)
+from lab.scenes import FREE, OBSTACLE, SceneError, import_scene, load_scene, scene_mesh
 from lab.scenes.mesh_import import find_floor
 
 from .conftest import check_reachability
@@ -48,7 +48,8 @@ def expected_obstacle(scene) -> np.ndarray:
 
 def within_a_cell(a: np.ndarray, b: np.ndarray) -> bool:
     grow = np.ones((3, 3), bool)
-    return bool((a <= ndimage.binary_dilation(b, grow)).all() and (b <= ndimage.binary_dilation(a, grow)).all())
+    return bool((a <= ndimage.binary_dilation(b, grow)).all()
+                and (b <= ndimage.binary_dilation(a, grow)).all())
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +90,8 @@ def test_round_trip_occupancy(exported, ext):
     check_reachability(scene)
     # The original mesh is kept for rendering, floor at z = 0.
     mesh = scene_mesh(scene)
-    assert mesh.bounds[0, 2] == pytest.approx(-0.1, abs=1e-3) and mesh.bounds[1, 2] == pytest.approx(2.5)
+    assert (mesh.bounds[0, 2] == pytest.approx(-0.1, abs=1e-3)
+            and mesh.bounds[1, 2] == pytest.approx(2.5))
 
 
 def test_formats_agree(exported):
@@ -102,7 +104,8 @@ def test_formats_agree(exported):
 def test_colours_from_mesh(exported):
     scene = import_scene(exported["glb"], save=False)
     r, c = scene.world_to_cell(np.array([3.0, 4.5, 1.5]), np.array([2.5, 1.2, 1.5]))
-    np.testing.assert_array_equal(scene.colors[r, c], [(120, 80, 40), (180, 40, 40), (200, 180, 150)])
+    np.testing.assert_array_equal(scene.colors[r, c],
+                                  [(120, 80, 40), (180, 40, 40), (200, 180, 150)])
     plain = import_scene(exported["stl"], save=False)  # STL has no colours: neutral defaults
     assert len(np.unique(plain.colors[plain.grid == FREE], axis=0)) == 1
 
@@ -135,7 +138,9 @@ def test_saved_mesh_scene_round_trips(exported, lab_home):
 def test_empty_and_corrupt_meshes(tmp_path, lab_home):
     (tmp_path / "empty.obj").write_text("# nothing here\nv 0 0 0\nv 1 0 0\n")
     (tmp_path / "junk.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage")
-    (tmp_path / "junk.ply").write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n")
+    (tmp_path / "junk.ply").write_bytes(
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n"
+    )
     for name, message in [("empty.obj", "empty|cannot read"), ("junk.glb", "cannot read|empty"),
                           ("junk.ply", "cannot read|empty")]:
         with pytest.raises(SceneError, match=message):

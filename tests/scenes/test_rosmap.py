@@ -97,7 +97,8 @@ def test_noisy_slam_map_imports_sensibly(tmp_path):
 
 def test_resolution_and_origin_are_honoured(tmp_path):
     img = noisy_building(np.random.default_rng(1))[::2, ::2]  # 0.1 m per pixel
-    scene = import_scene(write_map(tmp_path, img, resolution=0.1, origin=(5.0, 7.0, 0.0)), save=False)
+    scene = import_scene(write_map(tmp_path, img, resolution=0.1, origin=(5.0, 7.0, 0.0)),
+                         save=False)
     assert scene.resolution == 0.05
     assert 45 < scene.explorable_m2 < 66
     x, y = scene.cell_to_world(*np.nonzero(scene.explorable))

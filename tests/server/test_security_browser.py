@@ -5,7 +5,6 @@ the lab's websocket (cross-site websocket hijacking)."""
 from __future__ import annotations
 
 import http.server
-import shutil
 import threading
 import time
 from pathlib import Path
@@ -14,20 +13,10 @@ import pytest
 import viser
 
 from lab.server.security import NEEDS_TOKEN
+from tests.browser.helpers import CHROMIUM, FLAGS
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 TOKEN = "browser-test-token-0123"
 
 

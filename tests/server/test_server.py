@@ -1,4 +1,5 @@
-"""A real ViserServer on port 0, driven through the session: the page's handles follow the session."""
+"""A real ViserServer on port 0, driven through the session: the page's handles follow the
+session."""
 
 from __future__ import annotations
 

@@ -31,6 +31,7 @@ TINY = {
     "dynamics_blocks": 1,
     "slam_channels": [8] * len(_SMALL.slam_channels),
     "head_channels": 4,
+    "warm_start_steps": 0,
 }
 
 

@@ -18,13 +18,17 @@ HOSTILE_YAML = [
 ]
 
 
-@pytest.mark.parametrize("make, message", [c[1:] for c in HOSTILE_YAML], ids=[c[0] for c in HOSTILE_YAML])
-def test_hostile_map_yaml_is_one_session_error_and_keeps_the_pending_yaml(frontier_session, make, message):
+@pytest.mark.parametrize("make, message", [c[1:] for c in HOSTILE_YAML],
+                         ids=[c[0] for c in HOSTILE_YAML])
+def test_hostile_map_yaml_is_one_session_error_and_keeps_the_pending_yaml(
+    frontier_session, make, message
+):
     s = frontier_session
     good = h.ros_yaml("plan.pgm")
     assert s.import_scene("map.yaml", good)["status"] == "waiting"
     before, summary = s.list_scenes(), s.summary()
-    with pytest.raises(SessionError, match=f"upload 'map.yaml' rejected: map.yaml .*{message}") as e:
+    with pytest.raises(SessionError,
+                       match=f"upload 'map.yaml' rejected: map.yaml .*{message}") as e:
         s.import_scene("map.yaml", make())
     assert "\n" not in str(e.value) and len(str(e.value)) < 300
     assert s.list_scenes() == before and s.summary() == summary
@@ -43,12 +47,14 @@ ZIPS = [
     ("symlink entry", lambda: h.zip_symlink(), "link"),
     ("65 entries", lambda: h.zip_of({f"f{i}.txt": b"x" for i in range(65)}), "entries"),
     ("method 99", lambda: h.zip_entry(method=99), "method"),
-    ("entry outside", lambda: h.zip_of({"../map.yaml": h.ros_yaml(), "map.pgm": b"x"}), "unsafe path"),
+    ("entry outside", lambda: h.zip_of({"../map.yaml": h.ros_yaml(), "map.pgm": b"x"}),
+     "unsafe path"),
 ]
 
 
 @pytest.mark.parametrize("make, message", [z[1:] for z in ZIPS], ids=[z[0] for z in ZIPS])
-def test_a_hostile_zip_is_refused_from_its_directory(frontier_session, monkeypatch, lab_home, make, message):
+def test_a_hostile_zip_is_refused_from_its_directory(frontier_session, monkeypatch, lab_home,
+                                                     make, message):
     import lab.scenes
 
     def never(*a, **kw):  # the archive checks come first: the importer is not reached

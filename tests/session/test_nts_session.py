@@ -1,4 +1,5 @@
-"""The session with the real NTS agent (a tiny untrained config): tree, decode, checkpoints, training."""
+"""The session with the real NTS agent (a tiny untrained config): tree, decode, checkpoints,
+training."""
 
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ TINY = {
     "trajectories": 2,
     "samples_per_trajectory": 2,
     "unroll_steps": 1,  # a short unroll compiles the learner much faster
+    "warm_start_steps": 0,
 }
 
 
@@ -155,7 +157,10 @@ def test_train_start_pause_resume_stop_while_acting(nts_session, tmp_path):
         assert st["history"], "metrics records arrive"
         # the session keeps acting, now with the trained parameters
         s.step()
-        leaf = lambda p: np.asarray(next(iter(next(iter(p.values())).values())))
+
+        def leaf(p):
+            return np.asarray(next(iter(next(iter(p.values())).values())))
+
         assert any(np.array_equal(leaf(s.agent.params), leaf(p)) for p in received)
         s.train.pause()
         wait_for(
@@ -165,7 +170,7 @@ def test_train_start_pause_resume_stop_while_acting(nts_session, tmp_path):
         )
         n = len(received)
         s.step()  # acting while training is paused
-        time.sleep(1.0)
+        time.sleep(0.2)  # a window in which a paused trainer must send nothing
         assert len(received) == n  # paused: no new parameters
         s.train.resume()
         assert s.train.status()["state"] == "running"

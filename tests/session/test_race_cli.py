@@ -10,7 +10,8 @@ from lab.cli import main
 def test_lab_race_json_writes_every_key(tmp_path, capsys):
     out, png = tmp_path / "race.json", tmp_path / "race.png"
     rc = main(["race", "--agents", "frontier", "random", "--scene", "studio", "--seed", "2",
-               "--episodes", "2", "--max-steps", "100", "--json", str(out), "--plot", str(png)])  # fmt: skip
+               "--episodes", "2", "--max-steps", "100", "--json", str(out),
+               "--plot", str(png)])  # fmt: skip
     assert rc == 0
     result = json.loads(out.read_text())
     assert {"scene", "seed", "episodes", "mode", "max_steps", "agents", "winner"} <= result.keys()

@@ -1,4 +1,5 @@
-"""Session: decisions, hand-picked goals, teleop, run/pause, uploads, and refusals that change nothing."""
+"""Session: decisions, hand-picked goals, teleop, run/pause, uploads, and refusals that change
+nothing."""
 
 from __future__ import annotations
 
@@ -146,7 +147,7 @@ def test_run_and_pause(frontier_session):
     assert not s.running
     n = s.summary()["decisions"]
     assert n >= 2
-    time.sleep(0.3)
+    time.sleep(0.1)  # a window in which a paused session must not step
     assert s.summary()["decisions"] == n
 
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from lab.sim import Camera, NoiseModel, Simulator
-from lab.sim.framematch import FrameMatcher, FrameThenScan, argmax_readout, offsets
+from lab.sim.framematch import FrameMatcher, argmax_readout, offsets
 from lab.sim.noise import compose
 
-from .pose_helpers import drive, scan_shift
+from .pose_helpers import scan_shift
 
 POSE = (1.0, 1.2, math.radians(45))  # facing a corner of the first room, 2-3 m away
 STD = (0.02, math.radians(0.5))  # a turn's sensor noise (xy m, heading rad)
@@ -86,12 +86,3 @@ def test_simulator_takes_an_estimator_factory(rooms):
     assert Simulator(rooms, 128, None, pose_estimator=factory).matcher is None  # no noise
     with pytest.raises(ValueError, match="size"):
         FrameMatcher(size=1)
-
-
-def test_frame_then_scan_bounds_the_drift(closed_rooms):
-    def continues_from_the_final_pose(sim):
-        assert sim.matcher.first._prev == sim.sensor_pose
-
-    est, odo = drive(closed_rooms, lambda: FrameThenScan(FrameMatcher(argmax_readout(3.0))), 0,
-                     continues_from_the_final_pose)
-    assert est < 0.5 * odo, (est, odo)

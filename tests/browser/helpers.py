@@ -1,0 +1,71 @@
+"""Shared by the browser tests: Debian's Chromium, its flags, and waiting on conditions."""
+
+from __future__ import annotations
+
+import shutil
+import time
+
+import numpy as np
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+POLL_S = 0.1
+
+
+def wait_for(cond, timeout=30.0, what="condition"):
+    """Poll ``cond()`` until it is true; AssertionError naming `what` after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return
+        time.sleep(POLL_S)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def open_tab(page, name: str) -> None:
+    """Click the page's tab `name` and wait until it is the selected one."""
+    tab = page.get_by_role("tab", name=name)
+    tab.click(timeout=60_000)
+    wait_for(lambda: tab.get_attribute("aria-selected") == "true", 30, f"the {name} tab")
+
+
+def canvas_pixels(page) -> np.ndarray:
+    """The page's first canvas as ``[H, W, 3] int16`` (BGR)."""
+    import cv2
+
+    box = page.locator("canvas").first.bounding_box()
+    # an element screenshot would wait for the (animated) canvas to rest
+    png = page.screenshot(clip=box, timeout=120_000)
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(np.int16)
+
+
+def changed(a: np.ndarray, b: np.ndarray, level: int = 40) -> int:
+    """How many pixels differ by more than `level` in some channel."""
+    return int((np.abs(a - b).max(axis=-1) > level).sum())
+
+
+def wait_until_settled(page, timeout=60.0, what="the view", since: np.ndarray | None = None,
+                       quiet: int = 2) -> np.ndarray:
+    """The canvas once `quiet` consecutive polls show the same picture (and, with `since`,
+    one that differs from it): the messages have arrived and the view has re-rendered."""
+    deadline = time.monotonic() + timeout
+    last, same = canvas_pixels(page), 0
+    moved = since is None or changed(last, since) > 20
+    while time.monotonic() < deadline:
+        time.sleep(0.25)
+        now = canvas_pixels(page)
+        same = same + 1 if changed(now, last, 8) <= 5 else 0
+        moved = moved or since is None or changed(now, since) > 20
+        last = now
+        if moved and same >= quiet:
+            return now
+    raise AssertionError(f"timed out waiting for {what} to settle")
