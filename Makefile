@@ -16,8 +16,11 @@ $(STAMP): pyproject.toml
 run: setup
 	$(BIN)/lab serve
 
+# Two workers: CI's cores (tests/conftest.py groups the tests so that this is safe).
+WORKERS ?= 2
+
 test: setup
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(WORKERS) --dist loadgroup $(PYTEST_ARGS)
 
 lint: setup
 	$(BIN)/ruff check .

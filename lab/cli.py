@@ -7,7 +7,10 @@ import importlib
 import inspect
 import sys
 
-from lab.cli_errors import CLIError
+from lab.cli_errors import CLIError, check_output_file
+
+# Output files a subcommand may take; each is checked before the subcommand's work starts.
+OUTPUT_FILES = {"json_path": "--json", "plot": "--plot", "png": "--png"}
 
 # (subcommand, module that defines `add_parser(subparsers)`); imported lazily so that
 # `lab scenes list` does not pay for JAX.
@@ -55,6 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.argv = argv  # the command as given, for the JSON outputs that record it
     try:
+        for attr, flag in OUTPUT_FILES.items():
+            check_output_file(getattr(args, attr, None), flag)
         return int(args.func(args) or 0)
     except (CLIError, SceneError, FileNotFoundError, ValueError) as e:
         print(f"lab {args.command}: error: {e}", file=sys.stderr)

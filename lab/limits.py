@@ -48,6 +48,21 @@ MAX_CHECKPOINT_BYTES = 512 * MIB  # all arrays of a checkpoint together
 MAX_META_BYTES = 1 * MIB  # the JSON metadata of a scene or checkpoint
 MAX_JSON_DEPTH = 32  # nesting of that metadata
 
+# -- recordings ---------------------------------------------------------------------------------
+MAX_RECORDING_FRAMES = 5_000  # a 1000-step episode has at most 1001 (a reset, then a step each)
+MAX_RECORDING_PATH_POINTS = 1_000_000  # planned and driven path points over all frames
+MAX_RECORDING_TREE_NODES = 2_000_000  # search-tree nodes over all frames
+MAX_RECORDING_FRAME_SIDE = 1024  # first-person images and maps, pixels or cells a side
+
+# -- runs the CLI and the page start --------------------------------------------------------------
+MAX_GOALS = 32  # G of the G x G goal grid: 1024 goal cells
+MAX_EPISODES = 1000  # episodes of one `lab eval` or `lab race`
+MAX_EPISODE_STEPS = 20_000  # low-level steps of one episode (ANS runs 1000)
+MAX_RACE_TICKS = 2 * MAX_EPISODE_STEPS  # lockstep ticks of one race
+MAX_NAME_CHARS = 128  # an agent or scene name given to the session
+MAX_UPLOAD_MB = MAX_FILE_BYTES / MIB  # `lab serve --max-upload-mb` at most
+MAX_UPLOADS_IN_FLIGHT_BYTES = 256 * MIB  # all uploads streaming at once, server-wide
+
 # -- time ---------------------------------------------------------------------------------------
 MAX_IMPORT_SECONDS = 10.0  # what the fuzz suite allows any single refusal or import
 MAX_IMPORT_RSS_BYTES = 1536 * MIB  # and its peak resident memory

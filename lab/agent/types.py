@@ -12,6 +12,8 @@ from typing import Any, Callable, NamedTuple
 import numpy as np
 
 from lab.agent.support import auto_bound
+from lab.fields import ConfigError as _ConfigError
+from lab.fields import check_fields
 
 Params = Any  # haiku params: dict[str, dict[str, Array]]
 PyTree = Any
@@ -24,6 +26,42 @@ class CheckpointError(ValueError):
 
 class AgentError(ValueError):
     """Bad argument or configuration given to `lab.agent`."""
+
+
+class ConfigError(AgentError, _ConfigError):
+    """A config field of `lab.agent` has the wrong type or is out of range; the message names
+    the field and its range (an AgentError, and a `lab.fields.ConfigError`)."""
+
+
+BIG = 10**9  # counts (steps, updates, capacity) no run on any machine reaches
+# Every field's range: what a workstation or a GPU can run, not what none can.
+MODEL_RANGES = {
+    "num_actions": (1, 100_000), "backbone": ("mlp", "resnet", "efficientzero"),
+    "latent_dim": (1, 8192), "hidden_sizes": (1, 8192), "channels": (1, 1024),
+    "repr_blocks": (0, 64), "dyn_blocks": (0, 64), "pred_blocks": (0, 64),
+    "head_channels": (1, 1024), "head_hidden": (1, 8192), "action_channels": (1, 1024),
+    "value_transform": ("symlog", "h"), "support_bound": (1e-6, 1e6),
+    "value_support": (1, 1000), "reward_support": (1, 1000), "discount": (1e-6, 1.0),
+}
+SEARCH_RANGES = {
+    "policy": ("muzero", "gumbel"), "num_simulations": (1, 4096), "max_depth": (1, 4096),
+    "dirichlet_fraction": (0.0, 1.0), "dirichlet_alpha": (1e-6, 1e3), "pb_c_init": (0.0, 1e3),
+    "pb_c_base": (1.0, 1e9), "max_num_considered_actions": (1, 100_000),
+    "gumbel_scale": (0.0, 1e3),
+}
+TRAIN_RANGES = {
+    "unroll_steps": (1, 50), "td_steps": (1, 10_000), "batch_size": (1, 65_536),
+    "learning_rate": (0.0, 10.0), "warmup_steps": (0, BIG), "decay_steps": (0, BIG),
+    "end_lr_fraction": (0.0, 1.0), "max_grad_norm": (1e-9, 1e6), "weight_decay": (0.0, 1.0),
+    "adamw_decay": (0.0, 1.0), "value_weight": (0.0, 1e6), "reward_weight": (0.0, 1e6),
+    "policy_weight": (0.0, 1e6), "consistency_weight": (0.0, 1e6),
+    "buffer_capacity": (1, 100_000_000), "priority_alpha": (0.0, 10.0),
+    "priority_beta": (0.0, 10.0), "reanalyse_fraction": (0.0, 1.0), "num_envs": (1, 4096),
+    "replay_ratio": (0.0, 1000.0), "warmup_env_steps": (0, BIG), "max_env_steps": (1, BIG),
+    "eval_every": (1, BIG), "eval_episodes": (1, 100_000), "solve_score": (-1e30, 1e30),
+    "checkpoint_every": (0, BIG), "log_every": (1, BIG), "updates_per_call": (1, 1024),
+    "max_updates_per_decision": (0.0, 1e6), "log_every_updates": (0, BIG), "seed": (0, 2**32 - 1),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,17 +95,7 @@ class ModelConfig:
     discount: float = 0.99  # horizon ~100 steps: suits classic control's 200-500-step caps
 
     def __post_init__(self) -> None:
-        if self.value_transform not in ("symlog", "h"):
-            raise AgentError(f"unknown value_transform {self.value_transform!r} (symlog, h)")
-        bound_ok = self.support_bound is None or self.support_bound > 0
-        if self.value_support < 1 or self.reward_support < 1 or not bound_ok:
-            raise AgentError("value_support, reward_support and support_bound must be > 0")
-        if self.num_actions < 1:
-            raise AgentError(f"num_actions must be >= 1, got {self.num_actions}")
-        if self.backbone not in ("mlp", "resnet", "efficientzero"):
-            raise AgentError(f"unknown backbone {self.backbone!r} (mlp, resnet, efficientzero)")
-        if not 0.0 < self.discount <= 1.0:
-            raise AgentError(f"discount must be in (0, 1], got {self.discount}")
+        check_fields(self, MODEL_RANGES, ConfigError, "ModelConfig")
 
     @property
     def auto_support(self) -> bool:
@@ -100,10 +128,7 @@ class SearchConfig:
     gumbel_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        if self.policy not in ("muzero", "gumbel"):
-            raise AgentError(f"unknown search policy {self.policy!r} (muzero, gumbel)")
-        if self.num_simulations < 1:
-            raise AgentError(f"num_simulations must be >= 1, got {self.num_simulations}")
+        check_fields(self, SEARCH_RANGES, ConfigError, "SearchConfig")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,10 +176,7 @@ class TrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.unroll_steps < 1 or self.td_steps < 1 or self.batch_size < 1:
-            raise AgentError("unroll_steps, td_steps and batch_size must be >= 1")
-        if self.consistency_weight < 0:
-            raise AgentError(f"consistency_weight must be >= 0, got {self.consistency_weight}")
+        check_fields(self, TRAIN_RANGES, ConfigError, "TrainConfig")
 
     def temperature(self, progress: float) -> float:
         """The acting temperature at `progress` in [0, 1] of max_env_steps."""

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from lab.cli_errors import CLIError
+from lab.limits import MAX_EPISODE_STEPS, MAX_EPISODES, MAX_GOALS
 
 POSE_ESTIMATORS = ("scan", "learned", "true")
 
@@ -102,14 +103,14 @@ def _check(args: argparse.Namespace) -> tuple[list[str], dict]:
     names = args.agents or [args.agent or "frontier"]
     if len(set(names)) != len(names):
         raise CLIError("--agents: each agent once")
-    if args.episodes < 1:
-        raise CLIError(f"--episodes must be at least 1, got {args.episodes}")
-    if args.max_steps < 1:
-        raise CLIError(f"--max-steps must be at least 1, got {args.max_steps}")
+    if not 1 <= args.episodes <= MAX_EPISODES:
+        raise CLIError(f"--episodes must be in [1, {MAX_EPISODES}], got {args.episodes}")
+    if not 1 <= args.max_steps <= MAX_EPISODE_STEPS:
+        raise CLIError(f"--max-steps must be in [1, {MAX_EPISODE_STEPS}], got {args.max_steps}")
     if args.pose_estimator and not args.noise:
         raise CLIError("--pose-estimator only has a drifting pose to refine with --noise")
-    if args.goals is not None and args.goals < 1:
-        raise CLIError(f"--goals must be at least 1, got {args.goals}")
+    if args.goals is not None and not 1 <= args.goals <= MAX_GOALS:
+        raise CLIError(f"--goals must be in [1, {MAX_GOALS}], got {args.goals}")
     for a, b in args.compare:
         missing = [n for n in (a, b) if n not in names]
         if missing:
@@ -131,8 +132,6 @@ def run(args: argparse.Namespace) -> int:
     from lab.evaluation.registry import is_nts, make_agent
 
     names, search = _check(args)
-    if args.json_path is not None and args.json_path.is_dir():
-        raise CLIError(f"--json {args.json_path} is a folder")
     estimator = estimator_option(args.pose_estimator, args.pose_net)
     scenes = args.scenes or [args.split or "val"]
     agents = {}

@@ -6,9 +6,7 @@ The file's config is ``{"kind": "nts", "nts": NTSConfig.to_dict()}``; the shippe
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-import math
 from pathlib import Path
 from typing import Any
 
@@ -32,65 +30,16 @@ def param_shapes(cfg: NTSConfig) -> Any:
     return jax.eval_shape(model.init, jax.random.PRNGKey(0), example_obs(cfg))
 
 
-# Ranges of the numeric NTS settings a checkpoint may carry: wide enough for every preset and
-# sweep, narrow enough that acting and training on the loaded config fit in memory (a stored
-# ``num_simulations: 1e9`` would otherwise be accepted and exhaust it at the next step).
-CONFIG_RANGES: dict[str, tuple[float, float]] = {
-    "goals": (2, 16), "frame_size": (16, 512), "input_size": (8, 256), "hidden_size": (1, 64),
-    "hidden_channels": (1, 512), "repr_blocks": (0, 32), "dynamics_blocks": (0, 32),
-    "head_channels": (1, 256), "map_size": (8, 512), "value_support": (1, 1000),
-    "reward_support": (1, 1000), "num_simulations": (1, 1000), "max_considered": (1, 1000),
-    "unroll_steps": (1, 50), "td_steps": (1, 1000),
-    "discount": (0.0, 1.0), "value_weight": (0.0, 1e6), "reward_weight": (0.0, 1e6),
-    "policy_weight": (0.0, 1e6), "map_weight": (0.0, 1e6), "pose_weight": (0.0, 1e6),
-    "obstacle_pos_weight": (0.0, 1e6), "l2": (0.0, 1.0),
-    "trajectories": (1, 1024), "samples_per_trajectory": (1, 1024), "learning_rate": (0.0, 10.0),
-    "warmup_updates": (0, 10_000_000), "max_grad_norm": (0.0, 1e6), "replay_ratio": (0.0, 1000.0),
-    "warmup_decisions": (0, 10_000_000), "reward_scale": (0.0, 1e6), "episodes": (1, 1000),
-    "max_minutes": (0.0, 1e5), "seed": (0, 2**32 - 1),
-}
-CHANNEL_RANGE, MAX_STAGES = (1, 512), 6
-
-
-def check_config_dict(d: Any, where: str) -> dict:
-    """The stored NTS config `d`, refused (CheckpointError) unless every setting has its
-    field's type (an integer field takes no float such as ``1e9``) and lies in CONFIG_RANGES."""
+def check_config_dict(d: Any, where: str) -> NTSConfig:
+    """The NTS config stored as `d`, refused (CheckpointError) unless every setting has its
+    field's type (an integer field takes no float such as ``1e9``) and lies in its range
+    (`lab.nts.config.RANGES`): checked before any model is built from it."""
     if not isinstance(d, dict):
         raise CheckpointError(f"{where}: the NTS config is not an object")
-    defaults = {f.name: f.default for f in dataclasses.fields(NTSConfig)}
-    for key, value in d.items():
-        if key not in defaults:
-            continue
-        default = defaults[key]
-        if isinstance(default, tuple):
-            ok = (isinstance(value, list) and 1 <= len(value) <= MAX_STAGES
-                  and all(type(c) is int and CHANNEL_RANGE[0] <= c <= CHANNEL_RANGE[1]
-                          for c in value))
-            if not ok:
-                raise CheckpointError(f"{where}: NTS setting {key} must be 1-{MAX_STAGES} channel "
-                                      f"widths in {list(CHANNEL_RANGE)}")
-            continue
-        if isinstance(default, str):
-            if not isinstance(value, str) or len(value) > 64:
-                raise CheckpointError(f"{where}: NTS setting {key} must be a short string")
-            continue
-        if isinstance(default, bool):
-            ok = type(value) is bool
-        elif isinstance(default, int):
-            ok = type(value) is int
-        else:
-            ok = type(value) in (int, float) and math.isfinite(value)
-        if not ok:
-            raise CheckpointError(
-                f"{where}: NTS setting {key} must be "
-                f"{'an integer' if isinstance(default, int) else 'a finite number'}, "
-                f"got {str(value)[:40]}"
-            )
-        lo, hi = CONFIG_RANGES.get(key, (-math.inf, math.inf))
-        if not lo <= value <= hi:
-            raise CheckpointError(f"{where}: NTS setting {key} = {str(value)[:40]} "
-                                  f"is outside [{lo:g}, {hi:g}]")
-    return d
+    try:
+        return config_from_dict(d)
+    except ConfigError as e:
+        raise CheckpointError(f"{where}: {e}") from None
 
 
 def check_params(params: Any, cfg: NTSConfig, where: str = "parameters") -> None:
@@ -131,10 +80,6 @@ def load_nts(path: str | Path, opt_state_template: Any = None):
         if np.dtype(leaf.dtype) != np.float32:
             raise CheckpointError(f"checkpoint {path}: parameters have dtype {leaf.dtype}; "
                                   f"NTS models are float32")
-    check_config_dict(meta["nts"], f"checkpoint {path}")
-    try:
-        cfg = config_from_dict(meta["nts"])
-    except (ConfigError, TypeError, ValueError, OverflowError) as e:
-        raise CheckpointError(f"checkpoint {path} has a bad NTS config: {e}") from e
+    cfg = check_config_dict(meta["nts"], f"checkpoint {path}")
     check_params(ckpt.params, cfg, where=f"checkpoint {path}: parameters")
     return cfg, ckpt.params, ckpt.opt_state, ckpt.counters

@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from lab.cli_errors import CLIError
+from lab.cli_errors import CLIError, check_output_dir
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         except RayStartError as e:
             raise CLIError(str(e)) from None
     out = args.out or lab_home() / "runs" / f"nts{args.goals}-{args.config}"
+    check_output_dir(out, "--out")
     if args.resume and not (Path(out) / "last.npz").is_file():
         raise CLIError(f"--resume: no checkpoint {Path(out) / 'last.npz'} to resume from")
     try:

@@ -15,6 +15,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from lab.fields import ConfigError, check_fields
+
 POLICIES = ("gumbel", "muzero")
 SLAM_STEPS = ("root+one", "all")
 SECTIONS = ("model", "search", "loss", "train")
@@ -26,8 +28,27 @@ MAP_PLANES = 7
 MEMORY_PLANES = (3, 4, 6)
 
 
-class ConfigError(ValueError):
-    """An NTS setting is unknown or out of range; the message names it."""
+# Every numeric setting's range: wide enough for every preset and any sweep a workstation or
+# a GPU can run, narrow enough that nothing accepted exhausts memory or never finishes (a
+# stored ``num_simulations: 1e9`` or ``map_size: 4096`` is refused before a model is built).
+RANGES: dict[str, Any] = {
+    "goals": (2, 16), "frame_size": (16, 512), "input_size": (8, 256), "hidden_size": (1, 64),
+    "hidden_channels": (1, 512), "repr_channels": (1, 512), "repr_blocks": (0, 32),
+    "dynamics_blocks": (0, 32), "head_channels": (1, 256), "map_size": (8, 512),
+    "slam_channels": (1, 512), "value_support": (1, 1000), "reward_support": (1, 1000),
+    "policy": POLICIES, "num_simulations": (1, 1000), "max_considered": (1, 1000),
+    "unroll_steps": (1, 50), "td_steps": (1, 1000), "discount": (1e-6, 1.0),
+    "value_weight": (0.0, 1e6), "reward_weight": (0.0, 1e6), "policy_weight": (0.0, 1e6),
+    "map_weight": (0.0, 1e6), "pose_weight": (0.0, 1e6), "obstacle_pos_weight": (1e-6, 1e6),
+    "dice_weight": (0.0, 1e6), "slam_steps": SLAM_STEPS, "l2": (0.0, 1.0),
+    "trajectories": (1, 1024), "samples_per_trajectory": (1, 1024),
+    "learning_rate": (0.0, 10.0), "warmup_updates": (0, 10_000_000),
+    "max_grad_norm": (1e-9, 1e6), "replay_ratio": (0.0, 1000.0),
+    "reanalyse_fraction": (0.0, 1.0), "warmup_decisions": (0, 10_000_000),
+    "num_envs": (1, 64), "reward_scale": (1e-9, 1e6), "warm_start_steps": (0, 100_000),
+    "warm_start_episodes": (1, 1000), "episodes": (1, 1000), "max_minutes": (0.01, 1e5),
+    "seed": (0, 2**32 - 1),
+}
 
 
 def _f(section: str, default: Any) -> Any:
@@ -111,6 +132,10 @@ class NTSConfig:
     max_minutes: float = _f("train", 30.0)
     seed: int = _f("train", 0)
 
+    def __post_init__(self) -> None:
+        check_fields(self, RANGES, where=f"NTS config {self.name!r}")
+        self.validate()
+
     @property
     def num_actions(self) -> int:
         return self.goals * self.goals
@@ -130,13 +155,9 @@ class NTSConfig:
         return len(MEMORY_PLANES) * (self.map_size // self.hidden_size) ** 2
 
     def validate(self) -> NTSConfig:
-        """Raise ConfigError naming the first bad setting; return self."""
+        """Raise ConfigError naming the first setting that does not fit the others (each
+        setting's own type and range are checked when the config is built); return self."""
         checks = [
-            (2 <= self.goals <= 16, "goals must be in [2, 16]"),
-            (self.policy in POLICIES, f"policy must be one of {POLICIES}"),
-            (self.obstacle_pos_weight > 0.0, "obstacle_pos_weight must be > 0"),
-            (self.dice_weight >= 0.0, "dice_weight must be >= 0"),
-            (self.slam_steps in SLAM_STEPS, f"slam_steps must be one of {SLAM_STEPS}"),
             (self.input_size % self.hidden_size == 0,
              "input_size must be a multiple of hidden_size"),
             (self.input_size // self.hidden_size == 2 ** len(self.repr_channels),
@@ -145,21 +166,7 @@ class NTSConfig:
              and self.map_size // self.hidden_size == 2 ** len(self.slam_channels),
              "map_size / hidden_size must equal 2 ** len(slam_channels)"),
             (self.input_size % self.map_size == 0, "input_size must be a multiple of map_size"),
-            (self.unroll_steps >= 1, "unroll_steps must be >= 1"),
-            (self.td_steps >= 1, "td_steps must be >= 1"),
-            (0.0 < self.discount <= 1.0, "discount must be in (0, 1]"),
-            (self.num_simulations >= 1, "num_simulations must be >= 1"),
-            (self.max_considered >= 1, "max_considered must be >= 1"),
-            (1 <= self.episodes <= 1000, "episodes must be in [1, 1000]"),
-            (self.replay_ratio >= 0.0, "replay_ratio must be >= 0"),
-            (0.0 <= self.reanalyse_fraction <= 1.0, "reanalyse_fraction must be in [0, 1]"),
-            (1 <= self.num_envs <= 64, "num_envs must be in [1, 64]"),
-            (isinstance(self.overlap_acting, bool), "overlap_acting must be True or False"),
-            (isinstance(self.noise, bool) and isinstance(self.pose_estimator, bool),
-             "noise and pose_estimator must be True or False"),
             (self.noise or not self.pose_estimator, "pose_estimator needs noise"),
-            (0 <= self.warm_start_steps <= 100_000, "warm_start_steps must be in [0, 100000]"),
-            (1 <= self.warm_start_episodes <= 1000, "warm_start_episodes must be in [1, 1000]"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
         ]
         for ok, msg in checks:
@@ -246,9 +253,9 @@ def make_config(config: str | dict | NTSConfig | None = None, **overrides: Any) 
     if unknown:
         raise ConfigError(f"unknown NTS setting(s): {', '.join(unknown)}")
     for key in ("repr_channels", "slam_channels"):
-        if key in extra:
-            extra[key] = tuple(int(c) for c in extra[key])
-    return dataclasses.replace(base, **extra).validate()
+        if isinstance(extra.get(key), list):
+            extra[key] = tuple(extra[key])
+    return dataclasses.replace(base, **extra)
 
 
 def with_search(cfg: NTSConfig, search: dict[str, Any] | None) -> NTSConfig:
@@ -272,6 +279,6 @@ def config_from_dict(d: dict[str, Any]) -> NTSConfig:
     base = PRESETS.get(d.get("name", "small"), PRESETS["small"])
     kept = {k: v for k, v in d.items() if k in FIELDS}
     for key in ("repr_channels", "slam_channels"):
-        if key in kept:
-            kept[key] = tuple(int(c) for c in kept[key])
-    return dataclasses.replace(base, **kept).validate()
+        if isinstance(kept.get(key), list):
+            kept[key] = tuple(kept[key])
+    return dataclasses.replace(base, **kept)

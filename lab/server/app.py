@@ -19,6 +19,7 @@ import viser
 
 from lab.server import render
 from lab.server.help import HELP_MARKDOWN
+from lab.server.markup import text
 from lab.server.race_panel import RacePanel
 from lab.server.replay_panel import ReplayPanel
 from lab.server.scene3d import OVERLAYS, SceneLayer, ray_floor_hit
@@ -377,7 +378,7 @@ class LabApp:
         self.coverage_md.content = _coverage_text(snap)
         goal = snap["goal_cell"]
         parts = [
-            f"**{snap['scene']}** seed {snap['seed']} · agent **{snap['agent']}**",
+            f"**{text(snap['scene'])}** seed {snap['seed']} · agent **{text(snap['agent'])}**",
             f"decision {snap['decisions']} · step {snap['steps']}/{snap['max_steps']}"
             + (" · **episode over**" if snap["done"] else ""),
         ]
@@ -388,11 +389,12 @@ class LabApp:
                 line += f"; the agent would have chosen {snap['agent_action']}"
             parts.append(line)
         if snap["agent_note"]:
-            parts.append(f"*{snap['agent_note']}*")
+            parts.append(f"*{text(snap['agent_note'])}*")
         if snap["replay"] is not None:
-            parts.insert(0, f"**replaying** {snap['replay']['name']} (Replay tab: back to live)")
+            parts.insert(0, f"**replaying** {text(snap['replay']['name'])} "
+                            "(Replay tab: back to live)")
         if snap["run_error"]:
-            parts.append(f"run stopped: {snap['run_error']}")
+            parts.append(f"run stopped: {text(snap['run_error'])}")
         self.status_md.content = "  \n".join(parts)
         replaying = snap["replay"] is not None
         self.run_btn.disabled = snap["running"] or snap["done"] or replaying
@@ -499,15 +501,17 @@ class LabApp:
             self.train_stop.disabled = not active
             self.train_bar.value = float(np.clip(100 * st["progress"], 0, 100))
             self.train_bar.animated = state == "running"
-            lines = [f"Training: **{state}**" + (f" ({st['config']})" if st["config"] else "")]
+            lines = [f"Training: **{text(state)}**"
+                     + (f" ({text(st['config'])})" if st["config"] else "")]
             if st["updates"] or st["env_steps"]:
                 lines.append(f"{st['updates']} updates · {st['env_steps']} env steps · "
                              f"{st['elapsed_s']:.0f} s")
             shown = {k: v for k, v in st["metrics"].items() if isinstance(v, float)}
             if shown:
-                lines.append(" · ".join(f"{k} {v:.4g}" for k, v in list(shown.items())[:6]))
+                lines.append(" · ".join(f"{text(k)} {v:.4g}"
+                                        for k, v in list(shown.items())[:6]))
             if st["error"]:
-                lines.append(f"error: {st['error']}")
+                lines.append(f"error: {text(st['error'])}")
             self.train_md.content = "  \n".join(lines)
             history = st["history"]
             if history:

@@ -8,6 +8,7 @@ import sys
 import time
 
 from lab.cli_errors import CLIError
+from lab.limits import MAX_GOALS, MAX_UPLOAD_MB
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -58,8 +59,11 @@ def serve(args: argparse.Namespace) -> int:
 
     if not 0 <= args.port <= 65535:
         raise CLIError(f"--port must be in 0..65535, got {args.port}")
-    if args.max_upload_mb <= 0:
-        raise CLIError(f"--max-upload-mb must be positive, got {args.max_upload_mb}")
+    if not 0 < args.max_upload_mb <= MAX_UPLOAD_MB:  # NaN fails both
+        raise CLIError(f"--max-upload-mb must be in (0, {MAX_UPLOAD_MB:g}], "
+                       f"got {args.max_upload_mb:g}")
+    if not 1 <= args.goals <= MAX_GOALS:
+        raise CLIError(f"--goals must be in [1, {MAX_GOALS}], got {args.goals}")
     if args.token is not None:
         try:
             check_token(args.token)

@@ -21,8 +21,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from lab.cli_errors import check_output_dir, check_output_file
     from lab.server.export import export_recording
 
+    check_output_file(args.out, "--out")
+    if args.viser_dir is not None:
+        check_output_dir(args.viser_dir, "--viser")
     out = export_recording(args.recording, args.out, viser_dir=args.viser_dir)
     line = (
         f"wrote {out['html']} ({out['bytes'] / 2**20:.1f} MB, {out['seconds']:.0f} s of playback)"

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from lab.server import render
+from lab.server.markup import plot_text, text
 from lab.session import MAX_SPEED, Session
 from lab.session.race import MODES, RACE_AGENTS
 
@@ -129,7 +130,7 @@ class RacePanel:
             for lane in snap["lanes"]:
                 curve = lane["curve"] / max(lane["explorable_m2"], 1e-9)
                 x = lane["curve_every"] * np.arange(1, curve.shape[0] + 1)
-                series[f"{lane['label']} {lane['agent']}"] = (x, curve)
+                series[plot_text(f"{lane['label']} {lane['agent']}")] = (x, curve)
             self.plot.figure = render.curve_figure(series, "race coverage", "ratio", fig=self._fig)
             self.maps_img.image = _maps(snap["lanes"])
         return snap
@@ -144,16 +145,17 @@ class RacePanel:
 
 
 def _status(snap: dict) -> str:
-    lines = [f"**Race** on {snap['scene']}, seed {snap['seed']}, lockstep by {snap['mode']}"]
+    lines = [f"**Race** on {text(snap['scene'])}, seed {snap['seed']}, lockstep by "
+             f"{text(snap['mode'])}"]
     for lane in snap["lanes"]:
         lines.append(
-            f"{lane['label']} **{lane['agent']}**: decision {lane['decisions']} · step "
-            f"{lane['steps']}/{lane['max_steps']} · {100 * lane['coverage_ratio']:.1f} %"
+            f"{text(lane['label'])} **{text(lane['agent'])}**: decision {lane['decisions']} · "
+            f"step {lane['steps']}/{lane['max_steps']} · {100 * lane['coverage_ratio']:.1f} %"
         )
     if snap["error"]:
-        lines.append(f"race stopped: {snap['error']}")
+        lines.append(f"race stopped: {text(snap['error'])}")
     if snap["verdict"] is not None:
-        lines.append(f"**Verdict**: {snap['verdict']['text']}")
+        lines.append(f"**Verdict**: {text(snap['verdict']['text'], 400)}")
     return "  \n".join(lines)
 
 

@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from lab.server.markup import text
 from lab.session import Session, SessionError
 from lab.session.recording import list_recordings
 
@@ -172,8 +173,9 @@ class ReplayPanel:
             self.export_btn.disabled = not on
             if on:
                 self.status_md.content = (
-                    f"**Replaying** {st['name']}: decision {st['decision']}/{st['decisions']} "
-                    f"({st['agent']}). Live stepping is paused: *Back to live* returns."
+                    f"**Replaying** {text(st['name'])}: decision {st['decision']}/"
+                    f"{st['decisions']} ({text(st['agent'])}). Live stepping is paused: "
+                    "*Back to live* returns."
                 )
             else:
                 self.status_md.content = "Live: the current episode is shown."

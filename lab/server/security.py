@@ -35,6 +35,7 @@ log = logging.getLogger(__name__)
 TOKEN_PARAM = "token"
 TOKEN_RE = re.compile(r"[A-Za-z0-9._~-]{8,256}")  # URL-safe as is, long enough to guess hard
 NEEDS_TOKEN = "this lab server needs its token: open the URL that `lab serve` printed"
+MAX_REQUEST_PATH_CHARS = 2048  # the page's own URLs are a fraction of this
 
 
 def is_loopback(host: str) -> bool:
@@ -149,9 +150,24 @@ def refusal(
         return f"cross-origin request from {origins[0]!r} refused"
     if policy.token is not None:
         tokens = presented_tokens(path, ";".join(headers.get("cookie", [])), port)
-        # compare_digest: no timing hint about how much of a guess was right
-        if not any(hmac.compare_digest(t.encode(), policy.token.encode()) for t in tokens):
+        if not token_matches(tokens, policy.token):
             return NEEDS_TOKEN
+    return None
+
+
+def token_matches(tokens: list[str], token: str) -> bool:
+    """Whether any of `tokens` is `token`, in constant time: no timing hint about how much of
+    a guess was right."""
+    return any(hmac.compare_digest(t.encode(), token.encode()) for t in tokens)
+
+
+def path_refusal(path: str) -> tuple[int, str] | None:
+    """(status, reason) for a request target no file of the page can have, else None: one too
+    long for the file system must be refused here, not fail where viser looks it up."""
+    if len(path) > MAX_REQUEST_PATH_CHARS:
+        return http.HTTPStatus.REQUEST_URI_TOO_LONG, "the request path is too long"
+    if any(len(part) > 255 for part in path.partition("?")[0].split("/")):
+        return http.HTTPStatus.NOT_FOUND, "no such page"
     return None
 
 
@@ -167,6 +183,9 @@ def _checked(policy: AccessPolicy, inner: Callable | None) -> Callable:
 
     def process_request(connection, request):
         port = connection.local_address[1]
+        bad = path_refusal(request.path)
+        if bad is not None:
+            return connection.respond(bad[0], f"NTS Lab: {bad[1]}\n")
         reason = refusal(policy, request.path, _header_lists(request.headers), port)
         if reason is not None:
             log.info("lab server: refused %s: %s", request.path.partition("?")[0], reason)
@@ -185,7 +204,7 @@ def _with_cookie(policy: AccessPolicy, inner: Callable | None) -> Callable:
         if policy.token is None or request.headers.get("Upgrade", "").lower() == "websocket":
             return response
         port = connection.local_address[1]
-        if policy.token in presented_tokens(request.path, None, port):
+        if token_matches(presented_tokens(request.path, None, port), policy.token):
             response.headers["Set-Cookie"] = (
                 f"{cookie_name(port)}={policy.token}; HttpOnly; SameSite=Strict; Path=/"
             )

@@ -4,8 +4,9 @@ viser's client sends a file as a `FileTransferStartUpload` (declaring its size) 
 512 KB `FileTransferPart` messages, all without waiting; viser keeps every part until the
 last one arrives. These handlers run right after viser's own on the server's event loop:
 a transfer that declares more than the limit is dropped at its start, and one whose parts
-pass its declared size, or the client's in-flight total passes the limit, is dropped at that
-part. Later parts then find no transfer and are discarded by viser as they come in.
+pass its declared size, or the client's in-flight total passes the limit, or every client's
+together passes the server's budget, is dropped at that part. Later parts then find no
+transfer and are discarded by viser as they come in.
 
 The browser is then told the transfer is over (a final ack, which re-enables its upload
 button), its progress notification is hidden, and ``refuse(client_id, text)`` tells the user.
@@ -19,11 +20,18 @@ from collections.abc import Callable
 import viser
 from viser import _messages
 
+from lab.limits import MAX_UPLOADS_IN_FLIGHT_BYTES
+
 log = logging.getLogger(__name__)
 
 
 def _mb(n: int) -> str:
     return f"{n / 2**20:.1f} MB"
+
+
+# All uploads streaming at once, from every client together: a per-client limit alone lets
+# many connections buffer many limits' worth between them.
+SERVER_IN_FLIGHT_BYTES = MAX_UPLOADS_IN_FLIGHT_BYTES
 
 
 class UploadLimit:
@@ -53,34 +61,32 @@ class UploadLimit:
         if state is None:
             return  # not for an upload button of ours (viser ignored it too)
         limit = self.max_bytes()
-        if not 0 <= message.size_bytes <= limit:
-            self._cut(
-                client_id,
-                message.transfer_uuid,
-                message.source_component_uuid,
-                f"{message.filename!r} is {_mb(message.size_bytes)}, "
-                f"over the {limit / 2**20:.0f} MB limit",
-            )
+        name = str(message.filename)[:80]
+        if message.size_bytes < 0:
+            text = f"{name!r} declares a negative size"
+        elif message.size_bytes > limit:
+            text = (f"{name!r} is {_mb(message.size_bytes)}, over the "
+                    f"{limit / 2**20:.0f} MB limit")
+        else:
+            return
+        self._cut(client_id, message.transfer_uuid, message.source_component_uuid, text)
 
     def _on_part(self, client_id: int, message: _messages.FileTransferPart) -> None:
         state = self._states.get(message.transfer_uuid)
         if state is None:
             return  # finished (viser popped it), cut off already, or never started
         limit = self.max_bytes()
-        in_flight = sum(
-            s["transferred_bytes"]
-            for s in list(self._states.values())
-            if s["client_id"] == client_id
-        )
+        states = list(self._states.values())
+        everyone = sum(s["transferred_bytes"] for s in states)
+        in_flight = sum(s["transferred_bytes"] for s in states if s["client_id"] == client_id)
+        name = str(state["filename"])[:80]
         if state["transferred_bytes"] > state["total_bytes"]:
-            text = (
-                f"{state['filename']!r} sent more than the {_mb(state['total_bytes'])} it declared"
-            )
+            text = f"{name!r} sent more than the {_mb(state['total_bytes'])} it declared"
         elif in_flight > limit:
-            text = (
-                f"uploads in progress passed the {limit / 2**20:.0f} MB limit "
-                f"at {state['filename']!r}"
-            )
+            text = f"uploads in progress passed the {limit / 2**20:.0f} MB limit at {name!r}"
+        elif everyone > SERVER_IN_FLIGHT_BYTES:
+            text = (f"the server is receiving {_mb(everyone)} of uploads at once (at most "
+                    f"{_mb(SERVER_IN_FLIGHT_BYTES)}): {name!r} is refused, try again later")
         else:
             return
         self._cut(client_id, message.transfer_uuid, message.source_component_uuid, text)

@@ -11,8 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from lab.session.agents import planner_obstacle
+from lab.session.agents import agent_name, planner_obstacle
 from lab.session.errors import SessionError
+from lab.session.validators import as_int, shown
 from lab.session.views import as_path, as_pose
 
 
@@ -73,10 +74,14 @@ def take_decision(ep: Episode, agent: Any, goals: int, goal: int | None = None) 
     t0 = time.perf_counter()
     decision = agent.act(ep.obs, ep.info)
     t1 = time.perf_counter()
-    agent_action = int(decision.action)
+    try:
+        agent_action = as_int(decision.action, "the agent's goal")
+    except SessionError:
+        raise SessionError(f"agent {agent_name(agent)!r} chose {shown(decision.action)}, "
+                           "not a goal cell") from None
     if not 0 <= agent_action < goals**2:
         raise SessionError(
-            f"agent {agent.name!r} chose goal {agent_action}, outside [0, {goals**2})"
+            f"agent {agent_name(agent)!r} chose goal {agent_action}, outside [0, {goals**2})"
         )
     action = agent_action if goal is None else goal
     obstacle = planner_obstacle(decision)

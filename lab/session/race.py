@@ -18,11 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from lab.limits import MAX_RACE_TICKS
 from lab.session.agents import agent_name, check_agent, frame_size, nts_agent_from_checkpoint
 from lab.session.episode import Episode, take_decision
 from lab.session.errors import SessionError
 from lab.session.recording import Recorder
-from lab.session.validators import as_seed, as_speed
+from lab.session.runner import Runner
+from lab.session.validators import as_count, as_name, as_seed, as_speed
 from lab.session.views import episode_view
 
 log = logging.getLogger(__name__)
@@ -35,6 +37,7 @@ def race_agent(spec: Any, seed: int = 0) -> Any:
     """ "nts10", "nts4", "frontier", "random", a checkpoint path, or an agent object."""
     if not isinstance(spec, (str, Path)):
         return check_agent(spec)
+    spec = as_name(spec, "race agent")
     key = str(spec).strip().lower()
     if key in ("frontier", "random"):
         from lab.baselines import FrontierAgent, RandomAgent
@@ -50,7 +53,11 @@ def race_agent(spec: Any, seed: int = 0) -> Any:
         except Exception as e:
             raise SessionError(f"agent {spec!r}: no usable shipped checkpoint ({e})") from e
     path = Path(spec)
-    if path.is_file():
+    try:
+        found = path.is_file()
+    except OSError as e:  # a name the file system refuses to look up
+        raise SessionError(f"race agent {str(spec)[:60]!r}: {e.strerror or e}") from None
+    if found:
         return nts_agent_from_checkpoint(path, None)
     raise SessionError(
         f"unknown race agent {str(spec)!r}: use {', '.join(RACE_AGENTS)} or a checkpoint file"
@@ -159,9 +166,9 @@ class Race:
         self.recordings: list[Path] = []
         self._lock = threading.RLock()
         self._notify = notify or (lambda: None)
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
+        self._runner = Runner("lab-race", self._loop)
         self._speed = 2.0
+        self._closed = False
         self.error: str | None = None
 
     @property
@@ -170,13 +177,12 @@ class Race:
 
     @property
     def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
+        return self._runner.running
 
     def step(self) -> list[str]:
         """One lockstep tick; returns the labels of the lanes that decided."""
         with self._lock:
-            if self.done:
-                raise SessionError("the race is over: start another")
+            self._check_live()
             live = [lane for lane in self.lanes if not lane.episode.done]
             if self.mode == "step":
                 behind = min(lane.episode.steps for lane in live)
@@ -189,8 +195,9 @@ class Race:
         self._notify()
         return [lane.label for lane in live]
 
-    def run_to_end(self, max_ticks: int = 100_000) -> dict:
-        """Tick until both episodes end; -> `verdict()`."""
+    def run_to_end(self, max_ticks: int = MAX_RACE_TICKS) -> dict:
+        """Tick until both episodes end (at most `max_ticks` ticks); -> `verdict()`."""
+        max_ticks = as_count(max_ticks, "max_ticks", MAX_RACE_TICKS)
         for _ in range(max_ticks):
             if self.done:
                 break
@@ -202,38 +209,35 @@ class Race:
         with self._lock:
             if speed is not None:
                 self._speed = as_speed(speed)
-            if self.done:
-                raise SessionError("the race is over: start another")
+            self._check_live()
             if self.running:
                 return
             self.error = None
-            self._stop.clear()
-            self._thread = threading.Thread(target=self._loop, name="lab-race", daemon=True)
-            self._thread.start()
+            self._runner.start()
         self._notify()
 
     def pause(self, timeout: float = 30.0) -> None:
-        thread = self._thread
-        if thread is None:
-            return
-        self._stop.set()
-        if thread is not threading.current_thread():
-            thread.join(timeout)
-        with self._lock:
-            if self._thread is thread and not thread.is_alive():
-                self._thread = None
+        self._runner.stop(timeout)
         self._notify()
 
-    def _loop(self) -> None:
-        while not self._stop.is_set() and not self.done:
+    def _check_live(self) -> None:
+        if self._closed:
+            raise SessionError("this race has ended: start another")
+        if self.done:
+            raise SessionError("the race is over: start another")
+
+    def _loop(self, stop: threading.Event) -> None:
+        while not stop.is_set() and not self.done:
             t0 = time.monotonic()
             try:
                 self.step()
             except Exception as e:  # shown on the page; the loop stops
+                if isinstance(e, SessionError) and (self._closed or self.done):
+                    break  # closed or finished by another caller since the check: no error
                 log.exception("race step failed")
                 self.error = f"{type(e).__name__}: {e}"
                 break
-            self._stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
+            stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
         self._notify()
 
     def snapshot(self) -> dict:
@@ -282,10 +286,16 @@ class Race:
                     log.exception("cannot write a race recording")
 
     def close(self) -> None:
-        self.pause()
+        """Stop the loop and release both lanes' envs (the lanes whatever the stop does);
+        a closed race neither steps nor runs again."""
         with self._lock:
-            for lane in self.lanes:
-                lane.episode.close()
+            self._closed = True
+        try:
+            self.pause()
+        finally:
+            with self._lock:
+                for lane in self.lanes:
+                    lane.episode.close()
 
 
 def _agent_goals(agent: Any) -> int:

@@ -30,12 +30,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lab.cli_errors import CLIError
+    from lab.limits import MAX_EPISODE_STEPS, MAX_EPISODES
     from lab.session.race import Race, race_agent
 
-    if args.episodes < 1:
-        raise CLIError(f"--episodes must be at least 1, got {args.episodes}")
-    if args.max_steps < 1:
-        raise CLIError(f"--max-steps must be at least 1, got {args.max_steps}")
+    if not 1 <= args.episodes <= MAX_EPISODES:
+        raise CLIError(f"--episodes must be in [1, {MAX_EPISODES}], got {args.episodes}")
+    if not 1 <= args.max_steps <= MAX_EPISODE_STEPS:
+        raise CLIError(f"--max-steps must be in [1, {MAX_EPISODE_STEPS}], got {args.max_steps}")
     if args.seed < 0:
         raise CLIError(f"--seed must be >= 0, got {args.seed}")
     scene = _scene(args.scene)

@@ -32,10 +32,9 @@ import cv2
 import numpy as np
 
 from lab.session.errors import SessionError
+from lab.session.recording_format import CONST_MAPS, FORMAT, LIVE_MAPS, VERSION, read_recording
 from lab.session.views import TREE_FIELDS
 
-FORMAT = "nts-lab-recording"
-VERSION = 1
 KIND_RESET, KIND_DECISION, KIND_TELEOP = 0, 1, 2
 KINDS = {"reset": KIND_RESET, "decision": KIND_DECISION, "teleop": KIND_TELEOP}
 IMAGE_BUDGET = 3 * 2**20  # bytes of first-person images kept at every frame...
@@ -43,9 +42,6 @@ THIN_STRIDE = 8  # ...then only every 8th frame's
 PREDICTED_BUDGET = 6 * 2**20  # raw bytes of 8-bit predicted maps kept at every frame...
 PREDICTED_STRIDE = 25  # ...then every 25th frame's (the last one kept stands in between)
 DEPTH_MAX_M = 10.0
-LIVE_MAPS = ("map_obstacle", "map_explored", "map_visited")
-CONST_MAPS = ("gt_obstacle", "gt_explorable")
-MAX_FILE_BYTES = 200 * 2**20  # a recording larger than this is not one of ours
 
 
 def recordings_dir() -> Path:
@@ -254,65 +250,11 @@ class Recording:
     """A recording file read back; `view(frame)` rebuilds that frame's episode view."""
 
     def __init__(self, path: str | Path):
-        """SessionError (one line) if the file is missing, corrupt, or not a lab recording."""
-        path = Path(path)
-        self.path = path
-        if not path.is_file():
-            raise SessionError(f"recording {str(path)!r} does not exist")
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise SessionError(f"{path.name!r} is too large to be a lab recording")
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-            meta = json.loads(bytes(data.pop("meta")).decode("utf-8"))
-        except Exception as e:  # zip, zlib, npy header, JSON: all mean "not a recording"
-            raise SessionError(
-                f"{path.name!r} is not a readable lab recording ({type(e).__name__})"
-            ) from None
-        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-            raise SessionError(f"{path.name!r} is not a lab recording")
-        if meta.get("version") != VERSION:
-            raise SessionError(
-                f"{path.name!r} is a version {meta.get('version')} recording; "
-                f"this lab reads {VERSION}"
-            )
-        self.meta = meta
-        self.data = data
-        try:
-            self._check()
-        except (KeyError, ValueError, TypeError, IndexError) as e:
-            raise SessionError(f"{path.name!r} is a damaged lab recording ({e})") from None
+        """SessionError (one line) if the file is missing, corrupt, not a lab recording, or
+        not one whose every frame can be shown (`lab.session.recording_format`)."""
+        self.path = Path(path)
+        self.meta, self.data = read_recording(self.path)
         self._cache: tuple[int, dict[str, np.ndarray]] | None = None
-
-    def _check(self) -> None:
-        d, n = self.data, int(self.meta["frames"])
-        h, w = self.meta["shape"]
-        nbits = (h * w + 7) // 8
-        if n < 1:
-            raise ValueError("no frames")
-        for k in ("kind", "decisions", "steps", "pose", "coverage_m2", "trajectory_len"):
-            if d[k].shape[0] != n:
-                raise ValueError(f"{k} holds {d[k].shape[0]} frames, not {n}")
-        for k in LIVE_MAPS:
-            if d[k + "_xor"].shape != (n, nbits):
-                raise ValueError(f"{k} has shape {d[k + '_xor'].shape}")
-        for k in CONST_MAPS:
-            if d[k].shape != (nbits,):
-                raise ValueError(f"{k} has shape {d[k].shape}")
-        if d["obs_map_xor"].shape != (n, int(np.prod(self.meta["obs_map_shape"]))):
-            raise ValueError("obs_map has the wrong shape")
-        if d["predicted_map_xor"].shape != (n, int(np.prod(self.meta.get("predicted_shape", [0])))):
-            raise ValueError("predicted_map has the wrong shape")
-        if int(d["trajectory_len"].max()) > d["trajectory"].shape[0]:
-            raise ValueError("trajectory shorter than its frames")
-        if int(d["curve_len"].max()) > d["curve"].shape[0]:
-            raise ValueError("curve shorter than its frames")
-        for k in ("planned_path", "last_path", "rgb_jpg", "depth_png"):
-            off = d[k + "_off"]
-            if off.shape != (n + 1,) or off[-1] != d[k].shape[0] or np.any(np.diff(off) < 0):
-                raise ValueError(f"{k} offsets do not fit")
-        if np.any(np.diff(d["decisions"]) < 0):
-            raise ValueError("decisions go backwards")
 
     # -- reading -----------------------------------------------------------------------------
     @property

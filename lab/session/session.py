@@ -31,6 +31,7 @@ from lab.session.errors import SessionError
 from lab.session.recording import Recorder
 from lab.session.replay import Replay
 from lab.session.replaying import RecordAndReplay
+from lab.session.runner import Runner
 from lab.session.training import Training
 from lab.session.uploads import DEFAULT_MAX_UPLOAD_BYTES, Uploads, sanitize_filename
 from lab.session.validators import (
@@ -104,8 +105,7 @@ class Session(RecordAndReplay, AgentParameters):
         self._version = 0
         self._closed = False
         # The run loop.
-        self._run_thread: threading.Thread | None = None
-        self._run_stop = threading.Event()
+        self._runner = Runner("lab-run", self._run_loop)
         self._speed = 2.0
         self._run_error: str | None = None
         self.train = Training(
@@ -184,7 +184,7 @@ class Session(RecordAndReplay, AgentParameters):
 
     @property
     def running(self) -> bool:
-        return self._run_thread is not None and self._run_thread.is_alive()
+        return self._runner.running
 
     def priority(self):
         """Context manager for work the user is waiting on (a view pushing a step): while
@@ -293,9 +293,7 @@ class Session(RecordAndReplay, AgentParameters):
             if self.running:
                 return
             self._run_error = None
-            self._run_stop.clear()
-            self._run_thread = threading.Thread(target=self._run_loop, name="lab-run", daemon=True)
-            self._run_thread.start()
+            self._runner.start()
         self._notify("run")
 
     def set_speed(self, speed: float) -> None:
@@ -303,18 +301,10 @@ class Session(RecordAndReplay, AgentParameters):
 
     def pause(self, timeout: float = 30.0) -> None:
         """Stop the run loop (waits for the decision in progress); no-op when not running."""
-        thread = self._run_thread
-        if thread is None:
-            return
-        self._run_stop.set()
-        if thread is not threading.current_thread():
-            thread.join(timeout)
-        with self._lock:
-            if self._run_thread is thread and not thread.is_alive():
-                self._run_thread = None
+        self._runner.stop(timeout)
 
-    def _run_loop(self) -> None:
-        while not self._run_stop.is_set():
+    def _run_loop(self, stop: threading.Event) -> None:
+        while not stop.is_set():
             t0 = time.monotonic()
             try:
                 self.step()
@@ -328,7 +318,7 @@ class Session(RecordAndReplay, AgentParameters):
                 break
             if self._episode.done:
                 break
-            self._run_stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
+            stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
         self._notify("run")
 
     # -- race ------------------------------------------------------------------------------
@@ -355,18 +345,23 @@ class Session(RecordAndReplay, AgentParameters):
             )  # fmt: skip
         self.pause()
         self.stop_race()
-        with self._lock:
-            self._race = race
+        with self._lock:  # a race another caller started meanwhile is replaced, not leaked
+            replaced, self._race = self._race, race
+        if replaced is not None:
+            replaced.close()
         self._notify("race")
         return race
 
     def stop_race(self) -> None:
-        """Stop and drop the current race (no-op without one)."""
+        """Stop and drop the current race (no-op without one); its lanes are closed whatever
+        happens while it stops."""
         with self._lock:
             race, self._race = self._race, None
         if race is not None:
-            race.close()
-            self._notify("race")
+            try:
+                race.close()
+            finally:
+                self._notify("race")
 
     # -- views -----------------------------------------------------------------------------
     @property

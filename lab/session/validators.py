@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from lab.limits import MAX_GOALS, MAX_NAME_CHARS
 from lab.session.errors import SessionError
 
 MOTIONS = {"left": 0, "right": 1, "forward": 2, "a": 0, "d": 1, "w": 2}
@@ -137,6 +138,26 @@ def as_node(value: Any, n: int) -> int:
 
 def as_goals(value: Any) -> int:
     goals = as_int(value, "goals")
-    if goals < 1:
-        raise SessionError(f"goals must be >= 1, got {shown(goals)}")
+    if not 1 <= goals <= MAX_GOALS:
+        raise SessionError(f"goals must be in [1, {MAX_GOALS}], got {shown(goals)}")
     return goals
+
+
+def as_count(value: Any, what: str, most: int) -> int:
+    """A count in [1, most]."""
+    n = as_int(value, what)
+    if not 1 <= n <= most:
+        raise SessionError(f"{what} must be in [1, {most}], got {shown(n)}")
+    return n
+
+
+def as_name(value: Any, what: str) -> str:
+    """A short name (an agent, a scene): a string of at most MAX_NAME_CHARS, or a path."""
+    if isinstance(value, os.PathLike):
+        value = os.fspath(value)
+    if not isinstance(value, str):
+        raise SessionError(f"{what} must be a name, got {type(value).__name__}")
+    if len(value) > MAX_NAME_CHARS and os.sep not in value:
+        raise SessionError(f"{what} {shown(value)} is longer than {MAX_NAME_CHARS} characters")
+    as_path(value, what)  # no NUL, no part longer than a file name
+    return value

@@ -42,8 +42,8 @@ MUST_DOCUMENT = {
 
 
 def documented_defaults(doc: str) -> dict[str, dict[str, object]]:
-    """{class: {field: value}} from the docstring's "Defaults" block (until a blank line)."""
-    start = doc.index("Defaults")
+    """{class: {field: value}} from the "Defaults:" block (until a blank line)."""
+    start = doc.index("Defaults:\n")
     block = doc[start:].split("\n\n", 1)[0].splitlines()[1:]
     out: dict[str, dict[str, object]] = {}
     current = None

@@ -100,15 +100,17 @@ def _child(spec: dict) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (spec["as_limit"], spec["as_limit"]))
     from lab.agent import CheckpointError
     from lab.scenes import SceneError
-    from tests.fuzz import cases
+    from lab.session import SessionError
+    from tests.fuzz import cases, recordings
 
-    typed = (SceneError, CheckpointError)
+    typed = (SceneError, CheckpointError, SessionError)
     scratch = Path(tempfile.mkdtemp(prefix="case-", dir=spec["home"]))
     for name in spec["cases"]:
         row = {"name": name, "outcome": "accepted", "error": "", "message": ""}
         t0, cpu0 = time.perf_counter(), time.process_time()
         try:
-            thunk = cases.build(name, scratch)
+            make = recordings.build if name.startswith("rec") else cases.build
+            thunk = make(name, scratch)
             t0, cpu0 = time.perf_counter(), time.process_time()
             thunk()
         except typed as e:

@@ -10,14 +10,13 @@ import pytest
 
 from lab.agent import CheckpointError
 from lab.nts.checkpoints import (
-    CONFIG_RANGES,
     check_config_dict,
     check_params,
     load_nts,
     param_shapes,
     save_nts,
 )
-from lab.nts.config import PRESETS
+from lab.nts.config import PRESETS, RANGES
 
 
 def _zeros(cfg, dtype=np.float32):
@@ -26,7 +25,7 @@ def _zeros(cfg, dtype=np.float32):
 
 def test_presets_pass_the_ranges():
     for name, cfg in PRESETS.items():
-        assert check_config_dict(cfg.to_dict(), name) == cfg.to_dict()
+        assert check_config_dict(cfg.to_dict(), name) == cfg
 
 
 @pytest.mark.parametrize("key, value, message", [
@@ -38,9 +37,10 @@ def test_presets_pass_the_ranges():
     ("frame_size", 4096, "outside"),
     ("learning_rate", float("nan"), "finite number"),
     ("discount", 2.0, "outside"),
-    ("repr_channels", [16, 10**5, 32], "channel widths"),
-    ("repr_channels", list(range(1, 40)), "channel widths"),
-    ("policy", ["gumbel"], "short string"),
+    ("repr_channels", [16, 10**5, 32], r"1-8 integers in \[1, 512\]"),
+    ("repr_channels", list(range(1, 40)), "1-8 integers"),
+    ("policy", ["gumbel"], "must be one of gumbel, muzero"),
+    ("name", "x" * 1000, "short string"),
 ])
 def test_out_of_range_settings_are_refused(key, value, message):
     d = dict(PRESETS["small"].to_dict(), **{key: value})
@@ -49,7 +49,7 @@ def test_out_of_range_settings_are_refused(key, value, message):
 
 
 def test_every_range_names_a_field():
-    assert set(CONFIG_RANGES) <= set(PRESETS["small"].to_dict())
+    assert set(RANGES) <= set(PRESETS["small"].to_dict())
 
 
 @pytest.mark.parametrize("dtype", ["float16", "int64", "complex64", "float64"])

@@ -46,6 +46,8 @@ def test_session_depends_only_on_lower_layers():
         "lab.paths",
         "lab.evaluation",  # `lab race --plot` draws with `lab eval`'s plot
         "lab.cli_errors",
+        "lab.limits",  # leaf modules: the named limits, the safe archive reader
+        "lab.safezip",
     )
     for path in (ROOT / "session").rglob("*.py"):
         for m in imported_modules(path):

@@ -203,3 +203,31 @@ def test_token_over_http_and_the_cookie_the_page_gets(tokened):
     # the browser then opens its websocket (query dropped by viser's client) with that cookie
     jar = cookie.split(";")[0]
     _accepted(port, origin=f"http://127.0.0.1:{port}", additional_headers={"Cookie": jar})
+
+
+def test_tokens_are_compared_in_constant_time_and_long_paths_refused():
+    import http
+
+    from lab.server import security
+
+    assert security.token_matches(["abc", "secret-token"], "secret-token")
+    assert not security.token_matches(["secret-tokeN", ""], "secret-token")
+    assert security.path_refusal("/") is None
+    assert security.path_refusal("/?token=abc") is None
+    status, _ = security.path_refusal("/" + "x" * 5000)
+    assert status == http.HTTPStatus.REQUEST_URI_TOO_LONG
+    status, _ = security.path_refusal("/" + "x" * 300 + "/index.html")
+    assert status == http.HTTPStatus.NOT_FOUND
+
+
+def test_a_5000_character_path_is_answered_not_a_server_error(served):
+    import urllib.error
+    import urllib.request
+
+    for path in ("/" + "x" * 5000, "/" + "y" * 400):
+        try:
+            urllib.request.urlopen(f"http://127.0.0.1:{served.port}{path}", timeout=30)
+            code = 200
+        except urllib.error.HTTPError as e:
+            code = e.code
+        assert code in (404, 414), (path[:10], code)

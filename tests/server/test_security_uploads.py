@@ -154,3 +154,30 @@ def test_an_upload_within_the_limit_still_imports(lab, ws):
     assert note["props"]["title"] == "Scene imported", note["props"]
     assert lab.session.scene.name == "hall"
     assert all(t != transfer for t, _ in lab.uploads.refused)
+
+
+def test_a_negative_size_is_refused_as_such(lab, ws):
+    transfer = _start(ws, lab, "neg.zip", -1, 1)
+    assert _refusal_seen(ws, transfer) == "'neg.zip' declares a negative size"
+
+
+def test_all_clients_uploading_at_once_share_the_server_budget(lab, ws, monkeypatch):
+    import lab.server.upload_limit as ul
+
+    monkeypatch.setattr(ul, "SERVER_IN_FLIGHT_BYTES", 3 * PART)
+    other = open_ws(lab.port)  # a second connection, each within its own limit
+    try:
+        become_client(other)
+        a = _start(ws, lab, "a.zip", 4 * PART, 4)
+        b = _start(other, lab, "b.zip", 4 * PART, 4)
+        for i in range(2):
+            _part(ws, lab, a, i, b"\0" * PART)
+        _part(other, lab, b, 0, b"\0" * PART)  # 3 parts in flight: at the budget
+        _settled(ws, lab)
+        assert (_buffered(lab, a), _buffered(lab, b)) == (2 * PART, PART)
+        _part(other, lab, b, 1, b"\0" * PART)  # one more, from either client: over it
+        body = _refusal_seen(other, b)
+        assert body.startswith("the server is receiving 2.0 MB of uploads at once"), body
+        assert _buffered(lab, a) == 2 * PART
+    finally:
+        other.close()
