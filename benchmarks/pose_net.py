@@ -1,7 +1,7 @@
 """Train the learned frame-to-frame pose estimator (`lab.nts.pose_net`) and measure it.
 
     .venv/bin/python benchmarks/pose_net.py --scenes 100 --first 100 --steps 10000 \
-        --out static/checkpoints/pose_net.ckpt --json static/checkpoints/pose_net.json
+        --out lab/assets/checkpoints/pose_net.ckpt --json lab/assets/checkpoints/pose_net.json
 
 Collects one noisy episode (1000 steps) on each of `--scenes` `train` scenes from index
 `--first` (two in three driven by the frontier agent, one by the random agent; every matched

@@ -4,9 +4,14 @@
 environment module (simulator, scenes, OpenCV) loads only when ``gym.make`` builds one.
 """
 
+from importlib import metadata as _metadata
+
 import gymnasium as _gym
 
-__version__ = "0.1.0"
+try:
+    __version__ = _metadata.version("nts-lab")
+except _metadata.PackageNotFoundError:  # a checkout on sys.path that pip never installed
+    __version__ = "0+unknown"
 
 ENV_ID = "lab/Exploration-v0"
 

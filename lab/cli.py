@@ -7,6 +7,7 @@ import importlib
 import inspect
 import sys
 
+import lab
 from lab.cli_errors import CLIError, check_output_file
 
 # Output files a subcommand may take; each is checked before the subcommand's work starts.
@@ -32,10 +33,11 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lab", description="NTS Lab: MCTS-based RL for active SLAM."
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {lab.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     wanted = argv[0] if argv and argv[0] in dict(_COMMANDS) else None
     for name, module in _COMMANDS:
-        if wanted is not None and name != wanted:
+        if (wanted is not None and name != wanted) or (argv and argv[0] == "--version"):
             continue
         try:
             mod = importlib.import_module(module)

@@ -1,14 +1,16 @@
-"""Where the lab keeps its files: the repo's static assets and the user's lab home."""
+"""Where the lab keeps its files: the assets inside the package and the user's lab home."""
 
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-STATIC_DIR = REPO_ROOT / "static"
-BUNDLED_SCENES_DIR = STATIC_DIR / "scenes"
-CHECKPOINTS_DIR = STATIC_DIR / "checkpoints"
+# A wheel installs as plain files, so the package's resources are a real folder; Path() makes
+# that explicit for the callers, which open, list and np.load them.
+ASSETS_DIR = Path(str(resources.files("lab.assets")))
+BUNDLED_SCENES_DIR = ASSETS_DIR / "scenes"
+CHECKPOINTS_DIR = ASSETS_DIR / "checkpoints"
 
 
 def lab_home() -> Path:

@@ -20,6 +20,9 @@ import pytest
 CACHE = Path(__file__).resolve().parents[1] / ".xla-cache"
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(CACHE))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+if os.environ.get("PYTEST_XDIST_WORKER") and "XLA_FLAGS" not in os.environ:
+    # a worker per core: one XLA thread each, or the two workers' thread pools fight over both
+    os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 RAY_MODULES = ("test_ray", "test_ray_cluster", "test_ray_train", "test_training_actors",
                "test_train_actors")
 

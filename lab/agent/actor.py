@@ -33,6 +33,7 @@ from lab.agent.episode_cap import episode_cap
 from lab.agent.flat_tasks import FlatExplorer, imitate
 from lab.agent.search import run_search
 from lab.agent.spaces import default_obs_fn, zero_based
+from lab.agent.tree import traced_depth
 from lab.agent.types import AgentError, Episode, Params, SearchConfig
 
 
@@ -128,12 +129,14 @@ class _VectorAdapter:
 
 
 class EpisodeEnd(NamedTuple):
-    """How one env's episode ended: its env index in the actor, return, length and final info."""
+    """How one env's episode ended: its env index in the actor, return, length, final info
+    and the mean depth of its decisions' search trees."""
 
     env: int
     ret: float
     length: int
     info: dict
+    tree_depth: float = 0.0
 
 
 class _Builder:
@@ -142,6 +145,7 @@ class _Builder:
     def __init__(self) -> None:
         self.obs, self.actions, self.rewards, self.policies = [], [], [], []
         self.values, self.legal, self.extras = [], [], []
+        self.depths: list[int] = []
 
     def finish(self, final_obs, final_extras, bootstrap: float, terminated: bool) -> Episode:
         extras = {}
@@ -165,8 +169,8 @@ class _Builder:
 @functools.lru_cache(maxsize=32)
 def _per_env_plan(model: Any, search: SearchConfig, config: Any) -> Callable:
     """jit(vmap(search of one env)): params, keys [N], obs [N, ...], invalid [N, A] bool,
-    temperature, dirichlet -> (action [N], weights [N, A], root value [N]). `config` (the
-    model's) is part of the cache key: `MuZeroModel.adapt_support` replaces it.
+    temperature, dirichlet -> (action [N], weights [N, A], root value [N], tree depth [N]).
+    `config` (the model's) is part of the cache key: `MuZeroModel.adapt_support` replaces it.
 
     Each env gets its own key, so its search does not depend on the other envs (mctx draws
     the root noise of a batch from one key)."""
@@ -176,7 +180,8 @@ def _per_env_plan(model: Any, search: SearchConfig, config: Any) -> Callable:
         root = model.root_fn(params, obs1)
         out = run_search(params, key, root, model.recurrent_fn, search, invalid[None],
                          temperature, dirichlet)
-        return out.action[0], out.weights[0], out.value[0]
+        depth = traced_depth(out.tree.parents[0], out.tree.node_visits[0])
+        return out.action[0], out.weights[0], out.value[0], depth
 
     return jax.jit(jax.vmap(one, in_axes=(None, 0, 0, 0, None, None)))
 
@@ -257,11 +262,11 @@ class Actor:
         if dirichlet_fraction is None:
             dirichlet_fraction = self.search.dirichlet_fraction
         keys = jax.vmap(lambda e: jax.random.fold_in(rng, e))(jnp.asarray(self.env_ids))
-        action, weights, value = self._plan(
+        action, weights, value, depth = self._plan(
             params, keys, net_obs, invalid, jnp.float32(temperature),
             jnp.float32(dirichlet_fraction),
         )
-        actions, weights, values = jax.device_get((action, weights, value))
+        actions, weights, values, depths = jax.device_get((action, weights, value, depth))
         if self._explorer is not None:
             actions = self._explorer(actions, invalid, temperature, net_obs)
         obs, reward, term, trunc, infos = self.envs.step(np.asarray(actions))
@@ -281,6 +286,7 @@ class Actor:
                     )
             else:
                 b.actions.append(0)  # only the length is kept
+            b.depths.append(int(depths[i]))
             self._returns[i] += float(reward[i])
         if self.max_episode_steps:
             lengths = np.array([len(b.actions) for b in self._builders])
@@ -309,7 +315,8 @@ class Actor:
         for i in np.flatnonzero(done):
             b = self._builders[i]
             self.finished.append(
-                EpisodeEnd(int(i), float(self._returns[i]), len(b.actions), infos[i])
+                EpisodeEnd(int(i), float(self._returns[i]), len(b.actions), infos[i],
+                           float(np.mean(b.depths)) if b.depths else 0.0)
             )
             if self.record:
                 extras = (

@@ -4,6 +4,9 @@ fit supplies the loop's hooks for a Gymnasium task: an env-step budget, the temp
 schedule over it, a training-return record every `log_every` env steps, greedy evaluation
 every `eval_every` (best.npz, early stop at `solve_score`) and periodic checkpoints
 (last.npz). Acting is `LocalActing` over `num_envs` vector envs unless `acting` is given.
+Every record goes to metrics.jsonl and, as TensorBoard scalars at its env step, to tb/
+(`lab.agent.tensorboard`): "train/..." for the training records, "eval/..." for the
+evaluations, "update/..." for the loop's update records.
 
 A probe of 1,000 random steps (`lab.agent.probe`) comes first: an auto `support_bound` (None)
 is fixed from its largest reward (`MuZeroModel.adapt_support`), so the model's config holds it
@@ -37,6 +40,7 @@ from lab.agent.loop import Acting, Counters, Loop, LoopHooks
 from lab.agent.probe import random_probe
 from lab.agent.replay import ReplayBuffer
 from lab.agent.spaces import default_obs_fn, zero_based
+from lab.agent.tensorboard import TensorBoardLog, record_group
 from lab.agent.types import AgentError, LossFn, TrainConfig, TrainState, config_to_dict
 
 
@@ -51,21 +55,34 @@ class FitResult(NamedTuple):
 
 
 class JsonLog:
-    """Records as JSON lines (path None: not written), the on_metrics callback and the
-    control's latest metrics."""
+    """Records as JSON lines in out/metrics.jsonl and TensorBoard scalars in out/tb (out
+    None: neither), the on_metrics callback and the control's latest metrics."""
 
-    def __init__(self, path: Path | None, on_metrics: Callable | None, control: TrainControl):
-        self.path, self.on_metrics, self.control = path, on_metrics, control
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
+    def __init__(self, out: Path | None, on_metrics: Callable | None, control: TrainControl):
+        self.on_metrics, self.control = on_metrics, control
+        self.path = out / "metrics.jsonl" if out is not None else None
+        self.tb = TensorBoardLog(out / "tb", group=fit_group) if out is not None else None
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
 
     def __call__(self, record: dict) -> None:
         if self.path is not None:
             with open(self.path, "a") as f:
                 f.write(json.dumps(record) + "\n")
+        if self.tb is not None:
+            self.tb(record)
         self.control.report(metrics=record)
         if self.on_metrics is not None:
             self.on_metrics(record)
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.close()
+
+
+def fit_group(record: dict) -> str:
+    """The TensorBoard group of a fit record: "eval", the loop's kind, else "train"."""
+    return "eval" if "eval_mean" in record else record_group(record, "train")
 
 
 class _EnvFacts(NamedTuple):
@@ -110,6 +127,7 @@ class _FitHooks(LoopHooks):
         self.next_log, self.next_eval = steps + cfg.log_every, steps + cfg.eval_every
         self.next_ckpt = steps + cfg.checkpoint_every if cfg.checkpoint_every else None
         self.returns: list[float] = []
+        self.depths: list[float] = []  # mean search-tree depth of each episode
         self.history: list[dict] = []
         self.solved: int | None = None
         self._shown = steps
@@ -122,6 +140,7 @@ class _FitHooks(LoopHooks):
 
     def on_episode(self, loop: Loop, end: EpisodeEnd, metrics: dict) -> None:
         self.returns.append(end.ret)
+        self.depths.append(end.tree_depth)
 
     def counters(self, loop: Loop) -> dict:
         c = loop.counters
@@ -141,7 +160,9 @@ class _FitHooks(LoopHooks):
                 "time_s": time.perf_counter() - self.t0,
                 "temperature": loop.temperature,
                 "train_return": float(np.mean(recent)) if recent else None,
+                "tree_depth": float(np.mean(self.depths[-20:])) if self.depths else None,
                 **loop.latest_metrics(),
+                **loop.pace(),
             }
             self.log(rec)
             self.bar.set_postfix(ret=rec["train_return"], best=self.best_score)
@@ -247,7 +268,7 @@ def fit(
 ) -> FitResult:
     """Train `model` on `env_fn()` environments, after a random probe (module docstring).
 
-    out_dir: where best.npz, last.npz and metrics.jsonl go (None: nothing written).
+    out_dir: for best.npz, last.npz, metrics.jsonl and tb/ (TensorBoard; None: no files).
     env_fn: () -> a Gymnasium env with a Discrete(A) action space; with start=s, the search's
       index i steps it with s + i (`lab.agent.spaces.zero_based`).
     obs_fn: obs -> network input; None gives one-hot codes for a Discrete, MultiDiscrete,
@@ -273,7 +294,7 @@ def fit(
                              mask_fn, max_episode_steps)
     learner = learner or Learner(model, cfg, loss_fn)
     out = Path(out_dir) if out_dir is not None else None
-    log = JsonLog(out / "metrics.jsonl" if out else None, on_metrics, control)
+    log = JsonLog(out, on_metrics, control)
     state, saved, facts = _init_state(learner, env_fn, obs_fn, cfg, resume, max_episode_steps)
     obs_fn, cap = facts.obs_fn, facts.cap
     counters = Counters(*(saved.get(k, 0) for k in ("env_steps", "updates", "episodes")))
@@ -299,6 +320,7 @@ def fit(
     finally:
         bar.close()
         acting.close()
+        log.close()
         final = "stopped" if control.stopped else "finished"
         control.report(state=final, env_steps=counters.decisions, updates=counters.updates)
     return FitResult(loop.state, counters.decisions, counters.updates, hooks.best_score,

@@ -5,7 +5,8 @@ One round of `Loop.run`:
   decisions taken) -> episodes into the replay, one ``hooks.on_episode`` each -> the updates
   the replay ratio owes, U per jitted call (`Learner.update_many`), batches pre-sampled
   while the previous call computes -> ``acting.publish(params)`` -> an update record every
-  ``log_every_updates`` updates (the first one at the first update) -> ``hooks.on_round``.
+  ``log_every_updates`` updates (the first one at the first update; the mean metrics since
+  the last one and the `Loop.pace`) -> ``hooks.on_round``.
 
 Transport stays outside the loop: `acting` is anything with ``num_envs``,
 ``publish(params, version)``, ``collect(rng, temperature) -> Rollout`` and ``close()``.
@@ -180,6 +181,17 @@ class Loop:
     def elapsed_s(self) -> float:
         return time.perf_counter() - self.t_start
 
+    def pace(self) -> dict:
+        """replay_ratio: updates per decision since this run's self-play began (after any
+        `pretrain`; absent before the first decision); samples_per_min: batch samples the
+        learner drew per minute since the loop was built."""
+        c, stats = self.counters, self.stats.snapshot()
+        out = {"samples_per_min": stats["samples"] / max(stats["wall_s"], 1e-9) * 60.0}
+        acted = c.decisions - self._start_decisions
+        if acted > 0:
+            out["replay_ratio"] = (c.updates - self._start_updates) / acted
+        return out
+
     def latest_metrics(self) -> dict:
         """Mean metrics of the most recent jitted update call (floats; {} before any)."""
         if self._latest and not isinstance(next(iter(self._latest.values())), float):
@@ -326,7 +338,8 @@ class Loop:
                 first = False
                 self.log({"kind": "update", "updates": c.updates, "decisions": c.decisions,
                           "env_steps": c.decisions, "episode": c.episodes,
-                          "time_s": self.elapsed_s, **self._log_window.means()})
+                          "time_s": self.elapsed_s, **self._log_window.means(),
+                          **self.pace()})
         jax.block_until_ready(self.state.step)
         self.acting.publish(self.state.params, c.updates)
         self.stats.end()

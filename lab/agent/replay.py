@@ -122,6 +122,10 @@ class ReplayBuffer:
     def num_episodes(self) -> int:
         return len(self._store)
 
+    def latest(self) -> Episode | None:
+        """The episode added last (None while empty)."""
+        return next(reversed(self._store.values())).episode if self._store else None
+
     def add(self, ep: Episode) -> int:
         """Store an episode; returns its id."""
         t, k, a = ep.length, self.k, self.num_actions

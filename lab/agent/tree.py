@@ -6,6 +6,7 @@ import dataclasses
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 
@@ -85,6 +86,18 @@ def node_depths(parents: np.ndarray) -> np.ndarray:
         if 0 <= p < node:
             depth[node] = depth[p] + 1
     return depth
+
+
+def traced_depth(parents: jax.Array, visits: jax.Array) -> jax.Array:
+    """`tree_depth` of one tree inside jit: ``parents [N] int, visits [N] -> int32 []``,
+    the deepest created node (what self-play records per decision, without a host copy)."""
+    def body(node, depth):
+        p = parents[node]
+        return depth.at[node].set(jnp.where((p >= 0) & (p < node), depth[p] + 1, 0))
+
+    depth = jax.lax.fori_loop(1, parents.shape[0], body, jnp.zeros(parents.shape[0], jnp.int32))
+    created = (visits > 0).at[0].set(True)
+    return jnp.max(jnp.where(created, depth, 0))
 
 
 def tree_depth(tree: Any, batch_index: int = 0) -> int:

@@ -1,6 +1,8 @@
-"""Baseline exploration agents behind `lab.env.ExplorationAgent`: random and frontier."""
+"""Baseline exploration agents behind `lab.env.ExplorationAgent`: random, nearest frontier
+and utility frontier."""
 
 from lab.baselines.frontier_agent import FrontierAgent
 from lab.baselines.random_agent import RandomAgent
+from lab.baselines.utility_frontier import UtilityFrontierAgent
 
-__all__ = ["FrontierAgent", "RandomAgent"]
+__all__ = ["FrontierAgent", "RandomAgent", "UtilityFrontierAgent"]

@@ -77,6 +77,14 @@ class FrontierAgent:
         if failed or info["coverage_m2"] < cov + _MIN_GAIN_M2:
             self._blacklist.append(target)
 
+    def _rank(self, mins: np.ndarray, pos: list, obs: dict, info: dict,
+              robot: tuple[int, int]) -> np.ndarray:
+        """The order in which to try the frontier regions: nearest first. ``mins [n]`` are
+        the regions' geodesic distances in cells (BIG: unreachable), ``pos`` their nearest
+        points (row, col), `robot` the robot's cell; obs and info are for agents that weigh
+        more than distance."""
+        return np.argsort(mins, kind="stable")
+
     def act(self, obs: dict, info: dict) -> Decision:
         self._learn(info)
         G = self.goals
@@ -112,7 +120,7 @@ class FrontierAgent:
             use = far if (far < BIG).any() else near_f
             mins = np.asarray(ndimage.minimum(use, labels, ids), np.float64)
             pos = ndimage.minimum_position(use, labels, ids)
-            for k in np.argsort(mins, kind="stable"):
+            for k in self._rank(mins, pos, obs, info, (ri, ci)):
                 if not mins[k] < BIG:
                     break
                 cand = (int(pos[k][0]), int(pos[k][1]))

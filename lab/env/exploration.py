@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from lab.scenes.generator import SPLITS
 from lab.scenes.scene import Scene
 from lab.sim.camera import MAX_DEPTH
 from lab.sim.coverage import REWARD_SCALE
@@ -21,7 +22,7 @@ from lab.sim.mapframe import MapFrame
 from lab.sim.noise import NoiseModel
 from lab.sim.simulator import NavResult, PoseEstimator, Simulator
 
-SPLIT_NAMES = ("train", "val", "test")
+SPLIT_NAMES = tuple(SPLITS)
 MODES = ("goal", "motion")
 _SCENE_CACHE_SIZE = 8
 _POSE_LIMIT = 1e4  # metres; scenes are at most 50 m a side

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from lab.cli_errors import CLIError
 from lab.limits import MAX_EPISODE_STEPS, MAX_EPISODES, MAX_GOALS
+from lab.scenes.generator import SPLITS
 
 POSE_ESTIMATORS = ("scan", "learned", "true")
 
@@ -22,15 +23,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "difference. docs/results.md has the commands behind every published figure.")
     who = p.add_mutually_exclusive_group()
     who.add_argument("--agent", default=None,
-                     help="one agent: random, frontier, nts (with --goals/--checkpoint), "
+                     help="one agent: random, frontier, utility, nts (with --goals/--checkpoint), "
                      "nts10, nts4 or an NTS checkpoint file (default: frontier)")
     who.add_argument("--agents", nargs="+", default=None, metavar="AGENT",
                      help="several agents, each on the same episodes; an NTS agent may carry "
                      "its own search settings, e.g. nts10:stale_window=0 or "
                      "nts10:num_simulations=1,max_considered=1")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--split", default=None, choices=("train", "val", "test"),
-                       help="the first --episodes scenes of a split (default: val)")
+    where.add_argument("--split", default=None, choices=tuple(SPLITS),
+                       help="the first --episodes scenes of a split (default: val; hard-*: "
+                       "150-400 m^2 complexes that 1000 steps cannot finish)")
     where.add_argument("--scenes", nargs="+", default=None, metavar="SCENE",
                        help="split names, bundled or user scene names, or files that `lab "
                        "scenes import` accepts (--episodes episodes each)")

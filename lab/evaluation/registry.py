@@ -1,4 +1,5 @@
-"""Agents by name: "random", "frontier" and (lazily, from `lab.nts`) the NTS agents."""
+"""Agents by name: "random", "frontier", "utility" and (lazily, from `lab.nts`) the NTS
+agents."""
 
 from __future__ import annotations
 
@@ -6,7 +7,8 @@ from pathlib import Path
 from typing import Any
 
 # "nts" is NTS with the ``goals`` given (default 10); "nts10" / "nts4" the shipped agents.
-AGENTS = ("random", "frontier", "nts", "nts10", "nts4")
+AGENTS = ("random", "frontier", "utility", "nts", "nts10", "nts4")
+CLASSICAL = ("random", "frontier", "utility")
 
 
 def is_nts(name: str) -> bool:
@@ -29,12 +31,13 @@ def make_agent(name: str, **kw: Any):
     """
     goals = int(kw.get("goals") or 10)
     search = kw.get("search") or {}
-    if name in ("random", "frontier"):
+    if name in CLASSICAL:
         if search:
             raise ValueError(f"the {name} agent does not search; --set search.* is for NTS")
-        from lab.baselines import FrontierAgent, RandomAgent
+        from lab.baselines import FrontierAgent, RandomAgent, UtilityFrontierAgent
 
-        cls = RandomAgent if name == "random" else FrontierAgent
+        cls = {"random": RandomAgent, "frontier": FrontierAgent,
+               "utility": UtilityFrontierAgent}[name]
         return cls(goals=goals, seed=kw.get("seed", 0))
     if not is_nts(name):
         raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(AGENTS)} or an NTS "

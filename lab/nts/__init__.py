@@ -4,7 +4,7 @@ Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpo
 `lab.env` (the exploration task). Public API:
 
   make_agent(checkpoint=None, goals=10, seed=0, config=None, search=None) -> NTSAgent
-      (None: static/checkpoints/nts{G}.ckpt; search: {"max_considered": 4, "stale_window":
+      (None: lab/assets/checkpoints/nts{G}.ckpt; search: {"max_considered": 4, "stale_window":
        0, "planner_map": "predicted", ...} replaces the checkpoint's search and acting ones)
   NTSAgent.act(obs, info) -> Decision(action, weights [G*G], value, tree: TreeView,
       extras={"predicted_map": [2, M, M], "predicted_pose": [3], "stale_goals": [k] int,
@@ -22,7 +22,7 @@ Built on `lab.agent` (model, search, MuZero loss terms, replay, learner, checkpo
   nts_loss / make_nts_loss; preprocess(obs, info, cfg) -> [S, S, C] uint8
   pose_net (lab.nts.pose_net): the learned frame-to-frame pose estimator; collect(scenes,
       agent_factory) -> PoseData, train(data) -> params, learned_estimator(path=None) -> a
-      factory for ExplorationEnv(pose_estimator=...) (None: static/checkpoints/pose_net.ckpt)
+      factory for ExplorationEnv(pose_estimator=...) (None: lab/assets/checkpoints/pose_net.ckpt)
 """
 
 from lab.nts.agent import NTSAgent, make_agent

@@ -86,7 +86,7 @@ class NTSAgent:
         check_params(params, cfg)
         self.cfg = cfg
         self.goals = cfg.goals
-        self.name = f"nts-{cfg.goals}"
+        self.name = f"nts{cfg.goals}"
         self.planner_map = planner_map
         self.temperature = float(temperature)
         # Goal cells chosen in the last `stale_window` decisions that added less than
@@ -278,7 +278,7 @@ class NTSAgent:
 
 def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10, seed: int = 0,
                config: str | dict | None = None, search: dict | None = None) -> NTSAgent:
-    """An NTS agent from ``checkpoint`` (None: the shipped ``static/checkpoints/nts{G}.ckpt``).
+    """An NTS agent from ``checkpoint`` (None: the shipped ``lab/assets/checkpoints/nts{G}.ckpt``).
 
     ``goals``: G; with an explicit checkpoint it must match the file's G (None: the file's).
     ``config`` (no checkpoint only, for tests and fresh runs): build an untrained agent.

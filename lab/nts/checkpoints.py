@@ -1,7 +1,7 @@
 """NTS checkpoints: `lab.agent`'s pickle-free format with the NTS config stored beside.
 
 The file's config is ``{"kind": "nts", "nts": NTSConfig.to_dict()}``; the shipped agents are
-``static/checkpoints/nts{G}.ckpt`` (parameters only, no optimiser state, to stay small).
+``lab/assets/checkpoints/nts{G}.ckpt`` (parameters only, no optimiser state, to stay small).
 """
 
 from __future__ import annotations

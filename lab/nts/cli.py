@@ -15,8 +15,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train an NTS agent on the train split",
         description="Train Neural Tree Search on the train split; with no flags, the shipped "
-        "recipe. Writes metrics.jsonl, curve.png, last.npz (resumable) and agent.ckpt (for "
-        "--checkpoint) to --out. docs/training.md lists the settings.",
+        "recipe. Writes metrics.jsonl, curve.png, last.npz (resumable), agent.ckpt (for "
+        "--checkpoint) and TensorBoard events (tb/: tensorboard --logdir OUT) to --out. "
+        "docs/training.md lists the settings.",
     )
     p.add_argument("--config", default="small", choices=["small", "paper"],
                    help="preset (default: small, the shipped recipe)")

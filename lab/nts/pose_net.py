@@ -9,7 +9,7 @@ simulator rollouts under ANS noise (`collect`, `train`). At run time the MLP run
 (`readout`), one call per low-level step.
 
 The checkpoint is `lab.agent`'s format with ``{"kind": "pose_net", ...}`` as its config;
-the shipped one is ``static/checkpoints/pose_net.ckpt`` (`benchmarks/pose_net.py`).
+the shipped one is ``lab/assets/checkpoints/pose_net.ckpt`` (`benchmarks/pose_net.py`).
 """
 
 from __future__ import annotations

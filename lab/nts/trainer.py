@@ -12,7 +12,10 @@ NTS supplies what is NTS-specific and nothing else:
 Out dir: ``metrics.jsonl``, ``curve.png``, ``last.npz`` (params, optimiser state, counters;
 ``resume=True`` continues from it, the replay restarts empty), ``agent.ckpt`` (params only,
 the format of the shipped checkpoints), ``config.json``, ``summary.json``; with a warm start
-also ``warm_start.ckpt`` (params after the updates on the demonstrations).
+also ``warm_start.ckpt`` (params after the updates on the demonstrations); ``tb/``: every
+record as TensorBoard scalars (`lab.agent.tensorboard`; "episode/..." at the episode number,
+"update/..." at the update count, "warm_start/..." at its updates) and the predicted map
+against the truth every `MAP_IMAGE_EVERY` episodes (`lab.nts.map_images`).
 """
 
 from __future__ import annotations
@@ -38,11 +41,13 @@ from lab.agent import (
 )
 from lab.agent.actor import Actor, EnvList, EpisodeEnd, LocalActing
 from lab.agent.loop import Counters, Loop, LoopHooks
+from lab.agent.tensorboard import TensorBoardLog
 from lab.nts.checkpoints import load_nts, save_nts
-from lab.nts.config import NTSConfig, make_config
+from lab.nts.config import ConfigError, NTSConfig, make_config
 from lab.nts.demos import demo_episodes
 from lab.nts.envs import NTSInputs, SlamTargetsFn, goal_mask, make_env
 from lab.nts.loss import make_nts_loss
+from lab.nts.map_images import MAP_IMAGE_EVERY, MapImages
 from lab.nts.model import build_model, init_params, train_config
 
 MAX_UPDATES_PER_DECISION = 4  # catch-up pace once the first episodes are in the replay
@@ -51,6 +56,8 @@ DECISIONS_PER_EPISODE = 45  # typical on the train split (decisions end early at
 REPLAY_CAPACITY = 200_000  # decisions
 TEMPERATURE_SCHEDULE = ((0.0, 1.0), (0.5, 0.5), (0.75, 0.25))  # over the episode budget
 PLOT_EVERY_S = 20.0  # the curve PNG costs ~1 s to draw: at most this often (and at the end)
+# record kind -> the field TensorBoard plots it against (`lab.agent.tensorboard`)
+TB_STEPS = {"episode": "episode", "update": "updates", "warm_start": "steps"}
 
 
 def plot_curve(records: list[dict], path: Path) -> None:
@@ -93,12 +100,14 @@ def plot_curve(records: list[dict], path: Path) -> None:
 
 
 class NTSHooks(LoopHooks):
-    """The episode/wall-time budget and the per-episode record, checkpoints and curve."""
+    """The episode/wall-time budget and the per-episode record, checkpoints, curve and map
+    image (images(loop, episode), e.g. `MapImages`)."""
 
     def __init__(self, cfg: NTSConfig, out: Path, log: Callable[[dict], None],
-                 records: list[dict], bar, budget_s: float):
+                 records: list[dict], bar, budget_s: float,
+                 images: Callable[[Loop, int], None] | None = None):
         self.cfg, self.out, self.log, self.records, self.bar = cfg, out, log, records, bar
-        self.budget_s = budget_s
+        self.budget_s, self.images = budget_s, images
         self._ended = 0  # episodes ended this round (checkpoint + plot once per round)
         self._plotted = -np.inf
         self.last_info: dict | None = None
@@ -119,9 +128,12 @@ class NTSHooks(LoopHooks):
         self.last_info = info
         self.log({"kind": "episode", "episode": c.episodes, "scene": info["scene_name"],
                   "coverage_ratio": float(info["coverage_ratio"]),
-                  "coverage_m2": float(info["coverage_m2"]), "decisions": c.decisions,
+                  "coverage_m2": float(info["coverage_m2"]), "tree_depth": end.tree_depth,
+                  "decisions": c.decisions,
                   "updates": c.updates, "time_s": loop.elapsed_s,
                   "temperature": loop.temperature, **metrics})
+        if self.images is not None:
+            self.images(loop, c.episodes)
         self.bar.update(1)
         self.bar.set_postfix(cov=f"{info['coverage_ratio']:.3f}", upd=c.updates)
         self._ended += 1
@@ -154,11 +166,13 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
               records: list[dict], on_params: Callable | None = None, resume: bool = False,
               scenes: Any = "train", max_steps: int = 1000, progress: bool = False,
               learner: Learner | None = None, actors: int = 1,
-              ray_address: str | None = None) -> tuple[Loop, NTSHooks]:
+              ray_address: str | None = None, tb: TensorBoardLog | None = None,
+              map_image_every: int = MAP_IMAGE_EVERY) -> tuple[Loop, NTSHooks]:
     """The NTS training loop, ready to `run()` (the caller closes ``loop.acting``).
 
     actors >= 2 or a ray_address: self-play on Ray (`lab.agent.ray_acting`), `actors`
-    processes of n envs each; else in this thread."""
+    processes of n envs each; else in this thread. tb: where the map images go, every
+    `map_image_every` episodes (None or 0: none)."""
     model = build_model(cfg) if learner is None else learner.model
     if learner is None:
         est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
@@ -197,8 +211,9 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
     replay = ReplayBuffer(cfg.num_actions, cfg.unroll_steps, cfg.td_steps, cfg.discount,
                           capacity=REPLAY_CAPACITY, seed=cfg.seed + counters.episodes)
     bar = tqdm(total=cfg.episodes, initial=counters.episodes, disable=not progress,
-               desc=f"train nts-{cfg.goals}", unit="ep")
-    hooks = NTSHooks(cfg, out, log, records, bar, 60.0 * cfg.max_minutes)
+               desc=f"train nts{cfg.goals}", unit="ep")
+    images = MapImages(model, tb, map_image_every) if tb is not None and map_image_every else None
+    hooks = NTSHooks(cfg, out, log, records, bar, 60.0 * cfg.max_minutes, images)
     loop = Loop(acting, learner, replay, state, loop_config(cfg, tcfg, acting.num_envs), hooks,
                 control=control, counters=counters, log=log, on_params=on_params,
                 rng=jax.random.PRNGKey(cfg.seed + 7919 * counters.episodes),
@@ -234,6 +249,51 @@ def loop_config(cfg: NTSConfig, tcfg, num_envs: int):
         temperature_schedule=TEMPERATURE_SCHEDULE)
 
 
+class RunLog:
+    """log(record): into `records`, metrics.jsonl (emptied unless resuming, whose records
+    are read back for the curve), TensorBoard (``tb/``, `TB_STEPS`), the control and
+    on_metrics."""
+
+    def __init__(self, out: Path, control: TrainControl,
+                 on_metrics: Callable[[dict], None] | None, resume: bool):
+        self.path, self.control, self.on_metrics = out / "metrics.jsonl", control, on_metrics
+        self.records: list[dict] = []
+        if resume and self.path.exists():
+            self.records = [json.loads(x) for x in self.path.read_text().splitlines() if x]
+        elif not resume:
+            self.path.write_text("")
+        self.tb = TensorBoardLog(out / "tb", steps=TB_STEPS)
+
+    def __call__(self, record: dict) -> None:
+        self.records.append(record)
+        with open(self.path, "a") as f:
+            f.write(json.dumps(record) + "\n")
+        self.tb(record)
+        self.control.report(metrics=record)
+        if self.on_metrics is not None:
+            self.on_metrics(record)
+
+
+def check_interval(map_image_every: Any) -> None:
+    """ConfigError unless the map image interval is an integer >= 0."""
+    if isinstance(map_image_every, bool) or not isinstance(map_image_every, int) \
+            or map_image_every < 0:
+        raise ConfigError(f"map_image_every must be an integer >= 0, got {map_image_every!r}")
+
+
+def _run(loop: Loop, hooks: NTSHooks, control: TrainControl) -> None:
+    """Run the loop to its end; a stopped run keeps what it learnt."""
+    try:
+        loop.run()
+        if loop.stopped:  # keep what was learnt; the cut episodes are not counted
+            hooks.save(loop)
+        hooks.plot()
+    finally:
+        hooks.bar.close()
+        loop.acting.close()
+        control.report(state="stopped" if loop.stopped else "finished")
+
+
 def train(
     config: str | dict | NTSConfig = "small",
     out_dir: str | Path = "runs/nts",
@@ -250,6 +310,7 @@ def train(
     num_envs: int | None = None,
     actors: int = 1,
     ray_address: str | None = None,
+    map_image_every: int = MAP_IMAGE_EVERY,
 ) -> dict:
     """Train an NTS agent; blocking. Returns a summary dict (also written to summary.json).
 
@@ -261,41 +322,27 @@ def train(
     resume: continue from ``out_dir/last.npz`` (ConfigError/CheckpointError if unusable).
     scenes, max_steps: the env's (tests use short episodes; training uses the train split).
     actors, ray_address: self-play on Ray (`make_loop`); same records, checkpoints, control.
+    map_image_every: episodes between two map images in ``out_dir/tb`` (0: none); every
+      record also goes there as TensorBoard scalars (resumed runs add to it).
     """
+    check_interval(map_image_every)
     cfg = make_config(config, goals=goals, episodes=episodes, max_minutes=max_minutes,
                       num_envs=num_envs)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     control = control or TrainControl()
-    metrics_path = out / "metrics.jsonl"
-    records: list[dict] = []
-    if resume and metrics_path.exists():
-        records = [json.loads(line) for line in metrics_path.read_text().splitlines() if line]
-
-    def log(record: dict) -> None:
-        records.append(record)
-        with open(metrics_path, "a") as f:
-            f.write(json.dumps(record) + "\n")
-        control.report(metrics=record)
-        if on_metrics is not None:
-            on_metrics(record)
-
-    if not resume:
-        metrics_path.write_text("")
-    loop, hooks = make_loop(cfg, out, control=control, log=log, records=records,
-                            on_params=on_params, resume=resume, scenes=scenes,
-                            max_steps=max_steps, progress=progress, actors=actors,
-                            ray_address=ray_address)
-    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
+    log = RunLog(out, control, on_metrics, resume)
+    records = log.records
     try:
-        loop.run()
-        if loop.stopped:  # keep what was learnt; the cut episodes are not counted
-            hooks.save(loop)
-        hooks.plot()
+        loop, hooks = make_loop(cfg, out, control=control, log=log, records=records,
+                                on_params=on_params, resume=resume, scenes=scenes,
+                                max_steps=max_steps, progress=progress, actors=actors,
+                                ray_address=ray_address, tb=log.tb,
+                                map_image_every=map_image_every)
+        (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
+        _run(loop, hooks, control)
     finally:
-        hooks.bar.close()
-        loop.acting.close()
-        control.report(state="stopped" if loop.stopped else "finished")
+        log.tb.close()
     counters = hooks.counters(loop)
     eps = [r for r in records if r.get("kind") == "episode"]
     summary = {"config": cfg.name, "goals": cfg.goals, "out_dir": str(out), **counters,

@@ -1,4 +1,4 @@
-"""Regenerate the bundled scenes in static/scenes/: ``python -m lab.scenes.bundle``.
+"""Regenerate the bundled scenes in lab/assets/scenes/: ``python -m lab.scenes.bundle``.
 
 Deterministic: generated scenes use fixed seeds outside every split, the others are drawn
 here or imported from files in the repo, and the saved files are byte-reproducible.
@@ -25,6 +25,8 @@ from lab.scenes.scene import FREE, OBSTACLE, RESOLUTION, Scene
 from lab.scenes.storage import save_scene
 
 RES = RESOLUTION
+# A maintainer's tool: lse-arena is rebuilt from the ROS map the tests keep in the checkout.
+CHECKOUT = Path(__file__).resolve().parents[2]
 _OUTSIDE = (70, 70, 74)
 
 
@@ -176,7 +178,7 @@ def _generated(name: str, seed: int, kind: str) -> Callable[[], Scene]:
 
 
 def lse_arena() -> Scene:
-    scene = import_rosmap(paths.REPO_ROOT / "tests" / "data" / "lse_arena.yaml", "lse-arena")
+    scene = import_rosmap(CHECKOUT / "tests" / "data" / "lse_arena.yaml", "lse-arena")
     return dataclasses.replace(scene, source="bundled:rosmap:lse_arena.yaml")
 
 
@@ -189,6 +191,7 @@ RECIPES: dict[str, Callable[[], Scene]] = {
     "family-house": _generated("family-house", 1_000_005, "apartment"),
     "lse-arena": lse_arena,
     "mesh-loft": mesh_loft,
+    "rambling-house": _generated("rambling-house", 1_000_007, "complex"),
 }
 assert list(RECIPES) == BUNDLED and DEFAULT_SCENE in RECIPES and SMALL_SCENE in RECIPES
 

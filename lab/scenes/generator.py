@@ -1,12 +1,15 @@
-"""Procedural apartments and offices, deterministic by seed, and the seed splits.
+"""Procedural apartments, offices and complexes, deterministic by seed, and the seed splits.
 
 A layout is a set of axis-aligned rooms that tile a rectangular (apartment: sometimes
 L-shaped) footprint: apartments by recursive guillotine cuts, offices as a corridor with rooms
-on both sides. Rooms are joined by doors (>= 0.85 m) along a random spanning tree of the
-room-adjacency graph (office rooms all open onto the corridor), plus a few extra doors that make
-loops. Furniture comes in two kinds so that the 0.25-1.5 m obstacle band matters: tables and
-sofas below the 1.25 m camera, shelves and cabinets above it. Each room has its own wall and
-floor colour so that RGB frames carry information.
+on both sides, complexes (the `hard-*` splits: 150-400 m^2, 8-20 rooms) as a long spine
+corridor with dead-end branch corridors off it and blocks of rooms cut between them, so that
+many rooms open only onto other rooms. Rooms are joined by doors (>= 0.85 m) along a random
+spanning tree of the room-adjacency graph (rooms on a corridor open onto it), plus a few extra
+doors that make loops (fewer in a complex: dead ends). Furniture comes in two kinds so that
+the 0.25-1.5 m obstacle band matters: tables and sofas below the 1.25 m camera, shelves and
+cabinets above it (a complex is more cluttered). Each room has its own wall and floor colour
+so that RGB frames carry information.
 """
 
 from __future__ import annotations
@@ -20,13 +23,23 @@ from scipy import ndimage
 from lab.scenes.build import finalize_scene
 from lab.scenes.scene import FREE, OBSTACLE, RESOLUTION, Scene, SceneError
 
-KINDS = ("apartment", "office")
+KINDS = ("apartment", "office", "complex")
 SPLITS: dict[str, range] = {
     "train": range(0, 10_000),
     "val": range(10_000, 10_100),
     "test": range(20_000, 20_100),
+    "hard-train": range(30_000, 40_000),
+    "hard-val": range(40_000, 40_100),
+    "hard-test": range(50_000, 50_100),
+}
+# The kind a split draws (None: apartment or office, by the seed).
+SPLIT_KINDS: dict[str, str | None] = {
+    "train": None, "val": None, "test": None,
+    "hard-train": "complex", "hard-val": "complex", "hard-test": "complex",
 }
 EXPLORABLE_RANGE_M2 = (25.0, 150.0)
+COMPLEX_RANGE_M2 = (150.0, 400.0)
+COMPLEX_ROOMS = (8, 20)
 MAX_SIDE_M = 24.0  # the env's map frame is ANS's 24 m full map
 
 _MARGIN = 2  # solid cells around the footprint
@@ -101,6 +114,32 @@ def _office(rng: np.random.Generator, rows: int, cols: int, n: int) -> list[_Roo
     rooms = [_Room(low, low + corridor_w, 0, cols, corridor=True)]
     rooms += _strip(rng, 0, low, 0, cols, n_low)
     rooms += _strip(rng, low + corridor_w, rows, 0, cols, max(1, n - 1 - n_low))
+    return rooms
+
+
+def _complex(rng: np.random.Generator, rows: int, cols: int, n: int) -> list[_Room]:
+    """A spine corridor along the long side (columns; ``rows <= cols``), one or two branch
+    corridors off it that end at the footprint's edge, and the blocks between them cut into
+    `n` rooms in all, in proportion to their area."""
+    spine_w = int(rng.integers(30, 41))  # 1.5-2 m
+    low = int(rng.integers(2 * _MIN_ROOM, max(2 * _MIN_ROOM + 1, rows - spine_w - 2 * _MIN_ROOM)))
+    rooms = [_Room(low, low + spine_w, 0, cols, corridor=True)]
+    blocks = []
+    for r0, r1 in ((0, low), (low + spine_w, rows)):
+        if r1 - r0 < _MIN_ROOM:
+            continue
+        branch_w = int(rng.integers(28, 37))
+        span = cols - branch_w - 2 * _MIN_ROOM
+        if r1 - r0 >= 2 * _MIN_ROOM and span > 0 and rng.random() < 0.8:
+            bc = _MIN_ROOM + int(rng.integers(0, span + 1))
+            rooms.append(_Room(r0, r1, bc, bc + branch_w, corridor=True))
+            blocks += [_Room(r0, r1, 0, bc), _Room(r0, r1, bc + branch_w, cols)]
+        else:
+            blocks.append(_Room(r0, r1, 0, cols))
+    areas = np.array([b.rows * b.cols for b in blocks], np.float64)
+    shares = np.maximum(1, np.round(areas / areas.sum() * n)).astype(int)
+    for block, k in zip(blocks, shares):
+        rooms += _bsp(rng, block, int(k))
     return rooms
 
 
@@ -179,8 +218,10 @@ def _palette(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _furnish(rng: np.random.Generator, room: _Room, grid: np.ndarray, heights: np.ndarray,
-             colors: np.ndarray, occupied: np.ndarray, keepout: np.ndarray) -> None:
-    """Shelves against walls (above the camera) and tables/sofas inside (below it)."""
+             colors: np.ndarray, occupied: np.ndarray, keepout: np.ndarray,
+             clutter: float = 1.0) -> None:
+    """Shelves against walls (above the camera) and tables/sofas inside (below it); `clutter`
+    scales how many low pieces a room of a given area may get."""
     r0, r1, c0, c1 = room.r0 + _A, room.r1 - _B, room.c0 + _A, room.c1 - _B
     clear = 12  # 0.6 m free ring between pieces
 
@@ -200,7 +241,7 @@ def _furnish(rng: np.random.Generator, room: _Room, grid: np.ndarray, heights: n
 
     area_m2 = (r1 - r0) * (c1 - c0) * RESOLUTION**2
     n_tall = int(rng.integers(0, 2 + int(area_m2 // 12)))
-    n_low = int(rng.integers(0 if room.corridor else 1, 2 + int(area_m2 // 10)))
+    n_low = int(rng.integers(0 if room.corridor else 1, 2 + int(area_m2 * clutter // 10)))
     if room.corridor:
         n_tall, n_low = min(n_tall, 2), 0
     for _ in range(n_tall):
@@ -230,6 +271,9 @@ def _layout(
     rng: np.random.Generator, kind: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """One attempt: (grid, heights, colors, wall_height)."""
+    if kind == "complex":
+        rows, cols, rooms = _complex_footprint(rng)
+        return _build(rng, rows, cols, rooms, extra_doors=0.08, clutter=1.6)
     target = rng.uniform(28.0, 140.0)  # explorable m^2 aimed at
     gross = target * rng.uniform(1.35, 1.6)  # footprint m^2 incl. walls, furniture, clearance
     aspect = rng.uniform(1.0, 2.6 if kind == "office" else 1.7)
@@ -258,7 +302,33 @@ def _layout(
                 adj[i, j] = wall is not None and wall[3] - wall[2] >= _A + _B + 6 + 23
         if _connected(adj):
             rooms = rest
+    return _build(rng, rows, cols, rooms, extra_doors=0.3, clutter=1.0)
 
+
+def _complex_footprint(rng: np.random.Generator) -> tuple[int, int, list[_Room]]:
+    """(rows, cols, rooms) of a complex: 210-560 m^2 of footprint for 150-400 m^2 of floor,
+    8-20 rooms besides the corridors."""
+    side_max = MAX_SIDE_M - 2 * _MARGIN * RESOLUTION - 0.1
+    gross = rng.uniform(1.4, 1.55) * rng.uniform(165.0, 370.0)
+    aspect = rng.uniform(1.0, 1.6)
+    w_m = float(np.clip(np.sqrt(gross * aspect), 10.0, side_max))
+    h_m = float(np.clip(gross / w_m, 10.0, side_max))
+    cols, rows = int(w_m / RESOLUTION), int(h_m / RESOLUTION)
+    for _attempt in range(10):  # blocks too small to cut give fewer rooms than asked for
+        rooms = _complex(rng, rows, cols, int(rng.integers(COMPLEX_ROOMS[0], COMPLEX_ROOMS[1] + 1)))
+        if COMPLEX_ROOMS[0] <= sum(not r.corridor for r in rooms) <= COMPLEX_ROOMS[1]:
+            break
+    if rng.random() < 0.5:  # the spine runs along rows or columns
+        rows, cols = cols, rows
+        rooms = [_Room(r.c0, r.c1, r.r0, r.r1, r.corridor) for r in rooms]
+    return rows, cols, rooms
+
+
+def _build(
+    rng: np.random.Generator, rows: int, cols: int, rooms: list[_Room], extra_doors: float,
+    clutter: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Walls, doors, colours and furniture of `rooms` tiling a rows x cols footprint."""
     m = _MARGIN
     shape = (rows + 2 * m, cols + 2 * m)
     rooms = [_Room(r.r0 + m, r.r1 + m, r.c0 + m, r.c1 + m, r.corridor) for r in rooms]
@@ -269,7 +339,7 @@ def _layout(
         grid[r.r0 + _A:r.r1 - _B, r.c0 + _A:r.c1 - _B] = FREE
         label[r.r0 + _A:r.r1 - _B, r.c0 + _A:r.c1 - _B] = k + 1
     keepout = np.zeros(shape, bool)
-    _connect(rng, rooms, grid, keepout, extra=0.3)
+    _connect(rng, rooms, grid, keepout, extra=extra_doors)
 
     # Colour every cell after its nearest room interior: walls take that room's wall colour on
     # their face, free cells its floor colour; the outside of the footprint stays neutral.
@@ -285,7 +355,7 @@ def _layout(
 
     occupied = np.zeros(shape, bool)
     for r in rooms:
-        _furnish(rng, r, grid, heights, colors, occupied, keepout)
+        _furnish(rng, r, grid, heights, colors, occupied, keepout, clutter)
     return grid, heights, colors.astype(np.uint8), wall_height
 
 
@@ -301,10 +371,11 @@ def _connected(adj: np.ndarray) -> bool:
 
 
 def generate(seed: int, kind: str | None = None) -> Scene:
-    """The scene of `seed`: an apartment or office (chosen by the seed when `kind` is None).
+    """The scene of `seed`: an apartment or office (chosen by the seed when `kind` is None),
+    or a complex.
 
     Deterministic: the same (seed, kind) always gives the same scene. Explorable area is in
-    [25, 150] m^2 and the extent at most 24 m a side.
+    [25, 150] m^2 (a complex: [150, 400] m^2) and the extent at most 24 m a side.
     """
     if kind is not None and kind not in KINDS:
         raise SceneError(f"unknown scene kind {kind!r}; choose one of {', '.join(KINDS)}")
@@ -320,17 +391,18 @@ def generate(seed: int, kind: str | None = None) -> Scene:
                                    heights=heights, colors=colors, wall_height=wall_height)
         except SceneError:
             continue
-        if EXPLORABLE_RANGE_M2[0] <= scene.explorable_m2 <= EXPLORABLE_RANGE_M2[1]:
+        lo, hi = COMPLEX_RANGE_M2 if kind == "complex" else EXPLORABLE_RANGE_M2
+        if lo <= scene.explorable_m2 <= hi:
             return scene
     raise SceneError(f"could not generate a {kind} for seed {seed}")  # pragma: no cover
 
 
 def split_scene(split: str, index: int) -> Scene:
-    """The `index`-th scene of `split` ("train", "val", "test"); the index wraps around."""
+    """The `index`-th scene of `split` (one of `SPLITS`); the index wraps around."""
     if split not in SPLITS:
         raise SceneError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
     seeds = SPLITS[split]
     seed = seeds[int(index) % len(seeds)]
-    scene = generate(seed)
+    scene = generate(seed, SPLIT_KINDS[split])
     return dataclasses.replace(scene, name=f"{split}-{int(index) % len(seeds)}",
                                source=f"generated:{split}:{int(index) % len(seeds)}:seed={seed}")

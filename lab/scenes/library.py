@@ -26,7 +26,7 @@ from lab.scenes.storage import read_meta, read_scene, save_scene, scene_meta
 
 BUNDLED: list[str] = [
     "cosy-flat", "studio", "l-flat", "long-office", "open-plan", "family-house", "lse-arena",
-    "mesh-loft",
+    "mesh-loft", "rambling-house",
 ]
 DEFAULT_SCENE: str = "cosy-flat"
 SMALL_SCENE: str = "studio"  # ~30 m^2: a frontier agent covers it in 1000 steps

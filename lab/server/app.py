@@ -25,8 +25,12 @@ from lab.server.replay_panel import ReplayPanel
 from lab.server.scene3d import OVERLAYS, SceneLayer, ray_floor_hit
 from lab.server.tree_panel import TreePanel
 from lab.session import MAX_SPEED, Session, SessionError
+from lab.session.controls import button_states
 
 log = logging.getLogger(__name__)
+
+TRAIN_TICK_S = 1.0  # the Train tab's elapsed time, refreshed this often while compiling
+TRAIN_COVERAGE_TITLE = "training coverage (episode end)"
 
 
 
@@ -67,8 +71,10 @@ class LabApp:
         self._last_train = 0.0
         self._timer: threading.Timer | None = None
         self._train_timer: threading.Timer | None = None
+        self._tick_timer: threading.Timer | None = None
         self._syncing = False  # True while Python sets widget values (their callbacks ignore it)
         self._closed = False
+        self._sticky: list[Any] = []  # notifications that stay until the next action
         self.layer = SceneLayer(server, CAMERA_HEIGHT)
         session.set_recording(record)
         self._build_gui(checkpoint_path, train_configs)
@@ -127,7 +133,10 @@ class LabApp:
             names = [r["name"] for r in self.session.list_scenes()]
             if snap["scene"] not in names:
                 names.append(snap["scene"])
-            self.scene_dd = gui.add_dropdown("Scene", names, initial_value=snap["scene"])
+            self.scene_dd = gui.add_dropdown(
+                "Scene", names, initial_value=snap["scene"],
+                hint="takes effect at once: a new episode starts in the chosen scene")
+            self.scene_dd.on_update(g("Scene", self._on_scene))
             self.seed_num = gui.add_number("Seed", initial_value=int(snap["seed"]), min=0, step=1)
             self.reset_btn = gui.add_button("Reset",
                                             hint="new episode in the chosen scene and seed")
@@ -146,12 +155,25 @@ class LabApp:
                 "Speed (decisions/s)", min=0.5, max=MAX_SPEED, step=0.5, initial_value=2.0
             )
             self.speed.on_update(g("Speed", lambda e: self.session.set_speed(self.speed.value)))
+            self.auto_next_cb = gui.add_checkbox(
+                "Next episode automatically", initial_value=self.session.auto_next,
+                hint="Run goes on into the next episode (next seed) when one ends")
+            self.auto_next_cb.on_update(g("Next episode", lambda e: self.session.set_auto_next(
+                self.auto_next_cb.value)))
+            self.progress_bar = gui.add_progress_bar(0.0)
             self.upload = gui.add_upload_button(
                 "Upload scene",
                 hint="floor plan (PNG/JPG), ROS map (zip of YAML + image), mesh (OBJ/GLB/PLY/STL)",
             )
             self.upload.on_upload(g("Upload", self._on_upload))
-            gui.add_markdown("*Click a goal cell on the floor to send the robot there.*")
+            self.go_there_cb = gui.add_checkbox(
+                "Go there", initial_value=False,
+                hint="a clicked goal cell is followed over decisions until reached or given up")
+            self.abandon_btn = gui.add_button("Abandon goal", disabled=True,
+                                              hint="the agent chooses again")
+            self.abandon_btn.on_click(g("Abandon goal", lambda e: self.session.go_to(None)))
+            gui.add_markdown("*Click a goal cell on the floor to send the robot there: for one "
+                             "decision, or with Go there until it arrives.*")
         with gui.add_folder("Teleop"):
             self.tele_fwd = gui.add_button("W Forward")
             self.tele_fwd.on_click(g("Teleop", lambda e: self.session.teleop("forward")))
@@ -192,8 +214,9 @@ class LabApp:
         self.train_stop.on_click(g("Training", self._on_train_stop))
         self.train_bar = gui.add_progress_bar(0.0)
         self.train_md = gui.add_markdown("Training: idle")
-        self._loss_fig = render.curve_figure({}, "loss", "loss")
-        self._train_cov_fig = render.curve_figure({}, "training coverage", "ratio")
+        self._loss_fig = keep_legend_inside(render.curve_figure({}, "loss", "loss"))
+        self._train_cov_fig = ratio_axis(keep_legend_inside(
+            render.curve_figure({}, TRAIN_COVERAGE_TITLE, "ratio")))
         self.loss_plot = gui.add_plotly(self._loss_fig, aspect=1.8)
         self.train_cov_plot = gui.add_plotly(self._train_cov_fig, aspect=1.8)
         with gui.add_folder("Checkpoint"):
@@ -207,6 +230,7 @@ class LabApp:
         """Run a callback; any failure becomes an error notification for the client that acted."""
 
         def wrapped(event: Any) -> None:
+            self.clear_sticky()  # the next action retires the messages that waited for it
             try:
                 fn(event)
             except SessionError as e:
@@ -223,18 +247,34 @@ class LabApp:
         return wrapped
 
     def notify(self, client: Any, title: str, body: str, *, error: bool = False) -> None:
-        """A notification for ``client`` (all clients when None)."""
+        """A notification for ``client`` (all clients when None). Errors stay until closed;
+        the others (an upload imported, a checkpoint saved) stay until the next action on the
+        page, so a message is never gone before it is read."""
         targets = [client] if client is not None else list(self.server.get_clients().values())
         for c in targets:
             try:
-                c.add_notification(
+                handle = c.add_notification(
                     title,
                     body,
                     color="red" if error else "green",
-                    auto_close_seconds=None if error else 6.0,
+                    auto_close_seconds=None,
                 )
             except Exception:
                 log.exception("notification failed")
+                continue
+            if not error:
+                with self._push_lock:
+                    self._sticky.append(handle)
+
+    def clear_sticky(self) -> None:
+        """Close the notifications that were waiting for the next action."""
+        with self._push_lock:
+            handles, self._sticky = self._sticky, []
+        for h in handles:
+            try:
+                h.remove()
+            except Exception:  # the client may have gone
+                log.debug("sticky notification already gone", exc_info=True)
 
     # -- callbacks ---------------------------------------------------------------------------
     def _on_click(self, event: Any) -> None:
@@ -246,8 +286,20 @@ class LabApp:
         if hit is None:
             return None
         goal = self.session.goal_of_xy(*hit)
-        self.session.step(goal=goal)
+        if self.go_there_cb.value:
+            self.session.go_to(goal)  # Step and Run follow it from now on
+            if not self.session.running:
+                self.session.step()
+        else:
+            self.session.step(goal=goal)
         return goal
+
+    def _on_scene(self, event: Any) -> None:
+        # a user's choice (not the page following the session): start the chosen scene now
+        name = self.scene_dd.value
+        if self._syncing or name == self.session.scene.name:
+            return
+        self.session.reset(scene=name, seed=int(self.seed_num.value))
 
     def _on_upload(self, event: Any) -> None:
         uploaded = self.upload.value
@@ -378,10 +430,15 @@ class LabApp:
         self.coverage_md.content = _coverage_text(snap)
         goal = snap["goal_cell"]
         parts = [
-            f"**{text(snap['scene'])}** seed {snap['seed']} · agent **{text(snap['agent'])}**",
+            f"**{text(snap['scene'])}** seed {snap['seed']} · agent **{text(snap['agent'])}**"
+            + (f" ({text(snap['agent_from'])})" if snap.get("agent_from") else ""),
             f"decision {snap['decisions']} · step {snap['steps']}/{snap['max_steps']}"
+            + (f" · {snap['decision_rate']:.1f} decisions/s"
+               if snap["running"] and snap.get("decision_rate") else "")
             + (" · **episode over**" if snap["done"] else ""),
         ]
+        if snap.get("target_note"):
+            parts.append(f"go there: {text(snap['target_note'])}")
         if goal is not None:
             who = "hand-picked" if snap["hand_picked"] else "agent's choice"
             line = f"goal cell {goal} ({who})"
@@ -396,17 +453,26 @@ class LabApp:
         if snap["run_error"]:
             parts.append(f"run stopped: {text(snap['run_error'])}")
         self.status_md.content = "  \n".join(parts)
-        replaying = snap["replay"] is not None
-        self.run_btn.disabled = snap["running"] or snap["done"] or replaying
-        self.pause_btn.disabled = not snap["running"]
-        self.step_btn.disabled = snap["done"] or replaying
+        self._apply_buttons(button_states(snap))
+        self.progress_bar.value = float(np.clip(100 * snap["steps"] / max(snap["max_steps"], 1),
+                                                0, 100))
+        self.abandon_btn.disabled = snap.get("target") is None or snap["replay"] is not None
         self._syncing = True
         try:
-            if self.scene_dd.value != snap["scene"] and snap["scene"] in self.scene_dd.options:
-                self.scene_dd.value = snap["scene"]
+            live = self.session.scene.name
+            if self.scene_dd.value != live and live in self.scene_dd.options:
+                self.scene_dd.value = live
             self.tree.sync(snap)
         finally:
             self._syncing = False
+
+    def _apply_buttons(self, enabled: dict[str, bool]) -> None:
+        """The episode buttons from `lab.session.controls.button_states`."""
+        for name, buttons in (("reset", [self.reset_btn]), ("step", [self.step_btn]),
+                              ("run", [self.run_btn]), ("pause", [self.pause_btn]),
+                              ("teleop", [self.tele_fwd, self.tele_left, self.tele_right])):
+            for b in buttons:
+                b.disabled = not enabled[name]
 
     def _push_images(self, snap: dict) -> None:
         truth, sensor, pred = self._map_images(snap)
@@ -452,9 +518,10 @@ class LabApp:
         )
         if pred is None:
             pred = render.placeholder(sensor.shape[:2], self._no_prediction_note())
-        blank = np.full_like(sensor, 255)
+        goals = goal_weights_image(snap, sensor.shape[:2])
         bottom = render.side_by_side(
-            [render.caption(pred, "predicted (SLAM head)"), render.caption(blank, "")]
+            [render.caption(pred, "predicted (SLAM head)"),
+             render.caption(goals, "goal weights (the search's visits)")]
         )
         return np.concatenate([top, np.full((6, top.shape[1], 3), 255, np.uint8), bottom], axis=0)
 
@@ -465,14 +532,19 @@ class LabApp:
         return "no SLAM head (baseline agent)"
 
     def _coverage_fig(self, snap: dict) -> Any:
-        curve = snap["curve"]
+        """The episode's coverage ratio every `curve_every` steps, on a 0-1 axis from the
+        start (the title gives m² and %)."""
+        curve = snap["curve"] / max(float(snap["explorable_m2"]), 1e-9)
         steps = snap["curve_every"] * np.arange(1, curve.shape[0] + 1)
-        return render.curve_figure(
-            {"coverage": (steps, curve)},
-            _coverage_text(snap),
-            "m²",
-            fig=getattr(self, "_cov_fig", None),
+        fig = getattr(self, "_cov_fig", None)
+        new = fig is None
+        fig = render.curve_figure(
+            {"coverage ratio": (steps, curve)}, _coverage_text(snap), "ratio", fig=fig
         )
+        if new:
+            ratio_axis(fig)
+            fig.update_layout(xaxis=dict(range=[0, snap["max_steps"]], title="step"))
+        return fig
 
     # -- training panel ------------------------------------------------------------------------
     def refresh_training(self, force: bool = False) -> None:
@@ -501,11 +573,7 @@ class LabApp:
             self.train_stop.disabled = not active
             self.train_bar.value = float(np.clip(100 * st["progress"], 0, 100))
             self.train_bar.animated = state == "running"
-            lines = [f"Training: **{text(state)}**"
-                     + (f" ({text(st['config'])})" if st["config"] else "")]
-            if st["updates"] or st["env_steps"]:
-                lines.append(f"{st['updates']} updates · {st['env_steps']} env steps · "
-                             f"{st['elapsed_s']:.0f} s")
+            lines = training_lines(st)
             shown = {k: v for k, v in st["metrics"].items() if isinstance(v, float)}
             if shown:
                 lines.append(" · ".join(f"{text(k)} {v:.4g}"
@@ -516,11 +584,23 @@ class LabApp:
             history = st["history"]
             if history:
                 self.loss_plot.figure = render.curve_figure(
-                    _series(history, "loss"), "loss", "loss", fig=self._loss_fig
+                    training_series(history, "loss"), "loss", "loss", fig=self._loss_fig
                 )
                 self.train_cov_plot.figure = render.curve_figure(
-                    _series(history, "coverage"), "training coverage", "", fig=self._train_cov_fig
+                    training_series(history, "coverage_ratio"), TRAIN_COVERAGE_TITLE, "ratio",
+                    fig=self._train_cov_fig,
                 )
+        if st["phase"] == "compiling":  # no record comes for minutes: the elapsed time ticks
+            self._tick_training()
+
+    def _tick_training(self) -> None:
+        t = self._tick_timer
+        if self._closed or (t is not None and t.is_alive() and t is not threading.current_thread()):
+            return  # one tick pending already (the tick itself schedules the next)
+        self._tick_timer = threading.Timer(TRAIN_TICK_S, self.refresh_training,
+                                           kwargs={"force": True})
+        self._tick_timer.daemon = True
+        self._tick_timer.start()
 
     def _sync_scene_options(self, select: str | None = None) -> None:
         names = [r["name"] for r in self.session.list_scenes()]
@@ -541,13 +621,30 @@ class LabApp:
             self._closed = True
         self._unsubscribe()
         self.replay_panel.stop_playing()
-        for t in (self._timer, self._train_timer):
+        for t in (self._timer, self._train_timer, self._tick_timer):
             if t is not None:
                 t.cancel()
 
 
-def _series(history: list[dict], word: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Curves of every numeric metric whose name contains ``word`` (x = record index or updates)."""
+def goal_weights_image(snap: dict, shape: tuple[int, int]) -> np.ndarray:
+    """The root's visit share per goal cell as a ``shape`` RGB image of the map frame (top =
+    high y; unreachable cells grey), or a note when the agent does not search."""
+    if snap.get("weights") is None:
+        return render.placeholder(shape, "no search (baseline agent)"
+                                  if snap["decisions"] else "waiting for the first decision")
+    import cv2
+
+    rgba = render.heatmap_rgba(snap["weights"], int(snap["goals"]), snap.get("valid_goals"))
+    rgba = cv2.resize(rgba, (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST)
+    alpha = rgba[..., 3:4].astype(np.float32) / 255.0
+    img = 255.0 * (1 - alpha) + rgba[..., :3].astype(np.float32) * alpha
+    return img.astype(np.uint8)
+
+
+def training_series(history: list[dict], word: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Curves of every numeric metric whose name contains ``word`` (x = updates, else the
+    record index); ``loss`` first, at most 5. Each plot asks for one word, so each axis holds
+    one unit (``coverage_ratio`` and ``coverage_m2`` never share one)."""
     keys: list[str] = []
     for rec in history:
         keys += [k for k, v in rec.items() if word in k and isinstance(v, float) and k not in keys]
@@ -565,3 +662,36 @@ def _series(history: list[dict], word: str) -> dict[str, tuple[np.ndarray, np.nd
                 ys.append(v)
         out[k] = (np.asarray(xs), np.asarray(ys))
     return out
+
+
+def training_lines(st: dict) -> list[str]:
+    """The Train tab's status text from `Training.status()`: while the first update has not
+    finished, "compiling (first time only)" with the time since the start."""
+    config = f" ({text(st['config'])})" if st["config"] else ""
+    if st.get("phase") == "compiling":
+        lines = [f"Training: **compiling (first time only)**{config} · {st['elapsed_s']:.0f} s"]
+        lines.append(
+            "*XLA compiles the training update once per machine (kept in the compilation "
+            "cache, so later runs start at once)"
+            + ("; first the warm start collects its frontier demonstrations*"
+               if st.get("demonstrations") else "*")
+        )
+        return lines
+    lines = [f"Training: **{text(st['state'])}**{config}"]
+    if st["updates"] or st["env_steps"]:
+        lines.append(f"{st['updates']} updates · {st['env_steps']} env steps · "
+                     f"{st['elapsed_s']:.0f} s")
+    return lines
+
+
+def keep_legend_inside(fig: Any) -> Any:
+    """The legend in the plot's top-right corner, where a narrow panel cannot push it out."""
+    fig.update_layout(legend=dict(orientation="v", x=0.99, xanchor="right", y=0.99,
+                                  yanchor="top", bgcolor="rgba(255,255,255,0.7)"))
+    return fig
+
+
+def ratio_axis(fig: Any) -> Any:
+    """A ratio's y axis: 0 to 1 whatever the data (an empty plot too)."""
+    fig.update_layout(yaxis=dict(range=[0.0, 1.02], title="ratio"))
+    return fig

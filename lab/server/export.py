@@ -3,7 +3,9 @@
 The episode is re-drawn with the lab's own `SceneLayer` on a private, loopback-only
 ViserServer while viser's scene serializer (`ViserServer.get_scene_serializer()`) records the
 scene messages with their timing: the robot drives its recorded path at `STEP_SECONDS` per
-low-level step and the floor overlay shows the explored map after each decision. The bytes
+low-level step, and after each decision the floor overlay shows the explored map and
+`ExportPanels` beside the room show the ground-truth and sensor maps (right) and the coverage
+curve (left), as the page's 2-D panels do. The bytes
 go into viser's built client as ``window.__VISER_EMBED_DATA__`` (base64), as viser's own
 ``as_html()`` does, so the file plays offline with viser's timeline. Optionally the same
 recording is written as a ``.viser`` file next to a copy of the client, for hosting
@@ -24,12 +26,21 @@ import numpy as np
 import viser
 
 from lab.server import render
-from lab.server.scene3d import SceneLayer, _camera_wxyz
+from lab.server.scene3d import (
+    SceneLayer,
+    _camera_wxyz,
+    floor_placement,
+    floor_texture,
+    set_camera,
+)
 from lab.session import SessionError
 from lab.session.recording import KIND_TELEOP, Recording
 
 STEP_SECONDS = 0.06  # per low-level step: a 25-step decision takes 1.5 s
 DECISION_PAUSE = 0.3  # extra seconds after each decision
+GAP = 0.06  # between the room and a panel, as a share of the map frame's side
+Z_PANEL = 0.01
+EXPORT_DISTANCE = 0.62  # the file fills a whole window: stand closer than the page does
 
 
 def client_build_dir() -> Path:
@@ -56,7 +67,9 @@ def record_scene(recording: Recording) -> bytes:
         layer.set_scene(scene.name, scene_mesh(scene), first["map_frame"], first["goals"])
         layer.heatmap.visible = False
         layer.update_agent(first)
-        _update_overlay(layer, first)
+        panels = ExportPanels(server, first["map_frame"])
+        set_camera(server, panels.extent, distance=EXPORT_DISTANCE)
+        _update_overlay(layer, panels, first)
         serializer = server.get_scene_serializer()
         serializer.insert_sleep(DECISION_PAUSE)
         for i in range(1, recording.frames):
@@ -71,7 +84,7 @@ def record_scene(recording: Recording) -> bytes:
                 _move(layer, pose)
                 serializer.insert_sleep(STEP_SECONDS)
             layer.update_agent(goal_view)
-            _update_overlay(layer, view)
+            _update_overlay(layer, panels, view)
             serializer.insert_sleep(DECISION_PAUSE)
         return serializer.serialize()
     finally:
@@ -88,16 +101,78 @@ def _move(layer: SceneLayer, pose: np.ndarray) -> None:
     layer.frustum.wxyz = _camera_wxyz(h)
 
 
-def _update_overlay(layer: SceneLayer, view: dict) -> None:
-    frame, m = view["map_frame"], view["obs_map"].shape[-1]
+def _update_overlay(layer: SceneLayer, panels: "ExportPanels", view: dict) -> None:
+    truth, sensor, _ = render.map_images(view, poses=False)
+    # the floor's robot drives on between decisions: no marker of where the decision ended
+    layer.set_overlay_image("ground truth", truth)
+    frame = view["map_frame"]
+    panels.update(view, render.draw_pose(truth, view["pose"], frame),
+                  render.draw_pose(sensor, view["sensor_pose"], frame))  # fmt: skip
 
-    def rs(g):
-        return render.resample_to_frame(g, view["scene_origin"], view["resolution"], frame, m)
 
-    truth = render.truth_map_rgb(
-        rs(view["gt_obstacle"]), rs(view["gt_explorable"]), rs(view["map_explored"])
-    )
-    layer.overlays["ground truth"].image = render.to_display(truth)
+class ExportPanels:
+    """The page's 2-D panels as scene nodes beside the room (the file has no GUI): the
+    ground-truth map (upper right), the sensor map (lower right) and the coverage curve
+    (left), each half the map frame's side, lying on the floor, north up like the room.
+
+    Args:
+      server: the export's private ViserServer.
+      frame: the map frame ``(x0, y0, side)`` of the room.
+    """
+
+    def __init__(self, server: viser.ViserServer, frame: tuple[float, float, float]):
+        x0, y0, side = frame
+        half, gap = side / 2, GAP * side
+        sc = server.scene
+        blank = np.full((8, 8, 3), 255, np.uint8)
+        self.maps = {}
+        for name, bottom in (("truth", y0 + half), ("sensor", y0)):
+            at, size, _ = floor_placement((x0 + side + gap, bottom, half), Z_PANEL)
+            self.maps[name] = sc.add_image(f"/export/maps/{name}", blank, render_width=size,
+                                           render_height=size, format="png", position=at,
+                                           cast_shadow=False, receive_shadow=False)  # fmt: skip
+            sc.add_label(f"/export/maps/{name}_label",
+                         "ground truth" if name == "truth" else "sensor map",
+                         position=(at[0] - size / 2, at[1] + size / 2 + gap / 3, 0.05),
+                         anchor="bottom-left")  # fmt: skip
+        # the curve's axes: x = steps (0 .. max_steps), y = coverage ratio (0 .. 1)
+        self.box = (x0 - gap - half, y0 + side / 2 - side / 6, half, side / 3)  # x, y, w, h
+        bx, by, bw, bh = self.box
+        ticks = [[[bx, by + f * bh, Z_PANEL], [bx + bw, by + f * bh, Z_PANEL]]
+                 for f in (0.0, 0.25, 0.5, 0.75, 1.0)]  # fmt: skip
+        ticks += [[[bx, by, Z_PANEL], [bx, by + bh, Z_PANEL]],
+                  [[bx + bw, by, Z_PANEL], [bx + bw, by + bh, Z_PANEL]]]  # fmt: skip
+        sc.add_line_segments("/export/coverage/axes", np.asarray(ticks, np.float32),
+                             render.GRID_RGB, thickness=side / 400)  # fmt: skip
+        sc.add_label("/export/coverage/top", "100 %", position=(bx - 0.05, by + bh, 0.05),
+                     anchor="center-right")  # fmt: skip
+        sc.add_label("/export/coverage/zero", "0", position=(bx - 0.05, by, 0.05),
+                     anchor="center-right")  # fmt: skip
+        self.title = sc.add_label("/export/coverage/title", "coverage",
+                                  position=(bx, by + bh + 0.1 * bh, 0.05),
+                                  anchor="bottom-left")  # fmt: skip
+        self.curve = sc.add_line_segments("/export/coverage/curve", np.zeros((1, 2, 3), np.float32),
+                                          render.VISITED_RGB, thickness=side / 60)  # fmt: skip
+        width = side + 2 * (gap + half)  # curve, room and maps in one row, centred on the room
+        self.extent = (bx, y0 + side / 2 - width / 2, width)
+
+    def update(self, view: dict, truth: np.ndarray, sensor: np.ndarray) -> None:
+        """Show one decision: its two maps (top-is-up display images) and the curve so far."""
+        self.maps["truth"].image = floor_texture(truth)
+        self.maps["sensor"].image = floor_texture(sensor)
+        self.curve.points = render.polyline_segments(self.curve_points(view), Z_PANEL + 0.01)
+        self.title.text = (f"coverage {100 * view['coverage_ratio']:.1f} % at step "
+                           f"{view['steps']}/{view['max_steps']}")  # fmt: skip
+
+    def curve_points(self, view: dict) -> np.ndarray:
+        """The coverage curve so far in world ``(x, y)`` on the panel ``[n + 1, 2]``, from
+        ``(step 0, 0 %)``."""
+        bx, by, bw, bh = self.box
+        ratio = np.asarray(view["curve"], np.float64) / max(view["explorable_m2"], 1e-9)
+        steps = view["curve_every"] * np.arange(1, ratio.shape[0] + 1)
+        xs = np.concatenate([[0.0], steps]) / max(view["max_steps"], 1)
+        ys = np.concatenate([[0.0], np.clip(ratio, 0.0, 1.0)])
+        return np.stack([bx + xs * bw, by + ys * bh], axis=1)
 
 
 def embed_html(scene_bytes: bytes, title: str = "NTS Lab episode") -> str:

@@ -1,8 +1,10 @@
 """The Race tab: choose two agents, start / run / pause / step a `lab.session.race.Race`.
 
-While a race is on, the 3D view shows both robots, trajectories and goals in two colours
-(the single-episode robot is hidden), the tab overlays both coverage curves and shows both
-agents' sensor maps side by side, and at the end a verdict names the winner.
+While a race is on, the 3D view shows both robots (each with a ball above the walls, so
+neither hides behind one), trajectories and goals (the single-episode robot is hidden), the
+tab overlays both coverage curves and shows both agents' sensor maps side by side, and at the
+end a verdict names the winner. Each lane has one colour everywhere, `render.LANE_RGB`: in
+the dropdown labels, the chart, the 3D nodes and the maps.
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ from lab.server.markup import plot_text, text
 from lab.session import MAX_SPEED, Session
 from lab.session.race import MODES, RACE_AGENTS
 
-COLORS = ((230, 60, 50), (40, 110, 230))  # lane A red, lane B blue
 Z_PATH = 0.06
+PIN_RADIUS = 0.22
 
 
 class RaceLayer:
@@ -27,8 +29,8 @@ class RaceLayer:
         sc = server.scene
         empty = np.zeros((1, 2, 3), np.float32)
         self.camera_height = camera_height
-        self.robots, self.trajectories, self.goals = [], [], []
-        for i, color in enumerate(COLORS):
+        self.robots, self.trajectories, self.goals, self.pins = [], [], [], []
+        for i, color in enumerate(render.LANE_RGB):
             self.robots.append(sc.add_icosphere(
                 f"/race/{i}/robot", radius=0.17, color=color, position=(0, 0, 0.17), visible=False
             ))  # fmt: skip
@@ -39,18 +41,25 @@ class RaceLayer:
                 f"/race/{i}/goal", radius=0.15, color=color, position=(0, 0, 0.2), visible=False,
                 opacity=0.6,
             ))  # fmt: skip
+            self.pins.append(sc.add_icosphere(
+                f"/race/{i}/pin", radius=PIN_RADIUS, color=color, position=(0, 0, 3.0),
+                visible=False,
+            ))  # fmt: skip
 
-    def show(self, lanes: list[dict] | None) -> None:
-        """Draw the lanes' views (None: hide everything)."""
+    def show(self, lanes: list[dict] | None, pin_height: float = 3.0) -> None:
+        """Draw the lanes' views (None: hide everything); the pins float at ``pin_height``
+        (above the walls), B's a little higher, so two robots in one spot show both."""
         for i in range(2):
             view = None if lanes is None else lanes[i]
             self.robots[i].visible = view is not None
             self.trajectories[i].visible = view is not None
+            self.pins[i].visible = view is not None
             if view is None:
                 self.goals[i].visible = False
                 continue
             x, y, _ = view["pose"]
             self.robots[i].position = (x, y, 0.17)
+            self.pins[i].position = (x, y, pin_height + 2.2 * PIN_RADIUS * i)
             self.trajectories[i].points = render.polyline_segments(
                 view["trajectory"], Z_PATH + 0.01 * i
             )
@@ -69,8 +78,10 @@ class RacePanel:
         self.server, self.session, self.layer, self._lock = server, session, layer, push_lock
         self.race_layer = RaceLayer(server, CAMERA_HEIGHT)
         options = list(RACE_AGENTS)
-        self.agent_a = gui.add_dropdown("Agent A (red)", options, initial_value="frontier")
-        self.agent_b = gui.add_dropdown("Agent B (blue)", options, initial_value="random")
+        self.agent_a = gui.add_dropdown(f"Agent A ({render.LANE_NAMES[0]})", options,
+                                        initial_value="frontier")  # fmt: skip
+        self.agent_b = gui.add_dropdown(f"Agent B ({render.LANE_NAMES[1]})", options,
+                                        initial_value="random")  # fmt: skip
         self.checkpoint = gui.add_text(
             "or B from checkpoint", initial_value="",
             hint="a checkpoint file; empty: use the dropdown")  # fmt: skip
@@ -114,7 +125,7 @@ class RacePanel:
         snap = None if race is None else race.snapshot()
         with self._lock, self.server.atomic():
             self._show_single(snap is None)
-            self.race_layer.show(None if snap is None else snap["lanes"])
+            self.race_layer.show(None if snap is None else snap["lanes"], self.layer.pin_height)
             active = snap is not None
             over = active and snap["done"]
             self.start_btn.disabled = active and snap["running"]
@@ -126,12 +137,14 @@ class RacePanel:
                 self.status_md.content = "No race yet: choose two agents and start."
                 return None
             self.status_md.content = _status(snap)
-            series = {}
-            for lane in snap["lanes"]:
+            series, colors = {}, {}
+            for lane, color in zip(snap["lanes"], render.LANE_RGB):
                 curve = lane["curve"] / max(lane["explorable_m2"], 1e-9)
                 x = lane["curve_every"] * np.arange(1, curve.shape[0] + 1)
-                series[plot_text(f"{lane['label']} {lane['agent']}")] = (x, curve)
-            self.plot.figure = render.curve_figure(series, "race coverage", "ratio", fig=self._fig)
+                name = plot_text(f"{lane['label']} {lane['agent']}")
+                series[name], colors[name] = (x, curve), color
+            self.plot.figure = render.curve_figure(series, "race coverage", "ratio", fig=self._fig,
+                                                   colors=colors)  # fmt: skip
             self.maps_img.image = _maps(snap["lanes"])
         return snap
 
@@ -161,9 +174,9 @@ def _status(snap: dict) -> str:
 
 def _maps(lanes: list[dict]) -> np.ndarray:
     images = []
-    for lane, color in zip(lanes, COLORS):
+    for lane, color in zip(lanes, render.LANE_RGB):
         obs = lane["obs_map"]
         img = render.to_display(render.sensor_map_rgb(obs[0], obs[1], obs[2]))
         img = render.draw_pose(img, lane["sensor_pose"], lane["map_frame"], color=color)
-        images.append(render.caption(img, f"{lane['label']} {lane['agent']}"))
+        images.append(render.caption(img, f"{lane['label']} {lane['agent']}", swatch=color))
     return render.side_by_side(images)

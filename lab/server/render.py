@@ -1,7 +1,11 @@
 """Pure converters from snapshot arrays to images and figures (no viser, no session).
 
 Map images are drawn in the square map frame ``(x0, y0, side)``; image row 0 is the top,
-i.e. the *highest* y (the scene grid's row 0 is the lowest y, so grids are flipped).
+i.e. the *highest* y (the scene grid's row 0 is the lowest y, so grids are flipped). The 3D
+floor needs the other order: `lab.server.scene3d.floor_texture` turns these images over.
+
+Every colour the page draws with is named here once, so the 2-D panels, the 3D scene, the
+race chart and the Help page's colour key (`OVERLAY_KEY`, `HEATMAP_KEY`) cannot disagree.
 """
 
 from __future__ import annotations
@@ -17,6 +21,43 @@ OBSTACLE_RGB = (33, 37, 48)
 EXPLORABLE_RGB = (200, 214, 190)
 VISITED_RGB = (66, 140, 244)
 ROBOT_RGB = (230, 60, 50)
+PREDICTED_POSE_RGB = (31, 111, 235)
+PATH_RGB = (250, 160, 20)  # the planned path and its goal
+CHOICE_RGB = (150, 60, 220)  # the agent's own choice beside a hand-picked goal
+GRID_RGB = (120, 120, 130)
+HEAT_LOW_RGB = (255, 200, 80)  # a goal cell the search visited least (but visited)
+HEAT_HIGH_RGB = (255, 40, 0)  # the most visited goal cell
+UNREACHABLE_RGBA = (90, 90, 90, 70)
+# The two lanes of a race, A then B: controls, chart, 3D robots and paths, and maps.
+LANE_RGB = ((230, 60, 50), (40, 110, 230))
+LANE_NAMES = ("red", "blue")
+
+OVERLAY_KEY = (
+    (UNKNOWN_RGB, "unknown: not seen yet (sensor, predicted) or outside the room (truth)"),
+    (EXPLORABLE_RGB, "ground truth: explorable floor not yet seen"),
+    (FREE_RGB, "free floor already seen"),
+    (OBSTACLE_RGB, "obstacle (wall or furniture)"),
+    (VISITED_RGB, "sensor map: cells the robot has driven over"),
+    (ROBOT_RGB, "the robot (dot + heading tick)"),
+    (PREDICTED_POSE_RGB, "predicted map: the pose the SLAM head believes"),
+)
+SCENE_KEY = (
+    (ROBOT_RGB, "the robot, its camera frustum and the ball above the walls"),
+    (VISITED_RGB, "where the robot has been"),
+    (PATH_RGB, "the planned path and the current goal"),
+    (CHOICE_RGB, "the agent's own choice, when you picked the goal"),
+    (PREDICTED_POSE_RGB, "Tree tab: the pose a node imagines"),
+)
+HEATMAP_KEY = (
+    (HEAT_LOW_RGB, "a goal cell the search visited a little"),
+    (HEAT_HIGH_RGB, "the most visited goal cell (usually the one chosen)"),
+    (UNREACHABLE_RGBA[:3], "grey: the planner cannot reach this cell"),
+)
+
+
+def hex_color(rgb: tuple[int, ...]) -> str:
+    """``(r, g, b)`` -> ``"#rrggbb"`` (what plotly and the Help page's colour chips read)."""
+    return "#" + "".join(f"{int(v):02x}" for v in rgb[:3])
 
 
 def resample_to_frame(
@@ -94,14 +135,21 @@ def to_display(img: np.ndarray, min_size: int = 240) -> np.ndarray:
     return img
 
 
+def frame_to_pixel(
+    frame: tuple[float, float, float], n: int, x: float, y: float
+) -> tuple[float, float]:
+    """Metric ``(x, y)`` -> ``(column, row)`` in pixels of an ``n x n`` display image of the
+    map frame (row 0 = highest y); pixel ``(r, c)`` spans ``[c, c + 1) x [r, r + 1)``."""
+    x0, y0, side = frame
+    return (x - x0) / side * n, n - (y - y0) / side * n
+
+
 def draw_pose(
     img: np.ndarray, pose: np.ndarray, frame: tuple[float, float, float], color=ROBOT_RGB
 ) -> np.ndarray:
     """Draw a robot marker (dot + heading tick) on a display image of the map frame."""
-    x0, y0, side = frame
     n = img.shape[0]
-    px = (pose[0] - x0) / side * n
-    py = n - (pose[1] - y0) / side * n
+    px, py = frame_to_pixel(frame, n, pose[0], pose[1])
     r = max(3, n // 60)
     out = img.copy()
     center = (int(round(px)), int(round(py)))
@@ -111,10 +159,48 @@ def draw_pose(
     return out
 
 
-def caption(img: np.ndarray, text: str) -> np.ndarray:
-    """A caption band above an image."""
+def map_images(
+    view: dict, poses: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A snapshot (or recorded view) -> its ground-truth, sensor and predicted maps as
+    top-is-up display images of the map frame, with (``poses``) each robot marker drawn where
+    that map puts it; the predicted map is None for an agent without a SLAM head.
+    ``[N, N, 3]`` each."""
+    if not poses:
+        view = dict(view, pose=None, sensor_pose=None, predicted_pose=None)
+    frame, m = view["map_frame"], view["obs_map"].shape[-1]
+
+    def rs(grid: np.ndarray) -> np.ndarray:
+        return resample_to_frame(grid, view["scene_origin"], view["resolution"], frame, m)
+
+    truth = truth_map_rgb(
+        rs(view["gt_obstacle"]), rs(view["gt_explorable"]), rs(view["map_explored"])
+    )
+    obs = view["obs_map"]
+
+    def marked(img: np.ndarray, pose: np.ndarray | None, color=ROBOT_RGB) -> np.ndarray:
+        img = to_display(img)
+        return img if pose is None else draw_pose(img, pose, frame, color=color)
+
+    truth = marked(truth, view["pose"])
+    sensor = marked(sensor_map_rgb(obs[0], obs[1], obs[2]), view["sensor_pose"])
+    if view.get("predicted_map") is None:
+        return truth, sensor, None
+    pose = view.get("predicted_pose")
+    pose = view["sensor_pose"] if pose is None else pose
+    return truth, sensor, marked(predicted_map_rgb(view["predicted_map"]), pose,
+                                 PREDICTED_POSE_RGB)  # fmt: skip
+
+
+def caption(img: np.ndarray, text: str, swatch: tuple[int, int, int] | None = None) -> np.ndarray:
+    """A caption band above an image; with ``swatch``, a square of that colour before the text
+    (a race lane's colour)."""
     band = np.full((22, img.shape[1], 3), 250, np.uint8)
-    cv2.putText(band, text, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
+    x = 6
+    if swatch is not None:
+        band[4:18, 4:18] = swatch
+        x = 24
+    cv2.putText(band, text, (x, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
     return np.concatenate([band, img], axis=0)
 
 
@@ -161,21 +247,20 @@ def heatmap_rgba(
     """Root visit distribution ``[G*G]`` -> a translucent floor texture ``[G*k, G*k, 4]``
     (top = high y).
 
-    Unreachable goal cells are hatched grey; cells the search never visited stay clear.
+    Unreachable goal cells are grey; cells the search never visited stay clear.
     """
     g = goals
     w = np.zeros(g * g) if weights is None else np.asarray(weights, np.float64).reshape(g * g)
     peak = w.max() if w.size and w.max() > 0 else 1.0
     t = (w / peak).reshape(g, g)
     rgba = np.zeros((g, g, 4), np.float64)
-    # white -> orange -> red, alpha grows with the weight
-    rgba[..., 0] = 255
-    rgba[..., 1] = 200 * (1 - t) + 40 * t
-    rgba[..., 2] = 80 * (1 - t)
+    # orange -> red, alpha grows with the weight
+    low, high = np.array(HEAT_LOW_RGB, np.float64), np.array(HEAT_HIGH_RGB, np.float64)
+    rgba[..., :3] = low * (1 - t[..., None]) + high * t[..., None]
     rgba[..., 3] = np.where(t > 0, 60 + 150 * t, 0)
     if valid is not None:
         bad = ~np.asarray(valid, bool).reshape(g, g)
-        rgba[bad] = (90, 90, 90, 70)
+        rgba[bad] = UNREACHABLE_RGBA
     img = rgba.astype(np.uint8)[::-1]
     return np.repeat(np.repeat(img, cell_px, axis=0), cell_px, axis=1)
 
@@ -369,8 +454,12 @@ def curve_figure(
     y_title: str,
     height: int = 220,
     fig: Any = None,
+    colors: dict[str, tuple[int, int, int]] | None = None,
 ) -> Any:
-    """Line plot of named (x, y) series; with ``fig`` (made here before) updated in place."""
+    """Line plot of named (x, y) series; with ``fig`` (made here before) updated in place.
+
+    ``colors`` fixes a series' line colour (e.g. a race lane's); others get plotly's cycle.
+    """
     import plotly.graph_objects as go
 
     if fig is None:
@@ -391,6 +480,8 @@ def curve_figure(
         for trace, name in zip(fig.data, names):
             xs, ys = series[name]
             trace.x, trace.y = np.asarray(xs).tolist(), np.asarray(ys).tolist()
+            if colors and name in colors:
+                trace.line.color = hex_color(colors[name])
         fig.layout.title = dict(text=title, font=dict(size=12))
         fig.layout.showlegend = len(series) > 1
     return fig

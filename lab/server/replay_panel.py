@@ -7,6 +7,7 @@ live". Recording of new episodes (on by default in the page) is switched here to
 
 from __future__ import annotations
 
+import re
 import threading
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,30 @@ from lab.session import Session, SessionError
 from lab.session.recording import list_recordings
 
 NONE = "(no recordings yet)"
+_STAMPED = re.compile(r"(?P<what>.+)-(?P<d>\d{8})-(?P<t>\d{6})\.npz")
+
+
+def recording_label(name: str) -> str:
+    """A recording's dropdown line, the part that tells recordings apart first:
+    ``cosy-flat-2-frontier-20261224-134501.npz`` -> ``2026-12-24 13:45:01 · cosy-flat-2-frontier``
+    (a name of another pattern is shown as it is)."""
+    m = _STAMPED.fullmatch(name)
+    if m is None:
+        return name
+    d, t = m["d"], m["t"]
+    return f"{d[:4]}-{d[4:6]}-{d[6:]} {t[:2]}:{t[2:4]}:{t[4:]} · {m['what']}"
+
+
+def recording_labels(paths: list[str]) -> dict[str, str]:
+    """``{label: path}`` in the order of ``paths``, each label unique (a repeat gets " (2)")."""
+    out: dict[str, str] = {}
+    for path in paths:
+        label = base = recording_label(Path(path).name)
+        n = 2
+        while label in out:
+            label, n = f"{base} ({n})", n + 1
+        out[label] = path
+    return out
 
 
 class ReplayPanel:
@@ -25,12 +50,14 @@ class ReplayPanel:
         gui = server.gui
         self.server, self.session, self._lock = server, session, push_lock
         self._syncing = False
+        self._paths: dict[str, str] = {}  # dropdown label -> recording path
         self._player: threading.Thread | None = None
         self._play_stop = threading.Event()
         self.record_cb = gui.add_checkbox(
             "Record episodes", initial_value=session.recording,
             hint="each episode goes to LAB_HOME/recordings")  # fmt: skip
-        self.files_dd = gui.add_dropdown("Recording", [NONE])
+        self.files_dd = gui.add_dropdown("Recording", [NONE],
+                                         hint="by the time it was recorded, newest first")
         self.rescan_btn = gui.add_button("Refresh list")
         self.open_btn = gui.add_button("Open recording")
         self.slider = gui.add_slider("Decision", min=0, max=1, step=1, initial_value=0,
@@ -59,25 +86,30 @@ class ReplayPanel:
 
     # -- actions -------------------------------------------------------------------------------
     def rescan(self) -> list[str]:
-        """Refresh the list (the episode just finished first); -> the paths offered."""
+        """Refresh the list (the episode just finished first); -> the paths offered, in the
+        dropdown's order (its lines are `recording_label`s)."""
         paths = [r["path"] for r in list_recordings()]
         last = self.session.last_recording
         if last is not None and str(last) in paths:
             paths.remove(str(last))
             paths.insert(0, str(last))
+        labels = recording_labels(paths)
         with self._lock:
+            self._paths = labels
             self._syncing = True
             try:
-                self.files_dd.options = paths or [NONE]
-                if self.files_dd.value not in paths:
-                    self.files_dd.value = paths[0] if paths else NONE
+                self.files_dd.options = list(labels) or [NONE]
+                if self.files_dd.value not in labels:
+                    self.files_dd.value = next(iter(labels)) if labels else NONE
             finally:
                 self._syncing = False
         return paths
 
     def open(self, path: str) -> dict:
+        """Replay a recording given by its path or by its line in the dropdown."""
         if path == NONE:
             raise SessionError("no recording to open: record an episode first")
+        path = self._paths.get(path, path)
         self.stop_playing()
         info = self.session.open_recording(path)
         with self._lock:

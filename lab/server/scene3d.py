@@ -2,6 +2,11 @@
 
 Nodes are created once per scene and then updated by assignment; names are paths so that
 a subtree (e.g. ``/maps``) can be hidden at once.
+
+Registration: the 2-D panels draw the map frame top-is-up (image row 0 = highest y), but
+viser lays an image node's row 0 at its *lowest* local y (its plane is turned by pi about x,
+OpenCV's y-down convention). `floor_texture` reverses the rows, so that every floor overlay
+lies under the walls it maps; `floor_pixel_xy` says where a texture pixel lands.
 """
 
 from __future__ import annotations
@@ -14,6 +19,60 @@ from lab.server import render
 
 Z_MAP, Z_HEAT, Z_GRID, Z_PATH = 0.015, 0.025, 0.03, 0.05
 OVERLAYS = ("none", "ground truth", "sensor map", "predicted map", "imagined")
+UP = (0.0, 0.0, 1.0)
+
+
+def floor_placement(
+    frame: tuple[float, float, float], z: float
+) -> tuple[tuple[float, float, float], float, float]:
+    """Where an image of the map frame ``(x0, y0, side)`` lies on the floor:
+    ``(centre position, render width, render height)`` of its (unrotated) image node."""
+    x0, y0, side = frame
+    return (x0 + side / 2, y0 + side / 2, z), side, side
+
+
+def floor_texture(image: np.ndarray) -> np.ndarray:
+    """A top-is-up image of the map frame ``[N, N, C]`` (a 2-D panel's) -> the texture that
+    lies registered on the floor ``[N, N, C]``: row 0 becomes the lowest y, as viser draws it."""
+    return np.ascontiguousarray(image[::-1])
+
+
+def floor_pixel_xy(
+    frame: tuple[float, float, float], shape: tuple[int, ...], row: float, col: float
+) -> tuple[float, float]:
+    """World ``(x, y)`` of the centre of pixel ``(row, col)`` of a floor texture of ``shape``
+    ``(H, W, ...)`` placed by `floor_placement`: viser spans the plane's width with the
+    columns (+x) and its height with the rows, row 0 at the lowest y."""
+    (cx, cy, _), width, height = floor_placement(frame, 0.0)
+    h, w = shape[:2]
+    return cx - width / 2 + (col + 0.5) * width / w, cy - height / 2 + (row + 0.5) * height / h
+
+
+def overview_camera(
+    frame: tuple[float, float, float], distance: float = 1.0
+) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+    """The one camera convention of the live page, the replay and the exported file:
+    ``(position, look_at, up)``, from the frame's low-y side (south), above it, looking
+    north and down at its centre with +z up, so +x runs left to right on the screen.
+    ``distance`` scales how far back it stands (1: the page's view of a room)."""
+    x0, y0, side = frame
+    cx, cy = x0 + side / 2, y0 + side / 2
+    back = distance * side
+    return (cx, cy - 0.55 * back, 0.95 * back), (cx, cy, 0.0), UP
+
+
+def set_camera(
+    server: viser.ViserServer, frame: tuple[float, float, float], distance: float = 1.0
+) -> None:
+    """Point the initial camera ("Reset view") and every connected client's at `frame`."""
+    position, look_at, up = overview_camera(frame, distance)
+    server.initial_camera.up = up
+    server.initial_camera.position = position
+    server.initial_camera.look_at = look_at
+    for client in server.get_clients().values():
+        client.camera.up_direction = up
+        client.camera.position = position
+        client.camera.look_at = look_at
 
 
 def _camera_wxyz(heading: float) -> np.ndarray:
@@ -35,32 +94,32 @@ class SceneLayer:
         server.scene.set_up_direction("+z")
         sc = server.scene
         self.robot = sc.add_icosphere(
-            "/agent/robot", radius=0.15, color=(230, 60, 50), position=(0, 0, 0.15)
+            "/agent/robot", radius=0.15, color=render.ROBOT_RGB, position=(0, 0, 0.15)
         )
         # A marker above the wall tops, so the robot can be found from any viewpoint.
         self.pin = sc.add_icosphere(
-            "/agent/pin", radius=0.22, color=(230, 60, 50), position=(0, 0, 3.0)
+            "/agent/pin", radius=0.22, color=render.ROBOT_RGB, position=(0, 0, 3.0)
         )
         self.frustum = sc.add_camera_frustum(
             "/agent/frustum",
             fov=np.pi / 2,
             aspect=1.0,
             scale=0.45,
-            color=(230, 60, 50),
+            color=render.ROBOT_RGB,
             thickness=0.02,
         )
         empty = np.zeros((1, 2, 3), np.float32)
         self.trajectory = sc.add_line_segments(
-            "/agent/trajectory", empty, (66, 140, 244), thickness=0.04
+            "/agent/trajectory", empty, render.VISITED_RGB, thickness=0.04
         )
-        self.path = sc.add_line_segments("/agent/path", empty, (250, 160, 20), thickness=0.05)
+        self.path = sc.add_line_segments("/agent/path", empty, render.PATH_RGB, thickness=0.05)
         self.goal = sc.add_icosphere(
-            "/agent/goal", radius=0.18, color=(250, 160, 20), position=(0, 0, 0.2), visible=False
+            "/agent/goal", radius=0.18, color=render.PATH_RGB, position=(0, 0, 0.2), visible=False
         )
         self.choice = sc.add_icosphere(
             "/agent/choice",
             radius=0.14,
-            color=(150, 60, 220),
+            color=render.CHOICE_RGB,
             position=(0, 0, 0.2),
             visible=False,
             opacity=0.7,
@@ -70,7 +129,7 @@ class SceneLayer:
             fov=np.pi / 2,
             aspect=1.0,
             scale=0.35,
-            color=(31, 111, 235),
+            color=render.PREDICTED_POSE_RGB,
             visible=False,
         )
         self.pin_height = 3.0
@@ -94,22 +153,22 @@ class SceneLayer:
             float(getattr(mesh, "bounds", np.array([[0, 0, 0], [0, 0, 2.5]]))[1][2]) + 0.4
         )
         sc = self.server.scene
-        x0, y0, side = frame
-        center = (x0 + side / 2, y0 + side / 2)
+        heat_at, side, _ = floor_placement(frame, Z_HEAT)
+        map_at = floor_placement(frame, Z_MAP)[0]
         self.mesh = sc.add_mesh_trimesh("/scene/mesh", mesh)
         self.grid = sc.add_line_segments(
             "/goals/grid",
             render.grid_segments(frame, goals, Z_GRID),
-            (120, 120, 130),
+            render.GRID_RGB,
             thickness=0.02,
         )
         self.heatmap = sc.add_image(
             "/goals/heatmap",
-            render.heatmap_rgba(None, goals),
+            floor_texture(render.heatmap_rgba(None, goals)),
             render_width=side,
             render_height=side,
             format="png",
-            position=(center[0], center[1], Z_HEAT),
+            position=heat_at,
             cast_shadow=False,
             receive_shadow=False,
         )
@@ -126,16 +185,12 @@ class SceneLayer:
                 render_width=side,
                 render_height=side,
                 format="png",
-                position=(center[0], center[1], Z_MAP),
+                position=map_at,
                 cast_shadow=False,
                 receive_shadow=False,
                 visible=name == self.overlay,
             )
-        self.server.initial_camera.position = (center[0], center[1] - 0.55 * side, 0.95 * side)
-        self.server.initial_camera.look_at = (center[0], center[1], 0.0)
-        for client in self.server.get_clients().values():
-            client.camera.position = (center[0], center[1] - 0.55 * side, 0.95 * side)
-            client.camera.look_at = (center[0], center[1], 0.0)
+        set_camera(self.server, frame)
         return True
 
     def set_overlay(self, name: str) -> None:
@@ -175,17 +230,22 @@ class SceneLayer:
         self, snap: dict, truth_img: np.ndarray, sensor_img: np.ndarray, pred_img: np.ndarray | None
     ) -> None:
         """Texture updates (callers throttle these)."""
-        self.heatmap.image = render.heatmap_rgba(
-            snap["weights"], snap["goals"], snap.get("valid_goals")
+        self.heatmap.image = floor_texture(
+            render.heatmap_rgba(snap["weights"], snap["goals"], snap.get("valid_goals"))
         )
-        self.overlays["ground truth"].image = truth_img
-        self.overlays["sensor map"].image = sensor_img
+        self.set_overlay_image("ground truth", truth_img)
+        self.set_overlay_image("sensor map", sensor_img)
         if pred_img is not None:
-            self.overlays["predicted map"].image = pred_img
+            self.set_overlay_image("predicted map", pred_img)
+
+    def set_overlay_image(self, name: str, image: np.ndarray) -> None:
+        """Show a top-is-up image of the map frame (a 2-D panel's) as the floor overlay
+        ``name``, registered to the scene."""
+        self.overlays[name].image = floor_texture(image)
 
     def show_imagined(self, map_img: np.ndarray | None, pose: np.ndarray | None) -> None:
         if map_img is not None:
-            self.overlays["imagined"].image = map_img
+            self.set_overlay_image("imagined", map_img)
         if pose is None:
             self.imagined.visible = False
             return

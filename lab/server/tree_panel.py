@@ -2,10 +2,14 @@
 
 The walk starts at the root of every new tree. "Child" lists the current node's children by
 visits; choosing one steps down, "Up" steps back, "Best child" follows the most visited child
-(the search's principal line), "Root" goes back. At every node the tab shows what the model
-imagines there: the SLAM head's map and pose of the last few nodes of the branch side by side
-(each with the goal cell whose imagined drive led to it), and the imagined explored area
-against the parent's. `TreePanel.select` and friends are the same walk for tests and scripts.
+(ties: the higher Q; the search's principal line), "Root" goes back. The root child the agent
+acted on is marked: Gumbel search picks it among the most visited by its score (Gumbel noise
++ prior logit + a transform of Q), and the stale-goal mask may rule a goal out, so it need not
+be the best child. At every node the tab shows what the model imagines there: the SLAM head's
+map and pose of the last few nodes of the branch side by side (each with the goal cell whose
+imagined drive led to it), and the imagined explored area, clipped to the scene's explorable
+area (the model's raw estimate is named when it is larger). `TreePanel.select` and friends are
+the same walk for tests and scripts.
 """
 
 from __future__ import annotations
@@ -43,11 +47,49 @@ def branch(tree: dict[str, np.ndarray], node: int) -> list[int]:
     return path[::-1]
 
 
+BEST_CHILD_NOTE = (
+    "**Best child**: the child the search visited most (ties: the higher Q), its principal "
+    "line. **agent's choice**: the root child the agent acted on; Gumbel search picks it among "
+    "the most visited by its score (Gumbel noise + prior + Q), and the stale-goal mask can rule "
+    "a goal out, so it may differ from the best child."
+)
+CHOICE_MARK = "· agent's choice"
+
+
 def children_by_visits(tree: dict[str, np.ndarray], node: int) -> list[int]:
-    """The created children of ``node``, most visited first (ties: lower id first)."""
+    """The created children of ``node``, most visited first (ties: higher Q, then lower id);
+    the first is the "best child"."""
     parent, visits = tree["parent"], tree["visits"]
     kids = np.flatnonzero((parent == node) & (visits > 0) & (np.arange(parent.shape[0]) != 0))
-    return [int(k) for k in kids[np.argsort(-visits[kids], kind="stable")]]
+    q = tree["q"][kids] if "q" in tree else np.zeros(kids.shape[0])
+    return [int(k) for k in kids[np.lexsort((kids, -q, -visits[kids]))]]
+
+
+def chosen_child(tree: dict[str, np.ndarray], agent_action: int | None) -> int | None:
+    """The root child whose goal is the one the agent acted on (None: no choice, or the
+    search never created that child)."""
+    if agent_action is None:
+        return None
+    for k in children_by_visits(tree, 0):
+        if int(tree["action"][k]) == int(agent_action):
+            return k
+    return None
+
+
+def child_label(tree: dict[str, np.ndarray], node: int, goals: int, chosen: int | None) -> str:
+    """The Child dropdown's line for ``node``, marked when it is the agent's choice."""
+    label = render.node_label(tree, node, goals)
+    return f"{label} {CHOICE_MARK}" if node == chosen else label
+
+
+def explored_line(raw_m2: float, explorable_m2: float) -> str:
+    """The imagined explored area clipped to what the scene can hold; the model's raw
+    estimate (sum of P(explored) over the whole map frame) is named when it is larger."""
+    shown_m2 = min(raw_m2, explorable_m2)
+    line = f"imagined explored: {shown_m2:.1f} m² of {explorable_m2:.1f} m² explorable"
+    if raw_m2 > explorable_m2:
+        line += f" (the model's raw estimate: {raw_m2:.1f} m²)"
+    return line
 
 
 def created_nodes(tree: dict[str, np.ndarray]) -> np.ndarray:
@@ -155,12 +197,12 @@ class TreePanel:
         self.plot = gui.add_plotly(self._fig, aspect=1.3)
         self.note_md = gui.add_markdown(
             "Walk a branch: pick a child (most visited first), go up, or follow the best child. "
-            "Pause the run first: every decision makes a new tree."
+            "Pause the run first: every decision makes a new tree.  \n" + BEST_CHILD_NOTE
         )
         self.child_dd = gui.add_dropdown("Child", [NO_NODE])
         self.up_btn = gui.add_button("Up", disabled=True, hint="to the parent node")
         self.best_btn = gui.add_button("Best child", disabled=True,
-                                       hint="down to the most visited child")
+                                       hint="down to the most visited child (ties: higher Q)")
         self.root_btn = gui.add_button("Root", disabled=True, hint="back to the root")
         self.node_dd = gui.add_dropdown("Jump to node", [NO_NODE])
         self.node_md = gui.add_markdown("")
@@ -184,6 +226,12 @@ class TreePanel:
         if self._tree is None or not self.path:
             return []
         return children_by_visits(self._tree, self.path[-1])
+
+    def chosen(self) -> int | None:
+        """The root child the agent acted on in the shown decision (None before a tree)."""
+        if self._tree is None or self._snap is None:
+            return None
+        return chosen_child(self._tree, self._snap.get("agent_action"))
 
     def select(self, node: int) -> dict:
         """Walk to ``node`` of the current tree: decode it, show its branch. -> its decoding."""
@@ -270,7 +318,16 @@ class TreePanel:
                 self.node_md.content = (
                     f"**{render.node_label(tree, 0, self._goals)}** · depth "
                     f"{int(tree['depth'].max())} · choose a child to see what it imagines"
+                    + self._choice_note()
                 )
+
+    def _choice_note(self) -> str:
+        tree, chosen = self._tree, self.chosen()
+        if tree is None or chosen is None:
+            return ""
+        kids = children_by_visits(tree, 0)
+        same = "the best child" if kids and kids[0] == chosen else f"best child: #{kids[0]}"
+        return f"  \nthe agent chose #{chosen} (goal {int(tree['action'][chosen])}; {same})"
 
     def push_figure(self, snap: dict) -> None:
         """Redraw the tree figure (throttled with the app's images), marking the branch."""
@@ -290,7 +347,8 @@ class TreePanel:
             if tree is None:
                 options = [NO_NODE]
             elif kids:
-                options = [NO_CHILD] + [render.node_label(tree, k, self._goals) for k in kids]
+                chosen = self.chosen() if self.selected == 0 else None
+                options = [NO_CHILD] + [child_label(tree, k, self._goals, chosen) for k in kids]
             else:
                 options = [LEAF]
             self.child_dd.options = options
@@ -311,14 +369,17 @@ class TreePanel:
         frame, goals = tuple(snap["map_frame"]), self._goals
         out = self._decoded[node]
         area = imagined_explored_m2(out["map"], frame)
-        lines = [f"**{render.node_label(tree, node, goals)}** · depth {len(self.path) - 1}",
+        explorable = float(snap["explorable_m2"])
+        mark = f" {CHOICE_MARK}" if node == self.chosen() else ""
+        lines = [f"**{render.node_label(tree, node, goals)}**{mark} · depth {len(self.path) - 1}",
                  breadcrumb(tree, self.path, goals)]
         x, y, h = (float(v) for v in out["pose"])
         pose_line = f"imagined pose: x={x:.2f} m, y={y:.2f} m, heading={np.degrees(h):.0f}°"
-        area_line = f"imagined explored: {area:.1f} m²"
+        area_line = explored_line(area, explorable)
         if len(self.path) > 1 and self.path[-2] in self._decoded:
             prev = self._decoded[self.path[-2]]
-            area_line += f" ({area - imagined_explored_m2(prev['map'], frame):+.1f} m² vs parent)"
+            gain = min(area, explorable) - min(imagined_explored_m2(prev["map"], frame), explorable)
+            area_line += f"; {gain:+.1f} m² vs parent"
             moved = float(np.hypot(*(np.asarray(out["pose"][:2]) - prev["pose"][:2])))
             pose_line += f", {moved:.2f} m from the parent's"
         lines += [pose_line, area_line]

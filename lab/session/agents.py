@@ -7,6 +7,7 @@ extra ability is a small runtime-checkable Protocol, so the session asks "is it 
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -58,8 +59,17 @@ def check_agent(agent: Any) -> SessionAgent:
     return agent
 
 
+def canonical_name(name: str) -> str:
+    """The one spelling of an agent's name on the page, in the CLIs and in JSON: the shipped
+    NTS agents are ``nts10`` / ``nts4`` (as `lab eval --agent` and `lab race --agents` take
+    them), whatever spelling the agent object carries (``"nts-10"``)."""
+    name = str(name)
+    m = re.fullmatch(r"nts[-_ ]?(\d+)", name.strip(), flags=re.IGNORECASE)
+    return f"nts{int(m.group(1))}" if m else name
+
+
 def agent_name(agent: SessionAgent) -> str:
-    return str(agent.name)
+    return canonical_name(agent.name)
 
 
 def frame_size(agent: SessionAgent) -> int | None:

@@ -20,6 +20,8 @@ from lab.session.validators import as_path, shown
 
 log = logging.getLogger(__name__)
 
+TRAINED = "this session's training"  # `agent_from` once trained parameters act
+
 
 class AgentParameters:
     """Mixed into `Session`."""
@@ -76,6 +78,7 @@ class AgentParameters:
                 fresh.reset(ep.obs, ep.info, seed=ep.seed)
             self._agent = fresh
             self.agent_note = ""
+            self.agent_from = path.name  # the header names the file the agent now acts with
             self._pending_params = None  # what was trained before is superseded by the file
             self._version += 1
             summary = self.summary()
@@ -115,6 +118,7 @@ class AgentParameters:
         if isinstance(self._agent, Trainable) and self._agent.cfg == config:
             try:
                 self._agent.set_params(params)
+                self.agent_from = TRAINED
                 return
             except Exception as e:  # shapes that do not fit: build an agent of the trained config
                 log.info("trained parameters do not fit the acting agent (%s); switching agent", e)
@@ -132,3 +136,4 @@ class AgentParameters:
         agent.reset(ep.obs, ep.info, seed=ep.seed)
         self._agent = agent
         self.agent_note = ""
+        self.agent_from = TRAINED

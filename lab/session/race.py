@@ -3,8 +3,10 @@
 Lockstep ``mode``: "decision" (every tick, each unfinished lane takes one decision) or "step"
 (each tick, the lane behind in env steps decides, both when level), so the two robots have
 driven about as far as each other whatever their decisions' lengths. Each lane's coverage is
-its own. `verdict()` names the winner by coverage at the end, ties broken by ``auc_ratio``
-(the coverage ratio averaged over the curve).
+its own. `verdict()` judges the two on three counts: the coverage ratio at the episode's end
+(step 1000), at its middle (step 500) and ``auc_ratio`` (the coverage ratio averaged over the
+curve: how early the area was seen). Each count names its winner, or a tie when the two are
+within `TIE_EPS`; the race's winner is the agent that wins more counts (`judge`).
 """
 
 from __future__ import annotations
@@ -24,25 +26,34 @@ from lab.session.episode import Episode, take_decision
 from lab.session.errors import SessionError
 from lab.session.recording import Recorder
 from lab.session.runner import Runner
-from lab.session.validators import as_count, as_name, as_seed, as_speed
+from lab.session.validators import as_count, as_name, as_seed, as_speed, shown_path
 from lab.session.views import episode_view
+from lab.sim import CURVE_EVERY
 
 log = logging.getLogger(__name__)
 
-RACE_AGENTS = ("nts10", "nts4", "frontier", "random")
+RACE_AGENTS = ("nts10", "nts4", "utility", "frontier", "random")
 MODES = ("decision", "step")
+# Ratios (coverage and auc_ratio, both in [0, 1]) closer than this are a tie: half a
+# percentage point is less floor than one goal cell holds in the bundled flats.
+TIE_EPS = 0.005
+# (key of a lane result, how the verdict names it); the middle step is the result's mid_step.
+COUNTS = (("coverage_ratio", "end"), ("mid_coverage_ratio", "mid"), ("auc_ratio", "auc_ratio"))
 
 
 def race_agent(spec: Any, seed: int = 0) -> Any:
-    """ "nts10", "nts4", "frontier", "random", a checkpoint path, or an agent object."""
+    """ "nts10", "nts4", "utility", "frontier", "random", a checkpoint path, or an agent
+    object."""
     if not isinstance(spec, (str, Path)):
         return check_agent(spec)
     spec = as_name(spec, "race agent")
     key = str(spec).strip().lower()
-    if key in ("frontier", "random"):
-        from lab.baselines import FrontierAgent, RandomAgent
+    if key in ("utility", "frontier", "random"):
+        from lab.baselines import FrontierAgent, RandomAgent, UtilityFrontierAgent
 
-        return (FrontierAgent if key == "frontier" else RandomAgent)(goals=10, seed=seed)
+        cls = {"utility": UtilityFrontierAgent, "frontier": FrontierAgent,
+               "random": RandomAgent}[key]
+        return cls(goals=10, seed=seed)
     if key in ("nts10", "nts4", "nts-10", "nts-4"):
         try:
             from lab.nts import make_agent
@@ -56,12 +67,68 @@ def race_agent(spec: Any, seed: int = 0) -> Any:
     try:
         found = path.is_file()
     except OSError as e:  # a name the file system refuses to look up
-        raise SessionError(f"race agent {str(spec)[:60]!r}: {e.strerror or e}") from None
+        raise SessionError(f"race agent {shown_path(spec, 60)}: {e.strerror or e}") from None
     if found:
         return nts_agent_from_checkpoint(path, None)
     raise SessionError(
         f"unknown race agent {str(spec)!r}: use {', '.join(RACE_AGENTS)} or a checkpoint file"
     )
+
+
+def coverage_at(curve: np.ndarray, explorable_m2: float, step: int, every: int) -> float:
+    """The coverage ratio at ``step`` from ``curve [n]`` (m^2 after every ``every`` steps:
+    sample k is step (k + 1) * every): the last sample at or before it; the final one past the
+    curve's end, 0 before its first sample."""
+    curve = np.asarray(curve, np.float64)
+    k = min(int(step) // int(every), curve.shape[0])
+    if k < 1 or explorable_m2 <= 0:
+        return 0.0
+    return float(curve[k - 1] / explorable_m2)
+
+
+def mid_step(max_steps: int, every: int) -> int:
+    """The episode's middle on the curve's grid (500 for 1000 steps every 25)."""
+    return max(int(every), int(max_steps) // 2 // int(every) * int(every))
+
+
+def judge(results: list[dict], eps: float = TIE_EPS) -> dict:
+    """Who wins each count of `COUNTS`, and the race. ``results``: two dicts with name,
+    label and every count's key. -> ``{"winners": {count: name or "tie"}, "winner": name or
+    "tie", "wins": [wins of A, wins of B]}``; names carry the label when both agents share
+    one (``"frontier (A)"``)."""
+    a, b = results
+    same = a["name"] == b["name"]
+
+    def named(r: dict) -> str:
+        return f"{r['name']} ({r['label']})" if same else r["name"]
+
+    winners, wins = {}, [0, 0]
+    for key, count in COUNTS:
+        diff = float(a[key]) - float(b[key])
+        if abs(diff) <= eps:
+            winners[count] = "tie"
+            continue
+        k = 0 if diff > 0 else 1
+        wins[k] += 1
+        winners[count] = named(results[k])
+    winner = "tie" if wins[0] == wins[1] else named(results[0 if wins[0] > wins[1] else 1])
+    return {"winners": winners, "winner": winner, "wins": wins}
+
+
+def verdict_text(results: list[dict], judged: dict) -> str:
+    """One line: each agent's three counts, each count's winner, the race's winner."""
+    mid = results[0]["mid_step"]
+    parts = [
+        f"{r['label']} {r['name']}: {100 * r['coverage_ratio']:.1f} % at step {r['steps']}, "
+        f"{100 * r['mid_coverage_ratio']:.1f} % at step {mid}, auc_ratio {r['auc_ratio']:.3f}"
+        for r in results
+    ]
+    w = judged["winners"]
+    counts = (f"at step {results[0]['steps']}: {w['end']} · at step {mid}: {w['mid']} · "
+              f"auc_ratio: {w['auc_ratio']}")
+    top = max(judged["wins"])
+    final = "a tie" if judged["winner"] == "tie" else f"{judged['winner']} wins {top} of 3"
+    return "; ".join(parts) + f" — {counts} — {final}"
 
 
 def auc_ratio(curve: np.ndarray, explorable_m2: float) -> float:
@@ -111,12 +178,16 @@ class Lane:
     def result(self) -> dict:
         ep = self.episode
         curve = np.asarray(ep.info.get("curve", []), np.float64)
+        explorable = float(ep.scene.explorable_m2)
+        mid = mid_step(ep.env.unwrapped.max_steps, CURVE_EVERY)
         return {
             "name": self.name,
             "label": self.label,
             "coverage_m2": float(ep.info["coverage_m2"]),
             "coverage_ratio": float(ep.info["coverage_ratio"]),
-            "auc_ratio": auc_ratio(curve, float(ep.scene.explorable_m2)),
+            "mid_step": mid,
+            "mid_coverage_ratio": coverage_at(curve, explorable, mid, CURVE_EVERY),
+            "auc_ratio": auc_ratio(curve, explorable),
             "curve": [float(v) for v in curve],
             "steps": ep.steps,
             "decisions": ep.decisions,
@@ -166,7 +237,7 @@ class Race:
         self.recordings: list[Path] = []
         self._lock = threading.RLock()
         self._notify = notify or (lambda: None)
-        self._runner = Runner("lab-race", self._loop)
+        self._runner = Runner("lab-race", self._loop, on_exit=lambda: self._notify())
         self._speed = 2.0
         self._closed = False
         self.error: str | None = None
@@ -238,7 +309,6 @@ class Race:
                 self.error = f"{type(e).__name__}: {e}"
                 break
             stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
-        self._notify()
 
     def snapshot(self) -> dict:
         """``{"mode", "seed", "scene", "done", "running", "error", "lanes": [view, view],
@@ -256,25 +326,14 @@ class Race:
             }
 
     def verdict(self) -> dict:
-        """``{"agents": [result, result], "winner": name or "tie", "text"}``; a result holds
-        name, label, coverage_m2, coverage_ratio, auc_ratio, curve, steps, decisions, done."""
+        """``{"agents": [result, result], "winners": {"end", "mid", "auc_ratio": name or
+        "tie"}, "winner": name or "tie", "wins": [int, int], "text"}`` (see `judge`); a result
+        holds name, label, coverage_m2, coverage_ratio (at the end), mid_step,
+        mid_coverage_ratio, auc_ratio, curve, steps, decisions, done."""
         with self._lock:
             res = [lane.result() for lane in self.lanes]
-        keys = [(r["coverage_ratio"], r["auc_ratio"]) for r in res]
-        if keys[0] == keys[1]:
-            winner = "tie"
-        else:
-            w = res[0] if keys[0] > keys[1] else res[1]
-            winner = (
-                w["name"] if res[0]["name"] != res[1]["name"] else f"{w['name']} ({w['label']})"
-            )
-        parts = [
-            f"{r['label']} {r['name']}: {100 * r['coverage_ratio']:.1f} % at step {r['steps']}, "
-            f"auc_ratio {r['auc_ratio']:.3f}"
-            for r in res
-        ]
-        text = "; ".join(parts) + (" — a tie" if winner == "tie" else f" — {winner} wins")
-        return {"agents": res, "winner": winner, "text": text}
+        judged = judge(res)
+        return {"agents": res, **judged, "text": verdict_text(res, judged)}
 
     def _write_recordings(self) -> None:
         for lane in self.lanes:

@@ -9,7 +9,8 @@ from pathlib import Path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("race", help="race two agents on one scene (coverage, auc_ratio, winner)")
+    p = sub.add_parser("race", help="race two agents on one scene (coverage at the end and at "
+                       "the middle, auc_ratio: a winner on each)")
     p.add_argument(
         "--agents",
         nargs=2,
@@ -54,13 +55,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"race {i + 1}/{args.episodes} (seed {args.seed + i}): {verdict['text']}",
               file=sys.stderr)  # fmt: skip
     result = summarise(per_agent, scene, args)
-    print(
-        " vs ".join(
-            f"{a['name']} {100 * a['coverage_ratio']:.1f} % (auc_ratio {a['auc_ratio']:.3f})"
-            for a in result["agents"]
-        )
-        + f": winner {result['winner']}"
-    )
+    print(summary_line(result))
     if args.json_path:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)
         args.json_path.write_text(json.dumps(result, indent=2) + "\n")
@@ -85,9 +80,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def summarise(per_agent: list[list[dict]], scene, args: argparse.Namespace) -> dict:
-    """Per agent: name, label, coverage_ratio and auc_ratio (means over the races), curve
-    (the mean m^2 curve), episodes; and the winner (higher coverage, then auc_ratio)."""
+    """Per agent: name, label, coverage_ratio (at the end), mid_coverage_ratio (at mid_step)
+    and auc_ratio (means over the races), curve (the mean m^2 curve), episodes; each count's
+    winner and the race's (`lab.session.race.judge` on the means)."""
     import numpy as np
+
+    from lab.session.race import judge
 
     agents = []
     for runs in per_agent:
@@ -98,17 +96,12 @@ def summarise(per_agent: list[list[dict]], scene, args: argparse.Namespace) -> d
             "label": runs[0]["label"],
             "coverage_ratio": float(np.mean([r["coverage_ratio"] for r in runs])),
             "coverage_m2": float(np.mean([r["coverage_m2"] for r in runs])),
+            "mid_step": runs[0]["mid_step"],
+            "mid_coverage_ratio": float(np.mean([r["mid_coverage_ratio"] for r in runs])),
             "auc_ratio": float(np.mean([r["auc_ratio"] for r in runs])),
             "curve": [round(float(v), 4) for v in curve],
             "episodes": runs,
         })  # fmt: skip
-    a, b = agents
-    ka, kb = (a["coverage_ratio"], a["auc_ratio"]), (b["coverage_ratio"], b["auc_ratio"])
-    if ka == kb:
-        winner = "tie"
-    else:
-        w = a if ka > kb else b
-        winner = w["name"] if a["name"] != b["name"] else f"{w['name']} ({w['label']})"
     return {
         "scene": scene.name,
         "seed": args.seed,
@@ -116,8 +109,24 @@ def summarise(per_agent: list[list[dict]], scene, args: argparse.Namespace) -> d
         "mode": args.mode,
         "max_steps": args.max_steps,
         "agents": agents,
-        "winner": winner,
+        **judge(agents),
     }
+
+
+def summary_line(result: dict) -> str:
+    """``frontier 99.1 % at step 1000, 80.2 % at step 500, auc_ratio 0.704 vs nts10 ...:
+    step 1000 frontier, step 500 nts10, auc_ratio nts10; winner nts10 (2 of 3)``."""
+    end, mid = result["max_steps"], result["agents"][0]["mid_step"]
+    sides = " vs ".join(
+        f"{a['name']} {100 * a['coverage_ratio']:.1f} % at step {end}, "
+        f"{100 * a['mid_coverage_ratio']:.1f} % at step {mid}, auc_ratio {a['auc_ratio']:.3f}"
+        for a in result["agents"]
+    )
+    w = result["winners"]
+    counts = f"step {end} {w['end']}, step {mid} {w['mid']}, auc_ratio {w['auc_ratio']}"
+    final = ("winner: a tie" if result["winner"] == "tie"
+             else f"winner {result['winner']} ({max(result['wins'])} of 3)")
+    return f"{sides}: {counts}; {final}"
 
 
 def _scene(ref):

@@ -31,6 +31,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from lab.session.agents import canonical_name
 from lab.session.errors import SessionError
 from lab.session.recording_format import CONST_MAPS, FORMAT, LIVE_MAPS, VERSION, read_recording
 from lab.session.views import TREE_FIELDS
@@ -281,7 +282,7 @@ class Recording:
             "path": str(self.path),
             "scene": self.meta["scene"],
             "seed": self.meta["seed"],
-            "agent": self.meta["agent"],
+            "agent": canonical_name(self.meta["agent"]),
             "frames": self.frames,
             "decisions": self.decisions,
             "steps": int(d["steps"][-1]),

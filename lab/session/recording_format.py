@@ -21,6 +21,7 @@ import numpy as np
 from lab import limits
 from lab.safezip import READ_ERRORS, read_npz
 from lab.session.errors import SessionError
+from lab.session.validators import shown_path
 from lab.session.views import TREE_FIELDS
 
 FORMAT = "nts-lab-recording"
@@ -253,9 +254,9 @@ def read_recording(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
     try:
         exists, size = path.is_file(), path.stat().st_size if path.is_file() else 0
     except OSError as e:
-        raise SessionError(f"recording {str(path)[:80]!r}: {e.strerror or e}") from None
+        raise SessionError(f"recording {shown_path(path)}: {e.strerror or e}") from None
     if not exists:
-        raise SessionError(f"recording {str(path)[:80]!r} does not exist")
+        raise SessionError(f"recording {shown_path(path)} does not exist")
     if size > limits.MAX_FILE_BYTES:
         raise SessionError(f"{path.name!r} is too large to be a lab recording")
     try:

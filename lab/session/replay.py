@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from lab.session.agents import canonical_name
 from lab.session.errors import SessionError
 from lab.session.recording import Recording
 from lab.session.validators import as_int
@@ -59,7 +60,7 @@ class Replay:
             "frames": rec.frames,
             "decision": self.decision,
             "decisions": rec.decisions,
-            "agent": rec.meta["agent"],
+            "agent": canonical_name(rec.meta["agent"]),  # recordings of any age
         }
 
 

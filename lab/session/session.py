@@ -9,6 +9,7 @@ listeners (the server) are told after the lock is released.
 
 from __future__ import annotations
 
+import collections
 import logging
 import threading
 import time
@@ -28,6 +29,7 @@ from lab.session.agents import (
 from lab.session.checkpoints import AgentParameters
 from lab.session.episode import Episode, take_decision
 from lab.session.errors import SessionError
+from lab.session.goto import Target, follow
 from lab.session.recording import Recorder
 from lab.session.replay import Replay
 from lab.session.replaying import RecordAndReplay
@@ -53,6 +55,8 @@ __all__ = ["DEFAULT_MAX_UPLOAD_BYTES", "MAX_SPEED", "MOTION_NAMES", "Session", "
 
 log = logging.getLogger(__name__)
 
+RATE_WINDOW = 10  # decisions the shown decision rate is measured over
+
 Listener = Callable[[str], None]
 
 
@@ -62,7 +66,7 @@ class Session(RecordAndReplay, AgentParameters):
     Args:
       scene: scene name, path or `Scene` (default `lab.scenes.DEFAULT_SCENE`).
       agent: any `ExplorationAgent`; default: the shipped NTS agent (``checkpoint`` or the
-        one in static/checkpoints), falling back to the frontier baseline.
+        one in lab/assets/checkpoints), falling back to the frontier baseline.
       checkpoint: NTS checkpoint for the default agent.
       goals: G, the goal grid is G x G.
       seed: episode seed of the first reset.
@@ -91,6 +95,9 @@ class Session(RecordAndReplay, AgentParameters):
         self._train_dir = None if train_dir is None else Path(train_dir)
         self._listeners: list[Listener] = []
         self.uploads = Uploads(max_upload_bytes)
+        # where the acting agent's parameters come from: a checkpoint's file name, training,
+        # or "" (the agent as built: the shipped checkpoint or the object given)
+        self.agent_from = Path(checkpoint).name if agent is None and checkpoint else ""
         if agent is None:
             agent, note = default_agent(self.goals, checkpoint)
         else:
@@ -105,9 +112,14 @@ class Session(RecordAndReplay, AgentParameters):
         self._version = 0
         self._closed = False
         # The run loop.
-        self._runner = Runner("lab-run", self._run_loop)
+        self._runner = Runner("lab-run", self._run_loop, on_exit=lambda: self._notify("run"))
         self._speed = 2.0
         self._run_error: str | None = None
+        self._auto_next = False  # the run loop starts the next episode when one ends
+        self._decided_at: collections.deque[float] = collections.deque(maxlen=RATE_WINDOW)
+        # "go there": the hand-picked goal kept over decisions, and what became of the last one
+        self._target: Target | None = None
+        self._target_note = ""
         self.train = Training(
             self._receive_params, lambda: self._notify("train"), self._default_train_dir, self.goals
         )
@@ -194,6 +206,10 @@ class Session(RecordAndReplay, AgentParameters):
     def reset(self, scene: Any = None, seed: int | None = None) -> dict:
         """Start a new episode (same scene and next seed by default); returns `summary()`."""
         self.pause()
+        return self._new_episode(scene, seed)
+
+    def _new_episode(self, scene: Any, seed: int | None) -> dict:
+        # `reset` without stopping the run loop: the loop itself calls this between episodes
         with self._lock:
             self._check_open()
             ep = self._episode
@@ -218,6 +234,8 @@ class Session(RecordAndReplay, AgentParameters):
             old = self._episode
             self._episode = Episode(env=env, scene=scene_obj, seed=seed, obs=obs, info=info)
             self._run_error = None
+            self._target, self._target_note = None, ""
+            self._decided_at.clear()
             self._version += 1
             if old is not None:
                 old.close()
@@ -238,7 +256,8 @@ class Session(RecordAndReplay, AgentParameters):
         """One decision: the agent searches, then the robot drives (up to `local_steps`).
 
         With ``goal`` (a goal cell in [0, G*G)) the robot goes there instead; the agent's
-        own choice, weights and tree are still computed and kept for comparison.
+        own choice, weights and tree are still computed and kept for comparison. Without one,
+        a goal set by `go_to` is driven to (and kept until it is reached or given up).
         Returns a small summary: action, agent_action, hand_picked, reward, coverage, done,
         and the time the agent (act_ms) and the env (env_ms) took.
         """
@@ -249,9 +268,14 @@ class Session(RecordAndReplay, AgentParameters):
                 raise SessionError("the episode is over: reset to start another")
             if goal is not None:
                 goal = as_goal(goal, self.goals)
+            target = self._target if goal is None else None
             self._apply_pending_params()
             with self.train.yield_to_actor():
-                result = take_decision(ep, self._agent, self.goals, goal)
+                result = take_decision(ep, self._agent, self.goals,
+                                       goal if target is None else target.goal)
+            if target is not None:
+                self._target, self._target_note = follow(target, ep.info.get("end_reason"))
+            self._decided_at.append(time.monotonic())
             self._version += 1
             finished = self._record_frame("decision")
         self._write_recording(finished)
@@ -281,6 +305,33 @@ class Session(RecordAndReplay, AgentParameters):
         self._notify("teleop")
         return result
 
+    def go_to(self, goal: int | None) -> dict:
+        """"Go there": drive to goal cell ``goal`` at every decision (Step or Run) until it is
+        reached or given up (`lab.session.goto`); None abandons it. -> `summary()`."""
+        with self._lock:
+            self._check_live()
+            if goal is None:
+                if self._target is not None:
+                    self._target_note = f"abandoned goal {self._target.goal}"
+                self._target = None
+            else:
+                if self._episode.done:
+                    raise SessionError("the episode is over: reset to start another")
+                self._target = Target(as_goal(goal, self.goals))
+                self._target_note = f"going to goal {self._target.goal}"
+            self._version += 1
+            summary = self.summary()
+        self._notify("step")
+        return summary
+
+    def set_auto_next(self, on: bool) -> None:
+        """When on, the run loop starts the next episode (next seed) as soon as one ends."""
+        self._auto_next = bool(on)
+
+    @property
+    def auto_next(self) -> bool:
+        return self._auto_next
+
     # -- the run loop ----------------------------------------------------------------------
     def run(self, speed: float | None = None) -> None:
         """Step in the background at ``speed`` decisions per second until paused or done."""
@@ -293,6 +344,7 @@ class Session(RecordAndReplay, AgentParameters):
             if self.running:
                 return
             self._run_error = None
+            self._decided_at.clear()  # the rate shown is the run's, not the pauses' before it
             self._runner.start()
         self._notify("run")
 
@@ -317,9 +369,15 @@ class Session(RecordAndReplay, AgentParameters):
                 self._run_error = f"{type(e).__name__}: {e}"
                 break
             if self._episode.done:
-                break
+                if not self._auto_next or stop.is_set():
+                    break
+                try:
+                    self._new_episode(None, None)
+                except SessionError as e:
+                    self._run_error = str(e)
+                    break
             stop.wait(max(0.0, 1.0 / self._speed - (time.monotonic() - t0)))
-        self._notify("run")
+        # the runner tells the listeners ("run") once this loop no longer counts as running
 
     # -- race ------------------------------------------------------------------------------
     @property
@@ -369,7 +427,10 @@ class Session(RecordAndReplay, AgentParameters):
         return agent_name(self._agent)
 
     def summary(self) -> dict:
-        """Small plain dict: scene, seed, steps, coverage, agent, running."""
+        """Small plain dict: scene, seed, decisions, steps, done, coverage, agent (its name),
+        agent_from (the checkpoint file or training its parameters come from; "" as built),
+        running, speed, decision_rate (decisions/s over the last few, None before two),
+        auto_next, target (the "go there" goal or None) and target_note, run_error."""
         with self._lock:
             ep = self._episode
             info = ep.info
@@ -382,9 +443,14 @@ class Session(RecordAndReplay, AgentParameters):
                 "coverage_m2": float(info.get("coverage_m2", 0.0)),
                 "coverage_ratio": float(info.get("coverage_ratio", 0.0)),
                 "agent": self.agent_name,
+                "agent_from": self.agent_from,
                 "agent_note": self.agent_note,
                 "running": self.running,
                 "speed": self._speed,
+                "decision_rate": decision_rate(list(self._decided_at)),
+                "auto_next": self._auto_next,
+                "target": None if self._target is None else self._target.goal,
+                "target_note": self._target_note,
                 "run_error": self._run_error,
                 "version": self._version,
             }
@@ -394,7 +460,7 @@ class Session(RecordAndReplay, AgentParameters):
 
         Keys (M = map cells of the square map frame, H x W = the scene grid, G = goals):
           scene, scene_origin (x, y), resolution, seed, decisions, steps, done, version,
-          agent, agent_note, running, speed, run_error, goals (G),
+          agent, agent_from, agent_note, running, speed, run_error, goals (G),
           pose [3] (true), sensor_pose [3], trajectory [T, 3] (true poses so far),
           rgb [S, S, 3] uint8, depth [S, S] float32 (metres),
           obs_map [3, M, M] uint8 (the agent's obstacle, explored, visited channels),
@@ -418,6 +484,7 @@ class Session(RecordAndReplay, AgentParameters):
                     **self.summary(),
                     **view,
                     "agent": status["agent"],
+                    "agent_from": "",
                     "agent_note": "",
                     "replay": status,
                 }
@@ -552,3 +619,11 @@ class Session(RecordAndReplay, AgentParameters):
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def decision_rate(times: list[float]) -> float | None:
+    """Decisions per second from their ``times`` (monotonic seconds, oldest first): the
+    intervals' mean rate; None with fewer than two."""
+    if len(times) < 2 or times[-1] <= times[0]:
+        return None
+    return (len(times) - 1) / (times[-1] - times[0])

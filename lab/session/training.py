@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from lab.session.errors import SessionError
+from lab.session.xla import enable_compilation_cache
 
 # How long the trainer waits for one decision to finish before it goes on anyway (no deadlock
 # if an act hangs, no starvation of training by a fast Run loop).
@@ -69,6 +70,8 @@ class Training:
         self._out_dir: Path | None = None
         self._started_at: float | None = None
         self._ended_at: float | None = None
+        self._first_update_at: float | None = None  # when the run's first update was reported
+        self._resume = False
         self._actor = threading.Condition()
         self._actor_busy = 0  # decisions / page updates in progress (any thread)
         # train kwargs every start gets unless it names them (`lab serve --train-actors`)
@@ -129,6 +132,7 @@ class Training:
                     f"training needs the NTS agent (lab.nts), which is not available: {e}"
                 ) from e
             cfg = _resolve_config(nts, config, self._goals)
+            enable_compilation_cache()  # the first update's compile, once per machine
             out = Path(out_dir) if out_dir is not None else self._default_out_dir()
             control = _yielding_control(TrainControl, self._yield)
             self._control = control
@@ -141,6 +145,8 @@ class Training:
             self._out_dir = out
             self._started_at = time.time()
             self._ended_at = None
+            self._first_update_at = None
+            self._resume = bool(resume)
             self._thread = threading.Thread(
                 target=self._run,
                 args=(nts, cfg, out, control, resume, train_kwargs),
@@ -187,9 +193,11 @@ class Training:
         return self.status()
 
     def status(self) -> dict:
-        """Plain dict: state, trainer_state, error, config, progress in [0, 1], env_steps, updates
+        """Plain dict: state, phase (`phase`), demonstrations (whether this run starts by
+        collecting them), trainer_state, error, config, progress in [0, 1], env_steps, updates
         (as last reported by the trainer), param_rounds (parameter sets handed over), elapsed_s,
-        latest metrics and the metrics history."""
+        first_update_s (start to first update, None before it), latest metrics and the metrics
+        history."""
         with self._lock:
             control_status: dict = {}
             if self._control is not None:
@@ -199,8 +207,15 @@ class Training:
                     control_status = {}
             end = self._ended_at or time.time()
             latest = self._history[-1] if self._history else control_status.get("metrics") or {}
+            updates = int(control_status.get("updates", 0) or 0)
+            if updates and self._first_update_at is None:
+                self._first_update_at = time.time()
             return {
                 "state": self._state,
+                "phase": phase(self._state, self._first_update_at is not None),
+                "demonstrations": self._demonstrations(),
+                "first_update_s": None if self._first_update_at is None or self._started_at is None
+                else self._first_update_at - self._started_at,
                 "error": self._error,
                 "config": self._config
                 if isinstance(self._config, (str, type(None)))
@@ -210,7 +225,7 @@ class Training:
                 "trainer_state": control_status.get("state"),
                 "progress": float(control_status.get("progress", 0.0) or 0.0),
                 "env_steps": int(control_status.get("env_steps", 0) or 0),
-                "updates": int(control_status.get("updates", 0) or 0),
+                "updates": updates,
                 "param_rounds": self._param_rounds,
                 "elapsed_s": 0.0 if self._started_at is None else end - self._started_at,
                 "metrics": {k: _plain(v) for k, v in dict(latest).items()},
@@ -242,9 +257,15 @@ class Training:
             self._ended_at = time.time()
         self._on_event()
 
+    def _demonstrations(self) -> bool:
+        # a fresh run with a warm start collects frontier demonstrations before its first update
+        return not self._resume and int(getattr(self._cfg, "warm_start_steps", 0) or 0) > 0
+
     def _on_metrics(self, metrics: dict) -> None:
         record = {k: _plain(v) for k, v in dict(metrics).items()}
         with self._lock:
+            if record.get("kind") == "update" and self._first_update_at is None:
+                self._first_update_at = time.time()
             self._history.append(record)
             del self._history[:-_HISTORY_CAP]
         self._on_event()
@@ -255,6 +276,13 @@ class Training:
             self._param_rounds += 1
         self._on_params_cb(params, self._cfg)
         self._yield()
+
+
+def phase(state: str, updated: bool) -> str:
+    """What a run is doing: "compiling" while it runs and its first update has not finished
+    (XLA compiles the update then, and the warm start's demonstrations come first), else its
+    state (idle, running, paused, finished, stopped, failed)."""
+    return "compiling" if state == "running" and not updated else state
 
 
 def _resolve_config(nts, config, goals: int):

@@ -33,6 +33,13 @@ def shown(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+def shown_path(path: Any, limit: int = 80) -> str:
+    """A path for a one-line message: whole when short, else ``...`` and its last `limit`
+    characters (the file name is the part that tells one file from another)."""
+    text = os.fspath(path) if isinstance(path, os.PathLike) else str(path)
+    return repr(text if len(text) <= limit else "..." + text[-(limit - 3):])
+
+
 def as_int(value: Any, what: str) -> int:
     """An integer (int, integral float, numpy integer or digit string); never a bool."""
     if isinstance(value, bool):

@@ -91,6 +91,8 @@ def test_pause_resume_stop_from_another_thread(tmp_path):
     control.resume()
     assert _wait(lambda: control.status()["env_steps"] > frozen)
     assert control.status()["state"] == "running"
+    # a training record (with the loss) is written every few updates: stop after one exists
+    assert _wait(lambda: "loss" in control.status()["metrics"])
     control.stop()
     thread.join(timeout=60)
     assert not thread.is_alive()

@@ -76,3 +76,14 @@ def test_bad_batch_index_raises(bad):
     tree = SimpleNamespace(parents=np.array([[-1, 0]]), node_visits=np.ones((1, 2)))
     with pytest.raises(IndexError):
         tree_depth(tree, bad)
+
+
+@pytest.mark.parametrize("kw", [dict(num_actions=1, sims=6), dict(num_actions=3, sims=20),
+                                dict(num_actions=1, sims=6, max_depth=2),
+                                dict(num_actions=8, sims=8, policy="gumbel")])
+def test_the_traced_depth_self_play_records_is_tree_depth(kw):
+    from lab.agent.tree import traced_depth
+
+    tree = _search(**kw)
+    depth = jax.jit(jax.vmap(traced_depth))(tree.parents, tree.node_visits)
+    assert [int(d) for d in depth] == [tree_depth(tree, b) for b in range(2)]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 
 from tests.browser.helpers import CHROMIUM, FLAGS, canvas_pixels, changed, wait_for
@@ -84,3 +85,38 @@ def test_exported_html_plays_offline_from_file(exported):
             browser.close()
     assert not remote, f"the page asked the network for {remote[:3]}"
     assert not errors, errors
+
+
+def test_exported_html_shows_the_maps_and_the_curve_beside_the_room(exported):
+    """The file has no GUI: the maps lie right of the room and the coverage curve left of it,
+    in the renderer's colours (the sensor map's unknown grey; the curve, lit, is blue)."""
+    from playwright.sync_api import sync_playwright
+
+    from lab.server import render
+
+    def near(img: np.ndarray, rgb) -> np.ndarray:
+        return np.abs(img - np.asarray(rgb[::-1], np.int16)).max(axis=-1) <= 12  # BGR
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        try:
+            page = browser.new_context(viewport=VIEWPORT, offline=True).new_page()
+            page.goto(exported.as_uri())
+            page.locator("canvas").first.wait_for(timeout=60_000)
+            seen: dict[str, int] = {}
+
+            def panels_shown() -> bool:
+                img = canvas_pixels(page)
+                w = img.shape[1]
+                seen["maps"] = int(near(img[:, 2 * w // 3:], render.UNKNOWN_RGB).sum())
+                left = img[:, : w // 3]  # the curve's blue, lit: bluer than anything else there
+                b, g, r = left[..., 0], left[..., 1], left[..., 2]
+                seen["curve"] = int(((b > r + 80) & (b > g + 30)).sum())
+                return seen["maps"] > 200 and seen["curve"] > 20
+
+            try:
+                wait_for(panels_shown, 90, "the maps and the curve beside the room")
+            except AssertionError as e:
+                raise AssertionError(f"{e}: matching pixels {seen}") from None
+        finally:
+            browser.close()

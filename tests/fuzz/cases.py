@@ -20,7 +20,7 @@ import numpy as np
 from tests.fuzz import hostile as h
 
 REPO = Path(__file__).resolve().parents[2]
-SHIPPED = REPO / "static" / "checkpoints" / "nts4.ckpt"
+SHIPPED = REPO / "lab" / "assets" / "checkpoints" / "nts4.ckpt"
 LSE_PGM = REPO / "tests" / "data" / "lse_arena.pgm"
 
 

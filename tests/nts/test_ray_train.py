@@ -33,7 +33,8 @@ def test_two_actors_train_nts_small_then_resume(runtime, tmp_path):
     control = TrainControl()
 
     def on_metrics(record):  # stop like a killed learner would: after a checkpointed episode
-        if record["kind"] == "episode" and record["episode"] >= 2:
+        # (and after the first update: how many episodes precede it depends on the machine)
+        if record["kind"] == "episode" and record["episode"] >= 2 and record["updates"] >= 1:
             control.stop()
 
     first = train(QUICK, out, episodes=6, max_steps=40, num_envs=1, actors=2, control=control,

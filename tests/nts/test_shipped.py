@@ -47,7 +47,7 @@ def test_the_defaults_are_the_shipped_nts10_recipe():
 @pytest.mark.parametrize("goals", [10, 4])
 def test_shipped_agent_runs_an_episode(goals):
     agent = make_agent(goals=goals)  # the shipped checkpoint
-    assert agent.goals == goals and agent.name == f"nts-{goals}"
+    assert agent.goals == goals and agent.name == f"nts{goals}"
     result = evaluate(agent, "val", episodes=1, seed=3, max_steps=75)
     ep = result["episodes"][0]
     assert ep["steps"] == 75 and ep["decisions"] >= 3

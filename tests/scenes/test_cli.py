@@ -2,16 +2,18 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import cv2
 import pytest
 
-from lab import paths
 from lab.cli import main
 from lab.scenes import BUNDLED
 
 from .conftest import files_under
 from .test_floorplan import draw_plan
+
+CHECKOUT = Path(__file__).resolve().parents[2]
 
 
 def run(capsys, *argv):
@@ -75,7 +77,7 @@ def test_subprocess_error_exit(tmp_path):
     bad.write_bytes(b"not an image")
     env = dict(os.environ, LAB_HOME=str(tmp_path / "home"))
     proc = subprocess.run([sys.executable, "-m", "lab.cli", "scenes", "import", str(bad)],
-                          capture_output=True, text=True, env=env, cwd=paths.REPO_ROOT, timeout=120)
+                          capture_output=True, text=True, env=env, cwd=CHECKOUT, timeout=120)
     assert proc.returncode != 0
     lines = proc.stderr.strip().splitlines()
     assert (len(lines) == 1 and "unreadable or corrupt" in lines[0]

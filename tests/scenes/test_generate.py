@@ -16,6 +16,9 @@ from lab.scenes import (
 from .conftest import check_reachability
 
 SEEDS = [0, 1, 2, 3, 7, 11, 42, 99]
+# sha256 of val-0, val-7, test-3 and train-11 (grid, colours, heights), from the generator
+# the published val/test figures were measured with
+FINGERPRINT = "db87291f1c572a6c"
 
 
 def same(a, b) -> bool:
@@ -32,10 +35,13 @@ def test_deterministic_by_seed():
 
 def test_splits_are_disjoint_and_fixed():
     sets = {k: set(v) for k, v in SPLITS.items()}
-    assert set(sets) == {"train", "val", "test"}
-    assert not (sets["train"] & sets["val"]) and not (sets["train"] & sets["test"])
-    assert not (sets["val"] & sets["test"])
+    assert set(sets) == {"train", "val", "test", "hard-train", "hard-val", "hard-test"}
+    names = list(sets)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            assert not (sets[a] & sets[b]), (a, b)
     assert len(sets["train"]) >= 1000 and 50 <= len(sets["val"]) <= 1000
+    assert len(sets["hard-train"]) >= 1000 and 50 <= len(sets["hard-val"]) <= 1000
     a, b = split_scene("val", 3), split_scene("val", 3 + len(SPLITS["val"]))  # wraps
     assert same(a, b) and a.name == "val-3" and "seed=10003" in a.source
     assert same(a, generate(SPLITS["val"][3]))
@@ -94,3 +100,43 @@ def test_bad_seed(bad):
 def test_bad_kind():
     with pytest.raises(SceneError, match="kind"):
         generate(0, "castle")
+
+
+@pytest.mark.parametrize("index", [0, 5, 13])
+def test_hard_split_scenes_are_large_complexes(index):
+    """150-400 m^2 of floor within the 24 m frame, one connected region, and long enough
+    corridors that a room is often several doors from the next."""
+    s = split_scene("hard-val", index)
+    assert s.name == f"hard-val-{index}"
+    assert same(s, generate(SPLITS["hard-val"][index], "complex"))
+    assert 150.0 <= s.explorable_m2 <= 400.0
+    assert max(s.extent_m) <= 24.0
+    check_reachability(s)
+
+
+def test_a_complex_has_8_to_20_rooms_off_its_corridors():
+    from lab.scenes.generator import COMPLEX_ROOMS, _complex_footprint
+
+    for seed in range(40):
+        rows, cols, rooms = _complex_footprint(np.random.default_rng(seed))
+        corridors = [r for r in rooms if r.corridor]
+        assert 1 <= len(corridors) <= 3
+        n = len(rooms) - len(corridors)
+        assert COMPLEX_ROOMS[0] <= n <= COMPLEX_ROOMS[1], (seed, n)
+        # the rooms tile the footprint exactly
+        cover = np.zeros((rows, cols), int)
+        for r in rooms:
+            cover[r.r0:r.r1, r.c0:r.c1] += 1
+        assert (cover == 1).all(), seed
+
+
+def test_the_older_splits_do_not_change():
+    """Adding the complex kind leaves every apartment and office as it was (the published
+    figures on val and test stand): a fingerprint of a few of them."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for split, i in (("val", 0), ("val", 7), ("test", 3), ("train", 11)):
+        sc = split_scene(split, i)
+        digest.update(sc.grid.tobytes() + sc.colors.tobytes() + sc.heights.tobytes())
+    assert digest.hexdigest()[:16] == FINGERPRINT

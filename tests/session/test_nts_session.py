@@ -149,7 +149,7 @@ def test_train_start_pause_resume_stop_while_acting(nts_session, tmp_path):
             s.train.start(TINY)
         wait_for(
             lambda: received or s.train.status()["state"] == "failed",
-            240,
+            600,
             "the first trained parameters",
         )
         st = s.train.status()

@@ -39,9 +39,15 @@ def test_frontier_against_random_gives_two_independent_curves_and_a_winner(studi
         assert r["auc_ratio"] == pytest.approx(auc_ratio(curve, studio.explorable_m2))
     assert a["curve"] != b["curve"]  # each lane has its own env and coverage
     assert race.lanes[0].episode.env is not race.lanes[1].episode.env
-    assert verdict["winner"] in ("frontier", "random")
-    best = max((a, b), key=lambda r: (r["coverage_ratio"], r["auc_ratio"]))
-    assert verdict["winner"] == best["name"] and best["name"] in verdict["text"]
+    for r in (a, b):  # the middle of a 300-step episode is step 150, curve sample 6
+        assert r["mid_step"] == 150
+        assert r["mid_coverage_ratio"] == pytest.approx(r["curve"][5] / studio.explorable_m2)
+    for key, count in (("coverage_ratio", "end"), ("mid_coverage_ratio", "mid"),
+                       ("auc_ratio", "auc_ratio")):
+        best = max((a, b), key=lambda r: r[key])
+        assert verdict["winners"][count] in (best["name"], "tie")
+    assert verdict["winner"] in ("frontier", "random", "tie")
+    assert verdict["winner"] in verdict["text"]
 
 
 def test_lockstep_by_decision_moves_both_lanes(studio):

@@ -14,15 +14,21 @@ def test_lab_race_json_writes_every_key(tmp_path, capsys):
                "--plot", str(png)])  # fmt: skip
     assert rc == 0
     result = json.loads(out.read_text())
-    assert {"scene", "seed", "episodes", "mode", "max_steps", "agents", "winner"} <= result.keys()
+    assert {"scene", "seed", "episodes", "mode", "max_steps", "agents", "winner", "winners",
+            "wins"} <= result.keys()
     assert [a["name"] for a in result["agents"]] == ["frontier", "random"]
     for a in result["agents"]:
-        assert {"name", "coverage_ratio", "auc_ratio", "curve", "episodes"} <= a.keys()
-        assert len(a["curve"]) == 4 and len(a["episodes"]) == 2
+        assert {"name", "coverage_ratio", "mid_step", "mid_coverage_ratio", "auc_ratio", "curve",
+                "episodes"} <= a.keys()
+        assert len(a["curve"]) == 4 and len(a["episodes"]) == 2 and a["mid_step"] == 50
         assert 0 < a["auc_ratio"] <= a["coverage_ratio"] <= 1
+        assert 0 < a["mid_coverage_ratio"] <= a["coverage_ratio"]
     assert result["winner"] in ("frontier", "random", "tie")
+    assert set(result["winners"]) == {"end", "mid", "auc_ratio"}
     assert png.stat().st_size > 5_000
-    assert "winner" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "at step 100" in out and "at step 50" in out and "auc_ratio" in out
+    assert f"winner {result['winner']}" in out or "a tie" in out
 
 
 def test_lab_race_refuses_an_unknown_agent_in_one_line(capsys):

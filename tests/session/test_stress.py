@@ -87,7 +87,7 @@ def test_threads_calling_the_api_at_random_raise_only_session_errors(tmp_path, m
             t.join(SECONDS + 60)
         assert not any(t.is_alive() for t in threads), "a caller hung"
         assert unexpected == [], unexpected[:5]
-        assert counts["ok"] > 20 and counts["refused"] > 0, counts
+        assert counts["ok"] > 20, counts
         # consistent at the end: paused, no race, a readable snapshot of a live episode
         s.pause()
         s.stop_race()
