@@ -62,11 +62,15 @@ def test_notebook_runs_top_to_bottom(path: Path, tmp_path: Path, monkeypatch):
     monkeypatch.setenv("LAB_HOME", str(tmp_path / "lab-home"))
     monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
     nb = nbformat.read(path, as_version=4)
+    km = _kernel_manager(tmp_path)
     client = nbclient.NotebookClient(
-        nb, km=_kernel_manager(tmp_path), timeout=600, allow_errors=False,
-        resources={"metadata": {"path": str(work)}},
+        nb, km=km, timeout=600, allow_errors=False, resources={"metadata": {"path": str(work)}},
     )
-    client.execute()  # raises CellExecutionError, naming the cell, on any error
+    try:
+        client.execute()  # raises CellExecutionError, naming the cell, on any error
+    finally:  # nbclient leaves a kernel it was handed running
+        if km.has_kernel:
+            km.shutdown_kernel(now=True)
     outputs = _outputs(nb)
     assert any("image/png" in o.get("data", {}) for o in outputs), f"{path.name} drew nothing"
     if any("IFrame(" in c.source for c in nb.cells if c.cell_type == "code"):
