@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import shutil
 import time
+from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 
@@ -69,3 +73,29 @@ def wait_until_settled(page, timeout=60.0, what="the view", since: np.ndarray | 
         if moved and same >= quiet:
             return now
     raise AssertionError(f"timed out waiting for {what} to settle")
+
+
+@contextlib.contextmanager
+def serve(home: Path, *args, server_kw: dict | None = None, **session_kw) -> Iterator:
+    """The page on loopback (`lab.server.start`) over ``Session(*args, **session_kw)``, with
+    ``LAB_HOME`` pointed at `home` while it runs; skips the module without Chromium."""
+    import pytest
+
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    from lab.server import start
+    from lab.session import Session
+
+    old = os.environ.get("LAB_HOME")
+    os.environ["LAB_HOME"] = str(home)
+    session = Session(*args, **session_kw)
+    lab = start(session, host="127.0.0.1", port=0, **(server_kw or {}))
+    try:
+        yield lab
+    finally:
+        session.close()
+        lab.stop()
+        if old is None:
+            os.environ.pop("LAB_HOME", None)
+        else:
+            os.environ["LAB_HOME"] = old

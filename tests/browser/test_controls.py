@@ -3,12 +3,9 @@ episode's end and a replay (the page applies `lab.session.controls.button_states
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, wait_for
+from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, serve, wait_for
 from tests.browser.test_page import open_page
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -19,24 +16,11 @@ EPISODE_BUTTONS = ("Reset", "Step", "Run", "Pause")
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
     """The page over a frontier session whose episodes end after 600 steps (24 decisions)."""
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
     from lab.baselines import FrontierAgent
-    from lab.server import start
-    from lab.session import Session
 
-    home = tmp_path_factory.mktemp("lab_home")
-    old = os.environ.get("LAB_HOME")
-    os.environ["LAB_HOME"] = str(home)
-    session = Session(agent=FrontierAgent(10), goals=10, seed=2, env_kwargs={"max_steps": 600})
-    lab = start(session, host="127.0.0.1", port=0)
-    yield lab
-    session.close()
-    lab.stop()
-    if old is None:
-        os.environ.pop("LAB_HOME", None)
-    else:
-        os.environ["LAB_HOME"] = old
+    with serve(tmp_path_factory.mktemp("lab_home"), agent=FrontierAgent(10), goals=10, seed=2,
+               env_kwargs={"max_steps": 600}) as lab:
+        yield lab
 
 
 @pytest.fixture(scope="module")

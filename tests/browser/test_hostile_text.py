@@ -5,12 +5,11 @@ runs (every such value goes through `lab.server.markup`, error messages included
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, wait_for
+from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -36,23 +35,9 @@ class _Named:
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
-    from lab.server import start
-    from lab.session import Session
-
-    home = tmp_path_factory.mktemp("lab_home")
-    old = os.environ.get("LAB_HOME")
-    os.environ["LAB_HOME"] = str(home)
-    session = Session("studio", agent=_Named(), goals=10, seed=0, env_kwargs={"max_steps": 60})
-    lab = start(session, host="127.0.0.1", port=0)
-    yield lab
-    session.close()
-    lab.stop()
-    if old is None:
-        os.environ.pop("LAB_HOME", None)
-    else:
-        os.environ["LAB_HOME"] = old
+    with serve(tmp_path_factory.mktemp("lab_home"), "studio", agent=_Named(), goals=10, seed=0,
+               env_kwargs={"max_steps": 60}) as lab:
+        yield lab
 
 
 def _hostile_recording(folder: Path) -> Path:

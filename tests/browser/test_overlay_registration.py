@@ -8,14 +8,11 @@ in the other half of the flat.
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, canvas_pixels, changed, wait_for
+from tests.browser.helpers import CHROMIUM, FLAGS, canvas_pixels, changed, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 VIEWPORT = {"width": 1440, "height": 900}
@@ -25,24 +22,11 @@ GIZMO_PX = 100
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
     from lab.baselines import FrontierAgent
-    from lab.server import start
-    from lab.session import Session
 
-    old = os.environ.get("LAB_HOME")
-    os.environ["LAB_HOME"] = str(tmp_path_factory.mktemp("lab_home"))
-    session = Session("cosy-flat", agent=FrontierAgent(10), seed=0,
-                      env_kwargs={"max_steps": 100})  # fmt: skip
-    lab = start(session, host="127.0.0.1", port=0, image_hz=50.0)
-    yield lab
-    session.close()
-    lab.stop()
-    if old is None:
-        os.environ.pop("LAB_HOME", None)
-    else:
-        os.environ["LAB_HOME"] = old
+    with serve(tmp_path_factory.mktemp("lab_home"), "cosy-flat", agent=FrontierAgent(10), seed=0,
+               env_kwargs={"max_steps": 100}, server_kw={"image_hz": 50.0}) as lab:
+        yield lab
 
 
 @pytest.fixture(scope="module")

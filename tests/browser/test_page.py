@@ -18,6 +18,7 @@ from tests.browser.helpers import (
     FLAGS,
     canvas_pixels,
     open_tab,
+    serve,
     wait_for,
     wait_until_settled,
 )
@@ -32,26 +33,12 @@ VIEWPORT = {"width": 1440, "height": 900}
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
     from lab.baselines import FrontierAgent
-    from lab.server import start
-    from lab.session import Session
 
-    home = tmp_path_factory.mktemp("lab_home")
-    old = os.environ.get("LAB_HOME")
-    os.environ["LAB_HOME"] = str(home)
     # The README picture shows the shipped agent; the checks themselves use the quick baseline.
     agent = None if os.environ.get("LAB_SCREENSHOT_DIR") else FrontierAgent(10)
-    session = Session(agent=agent, goals=10, seed=2)
-    lab = start(session, host="127.0.0.1", port=0)
-    yield lab
-    session.close()
-    lab.stop()
-    if old is None:
-        os.environ.pop("LAB_HOME", None)
-    else:
-        os.environ["LAB_HOME"] = old
+    with serve(tmp_path_factory.mktemp("lab_home"), agent=agent, goals=10, seed=2) as lab:
+        yield lab
 
 
 @pytest.fixture(scope="module")

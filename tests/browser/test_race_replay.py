@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, wait_for
+from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 VIEWPORT = {"width": 1280, "height": 800}
@@ -15,25 +13,11 @@ VIEWPORT = {"width": 1280, "height": 800}
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    from pathlib import Path
-
-    if not Path(CHROMIUM).exists():
-        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
     from lab.baselines import FrontierAgent
-    from lab.server import start
-    from lab.session import Session
 
-    old = os.environ.get("LAB_HOME")
-    os.environ["LAB_HOME"] = str(tmp_path_factory.mktemp("lab_home"))
-    session = Session("studio", agent=FrontierAgent(10), seed=0, env_kwargs={"max_steps": 150})
-    lab = start(session, host="127.0.0.1", port=0)
-    yield lab
-    session.close()
-    lab.stop()
-    if old is None:
-        os.environ.pop("LAB_HOME", None)
-    else:
-        os.environ["LAB_HOME"] = old
+    with serve(tmp_path_factory.mktemp("lab_home"), "studio", agent=FrontierAgent(10), seed=0,
+               env_kwargs={"max_steps": 150}) as lab:
+        yield lab
 
 
 @pytest.fixture(scope="module")
