@@ -17,7 +17,7 @@ import math
 import cv2
 import numpy as np
 
-from lab.baselines.frontier_agent import MIN_TARGET_CELLS, FrontierAgent
+from lab.baselines.frontier_agent import FrontierAgent
 from lab.sim.fmm import BIG
 from lab.sim.mapping import VISION_RANGE_M
 from lab.sim.motion import FORWARD_STEP, TURN_ANGLE
@@ -55,21 +55,15 @@ class UtilityFrontierAgent(FrontierAgent):
     first (see the module docstring).
 
     Args:
-      goals, min_region, seed, min_distance: as `FrontierAgent`.
+      goals: G of the env's G x G goal grid.
       lam: the cost weight, per low-level step.
+      frontier_kw: min_region, seed, min_distance, as `FrontierAgent`.
     """
 
     name = "utility"
 
-    def __init__(
-        self,
-        goals: int = 10,
-        min_region: int = 30,
-        seed: int | None = 0,
-        min_distance: int = MIN_TARGET_CELLS,
-        lam: float = LAMBDA,
-    ):
-        super().__init__(goals, min_region, seed, min_distance)
+    def __init__(self, goals: int = 10, *, lam: float = LAMBDA, **frontier_kw):
+        super().__init__(goals, **frontier_kw)
         if not (math.isfinite(lam) and lam >= 0):
             raise ValueError(f"lam must be a finite number >= 0, got {lam!r}")
         self.lam = float(lam)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+VIEWPORT = {"width": 1440, "height": 900}
 FLAGS = [
     "--headless",
     "--no-sandbox",
@@ -99,3 +100,34 @@ def serve(home: Path, *args, server_kw: dict | None = None, **session_kw) -> Ite
             os.environ.pop("LAB_HOME", None)
         else:
             os.environ["LAB_HOME"] = old
+
+
+def open_page(browser, served, viewport: dict = VIEWPORT):
+    """A new page of `browser` on the served lab, once its controls show and its first camera
+    message has reached the server; page errors collect in ``page.errors``."""
+    n = len(served.server.get_clients())
+    pg = browser.new_page(viewport=viewport)
+    # software WebGL on a loaded 2-core machine: a click or screenshot can wait many seconds
+    # for a stable frame
+    pg.set_default_timeout(90_000)
+    pg.errors = []
+    pg.on("pageerror", lambda e: pg.errors.append(str(e)))
+    pg.goto(served.url)
+    pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
+    wait_for(lambda: len(served.server.get_clients()) > n, 30, "the browser's first camera message")
+    # the headless browser's "software WebGL" notice may sit over the controls
+    pg.add_style_tag(content="#webgl-software-rendering { display: none !important; }")
+    return pg
+
+
+@contextlib.contextmanager
+def browser_page(served, viewport: dict = VIEWPORT) -> Iterator:
+    """Chromium with one `open_page` on the served lab, closed afterwards."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        try:
+            yield open_page(browser, served, viewport)
+        finally:
+            browser.close()

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, serve, wait_for
-from tests.browser.test_page import open_page
+from tests.browser.helpers import browser_page, open_tab, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -25,14 +24,8 @@ def served(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(served):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        pg = open_page(b, served)
+    with browser_page(served) as pg:
         yield pg
-        pg.close()
-        b.close()
 
 
 def button(page, name: str):

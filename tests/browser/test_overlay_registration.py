@@ -12,10 +12,9 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, canvas_pixels, changed, serve, wait_for
+from tests.browser.helpers import browser_page, canvas_pixels, changed, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
-VIEWPORT = {"width": 1440, "height": 900}
 TOLERANCE_PX = 4.0
 GIZMO_PX = 100
 
@@ -31,20 +30,8 @@ def served(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(served):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        pg = browser.new_page(viewport=VIEWPORT)
-        pg.set_default_timeout(90_000)
-        pg.errors = []
-        pg.on("pageerror", lambda e: pg.errors.append(str(e)))
-        pg.goto(served.url)
-        pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
-        wait_for(lambda: len(served.server.get_clients()) > 0, 30, "the first camera message")
-        pg.add_style_tag(content="#webgl-software-rendering { display: none !important; }")
+    with browser_page(served) as pg:
         yield pg
-        browser.close()
 
 
 def _settled_red(page, what: str, since: np.ndarray | None = None):

@@ -17,6 +17,7 @@ from tests.browser.helpers import (
     CHROMIUM,
     FLAGS,
     canvas_pixels,
+    open_page,
     open_tab,
     serve,
     wait_for,
@@ -28,7 +29,6 @@ TABS = ("Explore", "Tree", "Race", "Replay", "Train", "Help")
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-VIEWPORT = {"width": 1440, "height": 900}
 
 
 @pytest.fixture(scope="module")
@@ -51,16 +51,6 @@ def browser(served):
         b.close()
 
 
-def open_page(browser, served):
-    n = len(served.server.get_clients())
-    pg = browser.new_page(viewport=VIEWPORT)
-    # software WebGL on a loaded 2-core machine: a click or screenshot can wait many seconds
-    # for a stable frame
-    pg.set_default_timeout(90_000)
-    pg.goto(served.url)
-    pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
-    wait_for(lambda: len(served.server.get_clients()) > n, 30, "the browser's first camera message")
-    return pg
 
 
 @pytest.fixture(scope="module")

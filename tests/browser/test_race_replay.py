@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, serve, wait_for
+from tests.browser.helpers import browser_page, open_tab, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 VIEWPORT = {"width": 1280, "height": 800}
@@ -22,21 +22,8 @@ def served(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(served):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
-        pg = browser.new_page(viewport=VIEWPORT)
-        pg.set_default_timeout(90_000)  # software WebGL under load: slow stable frames
-        pg.errors = []
-        pg.on("pageerror", lambda e: pg.errors.append(str(e)))
-        pg.goto(served.url)
-        pg.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)
-        wait_for(lambda: len(served.server.get_clients()) > 0, 30, "the first camera message")
-        # the headless browser's "software WebGL" notice may sit over the controls
-        pg.add_style_tag(content="#webgl-software-rendering { display: none !important; }")
+    with browser_page(served, VIEWPORT) as pg:
         yield pg
-        browser.close()
 
 
 def test_race_tab_shows_two_robots_and_two_curves(served, page, tmp_path):
