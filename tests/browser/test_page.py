@@ -165,8 +165,8 @@ def test_mid_episode_screenshot(served, browser, tmp_path):
         before = canvas_pixels(pg)
         new_client.camera.position = (x0 + side / 2, y0 - 0.05 * side, 1.15 * side)
         new_client.camera.look_at = (x0 + side / 2, y0 + 0.48 * side, 0.0)
-        # throttled images arrive, textures paint
-        wait_until_settled(pg, what="the overview", since=before, quiet=4)
+        # throttled images arrive, textures paint (slowly in software WebGL beside another worker)
+        wait_until_settled(pg, timeout=240.0, what="the overview", since=before, quiet=4)
         # the headless browser's "software WebGL" notice would cover part of the picture
         pg.add_style_tag(content="#webgl-software-rendering { display: none !important; }")
         wait_for(lambda: not pg.locator("#webgl-software-rendering").is_visible(), 10,
