@@ -3,8 +3,8 @@
     .venv/bin/python benchmarks/comparison.py --splits val test --episodes 20 \
         --out benchmarks/results
 
-For each split and condition (noise-free; ``--noise`` with each agent's pose estimator, the
-scan matcher) one `lab eval` run of every agent on the same episodes (the split's first
+For each split and condition (noise-free; ``--noise`` with the scan matcher for every agent,
+``--pose-estimator scan``) one `lab eval` run of every agent on the same episodes (the split's first
 ``--episodes`` scenes, episode i with seed i), with the paired comparison of the first agent
 against each other one. Writes ``comparison_<split>_<condition>.json`` (the `lab eval` JSON)
 per run and prints the markdown table.

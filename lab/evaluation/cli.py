@@ -12,8 +12,6 @@ from lab.cli_errors import CLIError
 from lab.limits import MAX_EPISODE_STEPS, MAX_EPISODES, MAX_GOALS
 from lab.scenes.generator import SPLITS
 
-POSE_ESTIMATORS = ("scan", "learned", "true")
-
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -46,7 +44,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="NTS agents act with this search setting (policy, num_simulations, "
                    "max_considered, temperature, planner_map, stale_window); repeatable")
     p.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
-    p.add_argument("--noise", action="store_true", help="ANS's actuation and sensor noise")
+    p.add_argument("--noise", action="store_true",
+                   help="ANS's actuation and sensor noise; every agent refines its odometry "
+                   "with its own pose estimator (see --pose-estimator)")
     add_pose_estimator_arguments(p)
     p.add_argument("--compare", nargs=2, action="append", default=[], metavar=("A", "B"),
                    help="the paired difference A - B (both among --agents); repeatable")
@@ -56,22 +56,47 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
-    """``--pose-estimator [scan|learned|true]`` and ``--pose-net CKPT`` (read with
-    `estimator_option`)."""
-    p.add_argument("--pose-estimator", nargs="?", const="scan", default=None,
-                   choices=POSE_ESTIMATORS,
-                   help="with --noise: refine the odometry at every step, by scan matching "
-                        "(scan, the default; lab.sim.scanmatch), by the learned frame-to-frame "
-                        "estimator (learned; lab.nts.pose_net), or map with the true pose "
-                        "(true: the bound a perfect estimator gives)")
+    """``--pose-estimator none|scan|learned|true`` and ``--pose-net CKPT`` (resolved per agent
+    with `pose_estimators`, built with `estimator_option`)."""
+    p.add_argument("--pose-estimator", default=None, metavar="none|scan|learned|true",
+                   help="with --noise, what refines every agent's odometry at every step "
+                        "(default: each agent's own, NTS agents the learned frame-to-frame "
+                        "estimator of lab.nts.pose_net, random, frontier and utility the scan "
+                        "matcher of lab.sim.scanmatch): none (the raw odometry, an ablation), "
+                        "scan, learned, or true (map with the true pose: the bound a perfect "
+                        "estimator gives) for all agents")
     p.add_argument("--pose-net", default=None,
-                   help="pose net checkpoint for --pose-estimator learned (default: shipped)")
+                   help="pose net checkpoint for the learned estimator (default: shipped)")
+
+
+def check_pose_estimator(kind: str | None, noise: bool) -> None:
+    """CLIError for an unknown ``--pose-estimator`` name, or any given without --noise."""
+    from lab.evaluation.registry import POSE_ESTIMATORS
+
+    if kind is not None and kind not in POSE_ESTIMATORS:
+        raise CLIError(f"--pose-estimator: unknown pose estimator {kind!r}; choose one of "
+                       f"{', '.join(POSE_ESTIMATORS)}")
+    if kind is not None and not noise:
+        raise CLIError("--pose-estimator only has a drifting pose to refine with --noise")
+
+
+def pose_estimators(names: list[str], kind: str | None, noise: bool) -> dict[str, str | None]:
+    """Per agent spec (``nts10:stale_window=0`` too), the pose estimator it acts with: None
+    without noise (nothing drifts), else ``kind`` when given, else the agent's own
+    (`lab.evaluation.registry.default_pose_estimator`)."""
+    from lab.evaluation.registry import default_pose_estimator
+
+    if not noise:
+        return {spec: None for spec in names}
+    return {spec: kind or default_pose_estimator(spec.partition(":")[0]) for spec in names}
 
 
 def estimator_option(kind: str | None, path: str | Path | None = None):
-    """The env's ``pose_estimator`` for a CLI choice: None -> False (odometry alone), "scan"
-    -> True (`lab.sim.scanmatch`), "true" -> "true" (the true pose), "learned" ->
+    """The env's ``pose_estimator`` for a choice: None or "none" -> False (odometry alone),
+    "scan" -> True (`lab.sim.scanmatch`), "true" -> "true" (the true pose), "learned" ->
     `lab.nts.pose_net.learned_estimator(path)`. The network is imported only for "learned"."""
+    from lab.evaluation.registry import POSE_ESTIMATORS
+
     if kind is not None and kind not in POSE_ESTIMATORS:
         raise ValueError(f"unknown pose estimator {kind!r}; choose one of "
                          f"{', '.join(POSE_ESTIMATORS)}")
@@ -109,8 +134,9 @@ def _check(args: argparse.Namespace) -> tuple[list[str], dict]:
         raise CLIError(f"--episodes must be in [1, {MAX_EPISODES}], got {args.episodes}")
     if not 1 <= args.max_steps <= MAX_EPISODE_STEPS:
         raise CLIError(f"--max-steps must be in [1, {MAX_EPISODE_STEPS}], got {args.max_steps}")
-    if args.pose_estimator and not args.noise:
-        raise CLIError("--pose-estimator only has a drifting pose to refine with --noise")
+    check_pose_estimator(args.pose_estimator, args.noise)
+    if args.pose_net is not None and not args.noise:
+        raise CLIError("--pose-net: the learned pose estimator only runs with --noise")
     if args.goals is not None and not 1 <= args.goals <= MAX_GOALS:
         raise CLIError(f"--goals must be in [1, {MAX_GOALS}], got {args.goals}")
     for a, b in args.compare:
@@ -134,7 +160,13 @@ def run(args: argparse.Namespace) -> int:
     from lab.evaluation.registry import is_nts, make_agent
 
     names, search = _check(args)
-    estimator = estimator_option(args.pose_estimator, args.pose_net)
+    kinds = pose_estimators(names, args.pose_estimator, args.noise)
+    if args.pose_net is not None and "learned" not in kinds.values():
+        raise CLIError("--pose-net: no agent uses the learned pose estimator (NTS agents do "
+                       "by default; or --pose-estimator learned)")
+    # each estimator built once (the learned one reads its checkpoint here, before any episode)
+    built = {k: estimator_option(k, args.pose_net if k == "learned" else None)
+             for k in set(kinds.values())}
     scenes = args.scenes or [args.split or "val"]
     agents = {}
     for spec in names:
@@ -147,12 +179,15 @@ def run(args: argparse.Namespace) -> int:
         def progress(done: int, total: int, name: str = name) -> None:
             print(f"\r{name}: episode {done}/{total}", end="", file=sys.stderr, flush=True)
 
+        # `none` is the raw odometry: no agent's own correction either (NTS's SLAM head)
         results[name] = evaluate(agent, scenes, episodes=args.episodes, seed=args.seed,
                                  max_steps=args.max_steps, progress=progress,
                                  env_kwargs={"noise": bool(args.noise),
-                                             "pose_estimator": estimator})
+                                             "pose_estimator": built[kinds[name]]},
+                                 pose_correction=kinds[name] != "none")
+        results[name]["pose_estimator"] = kinds[name]
         print(file=sys.stderr)
-    rows = [row(n, r) for n, r in results.items()]
+    rows = [{**row(n, r), "pose_estimator": kinds[n]} for n, r in results.items()]
     comparisons = [paired(a, results[a], b, results[b]) for a, b in args.compare]
     if len(names) == 1:
         for e in results[names[0]]["episodes"]:
@@ -164,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
     out = {"command": shlex.join(["lab", *getattr(args, "argv", [])]),
            "scenes": scenes, "episodes": args.episodes, "seed": args.seed,
            "max_steps": args.max_steps, "noise": bool(args.noise),
-           "pose_estimator": args.pose_estimator, "search": search,
+           "pose_estimator": args.pose_estimator, "pose_estimators": kinds, "search": search,
            "rows": rows, "comparisons": comparisons, "agents": results}
     if args.json_path:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)

@@ -80,14 +80,19 @@ def _cell(stat: dict | None, digits: int) -> str:
 
 
 def table(rows: list[dict], end_step: int = 1000) -> str:
-    """A markdown table of `row`s: the columns every agent has, then those some have."""
+    """A markdown table of `row`s: the columns every agent has, then those some have; under
+    noise (rows with a ``pose_estimator``) the estimator each agent used after its name."""
     cols = [(k, f"coverage @{end_step}" if k == "coverage_ratio" else t, d) for k, t, d in METRICS]
     cols += [c for c in EXTRA if any(c[0] in r for r in rows)]
-    lines = ["| agent | episodes | " + " | ".join(t for _, t, _ in cols) + " |",
-             "|---" * (len(cols) + 2) + "|"]
+    estimators = any(r.get("pose_estimator") for r in rows)
+    head = ["agent", *(["pose estimator"] if estimators else []), "episodes"]
+    lines = ["| " + " | ".join(head + [t for _, t, _ in cols]) + " |",
+             "|---" * (len(cols) + len(head)) + "|"]
     for r in rows:
-        cells = " | ".join(_cell(r.get(k), d) for k, _, d in cols)
-        lines.append(f"| {r['agent']} | {r['episodes']} | {cells} |")
+        lead = [r["agent"], *([r.get("pose_estimator") or "-"] if estimators else []),
+                str(r["episodes"])]
+        cells = [_cell(r.get(k), d) for k, _, d in cols]
+        lines.append("| " + " | ".join(lead + cells) + " |")
     return "\n".join(lines)
 
 

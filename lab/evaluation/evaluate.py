@@ -6,9 +6,12 @@ Per episode and as means over episodes (``mean_<key>``, ``std_<key>``):
   auc_ratio (every agent): the coverage ratio averaged over the episode's curve (one point
     every CURVE_EVERY steps), so an agent that covers early scores higher;
   sensor_pose_error_m (every agent, with pose noise): the robot's own pose error (m) at each
-    decision, averaged over the episode;
-  odometry_pose_error_m (with pose noise and the env's pose estimator): the same for the
-    odometry alone, beside the estimator's refined pose above;
+    decision, averaged over the episode (the odometry refined by the env's pose estimator,
+    if it runs one);
+  odometry_pose_error_m (with pose noise): the same for the odometry alone, beside it (equal
+    to it without a pose estimator);
+  end_sensor_pose_error_m, end_odometry_pose_error_m (with pose noise): both at the episode's
+    end, after its last step;
   obstacle_iou, explored_iou, pose_error_m (agents with a SLAM head, e.g. NTS): the metrics
     of the decision's root decoding (`lab.nts.slam_metrics`), averaged over the decisions;
   tree_depth, simulations (agents that search): the median over decisions of each tree's
@@ -31,7 +34,15 @@ from lab.sim.coverage import CURVE_EVERY
 SLAM_KEYS = ("obstacle_iou", "explored_iou", "pose_error_m")
 # episode metrics summarised as mean/std over the episodes that have them
 EPISODE_KEYS = ("coverage_ratio_500", "auc_ratio", "sensor_pose_error_m", "odometry_pose_error_m",
-                *SLAM_KEYS, "tree_depth", "simulations")
+                "end_sensor_pose_error_m", "end_odometry_pose_error_m", *SLAM_KEYS,
+                "tree_depth", "simulations")
+
+
+def _pose_errors(info: dict) -> tuple[float, float]:
+    """(the robot's own pose error, the odometry's) in metres against the true pose."""
+    true = np.asarray(info["pose"][:2], np.float64)
+    return (float(np.hypot(*(np.asarray(info["sensor_pose"][:2]) - true))),
+            float(np.hypot(*(np.asarray(info["odometry_pose"][:2]) - true))))
 
 
 def auc_ratio(curve: Sequence[float], explorable_m2: float, final_ratio: float) -> float:
@@ -100,8 +111,10 @@ def _scene(ref: str | Scene) -> Scene:
     return load_scene(ref)
 
 
-def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str, Any]:
-    """One episode of `agent` on `scene`; returns its JSON record."""
+def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int,
+                pose_correction: bool = True) -> dict[str, Any]:
+    """One episode of `agent` on `scene`; returns its JSON record. With ``pose_correction``
+    False an agent's own ``corrected_pose`` is not passed on (the robot keeps its odometry)."""
     obs, info = env.reset(seed=seed, options={"scene": scene})
     agent.reset(obs, info, seed=seed)
     t0 = time.perf_counter()
@@ -115,12 +128,9 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
             if key in extras:
                 per_decision.setdefault(key, []).append(float(extras[key]))
         if info.get("pose_noise"):
-            err = np.hypot(*(np.asarray(info["sensor_pose"][:2]) - np.asarray(info["pose"][:2])))
-            per_decision.setdefault("sensor_pose_error_m", []).append(float(err))
-            if info.get("pose_estimator"):
-                err = np.hypot(*(np.asarray(info["odometry_pose"][:2])
-                                 - np.asarray(info["pose"][:2])))
-                per_decision.setdefault("odometry_pose_error_m", []).append(float(err))
+            sensor_err, odometry_err = _pose_errors(info)
+            per_decision.setdefault("sensor_pose_error_m", []).append(sensor_err)
+            per_decision.setdefault("odometry_pose_error_m", []).append(odometry_err)
         stats = _tree_stats(decision.tree)
         if stats is not None:
             trees.append(stats)
@@ -128,7 +138,7 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
         # planner_map="predicted": the SLAM head's map, the paper's choice) and its corrected
         # pose (NTS under pose noise: the SLAM head's pose, as ANS's pose estimator).
         obstacle_map = extras.get("planner_obstacle")
-        corrected = extras.get("corrected_pose")
+        corrected = extras.get("corrected_pose") if pose_correction else None
         if obstacle_map is None and corrected is None:
             obs, _, terminated, truncated, info = env.step(decision.action)
         else:
@@ -155,6 +165,10 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int) -> dict[str
     }
     for key, vals in per_decision.items():
         record[key] = round(float(np.mean(vals)), 5)
+    if info.get("pose_noise"):
+        sensor_err, odometry_err = _pose_errors(info)
+        record["end_sensor_pose_error_m"] = round(sensor_err, 5)
+        record["end_odometry_pose_error_m"] = round(odometry_err, 5)
     if trees:
         record["tree_depth"] = float(np.median([d for d, _ in trees]))
         record["simulations"] = int(np.median([n for _, n in trees]))
@@ -169,6 +183,7 @@ def evaluate(
     max_steps: int = 1000,
     env_kwargs: dict | None = None,
     progress=None,
+    pose_correction: bool = True,
 ) -> dict[str, Any]:
     """Evaluate `agent` and return the JSON of `lab eval`.
 
@@ -181,6 +196,9 @@ def evaluate(
       seed: episode i uses seed ``seed + i``.
       max_steps: episode length (1000 as ANS; shorter only for quick checks).
       progress: optional callable(done, total).
+      pose_correction: pass an agent's ``corrected_pose`` on to the env (NTS's SLAM-head
+        correction under noise when the env runs no pose estimator); False keeps the raw
+        odometry.
     Returns:
       ``{"agent", "goals", "max_steps", "episodes": [{"scene", "seed", "coverage_m2",
       "coverage_ratio", "curve", "auc_ratio", ...}], "mean_coverage_ratio",
@@ -197,7 +215,7 @@ def evaluate(
     env = ExplorationEnv(scenes=loaded[0], **kwargs)
     records = []
     for i, scene in enumerate(loaded):
-        records.append(run_episode(env, agent, scene, seed + i))
+        records.append(run_episode(env, agent, scene, seed + i, pose_correction))
         if progress is not None:
             progress(i + 1, len(loaded))
     ratios = np.array([r["coverage_ratio"] for r in records])

@@ -14,8 +14,10 @@ Pose correction (ANS's pose estimator's role): when the env's pose sensor is noi
 ``corrected_pose``: the sensor pose moved towards the SLAM head's root pose
 by at most `MAX_CORRECTION_M` / `MAX_CORRECTION_RAD` per decision (a residual on the
 odometry, so one bad decoding cannot throw the map away), and the env (``step_goal(...,
-sensor_pose=...)``, as `lab.evaluation` does) continues its odometry, hence the robot's own
-map, from it. Without noise the sensor pose is exact and is left alone.
+sensor_pose=...)``, as `lab.evaluation.evaluate` does) continues its odometry, hence the
+robot's own map, from it. Without noise the sensor pose is exact and is left alone. (`lab eval
+--noise` gives NTS agents the learned frame-to-frame estimator in the env, so no correction
+arises there; its `--pose-estimator none` keeps the raw odometry and passes none on.)
 When the info has the ground truth, the extras also carry the root decoding's metrics
 (`lab.nts.slam_metrics.frame_metrics`) beside the sensor pose's error.
 """

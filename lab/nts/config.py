@@ -20,6 +20,12 @@ from lab.fields import ConfigError, check_fields
 POLICIES = ("gumbel", "muzero")
 SLAM_STEPS = ("root+one", "all")
 SECTIONS = ("model", "search", "loss", "train")
+# What the training env refines the odometry with under noise: nothing (the raw odometry),
+# the scan matcher (`lab.sim.scanmatch`) or the learned frame-to-frame net (`lab.nts.pose_net`).
+TRAIN_POSE_ESTIMATORS = ("none", "scan", "learned")
+# Turning noise on brings NTS's own estimator, the one `lab eval --noise` gives NTS agents
+# (`lab.evaluation.registry.NTS_POSE_ESTIMATOR`), unless the settings name another.
+NOISE_POSE_ESTIMATOR = "learned"
 
 # Map-derived input planes (`lab.nts.preprocess`): obstacle, explored, visited, frontier,
 # robot position, sin(heading), cos(heading).
@@ -47,7 +53,7 @@ RANGES: dict[str, Any] = {
     "reanalyse_fraction": (0.0, 1.0), "warmup_decisions": (0, 10_000_000),
     "num_envs": (1, 64), "reward_scale": (1e-9, 1e6), "warm_start_steps": (0, 100_000),
     "warm_start_episodes": (1, 1000), "episodes": (1, 1000), "max_minutes": (0.01, 1e5),
-    "seed": (0, 2**32 - 1),
+    "seed": (0, 2**32 - 1), "pose_estimator": TRAIN_POSE_ESTIMATORS,
 }
 
 
@@ -75,9 +81,11 @@ class NTSConfig:
       max_grad_norm, replay_ratio (updates per decision), reanalyse_fraction, warmup_decisions,
       num_envs (self-play envs, one batched search per round), overlap_acting (self-play
       steps in a thread while the learner updates), noise and pose_estimator (train under ANS
-      noise, with the scan-matching estimator), reward_scale, warm_start_steps and
-      warm_start_episodes (frontier demonstrations in the replay and updates on them before
-      self-play; 0 steps: none), episodes and max_minutes (the budget), seed.
+      noise, the odometry refined by "learned", the frame-to-frame net, as NTS is evaluated,
+      the default once noise is on; "scan", the scan matcher; or "none"), reward_scale,
+      warm_start_steps and warm_start_episodes (frontier demonstrations in the replay and
+      updates on them before self-play; 0 steps: none), episodes and max_minutes (the
+      budget), seed.
     """
 
     name: str = "small"
@@ -124,7 +132,7 @@ class NTSConfig:
     num_envs: int = _f("train", 8)
     overlap_acting: bool = _f("train", True)
     noise: bool = _f("train", False)
-    pose_estimator: bool = _f("train", False)
+    pose_estimator: str = _f("train", "none")
     reward_scale: float = _f("train", 10.0)
     warm_start_steps: int = _f("train", 2000)
     warm_start_episodes: int = _f("train", 60)
@@ -166,7 +174,7 @@ class NTSConfig:
              and self.map_size // self.hidden_size == 2 ** len(self.slam_channels),
              "map_size / hidden_size must equal 2 ** len(slam_channels)"),
             (self.input_size % self.map_size == 0, "input_size must be a multiple of map_size"),
-            (self.noise or not self.pose_estimator, "pose_estimator needs noise"),
+            (self.noise or self.pose_estimator == "none", "pose_estimator needs noise"),
             (self.frame_size >= self.input_size, "frame_size must be >= input_size"),
         ]
         for ok, msg in checks:
@@ -229,9 +237,17 @@ def flatten_sections(settings: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _legacy_pose_estimator(settings: dict[str, Any]) -> None:
+    """A boolean ``pose_estimator`` (how configs stored it before it named the estimator)
+    becomes its name in place: True -> "scan" (it meant the scan matcher), False -> "none"."""
+    if isinstance(settings.get("pose_estimator"), bool):
+        settings["pose_estimator"] = "scan" if settings["pose_estimator"] else "none"
+
+
 def make_config(config: str | dict | NTSConfig | None = None, **overrides: Any) -> NTSConfig:
     """A validated config from a preset name, a dict (``{"name": preset, ...overrides}``) or
-    an NTSConfig, with keyword overrides (None values ignored)."""
+    an NTSConfig, with keyword overrides (None values ignored). Settings that turn noise on
+    without naming a pose estimator get `NOISE_POSE_ESTIMATOR`."""
     if config is None:
         config = "small"
     if isinstance(config, NTSConfig):
@@ -249,6 +265,9 @@ def make_config(config: str | dict | NTSConfig | None = None, **overrides: Any) 
     else:
         raise ConfigError(f"config must be a preset name, dict or NTSConfig, not {type(config)}")
     extra.update({k: v for k, v in overrides.items() if v is not None})
+    _legacy_pose_estimator(extra)
+    if extra.get("noise") is True and not base.noise and "pose_estimator" not in extra:
+        extra["pose_estimator"] = NOISE_POSE_ESTIMATOR
     unknown = sorted(set(extra) - set(FIELDS))
     if unknown:
         raise ConfigError(f"unknown NTS setting(s): {', '.join(unknown)}")
@@ -278,6 +297,7 @@ def config_from_dict(d: dict[str, Any]) -> NTSConfig:
     d = dict(d)
     base = PRESETS.get(d.get("name", "small"), PRESETS["small"])
     kept = {k: v for k, v in d.items() if k in FIELDS}
+    _legacy_pose_estimator(kept)
     for key in ("repr_channels", "slam_channels"):
         if isinstance(kept.get(key), list):
             kept[key] = tuple(kept[key])

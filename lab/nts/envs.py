@@ -11,6 +11,7 @@ Self-play (`lab.nts.trainer`) and the frontier demonstrations (`lab.nts.demos`) 
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium as gym
@@ -28,7 +29,22 @@ def make_env(cfg: NTSConfig, scenes: Any, max_steps: int) -> Any:
 
     return ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
                           max_steps=max_steps, noise=cfg.noise,
-                          pose_estimator=cfg.pose_estimator)
+                          pose_estimator=env_pose_estimator(cfg.pose_estimator))
+
+
+def env_pose_estimator(kind: str) -> Any:
+    """`NTSConfig.pose_estimator` -> the env's ``pose_estimator``: "none" -> False, "scan" ->
+    True, "learned" -> the shipped pose net's estimator factory (read once per process)."""
+    if kind == "learned":
+        return _shipped_learned_estimator()
+    return kind == "scan"
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped_learned_estimator() -> Any:
+    from lab.nts.pose_net import learned_estimator
+
+    return learned_estimator()
 
 
 class NTSInputs(gym.Wrapper):

@@ -102,7 +102,7 @@ class Simulator:
         matching, `ScanMatcher`; "true": `TruePose`, the bound a perfect estimator gives; or a
         factory of any `PoseEstimator`, one per episode).
       odometry_pose: the odometry chain alone, for reports (sensor_pose without a pose
-        estimator).
+        estimator or any correction given to the env).
       steps: low-level steps taken this episode.
       curve: coverage m^2 after every CURVE_EVERY steps.
       visited: ``[H, W] bool`` cells the sensor pose passed through.
@@ -298,7 +298,7 @@ class Simulator:
             rel = (rel[0] + e[0], rel[1] + e[1], rel[2] + e[2])
             self._prior_std = self.noise.sensor_std(action)
         s1 = compose(s0, rel)
-        self.odometry_pose = compose(self.odometry_pose, rel) if self.matcher else s1
+        self.odometry_pose = compose(self.odometry_pose, rel)
         self.true_pose, self.sensor_pose = p1, s1
         self.steps += 1
         collided = False

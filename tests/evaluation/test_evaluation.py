@@ -157,15 +157,17 @@ def test_the_env_pose_estimator_is_reported_beside_the_odometry():
                          "pose_estimator": True}}
     res = evaluate(make_agent("frontier", goals=4), [SMALL_SCENE], **kw)
     assert res["mean_sensor_pose_error_m"] < res["mean_odometry_pose_error_m"]
-    kw["env_kwargs"]["pose_estimator"] = False
+    assert res["mean_end_sensor_pose_error_m"] < res["mean_end_odometry_pose_error_m"]
+    kw["env_kwargs"]["pose_estimator"] = False  # the robot's pose is its odometry
     res = evaluate(make_agent("frontier", goals=4), [SMALL_SCENE], **kw)
-    assert "mean_odometry_pose_error_m" not in res
+    assert res["mean_sensor_pose_error_m"] == res["mean_odometry_pose_error_m"] > 0
 
 
 def test_eval_cli_refuses_a_pose_estimator_without_noise(capsys):
     from lab.cli import main
 
-    assert main(["eval", "--agent", "random", "--pose-estimator", "--episodes", "1"]) != 0
+    assert main(["eval", "--agent", "random", "--pose-estimator", "scan", "--episodes",
+                 "1"]) != 0
     assert "--noise" in capsys.readouterr().err
 
 
@@ -173,7 +175,7 @@ def test_pose_estimator_option():
     from lab.evaluation.cli import estimator_option
     from lab.sim.framematch import FrameMatcher
 
-    assert estimator_option(None) is False
+    assert estimator_option(None) is False and estimator_option("none") is False
     assert estimator_option("scan") is True
     assert estimator_option("true") == "true"
     assert isinstance(estimator_option("learned")(), FrameMatcher)  # the shipped net

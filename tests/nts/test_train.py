@@ -77,8 +77,15 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert "SECTION.FIELD=VALUE" in capsys.readouterr().err
     assert main(["train", "--set", "train.seed=3", "--out", str(tmp_path / "w")]) == 2
     assert "--set seed: use its own option" in capsys.readouterr().err
-    assert main(["train", "--pose-estimator", "--out", str(tmp_path / "v")]) == 2
+    assert main(["train", "--pose-estimator", "learned", "--out", str(tmp_path / "v")]) == 2
     assert "add --noise" in capsys.readouterr().err
+    for bad in ("true", "magic"):  # the true pose is no estimator to train with
+        assert main(["train", "--noise", "--pose-estimator", bad,
+                     "--out", str(tmp_path / "u")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"unknown pose estimator {bad!r}; choose one of none, scan, " \
+            "learned" in err[0], err
+    assert not (tmp_path / "u").exists() and not (tmp_path / "v").exists()
     with pytest.raises(SystemExit):
         main(["train", "--goals", "7"])
 
@@ -109,16 +116,49 @@ def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
         train({**cfg, "warm_start_steps": -1}, tmp_path / "bad", episodes=1, max_steps=40)
 
 
+def test_training_under_noise_defaults_to_the_learned_estimator():
+    from lab.cli import build_parser
+    from lab.nts.cli import config_from_args
+    from lab.nts.config import make_config
+
+    def estimator(*flags):
+        args = build_parser(["train"]).parse_args(["train", *flags])
+        return make_config(config_from_args(args)).pose_estimator
+
+    assert estimator("--noise") == "learned"  # as lab eval --noise gives NTS agents
+    assert estimator("--noise", "--pose-estimator", "scan") == "scan"
+    assert estimator("--noise", "--pose-estimator", "none") == "none"
+    assert estimator() == "none"  # noise-free: nothing to refine
+    assert make_config(TINY, noise=True).pose_estimator == "learned"
+    noisy_scan = make_config(TINY, noise=True, pose_estimator="scan")
+    assert make_config(noisy_scan, seed=3).pose_estimator == "scan"  # kept once chosen
+
+
+def test_boolean_pose_estimator_configs_still_load():
+    from lab.nts.checkpoints import load_nts
+    from lab.nts.config import config_from_dict
+    from lab.paths import CHECKPOINTS_DIR
+
+    assert config_from_dict({"noise": True, "pose_estimator": True}).pose_estimator == "scan"
+    assert config_from_dict({"noise": True, "pose_estimator": False}).pose_estimator == "none"
+    for g in (4, 10):
+        cfg, _, _, _ = load_nts(CHECKPOINTS_DIR / f"nts{g}.ckpt")
+        assert cfg.goals == g and not cfg.noise and cfg.pose_estimator == "none"
+
+
 def test_training_envs_follow_the_config_noise_and_target_the_true_pose():
     from lab.nts.config import ConfigError, make_config
     from lab.nts.envs import SlamTargetsFn, make_env
     from lab.nts.targets import pose_target
     from lab.scenes import SMALL_SCENE
 
-    cfg = make_config(TINY, frame_size=64, noise=True, pose_estimator=True)
+    learned = make_env(make_config(TINY, frame_size=64, noise=True), SMALL_SCENE, 200)
+    assert callable(learned.pose_estimator)  # the frame-to-frame net's factory
+    assert learned.reset(seed=1)[1]["pose_estimator"]
+    cfg = make_config(TINY, frame_size=64, noise=True, pose_estimator="scan")
     env = make_env(cfg, SMALL_SCENE, 200)
     obs, info = env.reset(seed=1)
-    assert info["pose_noise"] and info["pose_estimator"]
+    assert env.pose_estimator is True and info["pose_noise"] and info["pose_estimator"]
     for _ in range(3):
         obs, _, _, _, info = env.step(int(np.flatnonzero(info["valid_goals"])[-1]))
     assert np.hypot(*(info["sensor_pose"][:2] - info["pose"][:2])) > 1e-4  # the sensor drifts
@@ -127,4 +167,4 @@ def test_training_envs_follow_the_config_noise_and_target_the_true_pose():
     _, plain = make_env(make_config(TINY, frame_size=64), SMALL_SCENE, 200).reset(seed=1)
     assert not plain["pose_noise"] and not plain["pose_estimator"]
     with pytest.raises(ConfigError, match="pose_estimator needs noise"):
-        make_config(TINY, pose_estimator=True)
+        make_config(TINY, pose_estimator="scan")
