@@ -25,6 +25,7 @@ import pytest
 
 CHECKOUT = Path(__file__).resolve().parents[1]
 SHIPPED = ("lab/assets/checkpoints/nts10.ckpt", "lab/assets/checkpoints/nts4.ckpt",
+           "lab/assets/checkpoints/ans.ckpt",
            "lab/assets/checkpoints/pose_net.ckpt", "lab/assets/scenes/studio.npz",
            "lab/assets/scenes/cosy-flat.npz")
 

@@ -1,5 +1,5 @@
-"""`lab train`: train an NTS agent on the `train` split (progress bar, JSON lines, PNG,
-checkpoints)."""
+"""`lab train`: train an NTS agent (or, with ``--agent ans``, the ANS global policy) on the
+`train` split (progress bar, JSON lines, PNG, checkpoints)."""
 
 from __future__ import annotations
 
@@ -13,12 +13,17 @@ from lab.cli_errors import CLIError, check_output_dir
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train",
-        help="train an NTS agent on the train split",
+        help="train an NTS agent (or ANS's global policy) on the train split",
         description="Train Neural Tree Search on the train split; with no flags, the shipped "
-        "recipe. Writes metrics.jsonl, curve.png, last.npz (resumable), agent.ckpt (for "
-        "--checkpoint) and TensorBoard events (tb/: tensorboard --logdir OUT) to --out. "
+        "recipe (--agent ans: Active Neural SLAM's global policy by PPO instead, writing "
+        "metrics.jsonl, ans.ckpt and last.npz). Writes metrics.jsonl, curve.png, last.npz "
+        "(resumable), agent.ckpt (for --checkpoint) and TensorBoard events (tb/: tensorboard "
+        "--logdir OUT) to --out. "
         "docs/training.md lists the settings.",
     )
+    p.add_argument("--agent", default="nts", choices=["nts", "ans"],
+                   help="nts (default): Neural Tree Search; ans: Active Neural SLAM's global "
+                   "policy by PPO (lab.baselines.ans; docs/training.md)")
     p.add_argument("--config", default="small", choices=["small", "paper"],
                    help="preset (default: small, the shipped recipe)")
     p.add_argument("--goals", type=int, default=10, choices=[4, 10],
@@ -32,8 +37,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--noise", action="store_true",
                    help="train under ANS's actuation and pose-sensor noise (the SLAM head "
                    "learns the true pose from the drifting sensor)")
-    p.add_argument("--pose-estimator", action="store_true",
-                   help="with --noise: the env's scan-matching pose estimator (lab.sim.scanmatch)")
+    p.add_argument("--pose-estimator", default=None, metavar="none|scan|learned",
+                   help="with --noise, what refines the odometry at every step: learned (the "
+                   "default: the frame-to-frame estimator of lab.nts.pose_net, NTS's own, as "
+                   "lab eval --noise gives NTS agents), scan (the scan matcher of "
+                   "lab.sim.scanmatch) or none (the raw odometry)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.FIELD=VALUE",
                    help="any other setting, e.g. --set train.warm_start_steps=0 or --set "
@@ -62,8 +70,10 @@ def config_from_args(args: argparse.Namespace) -> dict:
     taken = sorted(set(overrides) & FLAGGED)
     if taken:
         raise CLIError(f"--set {taken[0]}: use its own option of lab train")
-    return {"name": args.config, **overrides, "seed": args.seed, "noise": bool(args.noise),
-            "pose_estimator": bool(args.pose_estimator)}
+    config = {"name": args.config, **overrides, "seed": args.seed, "noise": bool(args.noise)}
+    if args.pose_estimator is not None:  # else noise brings NTS's own (make_config)
+        config["pose_estimator"] = args.pose_estimator
+    return config
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,12 +84,22 @@ def run(args: argparse.Namespace) -> int:
     from lab.overrides import OverrideError
     from lab.paths import lab_home
 
+    if getattr(args, "agent", "nts") == "ans":
+        from lab.baselines.ans.cli import run_train
+
+        return run_train(args)
     if args.episodes is not None and not 1 <= args.episodes <= 1000:
         raise CLIError(f"--episodes must be in [1, 1000], got {args.episodes}")
     if not 1 <= args.actors <= 1024:
         raise CLIError(f"--actors must be in [1, 1024], got {args.actors}")
-    if args.pose_estimator and not args.noise:
-        raise CLIError("--pose-estimator refines a noisy pose: add --noise")
+    if args.pose_estimator is not None:
+        from lab.nts.config import TRAIN_POSE_ESTIMATORS
+
+        if args.pose_estimator not in TRAIN_POSE_ESTIMATORS:
+            raise CLIError(f"--pose-estimator: unknown pose estimator {args.pose_estimator!r}; "
+                           f"choose one of {', '.join(TRAIN_POSE_ESTIMATORS)}")
+        if not args.noise:
+            raise CLIError("--pose-estimator refines a noisy pose: add --noise")
     if args.ray_address is not None:
         from lab.agent.ray_runtime import preflight
 

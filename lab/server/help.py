@@ -80,6 +80,12 @@ Choose *Agent A* and *Agent B* (or a checkpoint file for B), and the *Lockstep*:
 
 @LANE_KEY@
 
+**The two learned agents.** `ans` (Active Neural SLAM's global policy, trained by PPO) is a
+policy that reacts: one pass of a conv network over the robot's map picks the next goal cell,
+with no look-ahead. NTS is a search that imagines: before it commits, its tree search rolls a
+learned model of the map and pose forward over several goals and picks the branch whose
+imagined coverage is highest.
+
 When both episodes end, the verdict compares them on three counts, each with its winner:
 the coverage at the end (step 1000), at the middle (step 500), and `auc_ratio` (coverage
 averaged over the episode: how early the floor was seen).

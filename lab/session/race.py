@@ -32,7 +32,7 @@ from lab.sim import CURVE_EVERY
 
 log = logging.getLogger(__name__)
 
-RACE_AGENTS = ("nts10", "nts4", "utility", "frontier", "random")
+RACE_AGENTS = ("nts10", "nts4", "ans", "utility", "frontier", "random")
 MODES = ("decision", "step")
 # Ratios (coverage and auc_ratio, both in [0, 1]) closer than this are a tie: half a
 # percentage point is less floor than one goal cell holds in the bundled flats.
@@ -42,8 +42,8 @@ COUNTS = (("coverage_ratio", "end"), ("mid_coverage_ratio", "mid"), ("auc_ratio"
 
 
 def race_agent(spec: Any, seed: int = 0) -> Any:
-    """ "nts10", "nts4", "utility", "frontier", "random", a checkpoint path, or an agent
-    object."""
+    """ "nts10", "nts4", "ans", "utility", "frontier", "random", a checkpoint path (NTS or
+    ANS), or an agent object."""
     if not isinstance(spec, (str, Path)):
         return check_agent(spec)
     spec = as_name(spec, "race agent")
@@ -63,16 +63,33 @@ def race_agent(spec: Any, seed: int = 0) -> Any:
             return make_agent(goals=int(key.replace("nts", "").strip("-")))
         except Exception as e:
             raise SessionError(f"agent {spec!r}: no usable shipped checkpoint ({e})") from e
+    if key == "ans":
+        return _ans_agent(None, spec)
     path = Path(spec)
     try:
         found = path.is_file()
     except OSError as e:  # a name the file system refuses to look up
         raise SessionError(f"race agent {shown_path(spec, 60)}: {e.strerror or e}") from None
     if found:
+        from lab.baselines.ans.checkpoint import is_ans_checkpoint
+
+        if is_ans_checkpoint(path):
+            return _ans_agent(path, spec)
         return nts_agent_from_checkpoint(path, None)
     raise SessionError(
         f"unknown race agent {str(spec)!r}: use {', '.join(RACE_AGENTS)} or a checkpoint file"
     )
+
+
+def _ans_agent(path: Path | None, spec: Any) -> Any:
+    """ANS's global policy from `path` (None: the shipped ans.ckpt); SessionError if not."""
+    from lab.baselines.ans import ANSCheckpointError
+    from lab.baselines.ans.agent import ANSAgent
+
+    try:
+        return ANSAgent(checkpoint=path)
+    except ANSCheckpointError as e:
+        raise SessionError(f"agent {str(spec)[:60]!r}: {e}") from None
 
 
 def coverage_at(curve: np.ndarray, explorable_m2: float, step: int, every: int) -> float:

@@ -16,7 +16,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         nargs=2,
         required=True,
         metavar=("A", "B"),
-        help="nts10, nts4, frontier, random or a checkpoint file, twice",
+        help="nts10, nts4, ans, utility, frontier, random or a checkpoint file, twice",
     )
     p.add_argument("--scene", default=None, help="scene name or file (default: the default scene)")
     p.add_argument("--seed", type=int, default=0, help="episode i uses seed + i (default 0)")

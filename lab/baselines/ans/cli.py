@@ -1,0 +1,46 @@
+"""`lab train --agent ans`: the flags of `lab train` that ANS takes, and the run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from lab.cli_errors import CLIError, check_output_dir
+
+
+def run_train(args: argparse.Namespace) -> int:
+    """Train ANS from `lab train`'s parsed flags (--goals, --episodes, --max-minutes, --seed,
+    --set model|ppo|train.FIELD=V, --out, --resume); the NTS-only ones are refused."""
+    from lab.baselines.ans.checkpoint import ANSCheckpointError
+    from lab.baselines.ans.config import ConfigError, config_from_sets
+    from lab.baselines.ans.trainer import train
+    from lab.overrides import OverrideError, parse_sets
+    from lab.paths import lab_home
+
+    for flag, used in (("--config", args.config != "small"), ("--noise", args.noise),
+                       ("--pose-estimator", args.pose_estimator), ("--actors", args.actors != 1),
+                       ("--ray-address", args.ray_address is not None)):
+        if used:
+            raise CLIError(f"{flag} is an NTS option; lab train --agent ans does not take it")
+    if args.episodes is not None and not 1 <= args.episodes <= 100_000:
+        raise CLIError(f"--episodes must be in [1, 100000], got {args.episodes}")
+    if args.max_minutes is not None and not 0 <= args.max_minutes <= 10_000:
+        raise CLIError(f"--max-minutes must be in [0, 10000], got {args.max_minutes}")
+    out = Path(args.out or lab_home() / "runs" / f"ans{args.goals}")
+    check_output_dir(out, "--out")
+    if args.resume and not (out / "last.npz").is_file():
+        raise CLIError(f"--resume: no checkpoint {out / 'last.npz'} to resume from")
+    try:
+        sets = parse_sets(args.overrides)
+        flagged = {"goals", "episodes", "max_minutes", "seed"}
+        taken = sorted(flagged & {f for fields in sets.values() for f in fields})
+        if taken:
+            raise CLIError(f"--set {taken[0]}: use its own option of lab train")
+        cfg = config_from_sets(sets, goals=args.goals, episodes=args.episodes,
+                               max_minutes=args.max_minutes, seed=args.seed)
+        summary = train(cfg, out, resume=args.resume, progress=True)
+    except (ConfigError, ANSCheckpointError, OverrideError) as e:
+        raise CLIError(str(e)) from None
+    print(json.dumps(summary, indent=1))
+    return 0
