@@ -9,9 +9,11 @@
 Starts `lab.session.Training` as the page does (the `small` recipe, the persistent compilation
 cache under LAB_HOME), with a warm start of `--demonstrations` short frontier episodes so that
 the time before the first update is the training step's compile, and stops it at its first
-update. Reports the run's ``first_update_s`` (start to first update, what the Train tab shows
-as "compiling"), the longest and the total XLA compile of the process (JAX's own compile-time
-events), and how many programs the cache held before and after.
+update; then starts it again in the same process (``--runs``), as a person pressing Train a
+second time does. Reports the first run's ``first_update_s`` (start to first update, what the
+Train tab shows as "compiling"), its longest and total XLA compile (JAX's own compile-time
+events; a program loaded from the persistent cache counts its load), the same for each later
+run (``later_runs``), and how many programs the cache held before and after.
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ def main() -> int:
     p.add_argument("--demonstrations", type=int, default=1, help="warm-start episodes")
     p.add_argument("--max-steps", type=int, default=100, help="steps per demonstration")
     p.add_argument("--timeout-s", type=float, default=1800.0, help="give up after this long")
+    p.add_argument("--runs", type=int, default=2,
+                   help="trainings started one after another in this process (the page's Train "
+                   "pressed again)")
     p.add_argument("--json", type=Path, default=None, help="write the result here")
     args = p.parse_args()
 
@@ -47,23 +52,31 @@ def main() -> int:
     cache = compilation_cache_dir()
     before = len(list(cache.glob("*"))) if cache.is_dir() else 0
     load = os.getloadavg()[0]
+    runs = []
     with tempfile.TemporaryDirectory(prefix="lab-first-update-") as tmp:
         training = Training(lambda params, cfg: None, lambda: None, lambda: Path(tmp), goals=10)
-        training.start({"name": "small", "warm_start_episodes": args.demonstrations},
-                       scenes="train", max_steps=args.max_steps)
-        deadline = time.monotonic() + args.timeout_s
-        while training.status()["phase"] == "compiling" and time.monotonic() < deadline:
-            time.sleep(0.2)
-        st = training.status()
-        training.stop(timeout=600.0)
-    if st["first_update_s"] is None:
-        print(f"no first update: {st['state']} {st['error'] or ''}", file=sys.stderr)
-        return 1
+        for run in range(args.runs):  # later runs: the page's Train pressed again
+            t_compiles = len(compiles)
+            training.start({"name": "small", "warm_start_episodes": args.demonstrations},
+                           out_dir=Path(tmp) / f"run{run}", scenes="train",
+                           max_steps=args.max_steps)
+            deadline = time.monotonic() + args.timeout_s
+            while training.status()["phase"] == "compiling" and time.monotonic() < deadline:
+                time.sleep(0.2)
+            st = training.status()
+            training.stop(timeout=600.0)
+            if st["first_update_s"] is None:
+                print(f"no first update: {st['state']} {st['error'] or ''}", file=sys.stderr)
+                return 1
+            runs.append({"first_update_s": round(st["first_update_s"], 1),
+                         "longest_compile_s": round(max(compiles[t_compiles:], default=0.0), 1),
+                         "total_compile_s": round(sum(compiles[t_compiles:]), 1)})
     out = {
         "command": " ".join(["benchmarks/first_update.py", *sys.argv[1:]]),
-        "first_update_s": round(st["first_update_s"], 1),
-        "longest_compile_s": round(max(compiles, default=0.0), 1),
-        "total_compile_s": round(sum(compiles), 1),
+        "first_update_s": runs[0]["first_update_s"],
+        "longest_compile_s": runs[0]["longest_compile_s"],
+        "total_compile_s": runs[0]["total_compile_s"],
+        "later_runs": runs[1:],
         "compiles": len(compiles),
         "cache_dir": str(cache),
         "cache_entries_before": before,

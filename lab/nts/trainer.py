@@ -162,6 +162,20 @@ def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
     return EnvList([NTSInputs(make_env(cfg, scenes, max_steps), cfg) for _ in range(n)])
 
 
+@functools.lru_cache(maxsize=1)
+def shared_learner(cfg: NTSConfig) -> Learner:
+    """The learner for `cfg`, kept for the next run in this process with the same settings.
+
+    Its jitted update holds the compiled program (a minute of XLA on a small CPU, and still
+    tens of seconds to load from the persistent cache), so the page's Train, stopped and
+    started again, updates at once. One entry: a learner is the program, not the weights."""
+    model = build_model(cfg)
+    est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
+    est += cfg.warm_start_steps
+    tcfg = train_config(cfg, total_updates=est)
+    return Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
+
+
 def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable[[dict], None],
               records: list[dict], on_params: Callable | None = None, resume: bool = False,
               scenes: Any = "train", max_steps: int = 1000, progress: bool = False,
@@ -173,13 +187,8 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
     actors >= 2 or a ray_address: self-play on Ray (`lab.agent.ray_acting`), `actors`
     processes of n envs each; else in this thread. tb: where the map images go, every
     `map_image_every` episodes (None or 0: none)."""
-    model = build_model(cfg) if learner is None else learner.model
-    if learner is None:
-        est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
-        est += cfg.warm_start_steps
-        tcfg = train_config(cfg, total_updates=est)
-        learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
-    tcfg = learner.config
+    learner = learner or shared_learner(cfg)
+    model, tcfg = learner.model, learner.config
     state = learner.init_from_params(init_params(model, cfg, cfg.seed))
     saved: dict = {"episodes": 0, "decisions": 0, "updates": 0, "elapsed_s": 0.0}
     if resume:

@@ -12,7 +12,10 @@ from pathlib import Path
 import numpy as np
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-VIEWPORT = {"width": 1440, "height": 900}
+# Software WebGL paints every frame of an open page on the CPU, beside the other test worker:
+# a smaller page costs the suite less. The README's pictures are taken at SCREENSHOT_VIEWPORT.
+VIEWPORT = {"width": 1024, "height": 640}
+SCREENSHOT_VIEWPORT = {"width": 1440, "height": 900}
 FLAGS = [
     "--headless",
     "--no-sandbox",

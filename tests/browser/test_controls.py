@@ -14,11 +14,11 @@ EPISODE_BUTTONS = ("Reset", "Step", "Run", "Pause")
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    """The page over a frontier session whose episodes end after 600 steps (24 decisions)."""
+    """The page over a frontier session whose episodes end after 300 steps (12 decisions)."""
     from lab.baselines import FrontierAgent
 
     with serve(tmp_path_factory.mktemp("lab_home"), agent=FrontierAgent(10), goals=10, seed=2,
-               env_kwargs={"max_steps": 600}) as lab:
+               env_kwargs={"max_steps": 300}) as lab:
         yield lab
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.browser.helpers import CHROMIUM, FLAGS, open_tab, serve, wait_for
+from tests.browser.helpers import CHROMIUM, FLAGS, VIEWPORT, open_tab, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -60,7 +60,7 @@ def test_hostile_text_is_shown_as_text_and_runs_nothing(served, tmp_path):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
         try:
-            page = browser.new_page(viewport={"width": 1440, "height": 900})
+            page = browser.new_page(viewport=VIEWPORT)
             page.set_default_timeout(90_000)
             page.goto(served.url)
             page.get_by_role("button", name="Step", exact=True).wait_for(timeout=60_000)

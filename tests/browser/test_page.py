@@ -16,6 +16,8 @@ import pytest
 from tests.browser.helpers import (
     CHROMIUM,
     FLAGS,
+    SCREENSHOT_VIEWPORT,
+    VIEWPORT,
     canvas_pixels,
     open_page,
     open_tab,
@@ -152,7 +154,9 @@ def test_mid_episode_screenshot(served, browser, tmp_path):
     for _ in range(10):
         session.step()
     clients_before = set(served.server.get_clients())
-    pg = open_page(browser, served)
+    # the README's size only when its pictures are wanted: a smaller page paints faster
+    target = os.environ.get("LAB_SCREENSHOT_DIR")
+    pg = open_page(browser, served, SCREENSHOT_VIEWPORT if target else VIEWPORT)
     try:
         s = session.summary()
         expected = f"Coverage: {s['coverage_m2']:.1f} m² ({100 * s['coverage_ratio']:.1f} %)"
@@ -179,7 +183,6 @@ def test_mid_episode_screenshot(served, browser, tmp_path):
             shots.append(tmp_path / f"tab-{name.lower()}.png")
             pg.screenshot(path=str(shots[-1]))
         assert all(p.stat().st_size > 20_000 for p in shots)
-        target = os.environ.get("LAB_SCREENSHOT_DIR")
         if target:
             Path(target).mkdir(parents=True, exist_ok=True)
             for p in shots:

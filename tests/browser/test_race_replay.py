@@ -8,7 +8,6 @@ import pytest
 from tests.browser.helpers import browser_page, open_tab, serve, wait_for
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
-VIEWPORT = {"width": 1280, "height": 800}
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +21,7 @@ def served(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(served):
-    with browser_page(served, VIEWPORT) as pg:
+    with browser_page(served) as pg:
         yield pg
 
 

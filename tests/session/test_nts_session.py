@@ -144,7 +144,8 @@ def test_train_start_pause_resume_stop_while_acting(nts_session, tmp_path):
     deliver = s.train._on_params_cb
     s.train._on_params_cb = lambda params, cfg: (received.append(params), deliver(params, cfg))
     try:
-        s.train.start(TINY, out_dir=tmp_path / "run", scenes=[SMALL_SCENE])
+        # short episodes: the first update waits for the first episode to end
+        s.train.start(TINY, out_dir=tmp_path / "run", scenes=[SMALL_SCENE], max_steps=100)
         with pytest.raises(SessionError, match="already running"):
             s.train.start(TINY)
         wait_for(
