@@ -9,6 +9,7 @@ import pytest
 from lab.agent import load_checkpoint
 from lab.evaluation import evaluate
 from lab.nts import PRESETS, make_agent, shipped_checkpoint
+from lab.nts.config import _legacy_pose_estimator
 
 # How the shipped NTS-10 was trained where the lab has since dropped the setting: the one
 # behaviour the code has now. (The config also records settings that never mattered to
@@ -32,7 +33,8 @@ def test_shipped_checkpoints_are_small():
 def test_the_defaults_are_the_shipped_nts10_recipe():
     """`lab train` with no flags trains what the shipped NTS-10 was trained with, up to the
     seed: every setting its checkpoint records equals the default."""
-    stored = load_checkpoint(shipped_checkpoint(10)).config["nts"]
+    stored = dict(load_checkpoint(shipped_checkpoint(10)).config["nts"])
+    _legacy_pose_estimator(stored)  # its boolean pose_estimator, read as the lab reads it
     defaults = PRESETS["small"].to_dict()
     for key, value in stored.items():
         if key in DROPPED:
