@@ -60,7 +60,7 @@ def add_pose_estimator_arguments(p: argparse.ArgumentParser) -> None:
     with `pose_estimators`, built with `estimator_option`)."""
     p.add_argument("--pose-estimator", default=None, metavar="none|scan|learned|true",
                    help="with --noise, what refines every agent's odometry at every step "
-                        "(default: each agent's own, NTS agents the learned frame-to-frame "
+                        "(default: each agent's own, NTS and ANS the learned frame-to-frame "
                         "estimator of lab.nts.pose_net, random, frontier and utility the scan "
                         "matcher of lab.sim.scanmatch): none (the raw odometry, an ablation), "
                         "scan, learned, or true (map with the true pose: the bound a perfect "

@@ -27,11 +27,12 @@ def is_nts(name: str) -> bool:
 
 def default_pose_estimator(name: str) -> str:
     """The pose estimator agent ``name`` (an `AGENTS` name or an NTS checkpoint file) refines
-    its odometry with under noise: "learned" for NTS, "scan" for the classical agents;
-    ValueError for an unknown name."""
-    if is_nts(name):
+    its odometry with under noise: "learned" for NTS and ANS (the same learned SLAM module, so
+    that the two learned agents differ only in how they choose goals), "scan" for the
+    classical agents; ValueError for an unknown name."""
+    if is_nts(name) or name == "ans":
         return NTS_POSE_ESTIMATOR
-    if name in CLASSICAL or name == "ans":  # ANS, too, maps with the robot's own pose
+    if name in CLASSICAL:
         return CLASSICAL_POSE_ESTIMATOR
     raise ValueError(f"unknown agent {name!r}; choose one of {', '.join(AGENTS)} or an NTS "
                      "checkpoint file (*.ckpt)")

@@ -17,8 +17,8 @@ QUICK = ["--scenes", SMALL_SCENE, "--episodes", "1", "--max-steps", "30"]
 
 
 def test_each_agent_kind_has_its_own_pose_estimator():
-    for name in ("nts", "nts10", "nts4", "runs/x/agent.ckpt"):
-        assert default_pose_estimator(name) == "learned", name  # NTS's own learned SLAM
+    for name in ("nts", "nts10", "nts4", "runs/x/agent.ckpt", "ans"):
+        assert default_pose_estimator(name) == "learned", name  # the learned agents' SLAM
     for name in ("random", "frontier", "utility"):
         assert default_pose_estimator(name) == "scan", name
     with pytest.raises(ValueError, match="unknown agent"):

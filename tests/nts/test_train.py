@@ -62,6 +62,22 @@ def test_stop_from_another_thread(tmp_path):
     assert control.status()["state"] == "stopped"
 
 
+@pytest.mark.slow
+def test_a_second_run_with_the_same_settings_reuses_the_compiled_learner(tmp_path):
+    """The page's Train pressed again: the second run's learner is the first's, compiled once."""
+    from lab.nts import make_config
+    from lab.nts.trainer import shared_learner
+
+    for run in ("a", "b"):
+        summary = train(QUICK, tmp_path / run, episodes=2, max_steps=30, num_envs=1)
+        assert summary["updates"] >= 1
+    cfg = make_config(json.loads((tmp_path / "b" / "config.json").read_text()))
+    hits = shared_learner.cache_info().hits
+    learner = shared_learner(cfg)
+    assert shared_learner.cache_info().hits == hits + 1  # the runs' own learner
+    assert learner.compiles == 1  # both runs updated through one compiled program
+
+
 def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert main(["train", "--out", str(tmp_path / "none"), "--resume"]) == 2
     err = capsys.readouterr().err
