@@ -22,7 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     who = p.add_mutually_exclusive_group()
     who.add_argument("--agent", default=None,
                      help="one agent: random, frontier, utility, nts (with --goals/--checkpoint), "
-                     "nts10, nts4 or an NTS checkpoint file (default: frontier)")
+                     "nts10, nts4, ans (Active Neural SLAM's global policy) or an NTS or ANS "
+                     "checkpoint file (default: frontier)")
     who.add_argument("--agents", nargs="+", default=None, metavar="AGENT",
                      help="several agents, each on the same episodes; an NTS agent may carry "
                      "its own search settings, e.g. nts10:stale_window=0 or "
