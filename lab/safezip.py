@@ -1,4 +1,5 @@
-"""Reading zip archives and ``.npz`` files that may be hostile, in bounded memory.
+"""Reading zip archives and ``.npz`` files that may be hostile, in bounded memory; writing
+``.npz`` files atomically (`write_npz`).
 
 Shared by scene uploads and saved scenes (`lab.scenes.archive`) and checkpoints
 (`lab.agent.checkpoint`); every function takes the error type to raise, so each caller keeps
@@ -17,8 +18,10 @@ Leaf module: imports only `lab.limits`.
 from __future__ import annotations
 
 import math
+import os
 import stat
 import struct
+import tempfile
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
@@ -257,3 +260,21 @@ def read_npz(fp: IO[bytes], name: str, error: type[Exception], *, max_entries: i
                 )
             headers[key] = info
         return {key: read_npy(zf, info, name, error) for key, info in headers.items()}
+
+
+def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> Path:
+    """Save `arrays` as an ``.npz`` at `path` through a temporary file and a rename: a reader
+    never sees a partial file, and a failed write leaves the previous one as it was."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -62,19 +61,7 @@ def save_checkpoint(
     except TypeError as e:
         raise CheckpointError(f"config/counters are not JSON-serialisable: {e}") from e
     arrays[_META] = np.array(meta)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return safezip.write_npz(path, arrays)
 
 
 def _parse_meta(path: Path, raw: np.ndarray) -> dict:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -50,19 +49,7 @@ def save_ans(path: str | os.PathLike, params: Any, cfg: ANSConfig, opt_state: An
             "opt_structure": _structure(opt_state), "num_opt_leaves": len(opt_leaves),
             "shapes": {k: [list(v.shape), v.dtype.str] for k, v in arrays.items()}}
     arrays[_META] = np.array(json.dumps(meta))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return safezip.write_npz(path, arrays)
 
 
 def _allowed(key: str) -> bool:

@@ -4,7 +4,7 @@ loss and an entropy bonus, with rlax and optax; one pure, jitted update per roll
 A rollout is ``T`` decisions of ``N`` envs. `advantages` turns it into GAE advantages and
 returns; `make_update` builds ``update(params, opt_state, batch, key) -> (params, opt_state,
 metrics)``, ``epochs`` passes over the ``T*N`` samples in ``minibatches`` shuffled
-minibatches each (one `jax.lax.scan`).
+minibatches each (one jitted step per minibatch).
 """
 
 from __future__ import annotations
