@@ -107,15 +107,16 @@ def serve(args: argparse.Namespace) -> int:
         train_configs=_train_configs(),
         checkpoint_path=str(ckpt_dir / "lab-agent.ckpt"),
     )
-    print(
-        f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, "
-        f"agent {session.agent_name}; Ctrl+C to stop)",
-        flush=True,
-    )
     # Ctrl+C must stop the lab even when it was started with SIGINT ignored (a disposition a
-    # child inherits across exec, so Python then installs no KeyboardInterrupt handler).
+    # child inherits across exec, so Python then installs no KeyboardInterrupt handler); and
+    # the URL is printed inside the try, so a Ctrl+C as soon as it shows still stops cleanly.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
+        print(
+            f"NTS Lab is running at {lab.url}  (scene {session.scene.name}, "
+            f"agent {session.agent_name}; Ctrl+C to stop)",
+            flush=True,
+        )
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:
