@@ -7,7 +7,7 @@ For each split and condition (noise-free; ``--noise`` with the scan matcher for 
 ``--pose-estimator scan``) one `lab eval` run of every agent on the same episodes (the split's first
 ``--episodes`` scenes, episode i with seed i), with the paired comparison of the first agent
 against each other one. Writes ``comparison_<split>_<condition>.json`` (the `lab eval` JSON)
-per run and prints the markdown table.
+per run (``--name`` renames them) and prints the markdown table.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 from lab.cli import main as lab
 
-AGENTS = ("nts10", "nts4", "frontier", "random")
+AGENTS = ("nts10", "nts4", "ans", "frontier", "random")
 CONDITIONS = {"clean": [], "noise": ["--noise", "--pose-estimator", "scan"]}
 COLUMNS = (("coverage_ratio", 3), ("coverage_ratio_500", 3), ("auc_ratio", 3))
 
@@ -54,11 +54,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--agents", nargs="+", default=list(AGENTS))
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    p.add_argument("--name", default="comparison",
+                   help="the JSON files are NAME_<split>_<condition>.json in --out")
     args = p.parse_args(argv)
     runs = {}
     for split in args.splits:
         for cond in args.conditions:
-            path = args.out / f"comparison_{split}_{cond}.json"
+            path = args.out / f"{args.name}_{split}_{cond}.json"
             compare = [x for b in args.agents[1:] for x in ("--compare", args.agents[0], b)]
             code = lab(["eval", "--agents", *args.agents, "--split", split, "--episodes",
                         str(args.episodes), *CONDITIONS[cond], *compare, "--json", str(path)])
