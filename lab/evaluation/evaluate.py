@@ -38,7 +38,7 @@ EPISODE_KEYS = ("coverage_ratio_500", "auc_ratio", "sensor_pose_error_m", "odome
                 "tree_depth", "simulations")
 
 
-def _pose_errors(info: dict) -> tuple[float, float]:
+def pose_errors(info: dict) -> tuple[float, float]:
     """(the robot's own pose error, the odometry's) in metres against the true pose."""
     true = np.asarray(info["pose"][:2], np.float64)
     return (float(np.hypot(*(np.asarray(info["sensor_pose"][:2]) - true))),
@@ -128,7 +128,7 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int,
             if key in extras:
                 per_decision.setdefault(key, []).append(float(extras[key]))
         if info.get("pose_noise"):
-            sensor_err, odometry_err = _pose_errors(info)
+            sensor_err, odometry_err = pose_errors(info)
             per_decision.setdefault("sensor_pose_error_m", []).append(sensor_err)
             per_decision.setdefault("odometry_pose_error_m", []).append(odometry_err)
         stats = _tree_stats(decision.tree)
@@ -166,7 +166,7 @@ def run_episode(env: ExplorationEnv, agent, scene: Scene, seed: int,
     for key, vals in per_decision.items():
         record[key] = round(float(np.mean(vals)), 5)
     if info.get("pose_noise"):
-        sensor_err, odometry_err = _pose_errors(info)
+        sensor_err, odometry_err = pose_errors(info)
         record["end_sensor_pose_error_m"] = round(sensor_err, 5)
         record["end_odometry_pose_error_m"] = round(odometry_err, 5)
     if trees:

@@ -209,7 +209,18 @@ class Lane:
             "steps": ep.steps,
             "decisions": ep.decisions,
             "done": ep.done,
+            **self._pose_errors(),
         }
+
+    def _pose_errors(self) -> dict:
+        """Under pose noise, the robot's pose error at the end and the raw odometry's (m)."""
+        from lab.evaluation.evaluate import pose_errors
+
+        info = self.episode.info
+        if not info.get("pose_noise"):
+            return {}
+        own, odometry = pose_errors(info)
+        return {"pose_error_m": own, "odometry_pose_error_m": odometry}
 
 
 class Race:
@@ -220,6 +231,8 @@ class Race:
       scene: a `Scene`; seed: the episode seed of both lanes.
       mode: "decision" or "step" (see the module docstring).
       env_kwargs: extra `ExplorationEnv` arguments for both lanes.
+      lane_env_kwargs: per lane, arguments on top of ``env_kwargs`` (under pose noise, each
+        agent's own pose estimator).
       record: record each lane's episode (written when the race ends).
     """
 
@@ -231,6 +244,7 @@ class Race:
         *,
         mode: str = "decision",
         env_kwargs: dict | None = None,
+        lane_env_kwargs: tuple[dict, dict] | list[dict] | None = None,
         record: bool = False,
         notify: Callable[[], None] | None = None,
     ):
@@ -247,9 +261,12 @@ class Race:
         self.mode = mode
         self.scene = scene
         self.seed = seed
+        own = list(lane_env_kwargs or ({}, {}))
+        if len(own) != 2:
+            raise SessionError("lane_env_kwargs needs one dict per lane")
         self.lanes = [
-            Lane(label, agent, scene, seed, dict(env_kwargs or {}), record)
-            for label, agent in zip(("A", "B"), built)
+            Lane(label, agent, scene, seed, {**(env_kwargs or {}), **extra}, record)
+            for label, agent, extra in zip(("A", "B"), built, own)
         ]
         self.recordings: list[Path] = []
         self._lock = threading.RLock()

@@ -93,3 +93,17 @@ def test_session_race_is_recorded_when_the_session_records(lab_home):
         assert {p.parent for p in race.recordings} == {lab_home / "recordings"}
         s.stop_race()
         assert s.race is None
+
+
+def test_each_lane_gets_its_own_env_arguments(studio):
+    race = Race(["frontier", "random"], studio, seed=1, mode="step",
+                env_kwargs={"max_steps": 40},
+                lane_env_kwargs=[{"noise": True, "pose_estimator": True}, {}])
+    try:
+        a, b = (lane.episode.env.unwrapped for lane in race.lanes)
+        assert a.noise_model is not None and a.pose_estimator is True
+        assert b.noise_model is None and b.max_steps == a.max_steps == 40
+    finally:
+        race.close()
+    with pytest.raises(SessionError, match="one dict per lane"):
+        Race(["frontier", "random"], studio, lane_env_kwargs=[{}])

@@ -53,3 +53,30 @@ def test_lab_replay_list_json(lab_home, capsys):
     assert rows[path.name]["ok"] and rows[path.name]["steps"] == 40
     assert rows[path.name]["agent"] == "frontier" and rows[path.name]["scene"] == "studio"
     assert not rows["junk.npz"]["ok"] and "junk.npz" in rows["junk.npz"]["error"]
+
+
+def test_lab_race_under_noise_gives_each_agent_its_own_pose_estimator(tmp_path, capsys):
+    out = tmp_path / "race.json"
+    assert main(["race", "--agents", "frontier", "random", "--scene", "studio", "--max-steps",
+                 "60", "--noise", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["noise"] is True
+    for a in result["agents"]:
+        assert a["pose_estimator"] == "scan"  # the classical agents' own
+        assert a["pose_error_m"] >= 0 and a["odometry_pose_error_m"] > 0  # the odometry drifts
+    assert main(["race", "--agents", "frontier", "random", "--scene", "studio", "--max-steps",
+                 "60", "--noise", "--pose-estimator", "none", "--json", str(out)]) == 0
+    for a in json.loads(out.read_text())["agents"]:
+        assert a["pose_estimator"] == "none"
+        assert a["pose_error_m"] == a["odometry_pose_error_m"]  # nothing refines the odometry
+    assert main(["race", "--agents", "frontier", "random", "--max-steps", "60",
+                 "--json", str(out)]) == 0
+    clean = json.loads(out.read_text())
+    assert clean["noise"] is False
+    assert all(a["pose_estimator"] is None and "pose_error_m" not in a for a in clean["agents"])
+
+
+def test_lab_race_refuses_a_pose_estimator_without_noise_in_one_line(capsys):
+    assert main(["race", "--agents", "frontier", "random", "--pose-estimator", "scan"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--pose-estimator" in err and "--noise" in err
