@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 
 TRAIN_TICK_S = 1.0  # the Train tab's elapsed time, refreshed this often while compiling
 TRAIN_COVERAGE_TITLE = "training coverage (episode end)"
+TRAIN_AGENTS = ("NTS", "ANS")  # the Train tab's choice; `Training.start(agent=...)` lower-case
 
 
 
@@ -200,12 +201,16 @@ class LabApp:
                      train_configs: tuple[str, ...]) -> None:
         """The Train tab: start / pause / resume / stop, progress, curves, checkpoints."""
         g = self._guard
+        self.train_agent_dd = gui.add_dropdown("Agent", list(TRAIN_AGENTS),
+                                               initial_value=TRAIN_AGENTS[0])
         self.config_dd = gui.add_dropdown(
             "Config", list(train_configs), initial_value=train_configs[0]
         )
+        # the presets are NTS's; ANS trains its one recipe
+        self.train_agent_dd.on_update(g("Agent", lambda e: setattr(
+            self.config_dd, "disabled", self.train_agent_dd.value != "NTS")))
         self.train_start = gui.add_button("Start training")
-        self.train_start.on_click(
-            g("Training", lambda e: self.session.train.start(self.config_dd.value)))
+        self.train_start.on_click(g("Training", lambda e: self._on_train_start()))
         self.train_pause = gui.add_button("Pause training", disabled=True)
         self.train_pause.on_click(g("Training", lambda e: self.session.train.pause()))
         self.train_resume = gui.add_button("Resume training", disabled=True)
@@ -324,6 +329,11 @@ class LabApp:
             f"{row['name']}: {row['explorable_m2']:.1f} m² explorable; now exploring it",
         )
         return row
+
+    def _on_train_start(self) -> None:
+        agent = self.train_agent_dd.value.lower()
+        config = self.config_dd.value if agent == "nts" else None
+        self.session.train.start(config, agent=agent)
 
     def _on_train_stop(self, event: Any) -> None:
         # Stopping may wait for the trainer's next pause point: do not block the click handler.
@@ -667,7 +677,9 @@ def training_series(history: list[dict], word: str) -> dict[str, tuple[np.ndarra
 def training_lines(st: dict) -> list[str]:
     """The Train tab's status text from `Training.status()`: while the first update has not
     finished, "compiling (first time only)" with the time since the start."""
-    config = f" ({text(st['config'])})" if st["config"] else ""
+    # NTS runs name their preset, ANS runs the agent (it has one recipe)
+    label = "ans" if st.get("agent") == "ans" else st["config"]
+    config = f" ({text(label)})" if label else ""
     if st.get("phase") == "compiling":
         lines = [f"Training: **compiling (first time only)**{config} · {st['elapsed_s']:.0f} s"]
         lines.append(

@@ -102,8 +102,10 @@ command line). It shows the room with the robot driving its recorded path, the g
 and sensor maps after each decision beside the room, and the coverage curve growing below
 them; viser's timeline at the bottom plays, pauses (space) and scrubs.
 
-**Train.** *Start training* runs NTS training in the background; the robot keeps acting with
-the newest parameters. Loss and coverage curves update as it learns.
+**Train.** *Start training* trains the chosen *Agent* in the background: NTS by the *Config*
+preset, or ANS's global policy by PPO (one recipe, so *Config* is NTS's only); the robot
+keeps acting with the newest parameters. Pause, resume or stop it; loss and coverage curves
+update as it learns.
 
 **Who can connect.** Everyone who opens this page drives the same session. `lab serve` binds
 this machine only (127.0.0.1) unless `--host` says otherwise; then every request must carry

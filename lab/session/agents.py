@@ -124,6 +124,22 @@ def nts_agent_from_checkpoint(path: str | Path, goals: int | None) -> Any:
         raise SessionError(f"cannot load checkpoint {str(path)!r}: {e}") from e
 
 
+def trained_agent(config: Any, params: Any, goals: int) -> Any:
+    """A fresh agent of the config being trained, acting with ``params``: an `ANSAgent` for
+    an `ANSConfig`, else an NTS agent."""
+    from lab.baselines.ans.config import ANSConfig
+
+    if isinstance(config, ANSConfig):
+        from lab.baselines.ans.agent import ANSAgent
+
+        return ANSAgent(params=params, cfg=config)
+    from lab.nts import make_agent
+
+    agent = make_agent(config=config, goals=goals)
+    agent.set_params(params)
+    return agent
+
+
 def _frontier(goals: int) -> Any:
     from lab.baselines import FrontierAgent
 

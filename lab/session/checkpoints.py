@@ -13,7 +13,12 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from lab.session.agents import Checkpointed, Trainable, nts_agent_from_checkpoint
+from lab.session.agents import (
+    Checkpointed,
+    Trainable,
+    nts_agent_from_checkpoint,
+    trained_agent,
+)
 from lab.session.errors import SessionError
 from lab.session.saving import clean_stale_tmp, prepare_overwrite, restore_mode
 from lab.session.validators import as_path, shown
@@ -122,13 +127,10 @@ class AgentParameters:
                 return
             except Exception as e:  # shapes that do not fit: build an agent of the trained config
                 log.info("trained parameters do not fit the acting agent (%s); switching agent", e)
-        # The acting agent is another model (or the frontier fallback): act with an NTS agent
-        # of the config being trained.
+        # The acting agent is another model (or the frontier fallback): act with an agent of
+        # the config being trained (NTS or ANS).
         try:
-            from lab.nts import make_agent
-
-            agent = make_agent(config=config, goals=self.goals)
-            agent.set_params(params)
+            agent = trained_agent(config, params, self.goals)
         except Exception as e:
             log.warning("cannot act with the trained parameters: %s", e)
             return

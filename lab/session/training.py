@@ -1,4 +1,6 @@
-"""Background training for a session: one thread running `lab.nts.train`, steered from any thread.
+"""Background training for a session: one thread running `lab.nts.train` (NTS) or
+`lab.baselines.ans.trainer.train` (ANS), steered from any thread through one
+`lab.agent.TrainControl`.
 
 The trainer hands every new set of parameters to the session (which swaps them into its
 acting agent before its next decision) and yields to the actor: while the session is taking a
@@ -17,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from lab.session.errors import SessionError
+from lab.session.validators import shown
 from lab.session.xla import enable_compilation_cache
 
 # How long the trainer waits for one decision to finish before it goes on anyway (no deadlock
@@ -24,6 +27,7 @@ from lab.session.xla import enable_compilation_cache
 _YIELD_TIMEOUT_S = 2.0
 _TRAINER_NICE = 10
 _HISTORY_CAP = 5000
+AGENTS = ("nts", "ans")  # what `Training.start` trains
 
 
 def _plain(value: Any) -> Any:
@@ -41,7 +45,8 @@ class Training:
 
     Args:
       on_params: called from the trainer thread as ``on_params(params, config)`` with each
-        new parameter set and the resolved `lab.nts.NTSConfig` they belong to.
+        new parameter set and the resolved config they belong to (`lab.nts.NTSConfig` or
+        `lab.baselines.ans.ANSConfig`).
       on_event: called (no arguments) after every metrics record and state change.
       default_out_dir: where runs go when `start` is given no ``out_dir``.
       goals: G of the session; the trained agent must act on the same goal grid.
@@ -67,6 +72,7 @@ class Training:
         self._history: list[dict[str, Any]] = []
         self._param_rounds = 0  # parameter sets handed to the session so far
         self._config: Any = None
+        self._agent: str | None = None  # the agent the latest run trains
         self._out_dir: Path | None = None
         self._started_at: float | None = None
         self._ended_at: float | None = None
@@ -74,7 +80,8 @@ class Training:
         self._resume = False
         self._actor = threading.Condition()
         self._actor_busy = 0  # decisions / page updates in progress (any thread)
-        # train kwargs every start gets unless it names them (`lab serve --train-actors`)
+        # NTS train kwargs every NTS start gets unless it names them (`lab serve
+        # --train-actors`); ANS has no such options
         self.defaults: dict[str, Any] = {}
 
     # -- the actor side ------------------------------------------------------------------
@@ -104,34 +111,47 @@ class Training:
 
     def start(
         self,
-        config: str | dict = "small",
+        config: str | dict | None = None,
         *,
+        agent: str = "nts",
         out_dir: str | Path | None = None,
         resume: bool = False,
         **train_kwargs: Any,
     ) -> dict:
-        """Start training in the background; returns `status()`.
+        """Start training ``agent`` ("nts" or "ans") in the background; returns `status()`.
 
-        ``train_kwargs`` go to `lab.nts.train` (e.g. ``scenes=[...]``, ``max_minutes=...``).
+        NTS: ``config`` is a preset name or a dict (None: "small"); ``train_kwargs`` go to
+        `lab.nts.train` (e.g. ``scenes=[...]``, ``max_minutes=...``).
+        ANS: ``config`` is a dict of `lab.baselines.ans.ANSConfig` fields (None: the shipped
+        recipe) and ``train_kwargs`` more of them (e.g. ``max_minutes=...``); G is the
+        session's.
 
-        Raises SessionError if a run is active, lab.nts is missing, or the config is invalid.
+        Raises SessionError if a run is active, the agent is unknown or not available, or the
+        config is invalid; nothing changes then.
         """
-        train_kwargs = {**self.defaults, **train_kwargs}
         with self._lock:
             if self.active:
                 raise SessionError("training is already running: stop it before starting another")
-            if not isinstance(config, (str, dict)):
+            if not isinstance(agent, str) or agent.strip().lower() not in AGENTS:
+                raise SessionError(
+                    f"unknown agent to train {shown(agent)}: choose {' or '.join(AGENTS)}"
+                )
+            agent = agent.strip().lower()
+            if config is not None and not isinstance(config, (str, dict)):
                 raise SessionError(
                     f"training config must be a name or a dict, not {type(config).__name__}"
                 )
             try:
-                from lab import nts
                 from lab.agent import TrainControl
             except ImportError as e:
-                raise SessionError(
-                    f"training needs the NTS agent (lab.nts), which is not available: {e}"
-                ) from e
-            cfg = _resolve_config(nts, config, self._goals)
+                raise SessionError(f"training needs lab.agent, which is not available: {e}") from e
+            if agent == "nts":
+                config = "small" if config is None else config
+                train_fn, cfg = _nts_run(config, self._goals)
+                train_kwargs = {**self.defaults, **train_kwargs}
+            else:
+                train_fn, cfg = _ans_run(config, self._goals, train_kwargs)
+                train_kwargs = {}  # folded into cfg
             enable_compilation_cache()  # the first update's compile, once per machine
             out = Path(out_dir) if out_dir is not None else self._default_out_dir()
             control = _yielding_control(TrainControl, self._yield)
@@ -140,7 +160,8 @@ class Training:
             self._error = None
             self._history = []
             self._param_rounds = 0
-            self._config = config if isinstance(config, str) else dict(config)
+            self._config = config if isinstance(config, (str, type(None))) else dict(config)
+            self._agent = agent
             self._cfg = cfg
             self._out_dir = out
             self._started_at = time.time()
@@ -149,7 +170,7 @@ class Training:
             self._resume = bool(resume)
             self._thread = threading.Thread(
                 target=self._run,
-                args=(nts, cfg, out, control, resume, train_kwargs),
+                args=(train_fn, cfg, out, control, resume, train_kwargs),
                 name="lab-train",
                 daemon=True,
             )
@@ -193,7 +214,8 @@ class Training:
         return self.status()
 
     def status(self) -> dict:
-        """Plain dict: state, phase (`phase`), demonstrations (whether this run starts by
+        """Plain dict: state, agent (the one the latest run trains: "nts", "ans"; None before
+        any), phase (`phase`), demonstrations (whether this run starts by
         collecting them), trainer_state, error, config, progress in [0, 1], env_steps, updates
         (as last reported by the trainer), param_rounds (parameter sets handed over), elapsed_s,
         first_update_s (start to first update, None before it), latest metrics and the metrics
@@ -212,6 +234,7 @@ class Training:
                 self._first_update_at = time.time()
             return {
                 "state": self._state,
+                "agent": self._agent,
                 "phase": phase(self._state, self._first_update_at is not None),
                 "demonstrations": self._demonstrations(),
                 "first_update_s": None if self._first_update_at is None or self._started_at is None
@@ -233,13 +256,14 @@ class Training:
             }
 
     # -- the trainer thread ----------------------------------------------------------------
-    def _run(self, nts, config, out_dir: Path, control, resume: bool, train_kwargs: dict) -> None:
+    def _run(self, train_fn: Callable[..., Any], config, out_dir: Path, control, resume: bool,
+             train_kwargs: dict) -> None:
         with contextlib.suppress(OSError, AttributeError):
             # Linux: a thread id works as a process id here, so this lowers only the trainer
             # (and threads it starts), never the actor or the server.
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), _TRAINER_NICE)
         try:
-            nts.train(
+            train_fn(
                 config,
                 out_dir,
                 control=control,
@@ -283,6 +307,41 @@ def phase(state: str, updated: bool) -> str:
     (XLA compiles the update then, and the warm start's demonstrations come first), else its
     state (idle, running, paused, finished, stopped, failed)."""
     return "compiling" if state == "running" and not updated else state
+
+
+def _nts_run(config: str | dict, goals: int) -> tuple[Callable[..., Any], Any]:
+    """(`lab.nts.train`, the validated `NTSConfig` for the session's G)."""
+    try:
+        from lab import nts
+    except ImportError as e:
+        raise SessionError(
+            f"training needs the NTS agent (lab.nts), which is not available: {e}"
+        ) from e
+    # looked up now, not imported by name: tests replace lab.nts.train
+    return nts.train, _resolve_config(nts, config, goals)
+
+
+def _ans_run(config: dict | None, goals: int, fields: dict) -> tuple[Callable[..., Any], Any]:
+    """(the ANS trainer, the validated `ANSConfig`: the shipped recipe, the session's G, then
+    ``config`` and ``fields``); a bad one fails before the thread starts."""
+    if isinstance(config, str):
+        raise SessionError(
+            f"ANS has no training presets ({shown(config)}): give a dict of its settings or None"
+        )
+    try:
+        from lab.baselines.ans import trainer
+        from lab.baselines.ans.config import config_from_dict
+    except ImportError as e:
+        raise SessionError(f"training needs the ANS baseline, which is not available: {e}") from e
+    try:
+        cfg = config_from_dict({"goals": goals, **(config or {}), **fields})
+    except Exception as e:
+        raise SessionError(f"bad ANS training config {shown(config)}: {e}") from e
+    if cfg.goals != goals:
+        raise SessionError(
+            f"training config has G={cfg.goals} goal cells but the session uses G={goals}"
+        )
+    return trainer.train, cfg
 
 
 def _resolve_config(nts, config, goals: int):

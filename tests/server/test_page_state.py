@@ -1,6 +1,7 @@
 """The Explore, Train and Replay tabs tell the session's real state: buttons, progress and
 rate, go there, the next episode, scene choice, messages that wait for the next action, the
-loaded agent in the header, recordings by their time, and no empty map slot."""
+loaded agent in the header, recordings by their time, no empty map slot, and the agent the
+Train tab trains."""
 
 from __future__ import annotations
 
@@ -219,3 +220,31 @@ def test_the_train_tab_ticks_while_the_first_update_compiles(lab, monkeypatch):
         assert "compiling (first time only)" in served.train_md.content
     finally:
         release.set()
+
+
+def test_the_train_tab_trains_the_chosen_agent(lab, monkeypatch):
+    import threading
+
+    from lab.baselines.ans import trainer
+
+    release, seen = threading.Event(), {}
+
+    def fake_train(cfg, out, resume=False, progress=False, **hooks):
+        seen["cfg"] = cfg
+        release.wait(60)
+        return {}
+
+    monkeypatch.setattr(trainer, "train", fake_train)
+    served = lab.app
+    try:
+        served.train_agent_dd.value = "ANS"
+        assert served.config_dd.disabled  # the presets are NTS's
+        served.train_start.value = True
+        wait_for(lambda: "cfg" in seen, 30, "the ANS trainer to start")
+        assert seen["cfg"].goals == lab.session.goals
+        assert lab.session.train.status()["agent"] == "ans"
+        wait_for(lambda: "(ans)" in served.train_md.content, 30, "the panel to name ANS")
+    finally:
+        release.set()
+    served.train_agent_dd.value = "NTS"
+    assert not served.config_dd.disabled

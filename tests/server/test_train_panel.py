@@ -26,6 +26,8 @@ def test_after_the_first_update_the_counts_show():
     assert lines[0] == "Training: **running** (small)"
     assert lines[1] == "40 updates · 200 env steps · 130 s"
     assert "compiling" not in " ".join(training_lines(status(state="paused", phase="paused")))
+    # an ANS run names the agent (it has no presets)
+    assert training_lines(status(agent="ans", config=None))[0] == "Training: **running** (ans)"
 
 
 def test_the_coverage_plot_holds_ratios_only():

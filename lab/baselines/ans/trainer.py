@@ -12,6 +12,11 @@ every loss term, one ``{"kind": "episode", ...}`` per finished episode with its 
 ``last.npz`` (parameters, Adam state and counters: ``resume=True`` continues from it),
 ``ans.ckpt`` (parameters and config, the shipped format: ``lab eval --agent OUT/ans.ckpt``),
 ``config.json`` and ``summary.json``.
+
+``control`` (a `lab.agent.TrainControl`, or anything with its interface: baselines do not
+import the toolkit) pauses, resumes and stops the run from another thread; ``on_metrics``
+gets every record, ``on_params`` a host copy of the parameters after each update: the same
+hooks as `lab.nts.train`, so the session's `Training` drives both.
 """
 
 from __future__ import annotations
@@ -19,8 +24,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import jax
@@ -50,11 +56,48 @@ def make_envs(cfg: ANSConfig) -> gym.vector.VectorEnv:
                                     autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 
-class _Log:
-    """Records into metrics.jsonl (emptied unless resuming) and a list."""
+class Control(Protocol):
+    """What the trainer asks of a control: `lab.agent.TrainControl`'s interface."""
 
-    def __init__(self, path: Path, resume: bool):
-        self.path = path
+    @property
+    def paused(self) -> bool: ...
+
+    @property
+    def stopped(self) -> bool: ...
+
+    def wait_if_paused(self, timeout: float | None = None) -> bool: ...
+
+    def report(self, **fields: Any) -> None: ...
+
+
+class _NoControl:
+    """The control of a run nobody steers (`lab train`)."""
+
+    paused = False
+    stopped = False
+
+    def wait_if_paused(self, timeout: float | None = None) -> bool:
+        return True
+
+    def report(self, **fields: Any) -> None:
+        pass
+
+
+def _gate(control: Control) -> bool:
+    """Wait while paused; False once stopped."""
+    control.wait_if_paused()
+    while control.paused:  # a timed wait wakes up to see a stop
+        control.wait_if_paused(timeout=0.5)
+    return not control.stopped
+
+
+class _Log:
+    """Records into metrics.jsonl (emptied unless resuming), a list, the control and
+    on_metrics."""
+
+    def __init__(self, path: Path, resume: bool, control: Control,
+                 on_metrics: Callable[[dict], None] | None):
+        self.path, self.control, self.on_metrics = path, control, on_metrics
         if not resume or not path.exists():
             path.write_text("")
         self.records: list[dict] = []
@@ -63,6 +106,9 @@ class _Log:
         self.records.append(record)
         with self.path.open("a") as f:
             f.write(json.dumps(record) + "\n")
+        self.control.report(metrics=record)
+        if self.on_metrics is not None:
+            self.on_metrics(record)
 
 
 def _finished(info: dict, done: np.ndarray) -> list[tuple[int, dict]]:
@@ -75,10 +121,17 @@ def _finished(info: dict, done: np.ndarray) -> list[tuple[int, dict]]:
     return out
 
 
-def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool = False
-          ) -> dict[str, Any]:
+def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool = False, *,
+          control: Control | None = None, on_metrics: Callable[[dict], None] | None = None,
+          on_params: Callable[[Any], None] | None = None) -> dict[str, Any]:
     """Train until ``cfg.episodes`` episodes have finished or ``cfg.max_minutes`` have passed
-    (the update in progress completes); returns the summary written to summary.json.
+    (the update in progress completes) or ``control`` says stop; returns the summary written
+    to summary.json (``"stopped"``: whether the control ended it).
+
+    control: pause/resume/stop from another thread, checked before every decision step (a
+      stop drops the rollout in progress; the checkpoints and the summary are written).
+    on_metrics(record): every record of metrics.jsonl; on_params(params): a host copy of the
+      parameters after each update.
 
     Raises:
       ANSCheckpointError when ``resume`` finds no usable ``out/last.npz`` or one trained
@@ -102,7 +155,8 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
                                      "the same ones (only --episodes and --max-minutes change)")
         counters.update({k: type(counters[k])(saved[k]) for k in counters if k in saved})
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1) + "\n")
-    log = _Log(out / "metrics.jsonl", resume)
+    control = control or _NoControl()
+    log = _Log(out / "metrics.jsonl", resume, control, on_metrics)
     act = make_act(net)
     update = make_update(cfg, net, optimizer)
     key = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), counters["updates"])
@@ -115,11 +169,17 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
     bar = tqdm(total=cfg.episodes, initial=counters["episodes"], disable=not progress,
                desc=f"train ans{cfg.goals}", unit="ep")
     recent: list[float] = []
+    stopped = False
+    control.report(state="running", env_steps=counters["decisions"],
+                   updates=counters["updates"], progress=_progress(cfg, counters))
     try:
         while counters["episodes"] < cfg.episodes and time.perf_counter() - t0 < budget_s:
             t_roll = time.perf_counter()
             buf = {k: [] for k in ("maps", "mask", "action", "logp", "value", "reward", "done")}
             for _ in range(T):
+                if not _gate(control):
+                    stopped = True
+                    break
                 key, k_act = jax.random.split(key)
                 mask = obs["mask"].astype(bool)
                 action, logp, value = act(params, obs["maps"], mask, k_act, False)
@@ -143,6 +203,8 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
                          "time_s": time.perf_counter() - t0})
                     bar.update(1)
                 obs = nxt
+            if stopped:  # the cut rollout is dropped: no update on part of one
+                break
             key, k_act, k_upd = jax.random.split(key, 3)
             _, _, last_value = act(params, obs["maps"], obs["mask"].astype(bool), k_act, False)
             rollout_s = time.perf_counter() - t_roll
@@ -168,6 +230,10 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
                  "rollout_s": rollout_s, "update_s": time.perf_counter() - t_upd})
             bar.set_postfix(upd=counters["updates"], cov=f"{np.mean(recent):.3f}" if recent
                             else "-", ent=f"{metrics['entropy']:.2f}", refresh=False)
+            control.report(progress=_progress(cfg, counters), env_steps=counters["decisions"],
+                           updates=counters["updates"])
+            if on_params is not None:
+                on_params(jax.tree_util.tree_map(lambda x: np.array(x, copy=True), params))
             if counters["updates"] % SAVE_EVERY == 0:
                 _save(out, params, opt_state, cfg, counters)
     finally:
@@ -178,13 +244,19 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
     episodes = [r for r in log.records if r["kind"] == "episode"]
     summary = {"agent": "ans", "updates": counters["updates"],
                "episodes": counters["episodes"], "decisions": counters["decisions"],
+               "stopped": stopped,
                "wall_s": round(counters["elapsed_s"], 1),
                "last20_coverage_ratio": (round(float(np.mean([e["coverage_ratio"]
                                                               for e in episodes[-20:]])), 4)
                                          if episodes else None),
                "checkpoint": str(out / "ans.ckpt"), "config": cfg.to_dict()}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    control.report(state="stopped" if stopped else "finished")  # once everything is written
     return summary
+
+
+def _progress(cfg: ANSConfig, counters: dict) -> float:
+    return min(1.0, counters["episodes"] / cfg.episodes)
 
 
 def _save(out: Path, params: Any, opt_state: Any, cfg: ANSConfig, counters: dict) -> None:
