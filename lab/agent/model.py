@@ -22,6 +22,7 @@ from lab.agent.types import (
     SearchConfig,
     Unrolled,
 )
+from lab.jit_init import jit_init
 
 Factory = Callable[[], Callable[..., Any]]
 """A zero-argument callable returning a haiku module (or closure over modules). It is called
@@ -107,14 +108,16 @@ class MuZeroModel:
             return init, (represent, predict, dynamic, head)
 
         self._net = hk.without_apply_rng(hk.multi_transform(forward))
+        self._init = jit_init(self._net.init)
         self._plan_cache: dict[SearchConfig, Callable] = {}
         self.value = jax.jit(self._value)
 
     # --- raw networks ------------------------------------------------------------------------
 
     def init(self, rng: jax.Array, obs: Any) -> Params:
-        """Parameters from an example observation pytree with a batch axis."""
-        return self._net.init(rng, obs)
+        """Parameters from an example observation pytree with a batch axis (`lab.jit_init`:
+        the same values as haiku's eager init, compiled in one program)."""
+        return self._init(rng, obs)
 
     def represent(self, params: Params, obs: Any) -> jax.Array:
         return self._net.apply[0](params, obs)

@@ -140,5 +140,5 @@ def example_obs(cfg: NTSConfig, batch: int = 1) -> np.ndarray:
 
 
 def init_params(model: MuZeroModel, cfg: NTSConfig, seed: int = 0):
-    """Fresh parameters (jitted: haiku's eager init is slow on CPU)."""
-    return jax.jit(model.init)(jax.random.PRNGKey(seed), example_obs(cfg))
+    """Fresh parameters (`MuZeroModel.init`, compiled by `lab.jit_init`)."""
+    return model.init(jax.random.PRNGKey(seed), example_obs(cfg))

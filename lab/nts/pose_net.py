@@ -26,6 +26,7 @@ import numpy as np
 import optax
 
 from lab.agent import CheckpointError, load_checkpoint, save_checkpoint
+from lab.jit_init import jit_init
 from lab.paths import CHECKPOINTS_DIR
 from lab.sim.framematch import FEATURES, FrameMatcher, Readout
 from lab.sim.noise import relative_motion
@@ -183,8 +184,8 @@ def train(data: PoseData, cfg: PoseNetConfig = PoseNetConfig(), steps: int = 300
     """Fit the MLP to `data` (mean squared error in noise stds) -> haiku params."""
     net = _net(cfg)
     rng = np.random.default_rng(seed)
-    params = net.init(jax.random.PRNGKey(seed), jnp.asarray(data.volumes[:2]),
-                      jnp.asarray(data.features[:2]))
+    params = jit_init(net.init)(jax.random.PRNGKey(seed), jnp.asarray(data.volumes[:2]),
+                                jnp.asarray(data.features[:2]))
     sched = optax.cosine_decay_schedule(learning_rate, steps)
     opt = optax.adam(sched)
     state = opt.init(params)

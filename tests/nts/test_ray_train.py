@@ -44,10 +44,10 @@ def test_two_actors_train_nts_small_then_resume(runtime, tmp_path):
     episodes = [r for r in records if r["kind"] == "episode"]
     assert 0.0 < episodes[-1]["coverage_ratio"] <= 1.0 and "map_loss" in episodes[-1]
     assert {r["scene"] for r in episodes}  # infos came back from the actors
-    more = train(QUICK, out, episodes=first["episodes"] + 1, max_steps=40, num_envs=1,
-                 actors=2, resume=True)
+    # the same budget: the resumed run reuses the compiled learner (its schedule is the budget's)
+    more = train(QUICK, out, episodes=6, max_steps=40, num_envs=1, actors=2, resume=True)
     # two actors can end episodes in the same round: the budget is met, maybe passed by one
-    assert first["episodes"] + 1 <= more["episodes"] <= first["episodes"] + 2
+    assert first["episodes"] < 6 <= more["episodes"] <= 7
     assert not more["stopped"]
     assert more["updates"] >= first["updates"] and more["decisions"] > first["decisions"]
     assert ray.is_initialized()  # the fixture's runtime: used, left running

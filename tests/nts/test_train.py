@@ -15,14 +15,24 @@ from lab.nts import make_agent, train
 from .nts_helpers import TINY
 
 QUICK = {**TINY, "warmup_decisions": 0, "replay_ratio": 1.0, "warmup_updates": 1}
+# One episode budget for the tests of this module: the budget sets the learning-rate schedule,
+# compiled into the update, so equal budgets share one compiled learner (`shared_learner`).
+EPISODES = 4
 
 
 @pytest.mark.slow
 def test_train_writes_everything_and_resumes(tmp_path):
     seen = []
     out = tmp_path / "run"
-    summary = train(QUICK, out, episodes=2, max_steps=60, num_envs=1, on_metrics=seen.append)
-    assert summary["episodes"] == 2 and summary["updates"] >= 1 and not summary["stopped"]
+    control, stop_at_two = _stop_at_episode(2)  # as a person stops a run
+
+    def on_metrics(record):
+        seen.append(record)
+        stop_at_two(record)
+
+    summary = train(QUICK, out, episodes=EPISODES, max_steps=60, num_envs=1, control=control,
+                    on_metrics=on_metrics)
+    assert summary["episodes"] == 2 and summary["updates"] >= 1 and summary["stopped"]
     for name in ("metrics.jsonl", "curve.png", "last.npz", "agent.ckpt", "config.json"):
         assert (out / name).is_file(), name
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
@@ -36,11 +46,12 @@ def test_train_writes_everything_and_resumes(tmp_path):
     # the params-only checkpoint is a working agent
     agent = make_agent(checkpoint=out / "agent.ckpt", goals=10)
     assert agent.cfg.unroll_steps == 2
-    # resume continues the counters
-    more = train(QUICK, out, episodes=3, max_steps=60, num_envs=1, resume=True)
-    assert more["episodes"] == 3 and more["updates"] >= summary["updates"]  # replay restarts empty
+    # resume continues the counters up to the budget
+    more = train(QUICK, out, episodes=EPISODES, max_steps=60, num_envs=1, resume=True)
+    assert more["episodes"] == EPISODES and not more["stopped"]
+    assert more["updates"] >= summary["updates"]  # replay restarts empty
     lines = (out / "metrics.jsonl").read_text().splitlines()
-    assert [json.loads(x)["episode"] for x in lines if '"kind": "episode"' in x] == [1, 2, 3]
+    assert [json.loads(x)["episode"] for x in lines if '"kind": "episode"' in x] == [1, 2, 3, 4]
 
 
 @pytest.mark.slow
@@ -53,13 +64,24 @@ def test_stop_from_another_thread(tmp_path):
             control.stop()
 
     t = threading.Thread(target=lambda: result.update(
-        train(QUICK, tmp_path / "run", episodes=5, max_steps=40, control=control,
+        train(QUICK, tmp_path / "run", episodes=EPISODES, max_steps=40, control=control,
               on_metrics=on_metrics)))
     t.start()
     t.join(timeout=300)
     assert not t.is_alive()
     assert result["stopped"] and result["episodes"] == 1
     assert control.status()["state"] == "stopped"
+
+
+def _stop_at_episode(n: int) -> tuple[TrainControl, object]:
+    """A control and an on_metrics that stops the run once its n-th episode is recorded."""
+    control = TrainControl()
+
+    def on_metrics(record):
+        if record["kind"] == "episode" and record["episode"] >= n:
+            control.stop()
+
+    return control, on_metrics
 
 
 @pytest.mark.slow
@@ -69,7 +91,9 @@ def test_a_second_run_with_the_same_settings_reuses_the_compiled_learner(tmp_pat
     from lab.nts.trainer import shared_learner
 
     for run in ("a", "b"):
-        summary = train(QUICK, tmp_path / run, episodes=2, max_steps=30, num_envs=1)
+        control, on_metrics = _stop_at_episode(2)
+        summary = train(QUICK, tmp_path / run, episodes=EPISODES, max_steps=30, num_envs=1,
+                        control=control, on_metrics=on_metrics)
         assert summary["updates"] >= 1
     cfg = make_config(json.loads((tmp_path / "b" / "config.json").read_text()))
     hits = shared_learner.cache_info().hits
@@ -110,7 +134,9 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
 def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
     cfg = {**QUICK, "warm_start_steps": 4, "warm_start_episodes": 1}
     out = tmp_path / "run"
-    summary = train(cfg, out, episodes=1, max_steps=40, num_envs=1)
+    control, on_metrics = _stop_at_episode(1)
+    summary = train(cfg, out, episodes=EPISODES, max_steps=40, num_envs=1, control=control,
+                    on_metrics=on_metrics)
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     kinds = [r["kind"] for r in records]
     warm = records[kinds.index("warm_start")]
@@ -125,7 +151,9 @@ def test_demos_warm_start_trains_the_full_loss_then_self_play_goes_on(tmp_path):
     warm_agent = make_agent(checkpoint=out / "warm_start.ckpt", goals=10)  # before self-play
     assert warm_agent.cfg.warm_start_steps == 4
     # a resumed run does not warm-start again
-    train(cfg, out, episodes=2, max_steps=40, num_envs=1, resume=True)
+    control, on_metrics = _stop_at_episode(2)
+    train(cfg, out, episodes=EPISODES, max_steps=40, num_envs=1, resume=True, control=control,
+          on_metrics=on_metrics)
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["kind"] for r in records].count("warm_start") == 1
     with pytest.raises(Exception, match="warm_start_steps"):

@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from lab.baselines.ans.config import ANSConfig
+from lab.jit_init import jit_init
 
 MASKED = -1e9
 
@@ -79,4 +80,4 @@ def example_inputs(cfg: ANSConfig, batch: int = 1) -> tuple[jnp.ndarray, jnp.nda
 
 
 def init_params(cfg: ANSConfig, key: jax.Array) -> Any:
-    return make_network(cfg).init(key, *example_inputs(cfg))
+    return jit_init(make_network(cfg).init)(key, *example_inputs(cfg))
