@@ -116,7 +116,7 @@ class MuZeroModel:
 
     def init(self, rng: jax.Array, obs: Any) -> Params:
         """Parameters from an example observation pytree with a batch axis (`lab.jit_init`:
-        the same values as haiku's eager init, compiled in one program)."""
+        haiku's values, compiled in one program at XLA's level 1)."""
         return self._init(rng, obs)
 
     def represent(self, params: Params, obs: Any) -> jax.Array:
