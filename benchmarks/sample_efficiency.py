@@ -1,9 +1,11 @@
 """Sample efficiency: coverage on the first `val` scenes after E training episodes, NTS-10 and ANS.
 
-    for seed in 0 1; do for agent in nts ans; do
-      .venv/bin/python benchmarks/sample_efficiency.py run --agent $agent --seed $seed \
+    for seed in 0 1; do
+      .venv/bin/python benchmarks/sample_efficiency.py run --agent nts --seed $seed \
+          --episodes 10 30 --out /tmp/sample-efficiency
+      .venv/bin/python benchmarks/sample_efficiency.py run --agent ans --seed $seed \
           --episodes 10 30 70 --out /tmp/sample-efficiency
-    done; done
+    done
     .venv/bin/python benchmarks/sample_efficiency.py run --agent nts-warm --seed 0 \
         --out /tmp/sample-efficiency
     .venv/bin/python benchmarks/sample_efficiency.py report /tmp/sample-efficiency \

@@ -84,14 +84,6 @@ def run(args: argparse.Namespace) -> int:
     from lab.overrides import OverrideError
     from lab.paths import lab_home
 
-    if getattr(args, "agent", "nts") == "ans":
-        from lab.baselines.ans.cli import run_train
-
-        return run_train(args)
-    if args.episodes is not None and not 1 <= args.episodes <= 1000:
-        raise CLIError(f"--episodes must be in [1, 1000], got {args.episodes}")
-    if not 1 <= args.actors <= 1024:
-        raise CLIError(f"--actors must be in [1, 1024], got {args.actors}")
     if args.pose_estimator is not None:
         from lab.nts.config import TRAIN_POSE_ESTIMATORS
 
@@ -100,6 +92,15 @@ def run(args: argparse.Namespace) -> int:
                            f"choose one of {', '.join(TRAIN_POSE_ESTIMATORS)}")
         if not args.noise:
             raise CLIError("--pose-estimator refines a noisy pose: add --noise")
+    if getattr(args, "agent", "nts") == "ans":
+        from lab.baselines.ans.cli import run_train
+        from lab.nts.envs import env_pose_estimator
+
+        return run_train(args, lambda: env_pose_estimator("learned"))
+    if args.episodes is not None and not 1 <= args.episodes <= 1000:
+        raise CLIError(f"--episodes must be in [1, 1000], got {args.episodes}")
+    if not 1 <= args.actors <= 1024:
+        raise CLIError(f"--actors must be in [1, 1024], got {args.actors}")
     if args.ray_address is not None:
         from lab.agent.ray_runtime import preflight
 

@@ -151,7 +151,7 @@ class Training:
                 train_kwargs = {**self.defaults, **train_kwargs}
             else:
                 train_fn, cfg = _ans_run(config, self._goals, train_kwargs)
-                train_kwargs = {}  # folded into cfg
+                train_kwargs = _ans_estimator(cfg)  # the rest is folded into cfg
             enable_compilation_cache()  # the first update's compile, once per machine
             out = Path(out_dir) if out_dir is not None else self._default_out_dir()
             control = _yielding_control(TrainControl, self._yield)
@@ -342,6 +342,19 @@ def _ans_run(config: dict | None, goals: int, fields: dict) -> tuple[Callable[..
             f"training config has G={cfg.goals} goal cells but the session uses G={goals}"
         )
     return trainer.train, cfg
+
+
+def _ans_estimator(cfg: Any) -> dict:
+    """The ANS trainer's ``pose_estimator`` argument: under noise with the learned estimator,
+    lab.nts's (built now, so that a missing network fails before the thread starts)."""
+    if not (cfg.noise and cfg.pose_estimator == "learned"):
+        return {}
+    try:
+        from lab.nts.envs import env_pose_estimator
+
+        return {"pose_estimator": env_pose_estimator("learned")}
+    except Exception as e:
+        raise SessionError(f"ANS under noise needs the learned pose estimator: {e}") from e
 
 
 def _resolve_config(nts, config, goals: int):

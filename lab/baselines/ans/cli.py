@@ -4,22 +4,25 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from lab.cli_errors import CLIError, check_output_dir
 
 
-def run_train(args: argparse.Namespace) -> int:
+def run_train(args: argparse.Namespace, learned_estimator: Callable[[], Any]) -> int:
     """Train ANS from `lab train`'s parsed flags (--goals, --episodes, --max-minutes, --seed,
-    --set model|ppo|train.FIELD=V, --out, --resume); the NTS-only ones are refused."""
+    --noise, --pose-estimator, --set model|ppo|train.FIELD=V, --out, --resume); the NTS-only
+    ones are refused. ``learned_estimator()`` builds the learned pose estimator's env factory
+    (lab.nts's), called only when the run trains under noise with it."""
     from lab.baselines.ans.checkpoint import ANSCheckpointError
     from lab.baselines.ans.config import ConfigError, config_from_sets
     from lab.baselines.ans.trainer import train
     from lab.overrides import OverrideError, parse_sets
     from lab.paths import lab_home
 
-    for flag, used in (("--config", args.config != "small"), ("--noise", args.noise),
-                       ("--pose-estimator", args.pose_estimator), ("--actors", args.actors != 1),
+    for flag, used in (("--config", args.config != "small"), ("--actors", args.actors != 1),
                        ("--ray-address", args.ray_address is not None)):
         if used:
             raise CLIError(f"{flag} is an NTS option; lab train --agent ans does not take it")
@@ -33,13 +36,16 @@ def run_train(args: argparse.Namespace) -> int:
         raise CLIError(f"--resume: no checkpoint {out / 'last.npz'} to resume from")
     try:
         sets = parse_sets(args.overrides)
-        flagged = {"goals", "episodes", "max_minutes", "seed"}
+        flagged = {"goals", "episodes", "max_minutes", "seed", "noise", "pose_estimator"}
         taken = sorted(flagged & {f for fields in sets.values() for f in fields})
         if taken:
             raise CLIError(f"--set {taken[0]}: use its own option of lab train")
         cfg = config_from_sets(sets, goals=args.goals, episodes=args.episodes,
-                               max_minutes=args.max_minutes, seed=args.seed)
-        summary = train(cfg, out, resume=args.resume, progress=True)
+                               max_minutes=args.max_minutes, seed=args.seed,
+                               noise=args.noise or None, pose_estimator=args.pose_estimator)
+        learned = (learned_estimator() if cfg.noise and cfg.pose_estimator == "learned"
+                   else None)
+        summary = train(cfg, out, resume=args.resume, progress=True, pose_estimator=learned)
     except (ConfigError, ANSCheckpointError, OverrideError) as e:
         raise CLIError(str(e)) from None
     print(json.dumps(summary, indent=1))

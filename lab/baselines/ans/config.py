@@ -13,11 +13,16 @@ from typing import Any
 
 from lab.fields import ConfigError, check_fields
 
+# What refines the odometry under noise (`lab.evaluation.registry.POSE_ESTIMATORS` less the
+# true pose, as `lab train --noise` takes them): ANS's own, "learned", is NTS's pose net.
+POSE_ESTIMATORS = ("none", "scan", "learned")
+
 SECTIONS = {
     "model": ("goals", "size", "window", "channels", "hidden"),
     "ppo": ("lr", "discount", "gae_lambda", "clip", "ent_coef", "vf_coef", "epochs",
             "minibatches", "max_grad_norm"),
-    "train": ("num_envs", "rollout", "max_steps", "episodes", "max_minutes", "seed", "scenes"),
+    "train": ("num_envs", "rollout", "max_steps", "episodes", "max_minutes", "seed", "scenes",
+              "noise", "pose_estimator"),
 }
 
 RANGES = {
@@ -27,6 +32,7 @@ RANGES = {
     "minibatches": (1, 256), "max_grad_norm": (1e-3, 1e3), "num_envs": (1, 64),
     "rollout": (1, 1024), "max_steps": (1, 20_000), "episodes": (1, 100_000),
     "max_minutes": (0.0, 10_000.0), "seed": (0, 2**31 - 1), "scenes": ("train", "val", "test"),
+    "pose_estimator": POSE_ESTIMATORS,
 }
 
 
@@ -43,7 +49,9 @@ class ANSConfig:
       per rollout; max_grad_norm.
     Attributes (train): num_envs vectorised envs; rollout decisions per env between updates;
       max_steps per episode; episodes (budget, all envs together); max_minutes (wall-time
-      budget); seed; scenes: the split trained on.
+      budget); seed; scenes: the split trained on; noise: ANS's actuation and sensor
+      noise; pose_estimator: what refines the noisy odometry (none, scan or learned, the
+      default: the frame-to-frame network NTS uses; read only with noise).
     """
 
     goals: int = 10
@@ -67,6 +75,8 @@ class ANSConfig:
     max_minutes: float = 40.0
     seed: int = 0
     scenes: str = "train"
+    noise: bool = False
+    pose_estimator: str = "learned"
 
     def __post_init__(self):
         check_fields(self, RANGES, where="ans")

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from lab.baselines.ans.checkpoint import ANSCheckpointError, load_ans, save_ans
-from lab.baselines.ans.config import ANSConfig
+from lab.baselines.ans.config import ANSConfig, ConfigError
 from lab.baselines.ans.features import ANSInputs
 from lab.baselines.ans.network import init_params, make_network
 from lab.baselines.ans.ppo import advantages, make_act, make_optimizer, make_update
@@ -44,16 +44,35 @@ SAVE_EVERY = 5  # updates between checkpoint writes (and always at the end)
 BUDGET_FIELDS = ("episodes", "max_minutes")
 
 
-def make_envs(cfg: ANSConfig) -> gym.vector.VectorEnv:
-    """``cfg.num_envs`` ANS-input envs on ``cfg.scenes`` in one process."""
+def make_envs(cfg: ANSConfig, pose_estimator: Any = None) -> gym.vector.VectorEnv:
+    """``cfg.num_envs`` ANS-input envs on ``cfg.scenes`` in one process; under ``cfg.noise``
+    the odometry is refined by ``pose_estimator`` (`env_pose_estimator`)."""
     from lab.env import ExplorationEnv
 
+    estimator = env_pose_estimator(cfg, pose_estimator)
+
     def one():
-        return ANSInputs(ExplorationEnv(cfg.scenes, goals=cfg.goals, max_steps=cfg.max_steps),
+        return ANSInputs(ExplorationEnv(cfg.scenes, goals=cfg.goals, max_steps=cfg.max_steps,
+                                        noise=cfg.noise, pose_estimator=estimator),
                          cfg.size, cfg.window)
 
     return gym.vector.SyncVectorEnv([one] * cfg.num_envs,
                                     autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+
+def env_pose_estimator(cfg: ANSConfig, learned: Any = None) -> Any:
+    """The env's ``pose_estimator`` for ``cfg``: False without noise or for "none", True (the
+    scan matcher) for "scan", ``learned`` for "learned": the caller builds that one
+    (`lab.nts.envs.env_pose_estimator("learned")`, as `lab train` does), since the network
+    lives in lab.nts; ConfigError when it is missing."""
+    if not cfg.noise or cfg.pose_estimator == "none":
+        return False
+    if cfg.pose_estimator == "scan":
+        return True
+    if learned is None:
+        raise ConfigError("ans: training under noise with the learned pose estimator needs it "
+                          "built by the caller (lab train --agent ans --noise does)")
+    return learned
 
 
 class Control(Protocol):
@@ -123,7 +142,8 @@ def _finished(info: dict, done: np.ndarray) -> list[tuple[int, dict]]:
 
 def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool = False, *,
           control: Control | None = None, on_metrics: Callable[[dict], None] | None = None,
-          on_params: Callable[[Any], None] | None = None) -> dict[str, Any]:
+          on_params: Callable[[Any], None] | None = None,
+          pose_estimator: Any = None) -> dict[str, Any]:
     """Train until ``cfg.episodes`` episodes have finished or ``cfg.max_minutes`` have passed
     (the update in progress completes) or ``control`` says stop; returns the summary written
     to summary.json (``"stopped"``: whether the control ended it).
@@ -132,13 +152,17 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
       stop drops the rollout in progress; the checkpoints and the summary are written).
     on_metrics(record): every record of metrics.jsonl; on_params(params): a host copy of the
       parameters after each update.
+    pose_estimator: under ``cfg.noise`` with the learned estimator, its env factory
+      (`env_pose_estimator`).
 
     Raises:
+      ConfigError when ``cfg`` needs the learned pose estimator and none is given;
       ANSCheckpointError when ``resume`` finds no usable ``out/last.npz`` or one trained
       with other settings than the budget.
     """
     from tqdm.auto import tqdm
 
+    env_pose_estimator(cfg, pose_estimator)  # a missing estimator: refused before any write
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     net = make_network(cfg)
@@ -161,7 +185,7 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
     update = make_update(cfg, net, optimizer)
     key = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), counters["updates"])
 
-    envs = make_envs(cfg)
+    envs = make_envs(cfg, pose_estimator)
     N, T = cfg.num_envs, cfg.rollout
     obs, _ = envs.reset(seed=cfg.seed * 100_003 + counters["updates"] * N)
     t0 = time.perf_counter() - counters["elapsed_s"]

@@ -55,6 +55,9 @@ def test_train_then_resume(tmp_path, capsys):
     (["--set", "train.discount=0.9"], "discount is a ppo setting"),
     (["--set", "train.seed=3"], "use its own option"),
     (["--resume"], "no checkpoint"),
+    (["--pose-estimator", "scan"], "add --noise"),
+    (["--noise", "--pose-estimator", "true"], "unknown pose estimator 'true'"),
+    (["--set", "train.noise=true"], "use its own option"),
 ])
 def test_refusals(tmp_path, capsys, extra, msg):
     assert main(["train", "--agent", "ans", "--out", str(tmp_path / "x"), *extra]) == 2
@@ -113,3 +116,31 @@ def jax_leaves(tree):
     import jax
 
     return [np.asarray(x) for x in jax.tree_util.tree_leaves(tree)]
+
+
+def test_under_noise_the_envs_refine_the_odometry_with_the_chosen_estimator(tmp_path, capsys):
+    from lab.baselines.ans.config import ConfigError
+    from lab.baselines.ans.trainer import make_envs
+
+    for kind, want in (("scan", True), ("none", False)):
+        envs = make_envs(tiny(noise=True, pose_estimator=kind))
+        env = envs.envs[0].unwrapped
+        assert env.noise_model is not None and env.pose_estimator is want
+        envs.close()
+    def learned():  # the caller's learned estimator factory goes to the env as given
+        raise AssertionError("only built when an episode starts")
+
+    envs = make_envs(tiny(noise=True), learned)
+    assert envs.envs[0].unwrapped.pose_estimator is learned
+    envs.close()
+    clean = make_envs(tiny(), learned).envs[0].unwrapped  # no noise: nothing to refine
+    assert clean.noise_model is None and clean.pose_estimator is False
+    with pytest.raises(ConfigError, match="learned pose estimator"):
+        train(tiny(noise=True), tmp_path / "none")
+    assert not (tmp_path / "none").exists()  # refused before anything is written
+    # lab train builds the learned one (NTS's pose net) and records the choice
+    out = tmp_path / "run"
+    assert main(["train", "--agent", "ans", "--goals", "4", "--out", str(out), *TINY,
+                 "--episodes", "1", "--noise"]) == 0
+    cfg, _, _, _ = load_ans(out / "ans.ckpt")
+    assert cfg.noise is True and cfg.pose_estimator == "learned"
