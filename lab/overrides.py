@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 
@@ -30,6 +31,28 @@ def parse_sets(items: list[str]) -> dict[str, dict[str, Any]]:
         except (ValueError, SyntaxError, MemoryError, RecursionError):
             parsed = value
         out.setdefault(section, {})[field] = parsed
+    return out
+
+
+def flatten_sections(settings: dict[str, dict[str, Any]], section_of: Mapping[str, str],
+                     label: str) -> dict[str, Any]:
+    """`parse_sets`'s ``{section: {field: value}}`` -> ``{field: value}`` for a flat config
+    whose fields each belong to one section (``section_of``: field -> section). OverrideError
+    names an unknown section or setting (``label``: whose, e.g. "NTS"), or a field set under
+    another section than its own."""
+    sections = list(dict.fromkeys(section_of.values()))
+    out: dict[str, Any] = {}
+    for section, fields in settings.items():
+        if section not in sections:
+            raise OverrideError(f"unknown {label} section {section!r}; choose one of "
+                                f"{', '.join(sections)}")
+        for key, value in fields.items():
+            own = section_of.get(key)
+            if own is None:
+                raise OverrideError(f"unknown {label} setting {section}.{key}")
+            if own != section:
+                raise OverrideError(f"{key} is a {own} setting: --set {own}.{key}=...")
+            out[key] = value
     return out
 
 

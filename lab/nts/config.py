@@ -19,7 +19,6 @@ from lab.fields import ConfigError, check_fields
 
 POLICIES = ("gumbel", "muzero")
 SLAM_STEPS = ("root+one", "all")
-SECTIONS = ("model", "search", "loss", "train")
 # What the training env refines the odometry with under noise: nothing (the raw odometry),
 # the scan matcher (`lab.sim.scanmatch`) or the learned frame-to-frame net (`lab.nts.pose_net`).
 TRAIN_POSE_ESTIMATORS = ("none", "scan", "learned")
@@ -222,19 +221,13 @@ PRESETS: dict[str, NTSConfig] = {
 def flatten_sections(settings: dict[str, Any]) -> dict[str, Any]:
     """``{section: {field: value}}`` (`lab.overrides.parse_sets`) -> ``{field: value}``;
     ConfigError for an unknown section, or a field set under another section than its own."""
-    out: dict[str, Any] = {}
-    for section, fields in settings.items():
-        if section not in SECTIONS:
-            raise ConfigError(f"unknown NTS section {section!r}; choose one of "
-                              f"{', '.join(SECTIONS)}")
-        for key, value in fields.items():
-            own = SECTION_OF.get(key)
-            if own is None:
-                raise ConfigError(f"unknown NTS setting {section}.{key}")
-            if own != section:
-                raise ConfigError(f"{key} is a {own} setting: --set {own}.{key}=...")
-            out[key] = value
-    return out
+    from lab.overrides import OverrideError
+    from lab.overrides import flatten_sections as flatten
+
+    try:
+        return flatten(settings, SECTION_OF, "NTS")
+    except OverrideError as e:
+        raise ConfigError(str(e)) from None
 
 
 def _legacy_pose_estimator(settings: dict[str, Any]) -> None:

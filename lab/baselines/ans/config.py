@@ -118,16 +118,12 @@ def config_from_dict(d: Any) -> ANSConfig:
 def config_from_sets(settings: dict[str, dict[str, Any]], **flags: Any) -> ANSConfig:
     """`lab.overrides.parse_sets`'s ``{section: {field: value}}`` plus flag values (None:
     unset) -> ANSConfig; ConfigError names an unknown or misplaced setting."""
-    values: dict[str, Any] = {}
-    for section, fields in settings.items():
-        if section not in SECTIONS:
-            raise ConfigError(f"unknown section {section!r} for ans; choose one of "
-                              f"{', '.join(SECTIONS)}")
-        for name, value in fields.items():
-            if name not in SECTIONS[section]:
-                owner = next((s for s, names in SECTIONS.items() if name in names), None)
-                hint = f": {name} is a {owner} setting" if owner else ""
-                raise ConfigError(f"unknown setting {section}.{name} for ans{hint}")
-            values[name] = value
+    from lab.overrides import OverrideError, flatten_sections
+
+    section_of = {name: section for section, names in SECTIONS.items() for name in names}
+    try:
+        values = flatten_sections(settings, section_of, "ANS")
+    except OverrideError as e:
+        raise ConfigError(str(e)) from None
     values.update({k: v for k, v in flags.items() if v is not None})
     return config_from_dict(values)
