@@ -42,7 +42,7 @@ from lab.agent import (
 from lab.agent.actor import Actor, EnvList, EpisodeEnd, LocalActing
 from lab.agent.loop import Counters, Loop, LoopHooks
 from lab.agent.tensorboard import TensorBoardLog
-from lab.nts.checkpoints import load_nts, save_nts
+from lab.nts.checkpoints import check_params, load_nts, save_nts
 from lab.nts.config import ConfigError, NTSConfig, make_config
 from lab.nts.demos import demo_episodes
 from lab.nts.envs import NTSInputs, SlamTargetsFn, goal_mask, make_env
@@ -181,15 +181,22 @@ def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable
               scenes: Any = "train", max_steps: int = 1000, progress: bool = False,
               learner: Learner | None = None, actors: int = 1,
               ray_address: str | None = None, tb: TensorBoardLog | None = None,
-              map_image_every: int = MAP_IMAGE_EVERY) -> tuple[Loop, NTSHooks]:
+              map_image_every: int = MAP_IMAGE_EVERY,
+              params: Any = None) -> tuple[Loop, NTSHooks]:
     """The NTS training loop, ready to `run()` (the caller closes ``loop.acting``).
 
     actors >= 2 or a ray_address: self-play on Ray (`lab.agent.ray_acting`), `actors`
     processes of n envs each; else in this thread. tb: where the map images go, every
-    `map_image_every` episodes (None or 0: none)."""
+    `map_image_every` episodes (None or 0: none). params: the parameters to start from
+    (cfg's model; CheckpointError otherwise), with a fresh optimiser; None: fresh ones."""
     learner = learner or shared_learner(cfg)
     model, tcfg = learner.model, learner.config
-    state = learner.init_from_params(init_params(model, cfg, cfg.seed))
+    if params is None:
+        params = init_params(model, cfg, cfg.seed)
+    else:
+        check_params(params, cfg, "the parameters to start from")
+        params = jax.device_put(params)
+    state = learner.init_from_params(params)
     saved: dict = {"episodes": 0, "decisions": 0, "updates": 0, "elapsed_s": 0.0}
     if resume:
         last = out / "last.npz"
@@ -320,6 +327,7 @@ def train(
     actors: int = 1,
     ray_address: str | None = None,
     map_image_every: int = MAP_IMAGE_EVERY,
+    params: Any = None,
 ) -> dict:
     """Train an NTS agent; blocking. Returns a summary dict (also written to summary.json).
 
@@ -333,6 +341,9 @@ def train(
     actors, ray_address: self-play on Ray (`make_loop`); same records, checkpoints, control.
     map_image_every: episodes between two map images in ``out_dir/tb`` (0: none); every
       record also goes there as TensorBoard scalars (resumed runs add to it).
+    params: start from these parameters (e.g. a checkpoint's, `load_nts`) with a fresh
+      optimiser and schedule, instead of fresh ones (the warm start still runs unless
+      ``warm_start_steps`` is 0).
     """
     check_interval(map_image_every)
     cfg = make_config(config, goals=goals, episodes=episodes, max_minutes=max_minutes,
@@ -347,7 +358,7 @@ def train(
                                 on_params=on_params, resume=resume, scenes=scenes,
                                 max_steps=max_steps, progress=progress, actors=actors,
                                 ray_address=ray_address, tb=log.tb,
-                                map_image_every=map_image_every)
+                                map_image_every=map_image_every, params=params)
         (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1))
         _run(loop, hooks, control)
     finally:

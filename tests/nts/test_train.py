@@ -212,3 +212,30 @@ def test_training_envs_follow_the_config_noise_and_target_the_true_pose():
     assert not plain["pose_noise"] and not plain["pose_estimator"]
     with pytest.raises(ConfigError, match="pose_estimator needs noise"):
         make_config(TINY, pose_estimator="scan")
+
+
+def test_a_run_can_start_from_given_parameters(tmp_path):
+    """`train(params=...)`: the loop starts from those parameters (a fine-tune from a
+    checkpoint); parameters of another model are refused before any env is built."""
+    import jax
+
+    from lab.agent import CheckpointError
+    from lab.nts import make_config
+    from lab.nts.model import build_model, init_params
+    from lab.nts.trainer import make_loop, shared_learner
+
+    cfg = make_config({**QUICK, "episodes": EPISODES})
+    start = init_params(shared_learner(cfg).model, cfg, seed=5)
+    loop, _ = make_loop(cfg, tmp_path, control=TrainControl(), log=lambda r: None, records=[],
+                        max_steps=30, params=start)
+    try:
+        for got, want in zip(jax.tree_util.tree_leaves(loop.state.params),
+                             jax.tree_util.tree_leaves(start), strict=True):
+            np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    finally:
+        loop.acting.close()
+    other = make_config({**QUICK, "goals": 4})
+    with pytest.raises(CheckpointError, match="the parameters to start from"):
+        train(QUICK, tmp_path / "b", episodes=EPISODES, max_steps=30,
+              params=init_params(build_model(other), other))
+    assert not (tmp_path / "b" / "config.json").exists()
