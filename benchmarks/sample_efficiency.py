@@ -2,9 +2,9 @@
 
     for seed in 0 1; do
       .venv/bin/python benchmarks/sample_efficiency.py run --agent nts --seed $seed \
-          --episodes 10 30 --out /tmp/sample-efficiency
-      .venv/bin/python benchmarks/sample_efficiency.py run --agent ans --seed $seed \
           --episodes 10 30 70 --out /tmp/sample-efficiency
+      .venv/bin/python benchmarks/sample_efficiency.py run --agent ans --seed $seed \
+          --episodes 10 30 70 150 --out /tmp/sample-efficiency
     done
     .venv/bin/python benchmarks/sample_efficiency.py run --agent nts-warm --seed 0 \
         --out /tmp/sample-efficiency
@@ -23,7 +23,8 @@ so its points come in eights), the updates, and the process's CPU minutes and wa
 
 ``report`` averages the seeds: per agent and E, coverage at step 1000 (the mean over the seeds
 of each episode's coverage, with its standard error over the episodes), and the paired
-difference behind the paper's claim, NTS-10 after 30 episodes against ANS after 70.
+difference behind the paper's claim, NTS-10 after 30 episodes against ANS after 70 (and
+against ANS's longest run, where it went further).
 """
 
 from __future__ import annotations
@@ -159,6 +160,17 @@ def _stat(values) -> dict:
     return {"mean": round(float(v.mean()), 4), "se": None if se is None else round(se, 4)}
 
 
+def _paired(per_episode: dict, nts_e: int, ans_e: int) -> dict | None:
+    """NTS-10 after nts_e episodes - ANS after ans_e, paired on the same val episodes."""
+    if ("nts", nts_e) not in per_episode or ("ans", ans_e) not in per_episode:
+        return None
+    stat = _stat(per_episode[("nts", nts_e)] - per_episode[("ans", ans_e)])
+    verdict = ("ahead" if stat["mean"] > 2 * stat["se"] else
+               "behind" if stat["mean"] < -2 * stat["se"] else "level")
+    return {"pair": f"NTS-10 after {nts_e} episodes - ANS after {ans_e}", **stat,
+            "verdict": verdict, "holds": bool(stat["mean"] >= 0)}
+
+
 def report(args: argparse.Namespace) -> int:
     runs = [json.loads(p.read_text()) for p in sorted(args.dir.glob("*_seed*.json"))]
     if not runs:
@@ -179,24 +191,21 @@ def report(args: argparse.Namespace) -> int:
                          "coverage_ratio": _stat(cover),
                          "per_seed": [p["mean_coverage_ratio"] for p in pts],
                          "auc_ratio": _stat(np.mean([p["auc_ratio"] for p in pts], axis=0))})
-    claim = None
-    if ("nts", 30) in per_episode and ("ans", 70) in per_episode:
-        d = per_episode[("nts", 30)] - per_episode[("ans", 70)]
-        stat = _stat(d)
-        verdict = ("ahead" if stat["mean"] > 2 * stat["se"] else
-                   "behind" if stat["mean"] < -2 * stat["se"] else "level")
-        claim = {"pair": "NTS-10 after 30 episodes - ANS after 70", **stat, "verdict": verdict,
-                 "holds": bool(stat["mean"] >= 0)}
+    claim = _paired(per_episode, 30, 70)
+    # and against ANS's longest run, where it went past the paper's 70 episodes
+    longest = max((e for a, e in per_episode if a == "ans"), default=0)
+    beyond = _paired(per_episode, 30, longest) if longest > 70 else None
     for r in rows:
         c = r["coverage_ratio"]
         print(f"{r['agent']:9s} E={r['episodes']:4d} seen {r['episodes_seen']} "
               f"{r['cpu_min']:6.1f} CPU min  coverage {c['mean']:.3f} ± {c['se'] or 0.0:.3f}  "
               f"seeds {r['per_seed']}")
-    if claim:
-        print(f"{claim['pair']}: {claim['mean']:+.3f} ± {claim['se']:.3f} ({claim['verdict']})")
+    for c in (claim, beyond):
+        if c:
+            print(f"{c['pair']}: {c['mean']:+.3f} ± {c['se']:.3f} ({c['verdict']})")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"rows": rows, "claim": claim,
+        args.json.write_text(json.dumps({"rows": rows, "claim": claim, "beyond": beyond,
                                          "command": " ".join(sys.argv)}, indent=1) + "\n")
     if args.plot:
         _plot(rows, args.plot)
