@@ -10,7 +10,7 @@
         --out /tmp/sample-efficiency
     .venv/bin/python benchmarks/sample_efficiency.py report /tmp/sample-efficiency \
         --json benchmarks/results/sample_efficiency.json \
-        --plot benchmarks/results/sample_efficiency.png
+        --plot docs/images/sample_efficiency.png
 
 ``run`` trains one agent from scratch with one seed on the `train` scenes (NTS-10: `lab
 train`'s recipe without its demonstration warm start; ANS: `lab train --agent ans`'s PPO
