@@ -71,11 +71,7 @@ def _train_nts(seed: int, episodes: list[int], out: Path) -> tuple[dict, object]
     cfg = make_config(config, goals=10, episodes=max(episodes), max_minutes=10_000)
     kept, on_metrics, on_params = _snapshots(episodes)
     train(cfg, out, on_metrics=on_metrics, on_params=on_params)
-    paths = {}
-    for e, snap in kept.items():
-        paths[e] = out / f"agent_{e}.ckpt"
-        save_nts(paths[e], snap.pop("params"), cfg)
-    return kept, paths
+    return kept, _save_snapshots(kept, out, "agent", lambda p, w: save_nts(p, w, cfg))
 
 
 def _train_nts_warm(seed: int, out: Path) -> tuple[dict, object]:
@@ -110,11 +106,16 @@ def _train_ans(seed: int, episodes: list[int], out: Path) -> tuple[dict, object]
                               max_minutes=10_000.0)
     kept, on_metrics, on_params = _snapshots(episodes)
     train(cfg, out, on_metrics=on_metrics, on_params=on_params)
+    return kept, _save_snapshots(kept, out, "ans", lambda p, w: save_ans(p, w, cfg))
+
+
+def _save_snapshots(kept: dict, out: Path, prefix: str, save) -> dict[int, Path]:
+    """Each kept snapshot's parameters to ``out/<prefix>_<E>.ckpt`` (and out of `kept`)."""
     paths = {}
     for e, snap in kept.items():
-        paths[e] = out / f"ans_{e}.ckpt"
-        save_ans(paths[e], snap.pop("params"), cfg)
-    return kept, paths
+        paths[e] = out / f"{prefix}_{e}.ckpt"
+        save(paths[e], snap.pop("params"))
+    return paths
 
 
 def _agent(kind: str, path: Path):
