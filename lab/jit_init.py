@@ -1,8 +1,8 @@
 """`jit_init`: a haiku ``init`` compiled for the one call it gets.
 
 An init is mostly random-number kernels, one per parameter. XLA:CPU's full LLVM optimisation of
-those costs about a second each (tens of seconds for an NTS model), to speed up code that runs
-once; its level 1 compiles them several times sooner and gives the same values, bit for bit, as
+those costs seconds for an NTS model (more on a loaded machine), to speed up code that runs
+once; its level 1 compiles them two to three times sooner and gives the same values, bit for bit, as
 the default level (`tests/test_jit_init.py`; the NTS, toolkit and ANS models' figures in
 docs/results.md). Level 0 would be sooner still but changes the values in their last bits.
 """
