@@ -23,15 +23,13 @@ from lab.server.markup import text
 from lab.server.race_panel import RacePanel
 from lab.server.replay_panel import ReplayPanel
 from lab.server.scene3d import OVERLAYS, SceneLayer, ray_floor_hit
+from lab.server.train_panel import TrainPanel
 from lab.server.tree_panel import TreePanel
 from lab.session import MAX_SPEED, Session, SessionError
 from lab.session.controls import button_states
 
 log = logging.getLogger(__name__)
 
-TRAIN_TICK_S = 1.0  # the Train tab's elapsed time, refreshed this often while compiling
-TRAIN_COVERAGE_TITLE = "training coverage (episode end)"
-TRAIN_AGENTS = ("NTS", "ANS")  # the Train tab's choice; `Training.start(agent=...)` lower-case
 
 
 
@@ -69,10 +67,7 @@ class LabApp:
         self._push_lock = threading.RLock()
         self._image_period = 1.0 / image_hz
         self._last_images = 0.0
-        self._last_train = 0.0
         self._timer: threading.Timer | None = None
-        self._train_timer: threading.Timer | None = None
-        self._tick_timer: threading.Timer | None = None
         self._syncing = False  # True while Python sets widget values (their callbacks ignore it)
         self._closed = False
         self._sticky: list[Any] = []  # notifications that stay until the next action
@@ -82,7 +77,7 @@ class LabApp:
         server.scene.on_click()(self._guard("Click", self._on_click))
         self._unsubscribe = session.subscribe(self._on_session)
         self.refresh(images=True)
-        self.refresh_training(force=True)
+        self.train_panel.refresh(force=True)
 
     # -- building ----------------------------------------------------------------------------
     def _build_gui(self, checkpoint_path: str, train_configs: tuple[str, ...]) -> None:
@@ -106,7 +101,9 @@ class LabApp:
             self.replay_panel = ReplayPanel(self.server, self.session, self._guard,
                                             self._push_lock)  # fmt: skip
         with tabs.add_tab("Train"):
-            self._build_train(gui, checkpoint_path, train_configs)
+            self.train_panel = TrainPanel(self.server, self.session, self._guard,
+                                          self._push_lock, self.notify, checkpoint_path,
+                                          train_configs, self._image_period)
         with tabs.add_tab("Help"):
             gui.add_markdown(HELP_MARKDOWN)
 
@@ -196,40 +193,6 @@ class LabApp:
             self.mesh_cb = gui.add_checkbox("Scene mesh", initial_value=True)
             self.mesh_cb.on_update(g("Mesh", lambda e: setattr(
                 self.layer.mesh, "visible", self.mesh_cb.value)))
-
-    def _build_train(self, gui: Any, checkpoint_path: str,
-                     train_configs: tuple[str, ...]) -> None:
-        """The Train tab: start / pause / resume / stop, progress, curves, checkpoints."""
-        g = self._guard
-        self.train_agent_dd = gui.add_dropdown("Agent", list(TRAIN_AGENTS),
-                                               initial_value=TRAIN_AGENTS[0])
-        self.config_dd = gui.add_dropdown(
-            "Config", list(train_configs), initial_value=train_configs[0]
-        )
-        # the presets are NTS's; ANS trains its one recipe
-        self.train_agent_dd.on_update(g("Agent", lambda e: setattr(
-            self.config_dd, "disabled", self.train_agent_dd.value != "NTS")))
-        self.train_start = gui.add_button("Start training")
-        self.train_start.on_click(g("Training", lambda e: self._on_train_start()))
-        self.train_pause = gui.add_button("Pause training", disabled=True)
-        self.train_pause.on_click(g("Training", lambda e: self.session.train.pause()))
-        self.train_resume = gui.add_button("Resume training", disabled=True)
-        self.train_resume.on_click(g("Training", lambda e: self.session.train.resume()))
-        self.train_stop = gui.add_button("Stop training", disabled=True)
-        self.train_stop.on_click(g("Training", self._on_train_stop))
-        self.train_bar = gui.add_progress_bar(0.0)
-        self.train_md = gui.add_markdown("Training: idle")
-        self._loss_fig = keep_legend_inside(render.curve_figure({}, "loss", "loss"))
-        self._train_cov_fig = ratio_axis(keep_legend_inside(
-            render.curve_figure({}, TRAIN_COVERAGE_TITLE, "ratio")))
-        self.loss_plot = gui.add_plotly(self._loss_fig, aspect=1.8)
-        self.train_cov_plot = gui.add_plotly(self._train_cov_fig, aspect=1.8)
-        with gui.add_folder("Checkpoint"):
-            self.ckpt_text = gui.add_text("Path", initial_value=checkpoint_path)
-            self.save_btn = gui.add_button("Save checkpoint")
-            self.save_btn.on_click(g("Save checkpoint", self._on_save))
-            self.load_btn = gui.add_button("Load checkpoint")
-            self.load_btn.on_click(g("Load checkpoint", self._on_load))
 
     def _guard(self, title: str, fn: Callable[[Any], Any]) -> Callable[[Any], None]:
         """Run a callback; any failure becomes an error notification for the client that acted."""
@@ -330,42 +293,11 @@ class LabApp:
         )
         return row
 
-    def _on_train_start(self) -> None:
-        agent = self.train_agent_dd.value.lower()
-        config = self.config_dd.value if agent == "nts" else None
-        self.session.train.start(config, agent=agent)
-
-    def _on_train_stop(self, event: Any) -> None:
-        # Stopping may wait for the trainer's next pause point: do not block the click handler.
-        if not self.session.train.active:
-            raise SessionError("training is not running")
-        threading.Thread(
-            target=self._stop_training, args=(getattr(event, "client", None),), daemon=True
-        ).start()
-
-    def _stop_training(self, client: Any) -> None:
-        try:
-            self.session.train.stop()
-        except SessionError as e:
-            self.notify(client, "Stop training", str(e), error=True)
-
-    def _on_save(self, event: Any) -> None:
-        path = self.session.save(self.ckpt_text.value)
-        self.notify(getattr(event, "client", None), "Checkpoint saved", str(path))
-
-    def _on_load(self, event: Any) -> None:
-        self.session.load(self.ckpt_text.value)
-        self.notify(
-            getattr(event, "client", None),
-            "Checkpoint loaded",
-            f"acting with {self.ckpt_text.value}",
-        )
-
     def _on_session(self, kind: str) -> None:
         if self._closed:
             return
         if kind == "train":
-            self.refresh_training()
+            self.train_panel.refresh()
         elif kind == "scenes":
             self._sync_scene_options()
         elif kind == "race":
@@ -552,65 +484,9 @@ class LabApp:
             {"coverage ratio": (steps, curve)}, _coverage_text(snap), "ratio", fig=fig
         )
         if new:
-            ratio_axis(fig)
+            render.ratio_axis(fig)
             fig.update_layout(xaxis=dict(range=[0, snap["max_steps"]], title="step"))
         return fig
-
-    # -- training panel ------------------------------------------------------------------------
-    def refresh_training(self, force: bool = False) -> None:
-        """Push the training status (throttled like images)."""
-        now = time.monotonic()
-        if not force and now - self._last_train < self._image_period:
-            if self._train_timer is None or not self._train_timer.is_alive():
-                self._train_timer = threading.Timer(
-                    self._image_period, self.refresh_training, kwargs={"force": True}
-                )
-                self._train_timer.daemon = True
-                self._train_timer.start()
-            return
-        if self._closed:
-            return
-        self._last_train = now
-        st = self.session.train.status()
-        state = st["state"]
-        with self._push_lock, self.server.atomic():
-            if self._closed:
-                return
-            active = state in ("running", "paused")
-            self.train_start.disabled = active
-            self.train_pause.disabled = state != "running"
-            self.train_resume.disabled = state != "paused"
-            self.train_stop.disabled = not active
-            self.train_bar.value = float(np.clip(100 * st["progress"], 0, 100))
-            self.train_bar.animated = state == "running"
-            lines = training_lines(st)
-            shown = {k: v for k, v in st["metrics"].items() if isinstance(v, float)}
-            if shown:
-                lines.append(" · ".join(f"{text(k)} {v:.4g}"
-                                        for k, v in list(shown.items())[:6]))
-            if st["error"]:
-                lines.append(f"error: {text(st['error'])}")
-            self.train_md.content = "  \n".join(lines)
-            history = st["history"]
-            if history:
-                self.loss_plot.figure = render.curve_figure(
-                    training_series(history, "loss"), "loss", "loss", fig=self._loss_fig
-                )
-                self.train_cov_plot.figure = render.curve_figure(
-                    training_series(history, "coverage_ratio"), TRAIN_COVERAGE_TITLE, "ratio",
-                    fig=self._train_cov_fig,
-                )
-        if st["phase"] == "compiling":  # no record comes for minutes: the elapsed time ticks
-            self._tick_training()
-
-    def _tick_training(self) -> None:
-        t = self._tick_timer
-        if self._closed or (t is not None and t.is_alive() and t is not threading.current_thread()):
-            return  # one tick pending already (the tick itself schedules the next)
-        self._tick_timer = threading.Timer(TRAIN_TICK_S, self.refresh_training,
-                                           kwargs={"force": True})
-        self._tick_timer.daemon = True
-        self._tick_timer.start()
 
     def _sync_scene_options(self, select: str | None = None) -> None:
         names = [r["name"] for r in self.session.list_scenes()]
@@ -631,9 +507,9 @@ class LabApp:
             self._closed = True
         self._unsubscribe()
         self.replay_panel.stop_playing()
-        for t in (self._timer, self._train_timer, self._tick_timer):
-            if t is not None:
-                t.cancel()
+        self.train_panel.close()
+        if self._timer is not None:
+            self._timer.cancel()
 
 
 def goal_weights_image(snap: dict, shape: tuple[int, int]) -> np.ndarray:
@@ -649,61 +525,3 @@ def goal_weights_image(snap: dict, shape: tuple[int, int]) -> np.ndarray:
     alpha = rgba[..., 3:4].astype(np.float32) / 255.0
     img = 255.0 * (1 - alpha) + rgba[..., :3].astype(np.float32) * alpha
     return img.astype(np.uint8)
-
-
-def training_series(history: list[dict], word: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Curves of every numeric metric whose name contains ``word`` (x = updates, else the
-    record index); ``loss`` first, at most 5. Each plot asks for one word, so each axis holds
-    one unit (``coverage_ratio`` and ``coverage_m2`` never share one)."""
-    keys: list[str] = []
-    for rec in history:
-        keys += [k for k, v in rec.items() if word in k and isinstance(v, float) and k not in keys]
-    if "loss" in keys:
-        keys = ["loss"] + [k for k in keys if k != "loss"][:4]
-    out = {}
-    for k in keys[:5]:
-        xs, ys = [], []
-        for i, rec in enumerate(history):
-            v = rec.get(k)
-            if isinstance(v, (int, float)) and np.isfinite(v):
-                xs.append(
-                    rec.get("updates", i) if isinstance(rec.get("updates"), (int, float)) else i
-                )
-                ys.append(v)
-        out[k] = (np.asarray(xs), np.asarray(ys))
-    return out
-
-
-def training_lines(st: dict) -> list[str]:
-    """The Train tab's status text from `Training.status()`: while the first update has not
-    finished, "compiling (first time only)" with the time since the start."""
-    # NTS runs name their preset, ANS runs the agent (it has one recipe)
-    label = "ans" if st.get("agent") == "ans" else st["config"]
-    config = f" ({text(label)})" if label else ""
-    if st.get("phase") == "compiling":
-        lines = [f"Training: **compiling (first time only)**{config} · {st['elapsed_s']:.0f} s"]
-        lines.append(
-            "*XLA compiles the training update once per machine (kept in the compilation "
-            "cache, so later runs start at once)"
-            + ("; first the warm start collects its frontier demonstrations*"
-               if st.get("demonstrations") else "*")
-        )
-        return lines
-    lines = [f"Training: **{text(st['state'])}**{config}"]
-    if st["updates"] or st["env_steps"]:
-        lines.append(f"{st['updates']} updates · {st['env_steps']} env steps · "
-                     f"{st['elapsed_s']:.0f} s")
-    return lines
-
-
-def keep_legend_inside(fig: Any) -> Any:
-    """The legend in the plot's top-right corner, where a narrow panel cannot push it out."""
-    fig.update_layout(legend=dict(orientation="v", x=0.99, xanchor="right", y=0.99,
-                                  yanchor="top", bgcolor="rgba(255,255,255,0.7)"))
-    return fig
-
-
-def ratio_axis(fig: Any) -> Any:
-    """A ratio's y axis: 0 to 1 whatever the data (an empty plot too)."""
-    fig.update_layout(yaxis=dict(range=[0.0, 1.02], title="ratio"))
-    return fig

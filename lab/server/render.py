@@ -485,3 +485,16 @@ def curve_figure(
         fig.layout.title = dict(text=title, font=dict(size=12))
         fig.layout.showlegend = len(series) > 1
     return fig
+
+
+def keep_legend_inside(fig: Any) -> Any:
+    """The legend in the plot's top-right corner, where a narrow panel cannot push it out."""
+    fig.update_layout(legend=dict(orientation="v", x=0.99, xanchor="right", y=0.99,
+                                  yanchor="top", bgcolor="rgba(255,255,255,0.7)"))
+    return fig
+
+
+def ratio_axis(fig: Any) -> Any:
+    """A ratio's y axis: 0 to 1 whatever the data (an empty plot too)."""
+    fig.update_layout(yaxis=dict(range=[0.0, 1.02], title="ratio"))
+    return fig

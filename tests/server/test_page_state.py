@@ -162,8 +162,8 @@ def test_the_header_names_the_loaded_checkpoint(lab, tmp_path):
     assert "(" not in app.status_md.content.split("·")[1]
     path = tmp_path / "run7.ckpt"
     path.write_text("frontier")
-    app.ckpt_text.value = str(path)
-    app.load_btn.value = True
+    app.train_panel.ckpt_text.value = str(path)
+    app.train_panel.load_btn.value = True
     assert session.summary()["agent_from"] == "run7.ckpt"
     assert f"agent **frontier** ({text('run7.ckpt')})" in app.status_md.content
 
@@ -208,16 +208,16 @@ def test_the_train_tab_ticks_while_the_first_update_compiles(lab, monkeypatch):
     monkeypatch.setattr(nts, "train", compiling)
     served = lab.app
     try:
-        served.train_start.value = True
-        wait_for(lambda: "compiling (first time only)" in served.train_md.content, 30,
+        served.train_panel.train_start.value = True
+        wait_for(lambda: "compiling (first time only)" in served.train_panel.train_md.content, 30,
                  "the compiling line")  # the panel's pushes are throttled
 
         def seconds() -> int:
-            m = re.search(r"· (\d+) s", served.train_md.content)
+            m = re.search(r"· (\d+) s", served.train_panel.train_md.content)
             return -1 if m is None else int(m.group(1))
 
         wait_for(lambda: seconds() >= 2, 30, "the elapsed time to tick")
-        assert "compiling (first time only)" in served.train_md.content
+        assert "compiling (first time only)" in served.train_panel.train_md.content
     finally:
         release.set()
 
@@ -237,14 +237,15 @@ def test_the_train_tab_trains_the_chosen_agent(lab, monkeypatch):
     monkeypatch.setattr(trainer, "train", fake_train)
     served = lab.app
     try:
-        served.train_agent_dd.value = "ANS"
-        assert served.config_dd.disabled  # the presets are NTS's
-        served.train_start.value = True
+        served.train_panel.train_agent_dd.value = "ANS"
+        assert served.train_panel.config_dd.disabled  # the presets are NTS's
+        served.train_panel.train_start.value = True
         wait_for(lambda: "cfg" in seen, 30, "the ANS trainer to start")
         assert seen["cfg"].goals == lab.session.goals
         assert lab.session.train.status()["agent"] == "ans"
-        wait_for(lambda: "(ans)" in served.train_md.content, 30, "the panel to name ANS")
+        wait_for(lambda: "(ans)" in served.train_panel.train_md.content, 30,
+                 "the panel to name ANS")
     finally:
         release.set()
-    served.train_agent_dd.value = "NTS"
-    assert not served.config_dd.disabled
+    served.train_panel.train_agent_dd.value = "NTS"
+    assert not served.train_panel.config_dd.disabled

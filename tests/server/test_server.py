@@ -109,8 +109,8 @@ def test_buttons_drive_the_session_and_errors_notify(lab):
     np.testing.assert_allclose(down, [0.0, 0.0, -1.0], atol=1e-5)
     assert not np.allclose(app.layer.frustum.wxyz, wxyz_before, atol=1e-3)
     # a refused request becomes an error notification and the page keeps working
-    app.ckpt_text.value = "/nonexistent/x.npz"
-    app.load_btn.value = True
+    app.train_panel.ckpt_text.value = "/nonexistent/x.npz"
+    app.train_panel.load_btn.value = True
     assert lab.notes and lab.notes[-1][2] and "does not exist" in lab.notes[-1][1]
     app.step_btn.value = True
     assert session.summary()["decisions"] == 2
@@ -165,8 +165,10 @@ def test_images_are_throttled_then_flushed(lab):
 
 def test_training_panel_shows_state(lab):
     app = lab.app
-    app.refresh_training(force=True)
-    assert app.train_md.content.startswith("Training: **idle**")
-    assert not app.train_start.disabled and app.train_pause.disabled and app.train_stop.disabled
-    app.train_pause.value = True  # refused: nothing is running
+    panel = app.train_panel
+    panel.refresh(force=True)
+    assert panel.train_md.content.startswith("Training: **idle**")
+    assert not panel.train_start.disabled
+    assert panel.train_pause.disabled and panel.train_stop.disabled
+    panel.train_pause.value = True  # refused: nothing is running
     assert lab.notes[-1][0] == "Training refused" and "not running" in lab.notes[-1][1]

@@ -4,7 +4,8 @@ plot, legends that stay in the plot, and a 0-1 axis for ratios from the start.""
 from __future__ import annotations
 
 from lab.server import render
-from lab.server.app import keep_legend_inside, ratio_axis, training_lines, training_series
+from lab.server.render import keep_legend_inside, ratio_axis
+from lab.server.train_panel import training_lines, training_series
 
 
 def status(**kw) -> dict:
