@@ -24,7 +24,7 @@ if os.environ.get("PYTEST_XDIST_WORKER") and "XLA_FLAGS" not in os.environ:
     # a worker per core: one XLA thread each, or the two workers' thread pools fight over both
     os.environ["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 RAY_MODULES = ("test_ray", "test_ray_cluster", "test_ray_train", "test_training_actors",
-               "test_train_actors")
+               "test_train_actors", "test_ray_vector_env")
 
 
 def pytest_collection_modifyitems(config, items):

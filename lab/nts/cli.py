@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 
@@ -51,7 +52,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue from OUT/last.npz")
     p.add_argument("--actors", type=int, default=1,
                    help="self-play actor processes on Ray (default 1: in this process; "
-                   ">= 2 without --ray-address starts a local loopback Ray runtime)")
+                   ">= 2 without --ray-address starts a local loopback Ray runtime; --agent "
+                   "ans: processes stepping its envs, at most train.num_envs)")
     p.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
                    help="join this Ray cluster for the actors (the learner stays here)")
     p.set_defaults(func=run)
@@ -92,13 +94,6 @@ def run(args: argparse.Namespace) -> int:
                            f"choose one of {', '.join(TRAIN_POSE_ESTIMATORS)}")
         if not args.noise:
             raise CLIError("--pose-estimator refines a noisy pose: add --noise")
-    if getattr(args, "agent", "nts") == "ans":
-        from lab.baselines.ans.cli import run_train
-        from lab.nts.envs import env_pose_estimator
-
-        return run_train(args, lambda: env_pose_estimator("learned"))
-    if args.episodes is not None and not 1 <= args.episodes <= 1000:
-        raise CLIError(f"--episodes must be in [1, 1000], got {args.episodes}")
     if not 1 <= args.actors <= 1024:
         raise CLIError(f"--actors must be in [1, 1024], got {args.actors}")
     if args.ray_address is not None:
@@ -108,6 +103,10 @@ def run(args: argparse.Namespace) -> int:
             preflight(args.ray_address)  # seconds, before the model is built
         except RayStartError as e:
             raise CLIError(str(e)) from None
+    if getattr(args, "agent", "nts") == "ans":
+        return _run_ans(args)
+    if args.episodes is not None and not 1 <= args.episodes <= 1000:
+        raise CLIError(f"--episodes must be in [1, 1000], got {args.episodes}")
     out = args.out or lab_home() / "runs" / f"nts{args.goals}-{args.config}"
     check_output_dir(out, "--out")
     if args.resume and not (Path(out) / "last.npz").is_file():
@@ -121,3 +120,23 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError(str(e)) from None
     print(json.dumps(summary, indent=1))
     return 0
+
+
+def _run_ans(args: argparse.Namespace) -> int:
+    """`lab train --agent ans`: lab.baselines.ans's run with what it may not import itself,
+    NTS's learned pose estimator and, for --actors K > 1 or --ray-address, its envs stepped
+    in K Ray actor processes (`lab.agent.ray_vector_env`; K x 1 CPU on a local loopback
+    runtime without an address), the PPO learner staying in this one."""
+    from lab.agent.ray_runtime import RayStartError
+    from lab.agent.ray_vector_env import RayVectorEnv, RayVectorEnvError
+    from lab.baselines.ans.cli import run_train
+    from lab.nts.envs import env_pose_estimator
+
+    vectorise = None
+    if args.actors > 1 or args.ray_address is not None:
+        vectorise = functools.partial(RayVectorEnv, num_actors=args.actors,
+                                      address=args.ray_address)
+    try:
+        return run_train(args, lambda: env_pose_estimator("learned"), vectorise)
+    except (RayStartError, RayVectorEnvError) as e:
+        raise CLIError(str(e)) from None

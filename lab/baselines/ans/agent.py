@@ -2,10 +2,11 @@
 pass per decision, no search).
 
 Every decision it reads `ans_features` from the observation and info (the maps the classical
-agents read), and picks a goal cell of the G x G grid: one drawn from the policy over the
-reachable cells (``sample=True``, the default) or the most probable one. Drawing is the
-default because on `train` scenes it covered more by step 1000 (a greedy policy can pick the
-same spent goal again and again from a map that no longer changes); docs/results.md.
+agents read), and picks a reachable goal cell of the G x G grid through its goal head
+(`lab.baselines.ans.heads`): drawn from the policy (``sample=True``, the default) or the
+policy's mode. Drawing is the default because on `train` scenes it covered more by step 1000
+(a greedy policy can pick the same spent goal again and again from a map that no longer
+changes); docs/results.md.
 The env's FMM planner and local policy then drive there, as for every other agent.
 """
 
@@ -54,7 +55,7 @@ class ANSAgent:
         self.cfg, self.params = cfg, params
         self.goals = cfg.goals
         self.sample = bool(sample)
-        self._act = make_act(make_network(cfg))
+        self._act = make_act(cfg, make_network(cfg))
         self._key = jax.random.PRNGKey(0 if seed is None else int(seed))
 
     def reset(self, obs: dict, info: dict, seed: int | None = None) -> None:
@@ -68,8 +69,8 @@ class ANSAgent:
             raise ValueError(f"the ANS agent chooses among {self.goals}x{self.goals} goal "
                              f"cells, the env offers {mask.shape[1]}")
         self._key, key = jax.random.split(self._key)
-        action, _, value = self._act(self.params, maps, mask, key, not self.sample)
-        return Decision(action=int(action[0]), value=float(value[0]))
+        cell, _, _, value = self._act(self.params, maps, mask, key, not self.sample)
+        return Decision(action=int(cell[0]), value=float(value[0]))
 
     def set_params(self, params: Any) -> None:
         self.params = params
@@ -87,4 +88,4 @@ class ANSAgent:
         from lab.baselines.ans.ppo import make_act
 
         self.cfg, self.params = cfg, params
-        self._act = make_act(make_network(cfg))
+        self._act = make_act(cfg, make_network(cfg))

@@ -18,7 +18,7 @@ from lab.fields import ConfigError, check_fields
 POSE_ESTIMATORS = ("none", "scan", "learned")
 
 SECTIONS = {
-    "model": ("goals", "size", "window", "channels", "hidden"),
+    "model": ("goals", "head", "size", "window", "channels", "hidden"),
     "ppo": ("lr", "discount", "gae_lambda", "clip", "ent_coef", "vf_coef", "epochs",
             "minibatches", "max_grad_norm"),
     "train": ("num_envs", "rollout", "max_steps", "episodes", "max_minutes", "seed", "scenes",
@@ -26,8 +26,9 @@ SECTIONS = {
 }
 
 RANGES = {
-    "goals": (1, 32), "size": (8, 128), "window": (16, 1024), "channels": (1, 256),
-    "hidden": (1, 4096), "lr": (1e-7, 1.0), "discount": (0.0, 1.0), "gae_lambda": (0.0, 1.0),
+    "goals": (1, 32), "head": ("grid", "gaussian"), "size": (8, 128), "window": (16, 1024),
+    "channels": (1, 256), "hidden": (1, 4096), "lr": (1e-7, 1.0), "discount": (0.0, 1.0),
+    "gae_lambda": (0.0, 1.0),
     "clip": (1e-3, 1.0), "ent_coef": (0.0, 1.0), "vf_coef": (0.0, 100.0), "epochs": (1, 64),
     "minibatches": (1, 256), "max_grad_norm": (1e-3, 1e3), "num_envs": (1, 64),
     "rollout": (1, 1024), "max_steps": (1, 20_000), "episodes": (1, 100_000),
@@ -40,8 +41,11 @@ RANGES = {
 class ANSConfig:
     """The ANS global policy and its PPO recipe.
 
-    Attributes (model): goals: G of the G x G goal grid; size: S, side of each map channel
-      the network reads (S x S, local and global alike; divisible by 2 and S/2 by G);
+    Attributes (model): goals: G of the G x G goal grid; head: the goal head, "grid" (a
+      categorical over the G x G cells) or "gaussian" (ANS's 2-D Gaussian over the map,
+      decoded to the nearest reachable cell; `lab.baselines.ans.heads`); size: S, side of
+      each map channel the network reads (S x S, local and global alike; divisible by 2 and
+      S/2 by G);
       window: side in scene cells (5 cm) of the local window around the robot; channels: the
       conv trunk's widths; hidden: the dense layer of the value and global-policy heads.
     Attributes (ppo): lr (Adam, constant); discount per
@@ -55,6 +59,7 @@ class ANSConfig:
     """
 
     goals: int = 10
+    head: str = "grid"
     size: int = 40
     window: int = 160
     channels: tuple[int, ...] = (32, 32, 32)

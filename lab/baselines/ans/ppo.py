@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import optax
 import rlax
 
+from lab.baselines.ans import heads
 from lab.baselines.ans.config import ANSConfig
 
 BATCH_KEYS = ("maps", "mask", "action", "logp", "advantage", "return")
@@ -41,30 +42,23 @@ def advantages(rewards: jnp.ndarray, discounts: jnp.ndarray, values: jnp.ndarray
     return adv, adv + values[:-1]
 
 
-def entropy(logits: jnp.ndarray, mask: jnp.ndarray) -> jnp.ndarray:
-    """``[B]`` entropy over the legal actions only."""
-    logp = jax.nn.log_softmax(logits, axis=-1)
-    return -jnp.sum(jnp.where(mask, jnp.exp(logp) * logp, 0.0), axis=-1)
-
-
 def ppo_loss(params: Any, net: hk.Transformed, batch: dict, cfg: ANSConfig
              ) -> tuple[jnp.ndarray, dict]:
     """The PPO loss on one minibatch of ``B`` samples.
 
-    batch: ``maps [B, S, S, 8] uint8``, ``mask [B, A] bool``, ``action [B] int32``, ``logp
-    [B]`` (the acting policy's log-probability of the action), ``advantage [B]``, ``return
-    [B]``. -> (clipped surrogate + vf_coef x 0.5 (v - return)^2 - ent_coef x entropy,
-    metrics).
+    batch: ``maps [B, S, S, 8] uint8``, ``mask [B, A] bool``, ``action``: the head's raw
+    action (``[B] int32`` cells for grid, ``[B, 2]`` points for gaussian), ``logp [B]`` (the
+    acting policy's log-probability of it), ``advantage [B]``, ``return [B]``. -> (clipped
+    surrogate + vf_coef x 0.5 (v - return)^2 - ent_coef x entropy, metrics).
     """
-    logits, value = net.apply(params, None, batch["maps"], batch["mask"])
-    logp_all = jax.nn.log_softmax(logits, axis=-1)
-    logp = jnp.take_along_axis(logp_all, batch["action"][:, None], axis=-1)[:, 0]
+    out, value = net.apply(params, None, batch["maps"], batch["mask"])
+    logp = heads.log_prob(cfg.head, out, batch["action"])
     ratio = jnp.exp(logp - batch["logp"])
     adv = batch["advantage"]
     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
     pg = rlax.clipped_surrogate_pg_loss(ratio, adv, cfg.clip)
     v_loss = 0.5 * jnp.mean(jnp.square(value - batch["return"]))
-    ent = jnp.mean(entropy(logits, batch["mask"]))
+    ent = jnp.mean(heads.entropy(cfg.head, out, batch["mask"]))
     loss = pg + cfg.vf_coef * v_loss - cfg.ent_coef * ent
     metrics = {
         "loss": loss, "policy_loss": pg, "value_loss": v_loss, "entropy": ent,
@@ -118,16 +112,14 @@ def make_update(cfg: ANSConfig, net: hk.Transformed, optimizer: optax.GradientTr
     return update
 
 
-def make_act(net: hk.Transformed):
-    """The jitted ``act(params, maps [N, S, S, 8], mask [N, A], key, greedy) -> (action [N]
-    int32, logp [N], value [N])``: sampled from the masked categorical, or its argmax when
-    ``greedy``."""
+def make_act(cfg: ANSConfig, net: hk.Transformed):
+    """The jitted ``act(params, maps [N, S, S, 8], mask [N, A], key, greedy) -> (cell [N]
+    int32, raw, logp [N], value [N])``: the goal cells for the env and the head's raw actions
+    (`lab.baselines.ans.heads`) drawn from the policy, or its mode when ``greedy``."""
 
     def act(params, maps, mask, key, greedy):
-        logits, value = net.apply(params, None, maps, mask)
-        sampled = jax.random.categorical(key, logits, axis=-1)
-        action = jnp.where(greedy, jnp.argmax(logits, axis=-1), sampled).astype(jnp.int32)
-        logp = jnp.take_along_axis(jax.nn.log_softmax(logits, -1), action[:, None], -1)[:, 0]
-        return action, logp, value
+        out, value = net.apply(params, None, maps, mask)
+        raw, cell = heads.sample(cfg.head, out, mask, key, greedy, cfg.goals)
+        return cell, raw, heads.log_prob(cfg.head, out, raw), value
 
     return jax.jit(act)

@@ -44,9 +44,22 @@ SAVE_EVERY = 5  # updates between checkpoint writes (and always at the end)
 BUDGET_FIELDS = ("episodes", "max_minutes")
 
 
-def make_envs(cfg: ANSConfig, pose_estimator: Any = None) -> gym.vector.VectorEnv:
-    """``cfg.num_envs`` ANS-input envs on ``cfg.scenes`` in one process; under ``cfg.noise``
-    the odometry is refined by ``pose_estimator`` (`env_pose_estimator`)."""
+EnvFn = Callable[[], gym.Env]
+# env thunks -> one VectorEnv that autoresets in the same step (the trainer reads final_info)
+Vectorise = Callable[[list[EnvFn]], gym.vector.VectorEnv]
+
+
+def sync_vectorise(env_fns: list[EnvFn]) -> gym.vector.VectorEnv:
+    """The default `Vectorise`: all envs in this process, one after another."""
+    return gym.vector.SyncVectorEnv(env_fns, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+
+def make_envs(cfg: ANSConfig, pose_estimator: Any = None,
+              vectorise: Vectorise | None = None) -> gym.vector.VectorEnv:
+    """``cfg.num_envs`` ANS-input envs on ``cfg.scenes``, vectorised by ``vectorise`` (default
+    `sync_vectorise`: in this process; `lab train --actors K` passes one that steps them in K
+    Ray processes); under ``cfg.noise`` the odometry is refined by ``pose_estimator``
+    (`env_pose_estimator`). The thunks are picklable (cloudpickle) for such a vectoriser."""
     from lab.env import ExplorationEnv
 
     estimator = env_pose_estimator(cfg, pose_estimator)
@@ -56,8 +69,7 @@ def make_envs(cfg: ANSConfig, pose_estimator: Any = None) -> gym.vector.VectorEn
                                         noise=cfg.noise, pose_estimator=estimator),
                          cfg.size, cfg.window)
 
-    return gym.vector.SyncVectorEnv([one] * cfg.num_envs,
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    return (vectorise or sync_vectorise)([one] * cfg.num_envs)
 
 
 def env_pose_estimator(cfg: ANSConfig, learned: Any = None) -> Any:
@@ -143,7 +155,7 @@ def _finished(info: dict, done: np.ndarray) -> list[tuple[int, dict]]:
 def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool = False, *,
           control: Control | None = None, on_metrics: Callable[[dict], None] | None = None,
           on_params: Callable[[Any], None] | None = None,
-          pose_estimator: Any = None) -> dict[str, Any]:
+          pose_estimator: Any = None, vectorise: Vectorise | None = None) -> dict[str, Any]:
     """Train until ``cfg.episodes`` episodes have finished or ``cfg.max_minutes`` have passed
     (the update in progress completes) or ``control`` says stop; returns the summary written
     to summary.json (``"stopped"``: whether the control ended it).
@@ -154,6 +166,9 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
       parameters after each update.
     pose_estimator: under ``cfg.noise`` with the learned estimator, its env factory
       (`env_pose_estimator`).
+    vectorise(env_fns) -> the VectorEnv the rollouts step (`make_envs`; default: all in this
+      process); one with ``num_actors`` (`lab.agent.ray_vector_env.RayVectorEnv`) has that
+      count recorded as ``"actors"`` in the summary (else 1). It is closed at the end.
 
     Raises:
       ConfigError when ``cfg`` needs the learned pose estimator and none is given;
@@ -181,11 +196,12 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1) + "\n")
     control = control or _NoControl()
     log = _Log(out / "metrics.jsonl", resume, control, on_metrics)
-    act = make_act(net)
+    act = make_act(cfg, net)
     update = make_update(cfg, net, optimizer)
     key = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), counters["updates"])
 
-    envs = make_envs(cfg, pose_estimator)
+    envs = make_envs(cfg, pose_estimator, vectorise)
+    actors = int(getattr(envs, "num_actors", 1))  # env processes (RayVectorEnv's actors)
     N, T = cfg.num_envs, cfg.rollout
     obs, _ = envs.reset(seed=cfg.seed * 100_003 + counters["updates"] * N)
     t0 = time.perf_counter() - counters["elapsed_s"]
@@ -206,9 +222,9 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
                     break
                 key, k_act = jax.random.split(key)
                 mask = obs["mask"].astype(bool)
-                action, logp, value = act(params, obs["maps"], mask, k_act, False)
-                action = np.asarray(action)
-                nxt, reward, term, trunc, info = envs.step(action)
+                cell, action, logp, value = act(params, obs["maps"], mask, k_act, False)
+                action = np.asarray(action)  # the head's raw action, what PPO's ratio is on
+                nxt, reward, term, trunc, info = envs.step(np.asarray(cell))
                 done = np.logical_or(term, trunc)
                 for name, v in (("maps", obs["maps"]), ("mask", mask), ("action", action),
                                 ("logp", np.asarray(logp)), ("value", np.asarray(value)),
@@ -230,7 +246,7 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
             if stopped:  # the cut rollout is dropped: no update on part of one
                 break
             key, k_act, k_upd = jax.random.split(key, 3)
-            _, _, last_value = act(params, obs["maps"], obs["mask"].astype(bool), k_act, False)
+            *_, last_value = act(params, obs["maps"], obs["mask"].astype(bool), k_act, False)
             rollout_s = time.perf_counter() - t_roll
             stack = {k: np.stack(v) for k, v in buf.items()}  # [T, N, ...]
             values = jnp.concatenate([stack["value"], np.asarray(last_value)[None]], 0)
@@ -268,7 +284,7 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
     episodes = [r for r in log.records if r["kind"] == "episode"]
     summary = {"agent": "ans", "updates": counters["updates"],
                "episodes": counters["episodes"], "decisions": counters["decisions"],
-               "stopped": stopped,
+               "stopped": stopped, "actors": actors,
                "wall_s": round(counters["elapsed_s"], 1),
                "last20_coverage_ratio": (round(float(np.mean([e["coverage_ratio"]
                                                               for e in episodes[-20:]])), 4)

@@ -1,5 +1,5 @@
-"""The ANS agent acts in a short episode; a corrupt checkpoint is one line and changes
-nothing."""
+"""The ANS agent, with either goal head, acts in a short episode; a corrupt checkpoint is one
+line and changes nothing."""
 
 import jax
 import numpy as np
@@ -13,9 +13,9 @@ from lab.env import ExplorationEnv
 from .helpers import tiny
 
 
-@pytest.fixture(scope="module")
-def agent():
-    cfg = tiny()
+@pytest.fixture(scope="module", params=["grid", "gaussian"])
+def agent(request):
+    cfg = tiny(head=request.param)
     return ANSAgent(params=init_params(cfg, jax.random.PRNGKey(0)), cfg=cfg)
 
 

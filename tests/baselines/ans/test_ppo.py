@@ -4,8 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from lab.baselines.ans.heads import entropy
 from lab.baselines.ans.network import init_params, make_network
-from lab.baselines.ans.ppo import advantages, entropy, make_optimizer, make_update
+from lab.baselines.ans.ppo import advantages, make_optimizer, make_update
 
 from .helpers import tiny
 
@@ -41,11 +42,11 @@ def test_updates_follow_the_advantage_and_the_return():
     returns = jnp.full((B,), 0.8)
 
     def probs(p):
-        logits, value = net.apply(p, None, maps, mask)
-        return jax.nn.softmax(logits)[:, [3, 7]].mean(0), value
+        out, value = net.apply(p, None, maps, mask)
+        return jax.nn.softmax(out["logits"])[:, [3, 7]].mean(0), value
 
     (p3, p7), v0 = probs(params)
-    logp = jnp.log(jax.nn.softmax(net.apply(params, None, maps, mask)[0]))
+    logp = jnp.log(jax.nn.softmax(net.apply(params, None, maps, mask)[0]["logits"]))
     old = jnp.take_along_axis(logp, action[:, None], 1)[:, 0]
     batch = {"maps": maps, "mask": mask, "action": action, "logp": old, "advantage": adv,
              "return": returns}
@@ -63,4 +64,5 @@ def test_updates_follow_the_advantage_and_the_return():
 def test_entropy_counts_legal_actions_only():
     logits = jnp.array([[0.0, 0.0, -1e9, -1e9]])
     mask = jnp.array([[True, True, False, False]])
-    np.testing.assert_allclose(entropy(logits, mask), [np.log(2)], rtol=1e-5)
+    np.testing.assert_allclose(entropy("grid", {"logits": logits}, mask), [np.log(2)],
+                               rtol=1e-5)

@@ -51,7 +51,7 @@ def test_train_then_resume(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("extra, msg", [
-    (["--actors", "2"], "--actors is an NTS option"),
+    (["--config", "paper"], "--config is an NTS option"),
     (["--set", "train.discount=0.9"], "discount is a ppo setting"),
     (["--set", "train.seed=3"], "use its own option"),
     (["--resume"], "no checkpoint"),
