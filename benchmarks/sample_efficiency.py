@@ -1,10 +1,10 @@
 """Sample efficiency: coverage on the first `val` scenes after E training episodes, NTS-10 and ANS.
 
     for seed in 0 1; do
-      .venv/bin/python benchmarks/sample_efficiency.py run --agent nts --seed $seed \
-          --episodes 10 30 70 --out /tmp/sample-efficiency
-      .venv/bin/python benchmarks/sample_efficiency.py run --agent ans --seed $seed \
-          --episodes 10 30 70 150 --out /tmp/sample-efficiency
+      for agent in nts ans ans-gaussian; do
+        .venv/bin/python benchmarks/sample_efficiency.py run --agent $agent --seed $seed \
+            --episodes 10 30 70 150 --out /tmp/sample-efficiency
+      done
     done
     .venv/bin/python benchmarks/sample_efficiency.py run --agent nts-warm --seed 0 \
         --out /tmp/sample-efficiency
@@ -14,17 +14,19 @@
 
 ``run`` trains one agent from scratch with one seed on the `train` scenes (NTS-10: `lab
 train`'s recipe without its demonstration warm start; ANS: `lab train --agent ans`'s PPO
-recipe), keeps the first parameters handed over after the E-th training episode ended, for
-each E, and evaluates each on the first ``--eval-episodes`` `val` scenes (1000 steps, episode i
-with seed i, as `lab eval`). ``nts-warm`` is the demonstration warm start alone: the recipe's
-frontier demonstrations and its updates on them, before any self-play episode (E = 0). Each
-point records the episodes the parameters had seen (ANS's 8 envs end their episodes together,
-so its points come in eights), the updates, and the process's CPU minutes and wall minutes.
+recipe; ``ans-gaussian``: the same with ANS's Gaussian goal head), keeps the first parameters
+handed over after the E-th training episode ended, for each E, and evaluates each on the
+first ``--eval-episodes`` `val` scenes (1000 steps, episode i with seed i, as `lab eval`).
+``nts-warm`` is the demonstration warm start alone: the recipe's frontier demonstrations and
+its updates on them, before any self-play episode (E = 0). Each point records the episodes
+the parameters had seen (ANS's 8 envs end their episodes together, so its points come in
+eights), the updates, and the process's CPU minutes and wall minutes.
 
 ``report`` averages the seeds: per agent and E, coverage at step 1000 (the mean over the seeds
 of each episode's coverage, with its standard error over the episodes), and the paired
 difference behind the paper's claim, NTS-10 after 30 episodes against ANS after 70 (and
-against ANS's longest run, where it went further).
+against ANS's longest run, where it went further, and the two after that many episodes), and
+ANS's Gaussian head against its grid head at each E.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-AGENTS = ("nts", "ans", "nts-warm")
+AGENTS = ("nts", "ans", "ans-gaussian", "nts-warm")
+HEADS = {"ans": "grid", "ans-gaussian": "gaussian"}
 
 
 def _snapshots(episodes: list[int]):
@@ -95,14 +98,14 @@ def _train_nts_warm(seed: int, out: Path) -> tuple[dict, object]:
     return {0: info}, {0: out / "warm_start.ckpt"}
 
 
-def _train_ans(seed: int, episodes: list[int], out: Path) -> tuple[dict, object]:
+def _train_ans(seed: int, episodes: list[int], out: Path, head: str) -> tuple[dict, object]:
     import dataclasses
 
     from lab.baselines.ans.checkpoint import save_ans
     from lab.baselines.ans.config import ANSConfig
     from lab.baselines.ans.trainer import train
 
-    cfg = dataclasses.replace(ANSConfig(), seed=seed, episodes=max(episodes),
+    cfg = dataclasses.replace(ANSConfig(), head=head, seed=seed, episodes=max(episodes),
                               max_minutes=10_000.0)
     kept, on_metrics, on_params = _snapshots(episodes)
     train(cfg, out, on_metrics=on_metrics, on_params=on_params)
@@ -119,7 +122,7 @@ def _save_snapshots(kept: dict, out: Path, prefix: str, save) -> dict[int, Path]
 
 
 def _agent(kind: str, path: Path):
-    if kind == "ans":
+    if kind in HEADS:
         from lab.baselines.ans.agent import ANSAgent
 
         return ANSAgent(checkpoint=path)
@@ -135,13 +138,13 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.agent == "nts":
         kept, paths = _train_nts(args.seed, args.episodes, out)
-    elif args.agent == "ans":
-        kept, paths = _train_ans(args.seed, args.episodes, out)
+    elif args.agent in HEADS:
+        kept, paths = _train_ans(args.seed, args.episodes, out, HEADS[args.agent])
     else:
         kept, paths = _train_nts_warm(args.seed, out)
     points = []
     for e in sorted(paths):
-        result = evaluate(_agent("ans" if args.agent == "ans" else "nts", paths[e]), "val",
+        result = evaluate(_agent(args.agent, paths[e]), "val",
                           episodes=args.eval_episodes, seed=0, max_steps=1000)
         ratios = [ep["coverage_ratio"] for ep in result["episodes"]]
         points.append({"episodes": e, **kept[e], "coverage_ratio": ratios,
@@ -161,14 +164,17 @@ def _stat(values) -> dict:
     return {"mean": round(float(v.mean()), 4), "se": None if se is None else round(se, 4)}
 
 
-def _paired(per_episode: dict, nts_e: int, ans_e: int) -> dict | None:
-    """NTS-10 after nts_e episodes - ANS after ans_e, paired on the same val episodes."""
-    if ("nts", nts_e) not in per_episode or ("ans", ans_e) not in per_episode:
+NAMES = {"nts": "NTS-10", "ans": "ANS", "ans-gaussian": "ANS (Gaussian head)"}
+
+
+def _paired(per_episode: dict, a: str, a_e: int, b: str, b_e: int) -> dict | None:
+    """Agent a after a_e episodes - agent b after b_e, paired on the same val episodes."""
+    if (a, a_e) not in per_episode or (b, b_e) not in per_episode:
         return None
-    stat = _stat(per_episode[("nts", nts_e)] - per_episode[("ans", ans_e)])
+    stat = _stat(per_episode[(a, a_e)] - per_episode[(b, b_e)])
     verdict = ("ahead" if stat["mean"] > 2 * stat["se"] else
                "behind" if stat["mean"] < -2 * stat["se"] else "level")
-    return {"pair": f"NTS-10 after {nts_e} episodes - ANS after {ans_e}", **stat,
+    return {"pair": f"{NAMES[a]} after {a_e} episodes - {NAMES[b]} after {b_e}", **stat,
             "verdict": verdict, "holds": bool(stat["mean"] >= 0)}
 
 
@@ -192,22 +198,29 @@ def report(args: argparse.Namespace) -> int:
                          "coverage_ratio": _stat(cover),
                          "per_seed": [p["mean_coverage_ratio"] for p in pts],
                          "auc_ratio": _stat(np.mean([p["auc_ratio"] for p in pts], axis=0))})
-    claim = _paired(per_episode, 30, 70)
+    claim = _paired(per_episode, "nts", 30, "ans", 70)
     # and against ANS's longest run, where it went past the paper's 70 episodes
     longest = max((e for a, e in per_episode if a == "ans"), default=0)
-    beyond = _paired(per_episode, 30, longest) if longest > 70 else None
+    beyond = _paired(per_episode, "nts", 30, "ans", longest) if longest > 70 else None
+    # and the two on ANS's longest budget, where NTS-10 went as far
+    level = _paired(per_episode, "nts", longest, "ans", longest) if longest > 70 else None
+    # ANS's two goal heads at each budget both reached
+    heads = [h for e in sorted(e for a, e in per_episode if a == "ans-gaussian")
+             if (h := _paired(per_episode, "ans-gaussian", e, "ans", e))]
     for r in rows:
         c = r["coverage_ratio"]
         print(f"{r['agent']:9s} E={r['episodes']:4d} seen {r['episodes_seen']} "
               f"{r['cpu_min']:6.1f} CPU min  coverage {c['mean']:.3f} ± {c['se'] or 0.0:.3f}  "
               f"seeds {r['per_seed']}")
-    for c in (claim, beyond):
+    for c in (claim, beyond, level, *heads):
         if c:
             print(f"{c['pair']}: {c['mean']:+.3f} ± {c['se']:.3f} ({c['verdict']})")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"rows": rows, "claim": claim, "beyond": beyond,
-                                         "command": " ".join(sys.argv)}, indent=1) + "\n")
+                                         "same_budget": level, "heads": heads,
+                                         "command": " ".join(sys.argv)},
+                                        indent=1) + "\n")
     if args.plot:
         _plot(rows, args.plot)
     return 0
@@ -220,7 +233,8 @@ def _plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for agent, label in (("nts", "NTS-10 (from scratch)"), ("ans", "ANS (PPO)")):
+    for agent, label in (("nts", "NTS-10 (from scratch)"), ("ans", "ANS (PPO)"),
+                         ("ans-gaussian", "ANS, Gaussian goal head (PPO)")):
         mine = [r for r in rows if r["agent"] == agent]
         if not mine:
             continue
