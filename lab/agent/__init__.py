@@ -20,7 +20,8 @@ Pieces, for a loop of your own or a custom loss:
               PlanOutput / unroll(params, batch) -> Unrolled / apply_head(params, name, h)
   muzero_loss_terms(model, unrolled, batch, cfg) -> per-sample [B] terms; weighted_mean;
               l2_penalty; make_muzero_loss(model, cfg) -> loss_fn(params, batch)
-  Learner(model, cfg, loss_fn=None).init(rng, obs) -> TrainState; .update(state, batch)
+  Learner(model, cfg, loss_fn=None).init(rng, obs) -> TrainState; .update(state, batch);
+              .with_schedule(cfg) (another lr schedule, the same compiled updates)
   ReplayBuffer(num_actions, unroll_steps, td_steps, discount, ...).add(Episode) /
               .sample(B) -> Batch / .update_priorities(index, priorities)
   Actor(model, envs, seed, obs_fn, targets_fn, mask_fn).step(params, rng, temperature)

@@ -162,18 +162,33 @@ def _make_envs(cfg: NTSConfig, n: int, scenes: Any, max_steps: int) -> EnvList:
     return EnvList([NTSInputs(make_env(cfg, scenes, max_steps), cfg) for _ in range(n)])
 
 
-@functools.lru_cache(maxsize=1)
-def shared_learner(cfg: NTSConfig) -> Learner:
-    """The learner for `cfg`, kept for the next run in this process with the same settings.
+# NTSConfig fields that reach the learner through its schedule argument or not at all:
+# runs that differ only in these update through the same compiled programs.
+_RUN_FIELDS = frozenset({"episodes", "max_minutes", "num_envs", "overlap_acting", "replay_ratio",
+                         "warmup_decisions", "warm_start_steps", "warm_start_episodes",
+                         "learning_rate", "warmup_updates"})
+_SHARED: dict[tuple, Learner] = {}  # one entry: a learner is the program, not the weights
 
-    Its jitted update holds the compiled program (a minute of XLA on a small CPU, and still
-    tens of seconds to load from the persistent cache), so the page's Train, stopped and
-    started again, updates at once. One entry: a learner is the program, not the weights."""
-    model = build_model(cfg)
+
+def shared_learner(cfg: NTSConfig) -> Learner:
+    """The learner for `cfg`, its compiled programs kept for the next run in this process
+    whose settings differ at most in `_RUN_FIELDS` (the budget, the pace, the schedule).
+
+    Its jitted updates hold the compiled programs (a minute of XLA on a small CPU, seconds
+    to load from the persistent cache), so the page's Train, stopped and started again,
+    updates at once."""
     est = int(cfg.replay_ratio * cfg.episodes * DECISIONS_PER_EPISODE) + 1  # lr schedule
     est += cfg.warm_start_steps
     tcfg = train_config(cfg, total_updates=est)
-    return Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
+    key = tuple((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+                if f.name not in _RUN_FIELDS)
+    learner = _SHARED.get(key)
+    if learner is None:
+        model = build_model(cfg)
+        learner = Learner(model, tcfg, loss_fn=make_nts_loss(model, cfg, tcfg))
+        _SHARED.clear()
+        _SHARED[key] = learner
+    return learner.with_schedule(tcfg)
 
 
 def make_loop(cfg: NTSConfig, out: Path, *, control: TrainControl, log: Callable[[dict], None],

@@ -147,6 +147,38 @@ def test_update_many_equals_sequential_updates(tiny_model, tiny_train):
     assert learner.compiles == 2 and int(b.step) == 6  # one program each, no retrace
 
 
+def test_the_schedule_is_an_argument_of_the_update_with_optaxs_values(tiny_model, tiny_train):
+    """`learning_rate` on `schedule_args` gives optax's warm-up + cosine schedule bit for bit
+    (as XLA computes it with the constants folded in: T = 950, where pi / T and
+    pi * (1 / T) differ in f32); a learner on another schedule updates through the same
+    compiled program, with that schedule (a zero rate leaves the parameters as they were)."""
+    import dataclasses
+
+    import optax
+
+    from lab.agent.learner import learning_rate, params_copy, schedule_args
+
+    cfg = dataclasses.replace(tiny_train, warmup_steps=5, decay_steps=955, end_lr_fraction=0.1)
+    ref = optax.warmup_cosine_decay_schedule(0.0, cfg.learning_rate, 5, 955,
+                                             cfg.learning_rate * 0.1)
+    counts = np.arange(1000, dtype=np.int32)
+    want = np.asarray(jax.jit(jax.vmap(ref))(counts))
+    got = np.asarray(jax.jit(jax.vmap(learning_rate, (0, None)))(counts, schedule_args(cfg)))
+    np.testing.assert_array_equal(got.view(np.int32), want.view(np.int32))
+    learner = Learner(tiny_model, tiny_train)
+    batch = fixed_batch()._replace(index=None)
+    state, _ = learner.update(learner.init(jax.random.PRNGKey(0), batch.obs), batch)
+    frozen = learner.with_schedule(dataclasses.replace(tiny_train, learning_rate=0.0,
+                                                       decay_steps=77))
+    before = params_copy(state.params)
+    state, _ = frozen.update(state, batch)
+    for x, y in zip(jax.tree_util.tree_leaves(before), jax.tree_util.tree_leaves(state.params)):
+        np.testing.assert_array_equal(x, np.asarray(y))
+    assert learner.compiles == frozen.compiles == 1
+    with pytest.raises(ValueError, match="more than the schedule"):
+        learner.with_schedule(dataclasses.replace(tiny_train, batch_size=8))
+
+
 def test_sample_many_shapes_and_per_batch_weights():
     rng = np.random.default_rng(0)
     buf = ReplayBuffer(3, 2, 2, 0.9, seed=0)

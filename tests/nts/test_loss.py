@@ -168,8 +168,9 @@ def test_root_plus_one_slam_loss_is_the_root_and_the_sampled_step(tiny_cfg):
     params = init_params(model, cfg_all)
     tcfg = train_config(cfg_all)
     batch = fixed_batch(cfg_all)
-    un = model.unroll(params, batch)
-    map_l, pose_l, _ = slam_terms(un.extras["slam"], batch, cfg_all)  # [B, K+1]
+    # jitted, as training runs them (op by op, the net and the loss compile hundreds of kernels)
+    per_step = jax.jit(lambda p, b: slam_terms(model.unroll(p, b).extras["slam"], b, cfg_all))
+    map_l, pose_l, _ = per_step(params, batch)  # [B, K+1]
     mask = np.asarray(batch.state_mask, np.float32)
     b, k1 = mask.shape
     rows = np.arange(b)
@@ -178,8 +179,8 @@ def test_root_plus_one_slam_loss_is_the_root_and_the_sampled_step(tiny_cfg):
                        + np.asarray(map_l)[rows, k] * mask[rows, k])
     want_pose = np.mean(np.asarray(pose_l)[:, 0] * mask[:, 0]
                         + np.asarray(pose_l)[rows, k] * mask[rows, k])
-    one = nts_loss(model, params, batch, cfg_one, tcfg)[1]
-    every = nts_loss(model, params, batch, cfg_all, tcfg)[1]
+    one = jax.jit(lambda p, b: nts_loss(model, p, b, cfg_one, tcfg)[1])(params, batch)
+    every = jax.jit(lambda p, b: nts_loss(model, p, b, cfg_all, tcfg)[1])(params, batch)
     weights = mask * np.asarray(step_scale(k1))[None, :]  # "all": the MuZero terms' weights
     np.testing.assert_allclose(float(every["map_loss"]),
                                np.mean(np.sum(np.asarray(map_l) * weights, axis=1)), rtol=1e-4)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from lab.nts.config import ConfigError, make_config
-from lab.nts.model import SLAM, build_model, example_obs
+from lab.nts.model import SLAM, build_model, example_obs, init_params
 from lab.nts.networks import (
     Dynamics,
     Prediction,
@@ -63,15 +63,15 @@ def test_paper_config_matches_table_ii():
 def test_model_hidden_state_is_scaled_and_heads_decode(tiny_cfg):
     model = build_model(tiny_cfg)
     obs = np.random.default_rng(0).integers(0, 255, example_obs(tiny_cfg, 3).shape, dtype=np.uint8)
+    params = init_params(model, tiny_cfg)  # the init program every tiny-config test shares
 
     @jax.jit
-    def forward(obs):
-        params = model.init(jax.random.PRNGKey(0), obs)
+    def forward(params, obs):
         inf = model.initial_inference(params, obs)
         nxt = model.recurrent_inference(params, inf.hidden, jnp.array([0, 5, 99]))
         return inf.hidden, nxt.hidden, model.apply_head(params, SLAM, inf.hidden)
 
-    hid, nxt, (map_logits, pose, _) = forward(obs)
+    hid, nxt, (map_logits, pose, _) = forward(params, obs)
     assert float(hid.min()) >= 0.0 and float(hid.max()) <= 1.0 + 1e-6
     assert float(nxt.max()) <= 1.0 + 1e-6 and float(nxt.min()) >= 0.0
     assert map_logits.shape == (3, tiny_cfg.map_size, tiny_cfg.map_size, 2)

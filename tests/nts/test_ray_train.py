@@ -16,6 +16,9 @@ from lab.nts import train
 from .test_train import QUICK
 
 ray = pytest.importorskip("ray")
+# Half an update per decision: the two actors' round owes one update per call (U = 1), so the
+# learner runs the single-update program the local runs compile (U = 2 would compile its own).
+RAY_QUICK = {**QUICK, "replay_ratio": 0.5}
 
 
 @pytest.fixture(scope="module")
@@ -37,15 +40,15 @@ def test_two_actors_train_nts_small_then_resume(runtime, tmp_path):
         if record["kind"] == "episode" and record["episode"] >= 2 and record["updates"] >= 1:
             control.stop()
 
-    first = train(QUICK, out, episodes=6, max_steps=40, num_envs=1, actors=2, control=control,
+    first = train(RAY_QUICK, out, episodes=6, max_steps=40, num_envs=1, actors=2, control=control,
                   on_metrics=on_metrics)
     assert first["stopped"] and first["episodes"] >= 2 and first["updates"] >= 1
     records = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     episodes = [r for r in records if r["kind"] == "episode"]
     assert 0.0 < episodes[-1]["coverage_ratio"] <= 1.0 and "map_loss" in episodes[-1]
     assert {r["scene"] for r in episodes}  # infos came back from the actors
-    # the same budget: the resumed run reuses the compiled learner (its schedule is the budget's)
-    more = train(QUICK, out, episodes=6, max_steps=40, num_envs=1, actors=2, resume=True)
+    # the same settings: the resumed run reuses the first run's learner (`shared_learner`)
+    more = train(RAY_QUICK, out, episodes=6, max_steps=40, num_envs=1, actors=2, resume=True)
     # two actors can end episodes in the same round: the budget is met, maybe passed by one
     assert first["episodes"] < 6 <= more["episodes"] <= 7
     assert not more["stopped"]

@@ -15,8 +15,8 @@ from lab.nts import make_agent, train
 from .nts_helpers import TINY
 
 QUICK = {**TINY, "warmup_decisions": 0, "replay_ratio": 1.0, "warmup_updates": 1}
-# One episode budget for the tests of this module: the budget sets the learning-rate schedule,
-# compiled into the update, so equal budgets share one compiled learner (`shared_learner`).
+# The episode budget of this module's runs (another budget would update through the same
+# compiled learner: `shared_learner`, the learning-rate schedule is an argument).
 EPISODES = 4
 
 
@@ -63,9 +63,10 @@ def test_stop_from_another_thread(tmp_path):
         if record["kind"] == "episode":
             control.stop()
 
+    # two envs, as in `lab bench train`'s test: one compiled search serves both
     t = threading.Thread(target=lambda: result.update(
-        train(QUICK, tmp_path / "run", episodes=EPISODES, max_steps=40, control=control,
-              on_metrics=on_metrics)))
+        train(QUICK, tmp_path / "run", episodes=EPISODES, max_steps=40, num_envs=2,
+              control=control, on_metrics=on_metrics)))
     t.start()
     t.join(timeout=300)
     assert not t.is_alive()
@@ -86,20 +87,23 @@ def _stop_at_episode(n: int) -> tuple[TrainControl, object]:
 
 @pytest.mark.slow
 def test_a_second_run_with_the_same_settings_reuses_the_compiled_learner(tmp_path):
-    """The page's Train pressed again: the second run's learner is the first's, compiled once."""
+    """The page's Train pressed again: the second run updates through the first's compiled
+    program, and so does a run with another budget (the schedule is an argument)."""
     from lab.nts import make_config
     from lab.nts.trainer import shared_learner
 
-    for run in ("a", "b"):
+    compiles, decays = [], []
+    for run, episodes in (("a", EPISODES), ("b", EPISODES), ("c", EPISODES + 3)):
         control, on_metrics = _stop_at_episode(2)
-        summary = train(QUICK, tmp_path / run, episodes=EPISODES, max_steps=30, num_envs=1,
+        summary = train(QUICK, tmp_path / run, episodes=episodes, max_steps=30, num_envs=1,
                         control=control, on_metrics=on_metrics)
         assert summary["updates"] >= 1
-    cfg = make_config(json.loads((tmp_path / "b" / "config.json").read_text()))
-    hits = shared_learner.cache_info().hits
-    learner = shared_learner(cfg)
-    assert shared_learner.cache_info().hits == hits + 1  # the runs' own learner
-    assert learner.compiles == 1  # both runs updated through one compiled program
+        cfg = make_config(json.loads((tmp_path / run / "config.json").read_text()))
+        learner = shared_learner(cfg)
+        compiles.append(learner.compiles)
+        decays.append(learner.config.decay_steps)
+    assert compiles[0] >= 1 and compiles == [compiles[0]] * 3, compiles
+    assert decays[0] == decays[1] < decays[2]  # each run on its own budget's schedule
 
 
 def test_cli_rejects_bad_arguments(tmp_path, capsys):
@@ -221,7 +225,8 @@ def test_a_run_can_start_from_given_parameters(tmp_path):
 
     from lab.agent import CheckpointError
     from lab.nts import make_config
-    from lab.nts.model import build_model, init_params
+    from lab.nts.checkpoints import param_shapes
+    from lab.nts.model import init_params
     from lab.nts.trainer import make_loop, shared_learner
 
     cfg = make_config({**QUICK, "episodes": EPISODES})
@@ -235,7 +240,8 @@ def test_a_run_can_start_from_given_parameters(tmp_path):
     finally:
         loop.acting.close()
     other = make_config({**QUICK, "goals": 4})
+    # the other model's shapes are what is refused (its init would compile for nothing)
+    params = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), param_shapes(other))
     with pytest.raises(CheckpointError, match="the parameters to start from"):
-        train(QUICK, tmp_path / "b", episodes=EPISODES, max_steps=30,
-              params=init_params(build_model(other), other))
+        train(QUICK, tmp_path / "b", episodes=EPISODES, max_steps=30, params=params)
     assert not (tmp_path / "b" / "config.json").exists()
