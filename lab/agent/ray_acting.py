@@ -233,18 +233,7 @@ class RayActing:
                                                     i * self.envs_per_actor)
 
     def _ping(self, timeout_s: float) -> list[dict]:
-        ray = self._ray
-        refs = [w.start.remote(0) for w in self._workers]
-        try:
-            return ray.get(refs, timeout=timeout_s)
-        except ray.exceptions.GetTimeoutError:
-            total = ray.cluster_resources().get("CPU", 0)
-            raise RayStartError(
-                f"{self.num_actors} Ray actor(s) did not start within {timeout_s:.0f} s "
-                f"(cluster CPUs: {total:g}; each actor needs its CPUs and the lab installed)"
-            ) from None
-        except Exception as e:  # noqa: BLE001 - an actor's constructor failed: one line
-            raise RayStartError(f"a Ray actor failed to start: {_one_line(_cause(e))}") from None
+        return wait_started([w.start.remote(0) for w in self._workers], "Ray actor", timeout_s)
 
     # -- the Acting protocol ------------------------------------------------------------------
     def publish(self, params: Params, version: int) -> None:
@@ -327,6 +316,24 @@ class RayActing:
                 "envs_per_actor": self.envs_per_actor, "restarts": sum(self.restarts),
                 "lost_chunks": self.lost_chunks,
                 "nodes": len({w["node_id"] for w in self.workers_info})}
+
+
+def wait_started(refs: list, what: str, timeout_s: float) -> list:
+    """``ray.get(refs)`` of each new actor's first call; RayStartError in one line when they
+    have not answered within ``timeout_s`` (too few CPUs, the lab missing on a node) or one
+    of them failed to build (``what`` names the kind of actor)."""
+    import ray
+
+    try:
+        return ray.get(refs, timeout=timeout_s)
+    except ray.exceptions.GetTimeoutError:
+        total = ray.cluster_resources().get("CPU", 0)
+        raise RayStartError(
+            f"{len(refs)} {what}(s) did not start within {timeout_s:.0f} s "
+            f"(cluster CPUs: {total:g}; each actor needs its CPUs and the lab installed)"
+        ) from None
+    except Exception as e:  # noqa: BLE001 - an actor's constructor failed: one line
+        raise RayStartError(f"a {what} failed to start: {_one_line(_cause(e))}") from None
 
 
 def _cause(e: BaseException) -> BaseException:

@@ -42,7 +42,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from lab.agent.ray_acting import WORKER_ENV, _cause, worker_env
+from lab.agent.ray_acting import WORKER_ENV, _cause, wait_started, worker_env
 from lab.agent.ray_runtime import RayStartError, _one_line, connect
 from lab.agent.types import AgentError
 
@@ -134,18 +134,8 @@ class RayVectorEnv(gym.vector.VectorEnv):
 
     def _describe(self, timeout_s: float) -> None:
         """Wait for every actor to build its envs; take the spaces and metadata from them."""
-        ray = self._ray
-        try:
-            infos = ray.get([w.describe.remote() for w in self._workers], timeout=timeout_s)
-        except ray.exceptions.GetTimeoutError:
-            total = ray.cluster_resources().get("CPU", 0)
-            raise RayStartError(
-                f"{self.num_actors} Ray env actor(s) did not start within {timeout_s:.0f} s "
-                f"(cluster CPUs: {total:g}; each actor needs its CPUs and the lab installed)"
-            ) from None
-        except Exception as e:  # noqa: BLE001 - an actor's envs failed to build: one line
-            raise RayStartError(f"a Ray env actor failed to start: {_one_line(_cause(e))}"
-                                ) from None
+        infos = wait_started([w.describe.remote() for w in self._workers], "Ray env actor",
+                             timeout_s)
         first = infos[0]
         for j, info in enumerate(infos):
             if (info["observation_space"], info["action_space"]) != (

@@ -8,9 +8,9 @@ import pytest
 
 from lab.baselines.ans import heads
 from lab.baselines.ans.network import init_params, make_network
-from lab.baselines.ans.ppo import make_act, make_optimizer, make_update
+from lab.baselines.ans.ppo import make_act
 
-from .helpers import tiny
+from .helpers import ppo_case, tiny
 
 
 def _logit(p):
@@ -64,15 +64,8 @@ def test_act_samples_reachable_cells_and_greedy_is_the_mode(head):
 
 
 def test_ppo_on_the_gaussian_moves_the_mean_towards_the_advantaged_point():
-    cfg = tiny(head="gaussian", lr=3e-3, epochs=2, minibatches=2, ent_coef=0.0)
-    net = make_network(cfg)
-    params = init_params(cfg, jax.random.PRNGKey(1))
-    opt = make_optimizer(cfg)
-    opt_state = opt.init(params)
-    update = make_update(cfg, net, opt)
     B = 16
-    maps = jnp.asarray(np.random.default_rng(0).integers(0, 2, (B, 8, 8, 8)), jnp.uint8)
-    mask = jnp.ones((B, 16), bool)
+    cfg, net, params, opt_state, update, maps, mask = ppo_case("gaussian")
     good, bad = jnp.array([1.0, -1.0]), jnp.array([-1.0, 1.0])
     action = jnp.stack([good, bad] * (B // 2))
     out, _ = net.apply(params, None, maps, mask)

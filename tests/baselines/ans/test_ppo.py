@@ -5,10 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from lab.baselines.ans.heads import entropy
-from lab.baselines.ans.network import init_params, make_network
-from lab.baselines.ans.ppo import advantages, make_optimizer, make_update
+from lab.baselines.ans.ppo import advantages
 
-from .helpers import tiny
+from .helpers import ppo_case
 
 
 def test_gae_by_hand():
@@ -28,15 +27,8 @@ def test_gae_by_hand():
 
 
 def test_updates_follow_the_advantage_and_the_return():
-    cfg = tiny(lr=3e-3, epochs=2, minibatches=2, ent_coef=0.0)
-    net = make_network(cfg)
-    params = init_params(cfg, jax.random.PRNGKey(1))
-    opt = make_optimizer(cfg)
-    opt_state = opt.init(params)
-    update = make_update(cfg, net, opt)
     B = 16
-    maps = jnp.asarray(np.random.default_rng(0).integers(0, 2, (B, 8, 8, 8)), jnp.uint8)
-    mask = jnp.ones((B, 16), bool)
+    cfg, net, params, opt_state, update, maps, mask = ppo_case()
     action = jnp.array([3, 7] * (B // 2), jnp.int32)  # 3 is advantaged, 7 is not
     adv = jnp.array([1.0, -1.0] * (B // 2))
     returns = jnp.full((B,), 0.8)
