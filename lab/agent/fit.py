@@ -244,6 +244,7 @@ def _default_acting(model: Any, env_fn, cfg: TrainConfig, seed: int, hooks: dict
     return LocalActing(Actor(model, envs, seed=seed, flat_task_aids=cfg.flat_task_aids, **hooks))
 
 
+# Over 80 lines only with its twenty keyword arguments and their docstring; the body is 40.
 def fit(
     model: Any,
     env_fn: Callable[[], gym.Env],

@@ -152,6 +152,8 @@ def _finished(info: dict, done: np.ndarray) -> list[tuple[int, dict]]:
     return out
 
 
+# Kept whole past 80 lines: the rollout, the update and the budget check share the loop's
+# state (params, key, observations, counters, the log), which helpers would pass back and forth.
 def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool = False, *,
           control: Control | None = None, on_metrics: Callable[[dict], None] | None = None,
           on_params: Callable[[Any], None] | None = None,
@@ -182,17 +184,7 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
     out.mkdir(parents=True, exist_ok=True)
     net = make_network(cfg)
     optimizer = make_optimizer(cfg)
-    params = init_params(cfg, jax.random.PRNGKey(cfg.seed))
-    opt_state = optimizer.init(params)
-    counters = {"updates": 0, "episodes": 0, "decisions": 0, "elapsed_s": 0.0}
-    if resume:
-        last = out / "last.npz"
-        saved_cfg, params, opt_state, saved = load_ans(last, opt_state_template=opt_state)
-        budget = {k: getattr(cfg, k) for k in BUDGET_FIELDS}
-        if dataclasses.replace(saved_cfg, **budget) != cfg:
-            raise ANSCheckpointError(f"{last} was trained with other settings; resume with "
-                                     "the same ones (only --episodes and --max-minutes change)")
-        counters.update({k: type(counters[k])(saved[k]) for k in counters if k in saved})
+    params, opt_state, counters = _start(cfg, optimizer, out / "last.npz" if resume else None)
     (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=1) + "\n")
     control = control or _NoControl()
     log = _Log(out / "metrics.jsonl", resume, control, on_metrics)
@@ -281,18 +273,39 @@ def train(cfg: ANSConfig, out: str | Path, resume: bool = False, progress: bool 
         envs.close()
     counters["elapsed_s"] = time.perf_counter() - t0
     _save(out, params, opt_state, cfg, counters)
-    episodes = [r for r in log.records if r["kind"] == "episode"]
-    summary = {"agent": "ans", "updates": counters["updates"],
-               "episodes": counters["episodes"], "decisions": counters["decisions"],
-               "stopped": stopped, "actors": actors,
-               "wall_s": round(counters["elapsed_s"], 1),
-               "last20_coverage_ratio": (round(float(np.mean([e["coverage_ratio"]
-                                                              for e in episodes[-20:]])), 4)
-                                         if episodes else None),
-               "checkpoint": str(out / "ans.ckpt"), "config": cfg.to_dict()}
+    summary = _summary(cfg, out, counters, log.records, stopped, actors)
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     control.report(state="stopped" if stopped else "finished")  # once everything is written
     return summary
+
+
+def _start(cfg: ANSConfig, optimizer: Any, last: Path | None) -> tuple[Any, Any, dict]:
+    """(params, opt_state, counters): fresh from ``cfg.seed``, or read from ``last`` (a
+    resume), which must have been trained with ``cfg`` up to its budget."""
+    params = init_params(cfg, jax.random.PRNGKey(cfg.seed))
+    opt_state = optimizer.init(params)
+    counters = {"updates": 0, "episodes": 0, "decisions": 0, "elapsed_s": 0.0}
+    if last is not None:
+        saved_cfg, params, opt_state, saved = load_ans(last, opt_state_template=opt_state)
+        budget = {k: getattr(cfg, k) for k in BUDGET_FIELDS}
+        if dataclasses.replace(saved_cfg, **budget) != cfg:
+            raise ANSCheckpointError(f"{last} was trained with other settings; resume with "
+                                     "the same ones (only --episodes and --max-minutes change)")
+        counters.update({k: type(counters[k])(saved[k]) for k in counters if k in saved})
+    return params, opt_state, counters
+
+
+def _summary(cfg: ANSConfig, out: Path, counters: dict, records: list[dict], stopped: bool,
+             actors: int) -> dict[str, Any]:
+    """summary.json's content: the counters, how the run ended, the last 20 episodes'
+    coverage, the checkpoint and the config."""
+    episodes = [r for r in records if r["kind"] == "episode"]
+    last20 = (round(float(np.mean([e["coverage_ratio"] for e in episodes[-20:]])), 4)
+              if episodes else None)
+    return {"agent": "ans", "updates": counters["updates"], "episodes": counters["episodes"],
+            "decisions": counters["decisions"], "stopped": stopped, "actors": actors,
+            "wall_s": round(counters["elapsed_s"], 1), "last20_coverage_ratio": last20,
+            "checkpoint": str(out / "ans.ckpt"), "config": cfg.to_dict()}
 
 
 def _progress(cfg: ANSConfig, counters: dict) -> float:
