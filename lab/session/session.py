@@ -34,6 +34,7 @@ from lab.session.recording import Recorder
 from lab.session.replay import Replay
 from lab.session.replaying import RecordAndReplay
 from lab.session.runner import Runner
+from lab.session.scene_library import SceneLibrary
 from lab.session.training import Training
 from lab.session.uploads import DEFAULT_MAX_UPLOAD_BYTES, Uploads, sanitize_filename
 from lab.session.validators import (
@@ -44,10 +45,8 @@ from lab.session.validators import (
     as_goals,
     as_motion,
     as_node,
-    as_scene_ref,
     as_seed,
     as_speed,
-    shown,
 )
 from lab.session.views import as_pose, episode_view
 
@@ -60,7 +59,7 @@ RATE_WINDOW = 10  # decisions the shown decision rate is measured over
 Listener = Callable[[str], None]
 
 
-class Session(RecordAndReplay, AgentParameters):
+class Session(RecordAndReplay, AgentParameters, SceneLibrary):
     """A live exploration episode with an agent, shared by every caller.
 
     Args:
@@ -545,45 +544,6 @@ class Session(RecordAndReplay, AgentParameters):
 
         base = self._train_dir or (lab_home() / "training")
         return base / time.strftime("run-%Y%m%d-%H%M%S")
-
-    # -- scenes ----------------------------------------------------------------------------
-    def list_scenes(self) -> list[dict]:
-        """Bundled and user scenes (and this session's uploads): name, source, explorable_m2."""
-        from lab.scenes import list_scenes
-
-        rows = [dict(r) for r in list_scenes()]
-        return rows + self.uploads.rows({r["name"] for r in rows})
-
-    def import_scene(self, filename: str, data: bytes) -> dict:
-        """Import an uploaded file (floor plan, ROS map zip, mesh); it is then selectable by name.
-
-        A ROS map may also come as two uploads: its YAML first (kept, nothing imported yet),
-        then the image the YAML names. Returns ``{"status": "imported", "name", "source",
-        "explorable_m2"}`` or ``{"status": "waiting", "needs": image, "message"}``.
-        Refused (SessionError, nothing stored) when too large, of an unsafe or unsupported
-        name, or not a valid scene. Content is only parsed as data, never executed, and
-        with no lock held: other callers' reads, resets and uploads go on meanwhile.
-        """
-        row = self.uploads.add(filename, data, lambda: {r["name"] for r in self.list_scenes()})
-        if row["status"] == "imported":
-            self._notify("scenes")
-        return row
-
-    def _resolve_scene(self, ref: Any):
-        from lab.scenes import Scene, SceneError, load_scene
-
-        if isinstance(ref, Scene):
-            return ref
-        ref = as_scene_ref(ref)
-        uploaded = self.uploads.get(ref) if isinstance(ref, str) else None
-        if uploaded is not None:
-            return uploaded
-        try:
-            return load_scene(ref)
-        except SceneError as e:
-            raise SessionError(f"unknown scene {shown(str(ref))}: {e}") from e
-        except FileNotFoundError as e:
-            raise SessionError(f"unknown scene {shown(str(ref))}: {e}") from e
 
     def _make_env(self, scene):
         from lab.env import ExplorationEnv
