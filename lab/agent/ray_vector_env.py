@@ -38,6 +38,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
+import jax
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
@@ -267,19 +268,11 @@ def _filler(template: np.ndarray, n: int) -> np.ndarray:
 
 
 def _concat(parts: Sequence[Any]) -> Any:
-    """Batches (dicts / tuples of arrays, leaves [n_j, ...]) -> one, along axis 0."""
-    first = parts[0]
-    if isinstance(first, dict):
-        return type(first)((k, _concat([p[k] for p in parts])) for k in first)
-    if isinstance(first, tuple):
-        return tuple(_concat([p[i] for p in parts]) for i in range(len(first)))
-    return np.concatenate([np.asarray(p) for p in parts])
+    """Batches (pytrees of arrays, leaves [n_j, ...]) -> one, along axis 0."""
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]),
+                                  *parts)
 
 
 def _slice(batch: Any, a: int, b: int) -> Any:
-    """Envs [a, b) of a batch (dicts / tuples of arrays)."""
-    if isinstance(batch, dict):
-        return type(batch)((k, _slice(v, a, b)) for k, v in batch.items())
-    if isinstance(batch, tuple):
-        return tuple(_slice(v, a, b) for v in batch)
-    return np.asarray(batch)[a:b]
+    """Envs [a, b) of a batch (a pytree of arrays)."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(x)[a:b], batch)
