@@ -36,8 +36,9 @@ class ExplorationEnv(gym.Env):
     """Explore an unseen scene; reward is 0.02 x new coverage (m^2).
 
     Args:
-      scenes: "train" / "val" / "test" (a random scene of that split each reset), a list of
-        scene names / paths / `Scene` objects (one drawn each reset), or one scene.
+      scenes: a split name, e.g. "train" or "hard-val" (a random scene of that split each
+        reset), a list of scene names / paths / `Scene` objects / split names (one drawn
+        each reset; a split name drawn then draws a scene of its split), or one scene.
       goals: G, the goal grid is G x G over the square map frame (goal mode's actions).
       frame_size: RGB-D frame side in pixels.
       map_size: M, side of the observation's map channels.
@@ -169,7 +170,9 @@ class ExplorationEnv(gym.Env):
         if kind == "fixed":
             return self._load(spec)
         if kind == "list":
-            return self._load(spec[int(self.np_random.integers(len(spec)))])
+            spec = spec[int(self.np_random.integers(len(spec)))]
+            if not (isinstance(spec, str) and spec in SPLIT_NAMES):
+                return self._load(spec)
         from lab.scenes import SPLITS, split_scene
 
         index = int(self.np_random.integers(len(SPLITS[spec])))

@@ -188,6 +188,10 @@ def test_scene_choice_from_a_split_and_a_list(scene):
     env = ExplorationEnv(scenes=[scene, SMALL_SCENE], **SMALL)
     _, info = env.reset(seed=0)
     assert info["scene_name"] == scene.name
+    # split names in a list: each reset draws a split, then one of its scenes
+    env = ExplorationEnv(scenes=["val", "hard-val"], **SMALL)
+    names = [env.reset(seed=s)[1]["scene_name"] for s in range(8)]
+    assert {n.rsplit("-", 1)[0] for n in names} == {"val", "hard-val"}, names
     _, info = env.reset(seed=0, options={"scene": scene, "start_pose": tuple(scene.start_poses[1])})
     assert np.allclose(info["pose"], scene.start_poses[1], atol=1e-6)
 

@@ -38,6 +38,7 @@ def test_train_writes_everything_and_resumes(tmp_path):
     records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     episodes = [r for r in records if r["kind"] == "episode"]
     assert [r["episode"] for r in episodes] == [1, 2]
+    assert all(r["scene"].startswith("train-") for r in episodes)  # the train split
     assert 0.0 < episodes[-1]["coverage_ratio"] <= 1.0
     for key in ("loss", "value_loss", "reward_loss", "policy_loss", "map_loss", "pose_loss",
                 "obstacle_iou", "explored_iou", "pose_error_m"):
