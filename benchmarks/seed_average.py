@@ -12,9 +12,10 @@
 Each input is one `lab eval` JSON per training seed, all on the same episodes. An NTS agent
 spec ``CKPT[:settings]`` (a checkpoint file, or a shipped ``nts10``, with acting settings or
 none) is that seed's agent under those settings; the other agents (``utility``, ``frontier``,
-...) are baselines, taken from the first file that has them. Per settings, each episode's figures are averaged over the seeds,
-and the paired comparison (`lab.evaluation.compare.paired`) is taken against every baseline and
-of the plain settings (the search as trained) against every other: "ahead" means by more than
+...) are baselines, taken from the first file that has them (``--baselines`` files first).
+Per settings, each episode's figures are averaged over the seeds, and the paired comparison
+(`lab.evaluation.compare.paired`) is taken against every baseline and of the plain settings
+(the search as trained) against every other: "ahead" means by more than
 two paired standard errors of the seed-averaged differences.
 """
 
@@ -54,10 +55,14 @@ def seed_average(results: list[dict]) -> dict:
     return {"episodes": episodes}
 
 
-def report(paths: list[Path]) -> dict:
+def report(paths: list[Path], baseline_paths: list[Path] = ()) -> dict:
     runs = [json.loads(p.read_text()) for p in paths]
     by_settings: dict[str, list[dict]] = {}
     baselines: dict[str, dict] = {}
+    for p in baseline_paths:  # their baselines only, e.g. a utility frontier run elsewhere
+        for spec, result in json.loads(p.read_text())["agents"].items():
+            if _split(spec) is None:
+                baselines.setdefault(spec, result)
     for run in runs:
         for spec, result in run["agents"].items():
             parts = _split(spec)
@@ -77,7 +82,8 @@ def report(paths: list[Path]) -> dict:
     comparisons += [paired(plain, averaged[plain], a, averaged[a]) for a in averaged if a != plain]
     per_seed = {label[s]: [round(float(np.mean([e["coverage_ratio"] for e in r["episodes"]])), 5)
                            for r in rs] for s, rs in by_settings.items()}
-    return {"inputs": [str(p) for p in paths], "commands": [r.get("command") for r in runs],
+    return {"inputs": [str(p) for p in paths], "baseline_inputs": [str(p) for p in baseline_paths],
+            "commands": [r.get("command") for r in runs],
             "seeds": len(by_settings[""]), "rows": rows, "comparisons": comparisons,
             "per_seed_coverage_ratio": per_seed}
 
@@ -85,10 +91,13 @@ def report(paths: list[Path]) -> dict:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", type=Path, help="one lab eval JSON per training seed")
+    p.add_argument("--baselines", nargs="+", type=Path, default=[],
+                   help="lab eval JSONs on the same episodes whose baselines (not their NTS "
+                   "agents) to pair with")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     out = {"command": shlex.join(["python", "benchmarks/seed_average.py", *sys.argv[1:]]),
-           **report(args.runs)}
+           **report(args.runs, args.baselines)}
     print(table(out["rows"]))
     for c in out["comparisons"]:
         print("-", describe(c))

@@ -212,7 +212,6 @@ class MuZeroModel:
         temperature: float = 1.0,
         dirichlet_fraction: float | None = None,
         search: SearchConfig | None = None,
-        prior_bias: Any = None,
     ) -> PlanOutput:
         """Search from a batch of observations (jitted; one compile per SearchConfig and shape).
 
@@ -220,8 +219,6 @@ class MuZeroModel:
         temperature: muzero: visit-count sampling temperature (0 = most visited);
           gumbel: scale of the Gumbel noise (0 = greedy).
         dirichlet_fraction: root noise share (muzero); None = the search config's; 0 to evaluate.
-        prior_bias: [B, A] float added to the root's prior logits (e.g. a hand-written
-          planner's proposal); None = the network's prior alone.
         """
         search = search or self.search
         fn = self._plan_cache.get(search)
@@ -232,8 +229,6 @@ class MuZeroModel:
             dirichlet_fraction = search.dirichlet_fraction
         if invalid_actions is not None:
             invalid_actions = jnp.asarray(invalid_actions, bool)
-        if prior_bias is not None:
-            prior_bias = jnp.asarray(prior_bias, jnp.float32)
         return fn(
             params,
             rng,
@@ -241,7 +236,6 @@ class MuZeroModel:
             invalid_actions,
             jnp.float32(temperature),
             jnp.float32(dirichlet_fraction),
-            prior_bias,
         )
 
     def _plan(
@@ -252,17 +246,13 @@ class MuZeroModel:
         invalid_actions,
         temperature,
         dirichlet_fraction,
-        prior_bias=None,
         *,
         search: SearchConfig,
     ) -> PlanOutput:
-        root = self.root_fn(params, obs)
-        if prior_bias is not None:
-            root = root.replace(prior_logits=root.prior_logits + prior_bias)
         return run_search(
             params,
             rng,
-            root,
+            self.root_fn(params, obs),
             self.recurrent_fn,
             search,
             invalid_actions,

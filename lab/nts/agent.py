@@ -42,7 +42,7 @@ from lab.nts.targets import SlamTargets, decode_pose
 
 # Acting settings a checkpoint can be evaluated with (`make_agent(search=...)`, `lab eval
 # --set search.X=...`), beside the config's own search fields.
-ACTING_FIELDS = ("temperature", "planner_map", "stale_window", "utility_prior")
+ACTING_FIELDS = ("temperature", "planner_map", "stale_window")
 # "sensor": the env plans on the robot's own map; "predicted": on the SLAM head's (the paper's).
 PLANNER_MAPS = ("sensor", "predicted")
 # Per decision (~25 steps), ANS-noise odometry drifts by a few cm and ~2 deg; a larger jump
@@ -78,14 +78,11 @@ class NTSAgent:
       seed: base seed of the search keys (re-seeded by `reset(seed=...)`).
       stale_window: goal cells chosen in the last N decisions that grew the robot's explored
         map by < 0.25 m^2 are masked at the root too (0 turns it off).
-      utility_prior: the utility frontier's goal (`lab.baselines.UtilityFrontierAgent`, which
-        runs beside the search, its blacklists its own) gets this much on the root's prior
-        logits, so the search weighs the hand-written proposal against the network's (0: off).
     """
 
     def __init__(self, cfg: NTSConfig, params: Any, planner_map: str = "sensor",
                  temperature: float = 0.0, seed: int = 0, stale_window: int = 4,
-                 stale_gain_m2: float = 0.25, utility_prior: float = 0.0):
+                 stale_gain_m2: float = 0.25):
         if planner_map not in PLANNER_MAPS:
             raise ConfigError(f"planner_map must be one of {PLANNER_MAPS}, got {planner_map!r}")
         check_params(params, cfg)
@@ -100,15 +97,6 @@ class NTSAgent:
         self.stale_window = int(stale_window)
         self.stale_gain_m2 = float(stale_gain_m2)
         self._recent: list[tuple[int, bool]] = []  # (action, gained) of the last decisions
-        if isinstance(utility_prior, bool) or not (isinstance(utility_prior, (int, float))
-                                                   and 0.0 <= utility_prior <= 100.0):
-            raise ConfigError(f"utility_prior must be a number in [0, 100], got {utility_prior!r}")
-        self.utility_prior = float(utility_prior)
-        self._utility = None
-        if self.utility_prior > 0.0:
-            from lab.baselines import UtilityFrontierAgent  # beside the env, not in the model
-
-            self._utility = UtilityFrontierAgent(cfg.goals, seed=seed)
         self._last_action: int | None = None
         self._last_explored: float | None = None
         self.env_kwargs = {"frame_size": cfg.frame_size}  # what lab.evaluation builds the env with
@@ -129,8 +117,6 @@ class NTSAgent:
             self._key = jax.random.PRNGKey(int(seed))
         self._tree = None
         self._recent, self._last_action, self._last_explored = [], None, None
-        if self._utility is not None:
-            self._utility.reset(obs, info, seed=seed)
         self._close_slam_episode()
 
     def _close_slam_episode(self) -> None:
@@ -166,16 +152,11 @@ class NTSAgent:
         stale = self._stale_goals(obs, info)
         if (valid & ~stale).any():
             valid = valid & ~stale
-        bias, proposal = None, None
-        if self._utility is not None:
-            proposal = int(self._utility.act(obs, info).action)
-            bias = np.zeros((1, cfg.num_actions), np.float32)
-            bias[0, proposal] = self.utility_prior
         self._key, key = jax.random.split(self._key)
         # greedy acting (evaluation) gets no Dirichlet root noise (muzero search; gumbel has none)
         noise = 0.0 if self.temperature == 0.0 else None
         out = self._model.plan(self._params, key, x, ~valid[None], temperature=self.temperature,
-                               dirichlet_fraction=noise, prior_bias=bias)
+                               dirichlet_fraction=noise)
         self._tree = out.tree
         self._frame = tuple(float(v) for v in info["map_frame"])
         self._map_size = int(np.asarray(obs["map"]).shape[-1])
@@ -187,8 +168,6 @@ class NTSAgent:
                                   "stale_goals": np.flatnonzero(stale).astype(np.int64),
                                   "tree_depth": tree_depth(out.tree, 0),
                                   "simulations": int(cfg.num_simulations)}
-        if proposal is not None:
-            extras["utility_goal"] = proposal
         extras.update(self._slam_metrics(decoded, info))
         if bool(info.get("pose_noise", False)) and not info.get("pose_estimator", False):
             extras["corrected_pose"] = bounded_correction(np.asarray(obs["pose"]),
@@ -307,8 +286,7 @@ def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10, see
     ``config`` (no checkpoint only, for tests and fresh runs): build an untrained agent.
     ``search``: settings that replace the checkpoint's or config's search (`SEARCH_FIELDS`:
     policy, num_simulations, max_considered) and the acting ones (`ACTING_FIELDS`:
-    temperature, planner_map, stale_window, utility_prior), e.g. ``{"max_considered": 4,
-    "stale_window": 0}``.
+    temperature, planner_map, stale_window), e.g. ``{"max_considered": 4, "stale_window": 0}``.
     Raises CheckpointError (missing/corrupt/mismatched file) or ConfigError.
     """
     search = dict(search or {})

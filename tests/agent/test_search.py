@@ -129,27 +129,3 @@ def test_invalid_actions_never_chosen(policy):
         np.testing.assert_allclose(np.asarray(out.weights)[invalid], 0.0, atol=1e-6)
     greedy = fn(jax.random.PRNGKey(0), 0.0, 0.0)
     np.testing.assert_array_equal(np.asarray(greedy.action), [3, 3, 2])
-
-
-@pytest.mark.parametrize("policy", ["muzero", "gumbel"])
-def test_a_prior_bias_moves_the_roots_prior_and_none_leaves_it(policy):
-    """plan(prior_bias=[B, A]) adds to the root's prior logits: with values equal everywhere
-    (this bandit's states all look alike at the root), a large bias on an arm picks it; a bias
-    of zeros gives the same search as none."""
-    model = _state_bandit(policy)
-    obs = jnp.zeros((2, 2))
-    params = model.init(jax.random.PRNGKey(0), obs)
-    plain = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, dirichlet_fraction=0.0)
-    zeros = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, dirichlet_fraction=0.0,
-                       prior_bias=np.zeros((2, 4), np.float32))
-    np.testing.assert_array_equal(np.asarray(plain.action), np.asarray(zeros.action))
-    np.testing.assert_allclose(np.asarray(plain.weights), np.asarray(zeros.weights), atol=1e-6)
-    bias = np.zeros((2, 4), np.float32)
-    bias[0, 2], bias[1, 3] = 50.0, 50.0
-    out = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, dirichlet_fraction=0.0,
-                     prior_bias=bias)
-    np.testing.assert_allclose(  # (muzero stores the logits shifted by their max)
-        jax.nn.softmax(out.tree.children_prior_logits[:, 0]),
-        jax.nn.softmax(plain.tree.children_prior_logits[:, 0] + bias), atol=1e-5)
-    assert [int(out.tree.children_visits[0, 0, 2]), int(out.tree.children_visits[1, 0, 3])] \
-        == [int(out.tree.children_visits[i, 0].max()) for i in range(2)]

@@ -45,6 +45,13 @@ def test_seeds_are_averaged_per_episode_and_paired(tmp_path):
                                                                                  abs=1e-5)
     assert out["per_seed_coverage_ratio"]["trained"] == [pytest.approx(np.mean(s0)),
                                                          pytest.approx(np.mean(s1))]
+    # --baselines: another run's baselines, never its NTS agents
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"agents": {"nts10": _result(util), "frontier": _result(util)}}))
+    with_other = seed_average.report(files, [other])
+    assert {r["agent"] for r in with_other["rows"]} == {r["agent"] for r in out["rows"]} | {
+        "frontier"}
+    assert with_other["per_seed_coverage_ratio"] == out["per_seed_coverage_ratio"]
     bad = json.loads(files[1].read_text())
     bad["agents"]["runs/s1/agent.ckpt"]["episodes"][0]["seed"] = 9
     files[1].write_text(json.dumps(bad))

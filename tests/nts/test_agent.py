@@ -190,30 +190,3 @@ def test_the_stale_goal_mask_masks_goals_that_did_not_grow_the_map(agent):
     off.reset(obs, info, seed=0)
     for _ in range(3):
         assert off.act(obs, info).extras["stale_goals"].size == 0
-
-
-def test_the_utility_prior_puts_the_utility_frontiers_goal_into_the_search(agent):
-    """utility_prior=b: the utility frontier, running beside the search with its own state,
-    proposes a goal each decision and it gets +b on the root's prior logits; a large b makes
-    it the decision of an untrained network; 0 (the default) runs no utility frontier."""
-    from lab.baselines import UtilityFrontierAgent
-    from lab.env import ExplorationEnv
-
-    env = ExplorationEnv("val", goals=10, frame_size=agent.cfg.frame_size, max_steps=120)
-    obs, info = env.reset(seed=0)
-    a = NTSAgent(agent.cfg, agent.params, utility_prior=100.0, stale_window=0)
-    alone = UtilityFrontierAgent(10, seed=0)
-    a.reset(obs, info, seed=0)
-    alone.reset(obs, info, seed=0)
-    for _ in range(3):
-        d = a.act(obs, info)
-        assert d.extras["utility_goal"] == alone.act(obs, info).action
-        assert d.action == d.extras["utility_goal"]
-        obs, _, term, trunc, info = env.step(d.action)
-        if term or trunc:
-            break
-    off = NTSAgent(agent.cfg, agent.params)
-    assert off._utility is None and "utility_goal" not in off.act(obs, info).extras
-    for bad in (-1.0, True, "3"):
-        with pytest.raises(ConfigError, match="utility_prior"):
-            NTSAgent(agent.cfg, agent.params, utility_prior=bad)
