@@ -170,9 +170,10 @@ class ExplorationEnv(gym.Env):
         if kind == "fixed":
             return self._load(spec)
         if kind == "list":
-            spec = spec[int(self.np_random.integers(len(spec)))]
-            if not (isinstance(spec, str) and spec in SPLIT_NAMES):
-                return self._load(spec)
+            ref = spec[int(self.np_random.integers(len(spec)))]
+            if not (isinstance(ref, str) and ref in SPLIT_NAMES):
+                return self._load(ref)
+            spec = ref  # a split name: one of its scenes, as for ("split", name)
         from lab.scenes import SPLITS, split_scene
 
         index = int(self.np_random.integers(len(SPLITS[spec])))
