@@ -15,8 +15,9 @@ none) is that seed's agent under those settings; the other agents (``utility``, 
 ...) are baselines, taken from the first file that has them (``--baselines`` files first).
 Per settings, each episode's figures are averaged over the seeds, and the paired comparison
 (`lab.evaluation.compare.paired`) is taken against every baseline and of the plain settings
-(the search as trained) against every other: "ahead" means by more than
-two paired standard errors of the seed-averaged differences.
+(the search as trained) against every other, and with ``--against`` (another recipe's
+seed JSONs) of each settings against the same settings of that recipe: "ahead" means by
+more than two paired standard errors of the seed-averaged differences.
 """
 
 from __future__ import annotations
@@ -55,14 +56,10 @@ def seed_average(results: list[dict]) -> dict:
     return {"episodes": episodes}
 
 
-def report(paths: list[Path], baseline_paths: list[Path] = ()) -> dict:
-    runs = [json.loads(p.read_text()) for p in paths]
+def _by_settings(runs: list[dict], baselines: dict[str, dict]) -> dict[str, list[dict]]:
+    """Each NTS agent's results by its settings, one per run; the baselines go into
+    `baselines` (the first run's of each name)."""
     by_settings: dict[str, list[dict]] = {}
-    baselines: dict[str, dict] = {}
-    for p in baseline_paths:  # their baselines only, e.g. a utility frontier run elsewhere
-        for spec, result in json.loads(p.read_text())["agents"].items():
-            if _split(spec) is None:
-                baselines.setdefault(spec, result)
     for run in runs:
         for spec, result in run["agents"].items():
             parts = _split(spec)
@@ -70,6 +67,19 @@ def report(paths: list[Path], baseline_paths: list[Path] = ()) -> dict:
                 baselines.setdefault(spec, result)
             else:
                 by_settings.setdefault(parts[1], []).append(result)
+    return by_settings
+
+
+def report(paths: list[Path], baseline_paths: list[Path] = (),
+           against_paths: list[Path] = ()) -> dict:
+    runs = [json.loads(p.read_text()) for p in paths]
+    baselines: dict[str, dict] = {}
+    for p in baseline_paths:  # their baselines only, e.g. a utility frontier run elsewhere
+        for spec, result in json.loads(p.read_text())["agents"].items():
+            if _split(spec) is None:
+                baselines.setdefault(spec, result)
+    by_settings = _by_settings(runs, baselines)
+    reference = _by_settings([json.loads(p.read_text()) for p in against_paths], {})
     if "" not in by_settings:
         raise SystemExit("no plain checkpoint agent (CKPT with no settings) in the inputs")
     label = {s: "trained" + (f" ({s})" if s else "") for s in by_settings}
@@ -80,9 +90,13 @@ def report(paths: list[Path], baseline_paths: list[Path] = ()) -> dict:
     comparisons = [paired(a, averaged[a], b, baselines[b]) for a in averaged for b in baselines]
     plain = label[""]
     comparisons += [paired(plain, averaged[plain], a, averaged[a]) for a in averaged if a != plain]
+    # --against: another recipe's seeds, each settings' seed mean against theirs
+    comparisons += [paired(label[s], averaged[label[s]], "against" + label[s][len("trained"):],
+                           seed_average(reference[s])) for s in by_settings if s in reference]
     per_seed = {label[s]: [round(float(np.mean([e["coverage_ratio"] for e in r["episodes"]])), 5)
                            for r in rs] for s, rs in by_settings.items()}
     return {"inputs": [str(p) for p in paths], "baseline_inputs": [str(p) for p in baseline_paths],
+            "against_inputs": [str(p) for p in against_paths],
             "commands": [r.get("command") for r in runs],
             "seeds": len(by_settings[""]), "rows": rows, "comparisons": comparisons,
             "per_seed_coverage_ratio": per_seed}
@@ -94,10 +108,13 @@ def main() -> int:
     p.add_argument("--baselines", nargs="+", type=Path, default=[],
                    help="lab eval JSONs on the same episodes whose baselines (not their NTS "
                    "agents) to pair with")
+    p.add_argument("--against", nargs="+", type=Path, default=[],
+                   help="lab eval JSONs of another recipe's training seeds on the same "
+                   "episodes: each settings' seed mean is paired with theirs")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     out = {"command": shlex.join(["python", "benchmarks/seed_average.py", *sys.argv[1:]]),
-           **report(args.runs, args.baselines)}
+           **report(args.runs, args.baselines, args.against)}
     print(table(out["rows"]))
     for c in out["comparisons"]:
         print("-", describe(c))

@@ -1,4 +1,5 @@
-"""benchmarks/seed_average.py: seed means per episode, paired with the baselines."""
+"""benchmarks/seed_average.py: seed means per episode, paired with the baselines and with
+another recipe's seeds."""
 
 import json
 import sys
@@ -52,6 +53,20 @@ def test_seeds_are_averaged_per_episode_and_paired(tmp_path):
     assert {r["agent"] for r in with_other["rows"]} == {r["agent"] for r in out["rows"]} | {
         "frontier"}
     assert with_other["per_seed_coverage_ratio"] == out["per_seed_coverage_ratio"]
+    # --against: another recipe's seeds, each settings paired with the same settings there
+    r0, r1 = [0.5, 0.5, 0.6, 0.6], [0.4, 0.7, 0.6, 0.4]
+    ref = []
+    for k, covers in enumerate((r0, r1)):
+        c = f"runs/ref{k}/agent.ckpt"
+        ref.append(tmp_path / f"ref{k}.json")
+        ref[-1].write_text(json.dumps({"agents": {c: _result(covers)}}))
+    against = {(c["a"], c["b"]): c["coverage_ratio"]
+               for c in seed_average.report(files, against_paths=ref)["comparisons"]}
+    d = (np.add(s0, s1) - np.add(r0, r1)) / 2
+    assert against[("trained", "against")]["diff"] == pytest.approx(d.mean(), abs=1e-5)
+    assert against[("trained", "against")]["se"] == pytest.approx(d.std(ddof=1) / 2, abs=1e-5)
+    assert not any(b.startswith("against") for a, b in by)  # only with --against
+    assert ("trained (num_simulations=1)", "against (num_simulations=1)") not in against
     bad = json.loads(files[1].read_text())
     bad["agents"]["runs/s1/agent.ckpt"]["episodes"][0]["seed"] = 9
     files[1].write_text(json.dumps(bad))
