@@ -56,6 +56,10 @@ def seed_average(results: list[dict]) -> dict:
     return {"episodes": episodes}
 
 
+def _suffix(settings: str) -> str:
+    return f" ({settings})" if settings else ""
+
+
 def _by_settings(runs: list[dict], baselines: dict[str, dict]) -> dict[str, list[dict]]:
     """Each NTS agent's results by its settings, one per run; the baselines go into
     `baselines` (the first run's of each name)."""
@@ -74,15 +78,13 @@ def report(paths: list[Path], baseline_paths: list[Path] = (),
            against_paths: list[Path] = ()) -> dict:
     runs = [json.loads(p.read_text()) for p in paths]
     baselines: dict[str, dict] = {}
-    for p in baseline_paths:  # their baselines only, e.g. a utility frontier run elsewhere
-        for spec, result in json.loads(p.read_text())["agents"].items():
-            if _split(spec) is None:
-                baselines.setdefault(spec, result)
+    # their baselines only (e.g. a utility frontier run elsewhere), never their NTS agents
+    _by_settings([json.loads(p.read_text()) for p in baseline_paths], baselines)
     by_settings = _by_settings(runs, baselines)
     reference = _by_settings([json.loads(p.read_text()) for p in against_paths], {})
     if "" not in by_settings:
         raise SystemExit("no plain checkpoint agent (CKPT with no settings) in the inputs")
-    label = {s: "trained" + (f" ({s})" if s else "") for s in by_settings}
+    label = {s: "trained" + _suffix(s) for s in by_settings}
     averaged = {label[s]: seed_average(rs) for s, rs in by_settings.items()}
     rows = [{**row(label[s], averaged[label[s]]), "seeds": len(rs)}
             for s, rs in by_settings.items()]
@@ -91,7 +93,7 @@ def report(paths: list[Path], baseline_paths: list[Path] = (),
     plain = label[""]
     comparisons += [paired(plain, averaged[plain], a, averaged[a]) for a in averaged if a != plain]
     # --against: another recipe's seeds, each settings' seed mean against theirs
-    comparisons += [paired(label[s], averaged[label[s]], "against" + label[s][len("trained"):],
+    comparisons += [paired(label[s], averaged[label[s]], "against" + _suffix(s),
                            seed_average(reference[s])) for s in by_settings if s in reference]
     per_seed = {label[s]: [round(float(np.mean([e["coverage_ratio"] for e in r["episodes"]])), 5)
                            for r in rs] for s, rs in by_settings.items()}
