@@ -29,9 +29,14 @@ from pathlib import Path
 import numpy as np
 
 
+def best(gains: np.ndarray) -> np.ndarray:
+    """``[K] bool``: the goals whose gain equals the largest; gains [K]."""
+    return gains >= gains.max() - 1e-9
+
+
 def pick(gains: np.ndarray) -> int:
     """Index of the largest gain, the first (the prior's order) among equals; gains [K]."""
-    return int(np.flatnonzero(gains >= gains.max() - 1e-9)[0])
+    return int(np.flatnonzero(best(gains))[0])
 
 
 class OracleLookahead:
@@ -56,15 +61,18 @@ class OracleLookahead:
         model, params = build_model(self.nts.cfg), self.nts.params
         discount = model.config.discount
 
-        def predict(x, actions):  # [1, S, S, C], [K] -> prior logits [A], one-step Q [K]
-            root = model.initial_inference(params, x)
-            hidden = jax.tree_util.tree_map(
-                lambda h: jax.numpy.repeat(h, actions.shape[0], axis=0), root.hidden)
-            step = model.recurrent_inference(params, hidden, actions)
-            return root.policy_logits[0], step.reward + discount * step.value
+        def root(x):  # [1, S, S, C] -> prior logits [A], the hidden state
+            out = model.initial_inference(params, x)
+            return out.policy_logits[0], out.hidden
 
-        self._logits = jax.jit(lambda x: model.initial_inference(params, x).policy_logits[0])
-        self._predict = jax.jit(predict)
+        def one_step_q(hidden, actions):  # [K] actions -> reward + discount x value [K]
+            hidden = jax.tree_util.tree_map(
+                lambda h: jax.numpy.repeat(h, actions.shape[0], axis=0), hidden)
+            step = model.recurrent_inference(params, hidden, actions)
+            return step.reward + discount * step.value
+
+        self._root = jax.jit(root)
+        self._one_step_q = jax.jit(one_step_q)
         self.counts = {"decisions": 0, "prior_best": 0, "search_best": 0, "model_best": 0,
                        "ties": 0}
         self.rank_correlations: list[float] = []  # per decision: the model's Q vs the gains
@@ -76,8 +84,8 @@ class OracleLookahead:
         from lab.env.agent import Decision
 
         cfg = self.nts.cfg
-        x = self._preprocess(obs, info, cfg)[None]
-        logits = np.asarray(self._logits(x))
+        logits, hidden = self._root(self._preprocess(obs, info, cfg)[None])
+        logits = np.asarray(logits)
         valid = np.asarray(info["valid_goals"], bool)
         if not valid.any():
             valid = np.ones_like(valid)
@@ -85,10 +93,9 @@ class OracleLookahead:
         cands = order[: min(self.k, int(valid.sum()))]
         before = float(info["coverage_m2"])
         gains = np.array([self._gain(int(a), before) for a in cands])
-        best = pick(gains)
-        q = np.asarray(self._predict(x, cands.astype(np.int32))[1])
+        q = np.asarray(self._one_step_q(hidden, cands.astype(np.int32)))
         searched = int(self.nts.act(obs, info).action)  # what the shipped search would choose
-        best_set = set(cands[gains >= gains.max() - 1e-9].tolist())
+        best_set = set(cands[best(gains)].tolist())
         c = self.counts
         c["decisions"] += 1
         c["prior_best"] += int(cands[0]) in best_set
@@ -99,7 +106,7 @@ class OracleLookahead:
             from scipy.stats import spearmanr
 
             self.rank_correlations.append(float(spearmanr(q, gains).statistic))
-        return Decision(action=int(cands[best]), extras={})
+        return Decision(action=int(cands[pick(gains)]), extras={})
 
     def _gain(self, action: int, before: float) -> float:
         trial = copy.deepcopy(self.env)
@@ -110,9 +117,10 @@ class OracleLookahead:
 def _episodes(args: tuple) -> tuple[list[dict], dict]:
     split, indices, k, max_steps, checkpoint = args
     from lab.env import ExplorationEnv
-    from lab.evaluation.evaluate import _scene, run_episode
+    from lab.evaluation.evaluate import run_episode
+    from lab.scenes import split_scene
 
-    scenes = [_scene(f"{split}-{i}") for i in indices]
+    scenes = [split_scene(split, i) for i in indices]
     agent = OracleLookahead(k, checkpoint)
     env = agent.env = ExplorationEnv(scenes=scenes[0], goals=agent.goals, max_steps=max_steps,
                                      **agent.env_kwargs)
@@ -122,7 +130,8 @@ def _episodes(args: tuple) -> tuple[list[dict], dict]:
         records.append(run_episode(env, agent, scene, i))
         print(f"{scene.name}: {records[-1]['coverage_ratio']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
-    return records, {**agent.counts, "rank_correlations": agent.rank_correlations}
+    return records, {**agent.counts, "goals": agent.goals,
+                     "rank_correlations": agent.rank_correlations}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,13 +151,14 @@ def main(argv: list[str] | None = None) -> int:
         parts = pool.map(_episodes, shards)
     records = sorted((r for rs, _ in parts for r in rs), key=lambda r: r["seed"])
     rhos = [r for _, c in parts for r in c.pop("rank_correlations")]
+    goals = [c.pop("goals") for _, c in parts][0]
     counts = {key: sum(c[key] for _, c in parts) for key in parts[0][1]}
     counts["mean_rank_correlation"] = round(float(np.mean(rhos)), 4) if rhos else None
     counts["rank_correlation_se"] = (round(float(np.std(rhos, ddof=1) / np.sqrt(len(rhos))), 4)
                                      if len(rhos) > 1 else None)
     counts["ranked_decisions"] = len(rhos)
     cov = np.array([r["coverage_ratio"] for r in records])
-    result = {"agent": "oracle", "goals": 10, "max_steps": args.max_steps, "episodes": records,
+    result = {"agent": "oracle", "goals": goals, "max_steps": args.max_steps, "episodes": records,
               "mean_coverage_ratio": round(float(cov.mean()), 5), "counts": counts}
     out = {"command": " ".join(["benchmarks/oracle_lookahead.py", *(argv or sys.argv[1:])]),
            "split": args.split, "episodes": args.episodes, "k": args.k,
