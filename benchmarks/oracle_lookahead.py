@@ -12,8 +12,13 @@ best, and averages the rank correlation (Spearman) of that Q with the true gains
     .venv/bin/python benchmarks/oracle_lookahead.py --split hard-val --episodes 20 \
         --json benchmarks/results/hard_oracle_lookahead.json
 
-The JSON has the `lab eval` layout (``agents``: one result, its ``episodes``), so
-`lab.evaluation.compare.paired` pairs it with any `lab eval` JSON of the same episodes.
+The JSON has the `lab eval` layout (``agents``: one result, its ``episodes``). ``--report``
+averages one or more such JSONs per episode (one per training seed's prior) and pairs the
+mean with every agent of `lab eval` JSONs of the same episodes:
+
+    .venv/bin/python benchmarks/oracle_lookahead.py --report \
+        benchmarks/results/hard_oracle_lookahead.json \
+        --compare benchmarks/results/hard_prior_val.json benchmarks/results/hard_val_learned.json
 """
 
 from __future__ import annotations
@@ -27,6 +32,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from seed_average import seed_average
+
+from lab.evaluation.compare import describe, paired, row, table
 
 
 def best(gains: np.ndarray) -> np.ndarray:
@@ -134,8 +142,36 @@ def _episodes(args: tuple) -> tuple[list[dict], dict]:
                      "rank_correlations": agent.rank_correlations}
 
 
+def counts_line(counts: dict) -> str:
+    """How often each chooser picks the simulator's best goal, and the model's Q ranking."""
+    n = max(counts["decisions"], 1)
+    return (f"the simulator's best goal is the prior's first in {counts['prior_best'] / n:.0%} "
+            f"of {n} decisions, the search's pick in {counts['search_best'] / n:.0%}, the "
+            f"model's best one-step Q in {counts['model_best'] / n:.0%} (ties for the best in "
+            f"{counts['ties'] / n:.0%}); its Q against the gains: Spearman "
+            f"{counts['mean_rank_correlation']} ± {counts['rank_correlation_se']} over "
+            f"{counts['ranked_decisions']} decisions")
+
+
+def report(oracle_paths: list[Path], compare_paths: list[Path]) -> dict:
+    """The oracle JSONs' per-episode mean, paired with every agent of the `lab eval` JSONs."""
+    oracles = [json.loads(p.read_text())["agents"]["oracle"] for p in oracle_paths]
+    mean = seed_average(oracles) if len(oracles) > 1 else oracles[0]
+    name = "oracle" if len(oracles) == 1 else f"oracle ({len(oracles)} seeds' mean)"
+    comparisons = [paired(name, mean, spec, result) for p in compare_paths
+                   for spec, result in json.loads(p.read_text())["agents"].items()]
+    return {"inputs": [str(p) for p in oracle_paths],
+            "compare_inputs": [str(p) for p in compare_paths],
+            "rows": [row(name, mean)], "comparisons": comparisons,
+            "counts": [o["counts"] for o in oracles]}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--report", nargs="+", type=Path, metavar="ORACLE_JSON",
+                   help="run nothing: average these oracle JSONs and pair them (--compare)")
+    p.add_argument("--compare", nargs="+", type=Path, default=[],
+                   help="with --report: lab eval JSONs of the same episodes")
     p.add_argument("--split", default="hard-val")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--k", type=int, default=8, help="goals tried per decision")
@@ -144,6 +180,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--json", type=Path)
     args = p.parse_args(argv)
+    command = " ".join(["benchmarks/oracle_lookahead.py", *(argv or sys.argv[1:])])
+    if args.report:
+        out = {"command": command, **report(args.report, args.compare)}
+        print(table(out["rows"], args.max_steps))
+        for c in out["comparisons"]:
+            print("-", describe(c))
+        for path, counts in zip(args.report, out["counts"]):
+            print(f"{path}: {counts_line(counts)}")
+        if args.json:
+            args.json.write_text(json.dumps(out, indent=1) + "\n")
+        return 0
     shards = [(args.split, list(range(w, args.episodes, args.workers)), args.k,
                args.max_steps, args.checkpoint)
               for w in range(args.workers)]
@@ -160,18 +207,11 @@ def main(argv: list[str] | None = None) -> int:
     cov = np.array([r["coverage_ratio"] for r in records])
     result = {"agent": "oracle", "goals": goals, "max_steps": args.max_steps, "episodes": records,
               "mean_coverage_ratio": round(float(cov.mean()), 5), "counts": counts}
-    out = {"command": " ".join(["benchmarks/oracle_lookahead.py", *(argv or sys.argv[1:])]),
-           "split": args.split, "episodes": args.episodes, "k": args.k,
+    out = {"command": command, "split": args.split, "episodes": args.episodes, "k": args.k,
            "max_steps": args.max_steps, "checkpoint": args.checkpoint or "shipped NTS-10",
            "agents": {"oracle": result}}
-    n = max(counts["decisions"], 1)
-    se = cov.std(ddof=1) / np.sqrt(len(cov)) if len(cov) > 1 else 0.0
-    print(f"oracle: coverage @{args.max_steps} {cov.mean():.3f} ± {se:.3f}"
-          f"; the simulator's best goal is the prior's first in "
-          f"{counts['prior_best'] / n:.0%} of {n} decisions, the search's pick in "
-          f"{counts['search_best'] / n:.0%}, the model's best one-step Q in "
-          f"{counts['model_best'] / n:.0%}; its Q against the gains: Spearman "
-          f"{counts['mean_rank_correlation']} over {counts['ranked_decisions']} decisions")
+    print(table([row("oracle", result)], args.max_steps))
+    print(counts_line(counts))
     if args.json:
         args.json.write_text(json.dumps(out, indent=1) + "\n")
     return 0

@@ -43,3 +43,29 @@ def test_trials_do_not_touch_the_episode_and_predict_the_chosen_goal():
         assert float(info["coverage_m2"]) - covered == pytest.approx(trials[action], abs=1e-9)
         assert not truncated
     assert agent.counts["decisions"] == 2
+
+
+def test_report_averages_the_seeds_per_episode_and_pairs_every_agent(tmp_path):
+    import json
+
+    from oracle_lookahead import report
+
+    def result(covers):
+        return {"episodes": [{"scene": f"hard-val-{i}", "seed": i, "coverage_ratio": c,
+                              "coverage_ratio_500": c / 2, "auc_ratio": c / 3}
+                             for i, c in enumerate(covers)], "counts": {"decisions": 3}}
+
+    paths = []
+    for name, covers in (("a", [0.8, 0.6, 0.9]), ("b", [0.6, 0.6, 0.7])):
+        paths.append(tmp_path / f"{name}.json")
+        paths[-1].write_text(json.dumps({"agents": {"oracle": result(covers)}}))
+    evals = tmp_path / "eval.json"
+    evals.write_text(json.dumps({"agents": {"utility": result([0.5, 0.7, 0.6]),
+                                            "nts10": result([0.7, 0.6, 0.8])}}))
+    out = report(paths, [evals])
+    assert out["rows"][0]["coverage_ratio"]["mean"] == pytest.approx((0.7 + 0.6 + 0.8) / 3)
+    by_b = {c["b"]: c["coverage_ratio"] for c in out["comparisons"]}
+    assert set(by_b) == {"utility", "nts10"}
+    assert by_b["utility"]["diff"] == pytest.approx((0.2 - 0.1 + 0.2) / 3)
+    assert by_b["nts10"]["diff"] == pytest.approx(0.0)
+    assert len(out["counts"]) == 2
