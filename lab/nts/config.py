@@ -45,14 +45,12 @@ RANGES: dict[str, Any] = {
     "unroll_steps": (1, 50), "td_steps": (1, 1000), "discount": (1e-6, 1.0),
     "value_weight": (0.0, 1e6), "reward_weight": (0.0, 1e6), "policy_weight": (0.0, 1e6),
     "map_weight": (0.0, 1e6), "pose_weight": (0.0, 1e6), "obstacle_pos_weight": (1e-6, 1e6),
-    "dice_weight": (0.0, 1e6), "counterfactual_weight": (0.0, 1e6), "slam_steps": SLAM_STEPS,
-    "l2": (0.0, 1.0),
+    "dice_weight": (0.0, 1e6), "slam_steps": SLAM_STEPS, "l2": (0.0, 1.0),
     "trajectories": (1, 1024), "samples_per_trajectory": (1, 1024),
     "learning_rate": (0.0, 10.0), "warmup_updates": (0, 10_000_000),
     "max_grad_norm": (1e-9, 1e6), "replay_ratio": (0.0, 1000.0),
     "reanalyse_fraction": (0.0, 1.0), "warmup_decisions": (0, 10_000_000),
-    "num_envs": (1, 64), "counterfactuals": (0, 64), "reward_scale": (1e-9, 1e6),
-    "warm_start_steps": (0, 100_000),
+    "num_envs": (1, 64), "reward_scale": (1e-9, 1e6), "warm_start_steps": (0, 100_000),
     "warm_start_episodes": (1, 1000), "episodes": (1, 1000), "max_minutes": (0.01, 1e5),
     "seed": (0, 2**32 - 1), "pose_estimator": TRAIN_POSE_ESTIMATORS,
 }
@@ -76,18 +74,14 @@ class NTSConfig:
       actions sequential halving considers).
     loss: unroll_steps (K), td_steps (n), discount, the weights of the value, reward, policy,
       map and pose terms, obstacle_pos_weight (the obstacle class's weight in the map BCE),
-      dice_weight (soft dice on the obstacle channel), counterfactual_weight (the reward
-      loss of the goals tried but not taken, `lab.nts.counterfactual`), slam_steps
-      ("root+one": the root and one imagined step per sample; "all": every step, the
-      paper's sum), l2.
+      dice_weight (soft dice on the obstacle channel), slam_steps ("root+one": the root and
+      one imagined step per sample; "all": every step, the paper's sum), l2.
     train: trajectories x samples_per_trajectory = the batch, learning_rate, warmup_updates,
       max_grad_norm, replay_ratio (updates per decision), reanalyse_fraction, warmup_decisions,
       num_envs (self-play envs, one batched search per round), overlap_acting (self-play
       steps in a thread while the learner updates), noise and pose_estimator (train under ANS
       noise, the odometry refined by "learned", the frame-to-frame net, as NTS is evaluated,
-      the default once noise is on; "scan", the scan matcher; or "none"), counterfactuals
-      (random reachable goals tried from every state in copies of the env, their rewards
-      stored for the loss; 0: none), reward_scale,
+      the default once noise is on; "scan", the scan matcher; or "none"), reward_scale,
       warm_start_steps and warm_start_episodes (frontier demonstrations in the replay and
       updates on them before self-play; 0 steps: none), episodes and max_minutes (the
       budget), seed.
@@ -123,7 +117,6 @@ class NTSConfig:
     pose_weight: float = _f("loss", 1.0)
     obstacle_pos_weight: float = _f("loss", 3.0)
     dice_weight: float = _f("loss", 1.0)
-    counterfactual_weight: float = _f("loss", 1.0)
     slam_steps: str = _f("loss", "root+one")
     l2: float = _f("loss", 1e-4)
     # train
@@ -139,7 +132,6 @@ class NTSConfig:
     overlap_acting: bool = _f("train", True)
     noise: bool = _f("train", False)
     pose_estimator: str = _f("train", "none")
-    counterfactuals: int = _f("train", 0)
     reward_scale: float = _f("train", 10.0)
     warm_start_steps: int = _f("train", 2000)
     warm_start_episodes: int = _f("train", 60)

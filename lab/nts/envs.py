@@ -2,7 +2,7 @@
 
 Self-play (`lab.nts.trainer`) and the frontier demonstrations (`lab.nts.demos`) share them:
   make_env(cfg, scenes, max_steps) -> ExplorationEnv (cfg's goals, frame size, noise and
-      pose estimator; with ``counterfactuals`` trials wrapped in `Counterfactuals`),
+      pose estimator),
   NTSInputs(env, cfg): obs -> `preprocess(obs, info)` ``[S, S, C] uint8``, reward x
       ``cfg.reward_scale``,
   SlamTargetsFn(cfg): targets_fn(info) -> {"map", "pose", "side"} (`lab.nts.targets`),
@@ -27,14 +27,9 @@ def make_env(cfg: NTSConfig, scenes: Any, max_steps: int) -> Any:
     estimator (self-play and demonstrations alike)."""
     from lab.env import ExplorationEnv  # the env is heavy; only training needs it
 
-    env = ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
-                         max_steps=max_steps, noise=cfg.noise,
-                         pose_estimator=env_pose_estimator(cfg.pose_estimator))
-    if cfg.counterfactuals:
-        from lab.nts.counterfactual import Counterfactuals
-
-        env = Counterfactuals(env, cfg.counterfactuals, cfg.reward_scale)
-    return env
+    return ExplorationEnv(scenes, goals=cfg.goals, frame_size=cfg.frame_size,
+                          max_steps=max_steps, noise=cfg.noise,
+                          pose_estimator=env_pose_estimator(cfg.pose_estimator))
 
 
 def env_pose_estimator(kind: str) -> Any:
@@ -73,8 +68,7 @@ class NTSInputs(gym.Wrapper):
 
 
 class SlamTargetsFn:
-    """targets_fn(info) -> {"map": [R, R, 2] uint8, "pose": [4], "side": [] float32}, plus
-    "cf_actions" / "cf_rewards" / "cf_mask" [M] where the env tries counterfactual goals; one
+    """targets_fn(info) -> {"map": [R, R, 2] uint8, "pose": [4], "side": [] float32}; one
     frame-index cache per scene (N envs on different scenes do not evict each other)."""
 
     def __init__(self, cfg: NTSConfig):
@@ -89,10 +83,7 @@ class SlamTargetsFn:
                 self._by_scene.clear()
             targets = self._by_scene[key] = SlamTargets(self.size)
         m, pose = targets(info, info["grid_origin"], info["resolution"])
-        out = {"map": m, "pose": pose, "side": np.float32(info["map_frame"][2])}
-        if "counterfactual" in info:  # `lab.nts.counterfactual`
-            out.update({f"cf_{k}": v for k, v in info["counterfactual"].items()})
-        return out
+        return {"map": m, "pose": pose, "side": np.float32(info["map_frame"][2])}
 
 
 def goal_mask(info: dict) -> np.ndarray:

@@ -17,9 +17,6 @@ Extra per-step targets in ``batch.extras`` (`lab.nts.targets.SlamTargets`):
   "map":  [B, K+1, R, R, 2] uint8 (0 or 255) occupancy of obstacles-in-explored and explored;
   "pose": [B, K+1, 4] float32 normalised true pose (x, y, sin, cos);
   "side": [B, K+1] float32 map-frame side in metres (for the pose error in metres).
-With ``counterfactuals`` trials (`lab.nts.counterfactual`), ``counterfactual_weight`` x the
-reward cross-entropy of the goals tried from each window's first state is added
-(`counterfactual_loss`).
 """
 
 from __future__ import annotations
@@ -28,7 +25,7 @@ import jax
 import jax.numpy as jnp
 
 from lab.agent import Batch, TrainConfig, l2_penalty, muzero_loss_terms, weighted_mean
-from lab.agent.loss import cross_entropy, step_scale
+from lab.agent.loss import step_scale
 from lab.nts.config import NTSConfig
 from lab.nts.model import SLAM
 from lab.nts.slam_metrics import batch_metrics
@@ -126,22 +123,6 @@ def _take_steps(x, idx):
     return jax.vmap(lambda xb, ib: xb[ib])(x, idx)
 
 
-def counterfactual_loss(model, params, hidden, batch: Batch):
-    """[B] reward cross-entropy of the goals tried from each window's first state, averaged
-    over the tried ones (0 where none was): hidden [B, h, h, c] (the root's), extras
-    "cf_actions" / "cf_rewards" / "cf_mask" [B, K+1, M] (`lab.nts.counterfactual`)."""
-    actions = jnp.asarray(batch.extras["cf_actions"][:, 0], jnp.int32)  # [B, M]
-    rewards = jnp.asarray(batch.extras["cf_rewards"][:, 0], jnp.float32)
-    mask = jnp.asarray(batch.extras["cf_mask"][:, 0], jnp.float32)
-    mask = mask * jnp.asarray(batch.step_mask, jnp.float32)[:, :1]  # a real decision's state
-    b, m = actions.shape
-    h = jnp.repeat(hidden, m, axis=0)  # [B * M, ...]
-    _, logits = model.dynamics(params, h, actions.reshape(-1))
-    target = model.to_support(rewards.reshape(-1), model.config.reward_support)
-    ce = cross_entropy(jax.lax.stop_gradient(target), logits).reshape(b, m)
-    return jnp.sum(ce * mask, axis=1) / jnp.maximum(jnp.sum(mask, axis=1), 1.0)
-
-
 def nts_loss(model, params, batch: Batch, cfg: NTSConfig, tcfg: TrainConfig):
     """(loss, aux): aux has every term, the SLAM metrics and "priorities" [B]."""
     un = model.unroll(params, batch, heads=False)  # the SLAM head decodes only idx's steps
@@ -161,11 +142,6 @@ def nts_loss(model, params, batch: Batch, cfg: NTSConfig, tcfg: TrainConfig):
     map_l = jnp.sum(map_l * mask * scale, axis=1)  # [B]
     pose_l = jnp.sum(pose_l * mask * scale, axis=1)  # [B]
     total = terms.total + cfg.map_weight * map_l + cfg.pose_weight * pose_l
-    cf = {}
-    if "cf_actions" in batch.extras:
-        cf_l = counterfactual_loss(model, params, un.hidden[:, 0], batch)
-        total = total + cfg.counterfactual_weight * cf_l
-        cf = {"counterfactual_loss": jnp.mean(cf_l)}
     l2 = l2_penalty(params)
     loss = weighted_mean(total, batch) + cfg.l2 * l2
     aux = {
@@ -175,7 +151,6 @@ def nts_loss(model, params, batch: Batch, cfg: NTSConfig, tcfg: TrainConfig):
         "policy_loss": jnp.mean(terms.policy),
         "map_loss": jnp.mean(map_l),
         "pose_loss": jnp.mean(pose_l),
-        **cf,
         "l2": l2,
         **metrics,
         "priorities": terms.priorities,
