@@ -75,7 +75,7 @@ def _by_settings(runs: list[dict], baselines: dict[str, dict]) -> dict[str, list
 
 
 def report(paths: list[Path], baseline_paths: list[Path] = (),
-           against_paths: list[Path] = ()) -> dict:
+           against_paths: list[Path] = (), pairs: list[tuple[str, str]] = ()) -> dict:
     runs = [json.loads(p.read_text()) for p in paths]
     baselines: dict[str, dict] = {}
     # their baselines only (e.g. a utility frontier run elsewhere), never their NTS agents
@@ -92,6 +92,11 @@ def report(paths: list[Path], baseline_paths: list[Path] = (),
     comparisons = [paired(a, averaged[a], b, baselines[b]) for a in averaged for b in baselines]
     plain = label[""]
     comparisons += [paired(plain, averaged[plain], a, averaged[a]) for a in averaged if a != plain]
+    for a, b in pairs:  # --compare: two settings of the same seeds
+        missing = [s for s in (a, b) if s not in label]
+        if missing:
+            raise SystemExit(f"--compare: no agent with the settings {missing[0]!r} in the inputs")
+        comparisons.append(paired(label[a], averaged[label[a]], label[b], averaged[label[b]]))
     # --against: another recipe's seeds, each settings' seed mean against theirs
     comparisons += [paired(label[s], averaged[label[s]], "against" + _suffix(s),
                            seed_average(reference[s])) for s in by_settings if s in reference]
@@ -113,10 +118,14 @@ def main() -> int:
     p.add_argument("--against", nargs="+", type=Path, default=[],
                    help="lab eval JSONs of another recipe's training seeds on the same "
                    "episodes: each settings' seed mean is paired with theirs")
+    p.add_argument("--compare", nargs=2, action="append", default=[], metavar=("A", "B"),
+                   help="also pair the settings A with the settings B (e.g. "
+                   "utility_prior=1 \"utility_prior=1,num_simulations=1,max_considered=1\"; "
+                   "'' is the plain checkpoint); repeatable")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     out = {"command": shlex.join(["python", "benchmarks/seed_average.py", *sys.argv[1:]]),
-           **report(args.runs, args.baselines, args.against)}
+           **report(args.runs, args.baselines, args.against, [tuple(c) for c in args.compare])}
     print(table(out["rows"]))
     for c in out["comparisons"]:
         print("-", describe(c))

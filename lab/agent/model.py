@@ -212,10 +212,13 @@ class MuZeroModel:
         temperature: float = 1.0,
         dirichlet_fraction: float | None = None,
         search: SearchConfig | None = None,
+        prior_bias: Any = None,
     ) -> PlanOutput:
         """Search from a batch of observations (jitted; one compile per SearchConfig and shape).
 
         invalid_actions: [B, A] bool, True = not allowed (masks the root).
+        prior_bias: [B, A] float added to the root's prior logits (an acting heuristic's
+          knowledge; the tree below the root keeps the model's own priors).
         temperature: muzero: visit-count sampling temperature (0 = most visited);
           gumbel: scale of the Gumbel noise (0 = greedy).
         dirichlet_fraction: root noise share (muzero); None = the search config's; 0 to evaluate.
@@ -229,6 +232,8 @@ class MuZeroModel:
             dirichlet_fraction = search.dirichlet_fraction
         if invalid_actions is not None:
             invalid_actions = jnp.asarray(invalid_actions, bool)
+        if prior_bias is not None:
+            prior_bias = jnp.asarray(prior_bias, jnp.float32)
         return fn(
             params,
             rng,
@@ -236,6 +241,7 @@ class MuZeroModel:
             invalid_actions,
             jnp.float32(temperature),
             jnp.float32(dirichlet_fraction),
+            prior_bias,
         )
 
     def _plan(
@@ -246,13 +252,17 @@ class MuZeroModel:
         invalid_actions,
         temperature,
         dirichlet_fraction,
+        prior_bias=None,
         *,
         search: SearchConfig,
     ) -> PlanOutput:
+        root = self.root_fn(params, obs)
+        if prior_bias is not None:
+            root = root.replace(prior_logits=root.prior_logits + prior_bias)
         return run_search(
             params,
             rng,
-            self.root_fn(params, obs),
+            root,
             self.recurrent_fn,
             search,
             invalid_actions,

@@ -19,9 +19,9 @@ import numpy as np
 from scipy import ndimage
 
 from lab.env.agent import Decision
-from lab.sim.fmm import BIG, fmm_distance
+from lab.sim.fmm import BIG
 from lab.sim.frontier import closed_frontier_regions
-from lab.sim.planner import nearest_in
+from lab.sim.goal_utility import distance_from, goal_points, robot_cell
 
 _BLACKLIST_CELLS = 10  # 0.5 m around a failed target
 # The camera sees the floor only from ~1.25 m ahead and maps up to 3.2 m, so a frontier point
@@ -29,7 +29,6 @@ _BLACKLIST_CELLS = 10  # 0.5 m around a failed target
 # such points are skipped while farther ones exist. 60 cells (3 m) and regions of >= 30 cells
 # were chosen on train-split scenes 0-5 (ahead of 1.5 m and 10 cells there).
 MIN_TARGET_CELLS = 60
-_ARRIVED_CELLS = 10
 _MAX_TRIES = 2  # decisions aimed at (nearly) the same frontier point before it is dropped
 _MIN_GAIN_M2 = 0.05
 
@@ -88,21 +87,15 @@ class FrontierAgent:
     def act(self, obs: dict, info: dict) -> Decision:
         self._learn(info)
         G = self.goals
-        trav = np.asarray(info["traversible"], bool)
         obstacle = np.asarray(info["map_obstacle"], bool)
         explored = np.asarray(info["map_explored"], bool)
         res = float(info["resolution"])
         ox, oy = info["grid_origin"]
-        x0, y0, side = info["map_frame"]
-        x, y = float(obs["pose"][0]), float(obs["pose"][1])
-        H, W = trav.shape
-        ri = min(max(int(math.floor((y - oy) / res)), 0), H - 1)
-        ci = min(max(int(math.floor((x - ox) / res)), 0), W - 1)
+        H, W = obstacle.shape
+        ri, ci = robot_cell(info, obs["pose"])
 
         labels, n = closed_frontier_regions(obstacle, explored, self.min_region)
-        t = trav.copy()
-        t[ri, ci] = True
-        dist = fmm_distance(t, (ri, ci))  # [H, W] cells from the robot
+        dist = distance_from(info, (ri, ci))  # [H, W] cells from the robot
         near = ndimage.minimum_filter(dist, size=5)  # frontier cells may hug walls
         if self._blacklist and n:
             bl = np.zeros((H, W), bool)
@@ -138,22 +131,12 @@ class FrontierAgent:
             self._last = None
             return Decision(action=action, extras={"frontier": None})
 
-        reach = dist < BIG
-        step = side / G
+        points = goal_points(dist < BIG, info, G, (ri, ci), np.flatnonzero(valid))
         best, action = math.inf, None
-        for a in np.flatnonzero(valid):
-            gi, gj = divmod(int(a), G)
-            cx, cy = x0 + (gj + 0.5) * step, y0 + (gi + 0.5) * step
-            r0 = int(round((y0 + gi * step - oy) / res))
-            r1 = int(round((y0 + (gi + 1) * step - oy) / res))
-            c0 = int(round((x0 + gj * step - ox) / res))
-            c1 = int(round((x0 + (gj + 1) * step - ox) / res))
-            snapped = nearest_in(reach, ((cy - oy) / res, (cx - ox) / res), (r0, r1, c0, c1))
-            if snapped is None or math.hypot(snapped[0] - ri, snapped[1] - ci) < _ARRIVED_CELLS:
-                continue  # a goal the robot already stands on would end the decision at once
-            d = math.hypot(snapped[0] - target[0], snapped[1] - target[1])
+        for a, p in points.items():
+            d = math.hypot(p[0] - target[0], p[1] - target[1])
             if d < best:
-                best, action = d, int(a)
+                best, action = d, a
         if action is None:
             action = int(self.rng.choice(np.flatnonzero(valid))) if valid.any() else 0
         self._last = (target, action, float(info["coverage_m2"]))

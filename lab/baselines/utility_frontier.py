@@ -14,40 +14,10 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 
 from lab.baselines.frontier_agent import FrontierAgent
-from lab.sim.fmm import BIG
-from lab.sim.mapping import VISION_RANGE_M
-from lab.sim.motion import FORWARD_STEP, TURN_ANGLE
-
-LAMBDA = 0.05  # per low-level step: gain halves every ~14 steps (3.5 m) of extra cost
-
-
-def region_utility(
-    mins: np.ndarray, pos: list, explored: np.ndarray, pose: tuple[float, float, float],
-    robot: tuple[int, int], resolution: float, lam: float,
-) -> np.ndarray:
-    """``[n]`` utilities of the regions whose nearest points ``pos`` lie ``mins [n]`` cells
-    (geodesic; BIG: unreachable, utility -inf) from the robot at cell ``robot`` with heading
-    ``pose[2]``, on a map whose seen cells are ``explored [H, W]``."""
-    H, W = explored.shape
-    unknown = cv2.integral((~explored).astype(np.uint8))  # [H + 1, W + 1]
-    reach = int(round(VISION_RANGE_M / resolution))
-    cells_per_step = FORWARD_STEP / resolution
-    out = np.full(len(mins), -np.inf)
-    for k, (r, c) in enumerate(pos):
-        if not mins[k] < BIG:
-            continue
-        r0, r1 = max(int(r) - reach, 0), min(int(r) + reach + 1, H)
-        c0, c1 = max(int(c) - reach, 0), min(int(c) + reach + 1, W)
-        gain = float(unknown[r1, c1] - unknown[r0, c1] - unknown[r1, c0] + unknown[r0, c0])
-        bearing = math.atan2(r - robot[0], c - robot[1])  # rows grow with y
-        turn = abs(math.remainder(bearing - float(pose[2]), math.tau))
-        cost = mins[k] / cells_per_step + turn / TURN_ANGLE
-        out[k] = gain * math.exp(-lam * cost)
-    return out
+from lab.sim.goal_utility import LAMBDA, point_utility
 
 
 class UtilityFrontierAgent(FrontierAgent):
@@ -72,6 +42,6 @@ class UtilityFrontierAgent(FrontierAgent):
               robot: tuple[int, int]) -> np.ndarray:
         pose = tuple(float(v) for v in obs["pose"][:3])
         explored = np.asarray(info["map_explored"], bool)
-        utility = region_utility(mins, pos, explored, pose, robot, float(info["resolution"]),
-                                 self.lam)
+        utility = point_utility(mins, pos, explored, pose[2], robot, float(info["resolution"]),
+                                self.lam)
         return np.argsort(-utility, kind="stable")

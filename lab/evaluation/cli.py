@@ -43,7 +43,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="search.FIELD=VALUE",
                    help="NTS agents act with this search setting (policy, num_simulations, "
-                   "max_considered, temperature, planner_map, stale_window); repeatable")
+                   "max_considered, temperature, planner_map, stale_window, utility_prior); "
+                   "repeatable")
     p.add_argument("--max-steps", type=int, default=1000, help="episode length (default 1000)")
     p.add_argument("--noise", action="store_true",
                    help="ANS's actuation and sensor noise; every agent refines its odometry "

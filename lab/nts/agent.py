@@ -39,10 +39,11 @@ from lab.nts.model import SLAM, build_model, init_params
 from lab.nts.preprocess import preprocess
 from lab.nts.slam_metrics import frame_metrics
 from lab.nts.targets import SlamTargets, decode_pose
+from lab.sim.goal_utility import LAMBDA, goal_log_utility
 
 # Acting settings a checkpoint can be evaluated with (`make_agent(search=...)`, `lab eval
 # --set search.X=...`), beside the config's own search fields.
-ACTING_FIELDS = ("temperature", "planner_map", "stale_window")
+ACTING_FIELDS = ("temperature", "planner_map", "stale_window", "utility_prior")
 # "sensor": the env plans on the robot's own map; "predicted": on the SLAM head's (the paper's).
 PLANNER_MAPS = ("sensor", "predicted")
 # Per decision (~25 steps), ANS-noise odometry drifts by a few cm and ~2 deg; a larger jump
@@ -78,11 +79,15 @@ class NTSAgent:
       seed: base seed of the search keys (re-seeded by `reset(seed=...)`).
       stale_window: goal cells chosen in the last N decisions that grew the robot's explored
         map by < 0.25 m^2 are masked at the root too (0 turns it off).
+      utility_prior: w >= 0; the root's prior logits get ``w * log(1 + utility)`` of each goal
+        cell (`lab.sim.goal_utility`, the utility frontier's score on the robot's own map), so
+        the search starts from the prior times ``(1 + utility) ** w`` (0 turns it off; needs
+        the planner's map, ``info["traversible"]``).
     """
 
     def __init__(self, cfg: NTSConfig, params: Any, planner_map: str = "sensor",
                  temperature: float = 0.0, seed: int = 0, stale_window: int = 4,
-                 stale_gain_m2: float = 0.25):
+                 stale_gain_m2: float = 0.25, utility_prior: float = 0.0):
         if planner_map not in PLANNER_MAPS:
             raise ConfigError(f"planner_map must be one of {PLANNER_MAPS}, got {planner_map!r}")
         check_params(params, cfg)
@@ -96,6 +101,9 @@ class NTSAgent:
         # a greedy search on a weak model otherwise oscillates between two spent goals.
         self.stale_window = int(stale_window)
         self.stale_gain_m2 = float(stale_gain_m2)
+        if not (np.isfinite(utility_prior) and utility_prior >= 0):
+            raise ConfigError(f"utility_prior must be a finite number >= 0, got {utility_prior!r}")
+        self.utility_prior = float(utility_prior)
         self._recent: list[tuple[int, bool]] = []  # (action, gained) of the last decisions
         self._last_action: int | None = None
         self._last_explored: float | None = None
@@ -155,8 +163,13 @@ class NTSAgent:
         self._key, key = jax.random.split(self._key)
         # greedy acting (evaluation) gets no Dirichlet root noise (muzero search; gumbel has none)
         noise = 0.0 if self.temperature == 0.0 else None
+        bias = None
+        if self.utility_prior > 0 and "traversible" in info:
+            lu = goal_log_utility(obs, info, cfg.goals, LAMBDA)
+            lu = np.where(np.isfinite(lu), lu, 0.0)
+            bias = (self.utility_prior * lu)[None].astype(np.float32)
         out = self._model.plan(self._params, key, x, ~valid[None], temperature=self.temperature,
-                               dirichlet_fraction=noise)
+                               dirichlet_fraction=noise, prior_bias=bias)
         self._tree = out.tree
         self._frame = tuple(float(v) for v in info["map_frame"])
         self._map_size = int(np.asarray(obs["map"]).shape[-1])

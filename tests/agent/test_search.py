@@ -129,3 +129,25 @@ def test_invalid_actions_never_chosen(policy):
         np.testing.assert_allclose(np.asarray(out.weights)[invalid], 0.0, atol=1e-6)
     greedy = fn(jax.random.PRNGKey(0), 0.0, 0.0)
     np.testing.assert_array_equal(np.asarray(greedy.action), [3, 3, 2])
+
+
+def test_a_prior_bias_moves_the_root_and_only_the_root():
+    """plan(prior_bias=...): the bias enters the root's prior logits (with one simulation and
+    one considered arm, the prior alone decides); the children keep the model's own priors."""
+    model = _state_bandit("gumbel")
+    obs = jnp.zeros((1, 2))
+    params = model.init(jax.random.PRNGKey(0), obs)
+    one = SearchConfig(policy="gumbel", num_simulations=1, max_num_considered_actions=1)
+    plain = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, search=one)
+    bias = np.zeros((1, 4), np.float32)
+    bias[0, 2] = 50.0  # arm 2 is not the best arm: only the bias can pick it
+    biased = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, search=one,
+                        prior_bias=bias)
+    assert int(biased.action[0]) == 2 != int(plain.action[0])
+    root = np.asarray(biased.tree.children_prior_logits[0, 0])
+    below = np.asarray(biased.tree.children_prior_logits[0, 1])
+    np.testing.assert_allclose(root - np.asarray(plain.tree.children_prior_logits[0, 0]),
+                               bias[0], atol=1e-5)
+    np.testing.assert_allclose(below, 0.0, atol=1e-6)  # the uniform prediction, unbiased
+    full = model.plan(params, jax.random.PRNGKey(1), obs, temperature=0.0, prior_bias=bias)
+    assert int(full.action[0]) == 2  # 16 simulations: a strong prior still steers the choice

@@ -67,6 +67,14 @@ def test_seeds_are_averaged_per_episode_and_paired(tmp_path):
     assert against[("trained", "against")]["se"] == pytest.approx(d.std(ddof=1) / 2, abs=1e-5)
     assert not any(b.startswith("against") for a, b in by)  # only with --against
     assert ("trained (num_simulations=1)", "against (num_simulations=1)") not in against
+    # --compare: two settings of the same seeds, e.g. a setting's search against its prior
+    pairs = {(c["a"], c["b"]): c["coverage_ratio"] for c in seed_average.report(
+        files, pairs=[("num_simulations=1", "")])["comparisons"]}
+    d = (np.add(p0, p1) - np.add(s0, s1)) / 2
+    assert pairs[("trained (num_simulations=1)", "trained")]["diff"] == pytest.approx(d.mean(),
+                                                                                     abs=1e-5)
+    with pytest.raises(SystemExit, match="max_considered=1"):
+        seed_average.report(files, pairs=[("", "max_considered=1")])
     bad = json.loads(files[1].read_text())
     bad["agents"]["runs/s1/agent.ckpt"]["episodes"][0]["seed"] = 9
     files[1].write_text(json.dumps(bad))

@@ -9,6 +9,7 @@ from lab.agent import CheckpointError, TreeView
 from lab.nts import NTSAgent, make_agent
 from lab.nts.agent import bounded_correction
 from lab.nts.config import ConfigError
+from lab.sim.goal_utility import LAMBDA, goal_log_utility
 
 from .nts_helpers import TINY, fake_obs_info
 
@@ -190,3 +191,32 @@ def test_the_stale_goal_mask_masks_goals_that_did_not_grow_the_map(agent):
     off.reset(obs, info, seed=0)
     for _ in range(3):
         assert off.act(obs, info).extras["stale_goals"].size == 0
+
+
+def test_the_utility_prior_steers_the_root_towards_the_goals_worth_most(agent):
+    """utility_prior=w adds w * log(1 + utility) of every goal cell (the utility frontier's
+    score on the robot's own map) to the root's prior logits; 0 leaves the search alone."""
+    obs, info = fake_obs_info(agent.cfg)
+    info = {**info, "traversible": np.ones((120, 120), bool)}
+    lu = goal_log_utility(obs, info, agent.goals, LAMBDA)
+    best = int(np.argmax(lu))
+    one = {"num_simulations": 1, "max_considered": 1}
+    plain = make_agent(config=TINY, goals=10, seed=0, search=one)
+    assert plain.utility_prior == 0.0
+    steered = make_agent(config=TINY, goals=10, seed=0, search={**one, "utility_prior": 100.0})
+    plain_pick = plain.act(obs, info).action
+    assert plain_pick != best  # the untrained prior would go elsewhere
+    d = steered.act(obs, info)
+    assert d.action == best
+    root = np.asarray(steered._tree.children_prior_logits[0, 0])
+    base = np.asarray(plain._tree.children_prior_logits[0, 0])
+    finite = np.isfinite(lu)
+    shift = (root - base - 100.0 * np.where(finite, lu, 0.0))  # mctx shifts logits by their max
+    np.testing.assert_allclose(shift, shift[0], atol=0.05)
+    # without the planner's map (an env that does not give one) the prior is left alone
+    no_map = {k: v for k, v in info.items() if k != "traversible"}
+    for a in (plain, steered):
+        a.reset(obs, no_map, seed=0)  # the same key, and no stale goals
+    assert steered.act(obs, no_map).action == plain.act(obs, no_map).action == plain_pick
+    with pytest.raises(ConfigError, match="utility_prior"):
+        NTSAgent(agent.cfg, agent.params, utility_prior=-1.0)
