@@ -87,7 +87,7 @@ class NTSAgent:
 
     def __init__(self, cfg: NTSConfig, params: Any, planner_map: str = "sensor",
                  temperature: float = 0.0, seed: int = 0, stale_window: int = 4,
-                 stale_gain_m2: float = 0.25, utility_prior: float = 0.0):
+                 stale_gain_m2: float = 0.25, utility_prior: float = 1.0):
         if planner_map not in PLANNER_MAPS:
             raise ConfigError(f"planner_map must be one of {PLANNER_MAPS}, got {planner_map!r}")
         check_params(params, cfg)

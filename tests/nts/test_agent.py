@@ -194,15 +194,16 @@ def test_the_stale_goal_mask_masks_goals_that_did_not_grow_the_map(agent):
 
 
 def test_the_utility_prior_steers_the_root_towards_the_goals_worth_most(agent):
-    """utility_prior=w adds w * log(1 + utility) of every goal cell (the utility frontier's
-    score on the robot's own map) to the root's prior logits; 0 leaves the search alone."""
+    """utility_prior=w (1 by default) adds w * log(1 + utility) of every goal cell (the
+    utility frontier's score on the robot's own map) to the root's prior logits; 0 leaves the
+    search alone."""
     obs, info = fake_obs_info(agent.cfg)
     info = {**info, "traversible": np.ones((120, 120), bool)}
     lu = goal_log_utility(obs, info, agent.goals, LAMBDA)
     best = int(np.argmax(lu))
     one = {"num_simulations": 1, "max_considered": 1}
-    plain = make_agent(config=TINY, goals=10, seed=0, search=one)
-    assert plain.utility_prior == 0.0
+    assert make_agent(config=TINY, goals=10, seed=0).utility_prior == 1.0
+    plain = make_agent(config=TINY, goals=10, seed=0, search={**one, "utility_prior": 0})
     steered = make_agent(config=TINY, goals=10, seed=0, search={**one, "utility_prior": 100.0})
     plain_pick = plain.act(obs, info).action
     assert plain_pick != best  # the untrained prior would go elsewhere
