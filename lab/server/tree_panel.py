@@ -5,7 +5,8 @@ visits; choosing one steps down, "Up" steps back, "Best child" follows the most 
 (ties: the higher Q; the search's principal line), "Root" goes back. The root child the agent
 acted on is marked: Gumbel search picks it among the most visited by its score (Gumbel noise
 + prior logit + a transform of Q), and the stale-goal mask may rule a goal out, so it need not
-be the best child. At every node the tab shows what the model imagines there: the SLAM head's
+be the best child. A root child's prior is the one the search started from: the network's
+times the goal's utility factor (`lab.sim.goal_utility`). At every node the tab shows what the model imagines there: the SLAM head's
 map and pose of the last few nodes of the branch side by side (each with the goal cell whose
 imagined drive led to it), and the imagined explored area, clipped to the scene's explorable
 area (the model's raw estimate is named when it is larger). `TreePanel.select` and friends are
@@ -51,7 +52,8 @@ BEST_CHILD_NOTE = (
     "**Best child**: the child the search visited most (ties: the higher Q), its principal "
     "line. **agent's choice**: the root child the agent acted on; Gumbel search picks it among "
     "the most visited by its score (Gumbel noise + prior + Q), and the stale-goal mask can rule "
-    "a goal out, so it may differ from the best child."
+    "a goal out, so it may differ from the best child. At the root, P is the network's prior "
+    "times the goal's utility factor (unseen floor in sensor range against the path's cost)."
 )
 CHOICE_MARK = "· agent's choice"
 
