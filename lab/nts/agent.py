@@ -299,7 +299,8 @@ def make_agent(checkpoint: str | Path | None = None, goals: int | None = 10, see
     ``config`` (no checkpoint only, for tests and fresh runs): build an untrained agent.
     ``search``: settings that replace the checkpoint's or config's search (`SEARCH_FIELDS`:
     policy, num_simulations, max_considered) and the acting ones (`ACTING_FIELDS`:
-    temperature, planner_map, stale_window), e.g. ``{"max_considered": 4, "stale_window": 0}``.
+    temperature, planner_map, stale_window, utility_prior), e.g. ``{"max_considered": 4,
+    "stale_window": 0}``.
     Raises CheckpointError (missing/corrupt/mismatched file) or ConfigError.
     """
     search = dict(search or {})

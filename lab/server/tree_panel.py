@@ -6,11 +6,11 @@ visits; choosing one steps down, "Up" steps back, "Best child" follows the most 
 acted on is marked: Gumbel search picks it among the most visited by its score (Gumbel noise
 + prior logit + a transform of Q), and the stale-goal mask may rule a goal out, so it need not
 be the best child. A root child's prior is the one the search started from: the network's
-times the goal's utility factor (`lab.sim.goal_utility`). At every node the tab shows what the model imagines there: the SLAM head's
-map and pose of the last few nodes of the branch side by side (each with the goal cell whose
-imagined drive led to it), and the imagined explored area, clipped to the scene's explorable
-area (the model's raw estimate is named when it is larger). `TreePanel.select` and friends are
-the same walk for tests and scripts.
+times the goal's utility factor (`lab.sim.goal_utility`). At every node the tab shows what the
+model imagines there: the SLAM head's map and pose of the last few nodes of the branch side
+by side (each with the goal cell whose imagined drive led to it), and the imagined explored
+area, clipped to the scene's explorable area (the model's raw estimate is named when it is
+larger). `TreePanel.select` and friends are the same walk for tests and scripts.
 """
 
 from __future__ import annotations

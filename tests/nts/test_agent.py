@@ -197,27 +197,30 @@ def test_the_utility_prior_steers_the_root_towards_the_goals_worth_most(agent):
     """utility_prior=w (1 by default) adds w * log(1 + utility) of every goal cell (the
     utility frontier's score on the robot's own map) to the root's prior logits; 0 leaves the
     search alone."""
+    assert agent.utility_prior == 1.0
     obs, info = fake_obs_info(agent.cfg)
     info = {**info, "traversible": np.ones((120, 120), bool)}
     lu = goal_log_utility(obs, info, agent.goals, LAMBDA)
     best = int(np.argmax(lu))
-    one = {"num_simulations": 1, "max_considered": 1}
-    assert make_agent(config=TINY, goals=10, seed=0).utility_prior == 1.0
-    plain = make_agent(config=TINY, goals=10, seed=0, search={**one, "utility_prior": 0})
-    steered = make_agent(config=TINY, goals=10, seed=0, search={**one, "utility_prior": 100.0})
-    plain_pick = plain.act(obs, info).action
-    assert plain_pick != best  # the untrained prior would go elsewhere
-    d = steered.act(obs, info)
-    assert d.action == best
-    root = np.asarray(steered._tree.children_prior_logits[0, 0])
-    base = np.asarray(plain._tree.children_prior_logits[0, 0])
-    finite = np.isfinite(lu)
-    shift = (root - base - 100.0 * np.where(finite, lu, 0.0))  # mctx shifts logits by their max
-    np.testing.assert_allclose(shift, shift[0], atol=0.05)
-    # without the planner's map (an env that does not give one) the prior is left alone
-    no_map = {k: v for k, v in info.items() if k != "traversible"}
-    for a in (plain, steered):
-        a.reset(obs, no_map, seed=0)  # the same key, and no stale goals
-    assert steered.act(obs, no_map).action == plain.act(obs, no_map).action == plain_pick
+
+    def act(w, i=info):
+        agent.utility_prior = w
+        agent.reset(obs, i, seed=0)  # the same key, and no stale goals
+        d = agent.act(obs, i)
+        return d, np.asarray(agent._tree.children_prior_logits[0, 0])
+
+    try:
+        plain, base = act(0.0)
+        assert plain.action != best  # the untrained prior would go elsewhere
+        steered, root = act(100.0)
+        assert steered.action == best
+        finite = np.isfinite(lu)
+        shift = root - base - 100.0 * np.where(finite, lu, 0.0)  # mctx shifts logits by their max
+        np.testing.assert_allclose(shift, shift[0], atol=0.05)
+        # without the planner's map (an env that does not give one) the prior is left alone
+        no_map = {k: v for k, v in info.items() if k != "traversible"}
+        assert act(100.0, no_map)[0].action == act(0.0, no_map)[0].action == plain.action
+    finally:
+        agent.utility_prior = 1.0
     with pytest.raises(ConfigError, match="utility_prior"):
         NTSAgent(agent.cfg, agent.params, utility_prior=-1.0)
