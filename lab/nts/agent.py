@@ -9,6 +9,10 @@ whose extras carry the tree's depth (``tree_depth``, `lab.agent.tree_depth`) and
 same for any node of the last search tree. With ``planner_map="predicted"`` the extras also
 carry ``planner_obstacle``: the predicted obstacles on the scene grid, for the env's planner.
 
+The utility prior (``utility_prior``, 1 by default): before the search, the root's prior
+logits get ``w * log(1 + utility)`` of every goal cell, the utility frontier's score of the
+cell on the robot's own map (`lab.sim.goal_utility`); the tree below keeps the model's priors.
+
 Pose correction (ANS's pose estimator's role): when the env's pose sensor is noisy
 (``info["pose_noise"]``) and the env runs no pose estimator of its own, the extras carry
 ``corrected_pose``: the sensor pose moved towards the SLAM head's root pose
@@ -101,9 +105,13 @@ class NTSAgent:
         # a greedy search on a weak model otherwise oscillates between two spent goals.
         self.stale_window = int(stale_window)
         self.stale_gain_m2 = float(stale_gain_m2)
-        if not (np.isfinite(utility_prior) and utility_prior >= 0):
+        try:
+            w = float(utility_prior)
+        except (TypeError, ValueError):
+            w = float("nan")
+        if not (np.isfinite(w) and w >= 0):
             raise ConfigError(f"utility_prior must be a finite number >= 0, got {utility_prior!r}")
-        self.utility_prior = float(utility_prior)
+        self.utility_prior = w
         self._recent: list[tuple[int, bool]] = []  # (action, gained) of the last decisions
         self._last_action: int | None = None
         self._last_explored: float | None = None
@@ -163,6 +171,8 @@ class NTSAgent:
         self._key, key = jax.random.split(self._key)
         # greedy acting (evaluation) gets no Dirichlet root noise (muzero search; gumbel has none)
         noise = 0.0 if self.temperature == 0.0 else None
+        # The map's information gain per goal: what the model's one-step foresight ranks
+        # poorly and the robot's own map knows (docs/results.md, the hard split).
         bias = None
         if self.utility_prior > 0 and "traversible" in info:
             lu = goal_log_utility(obs, info, cfg.goals, LAMBDA)

@@ -258,5 +258,7 @@ def test_registry_names_the_shipped_agents():
     assert not is_nts("frontier") and not is_nts("ntsx")
     assert make_agent("nts4").goals == 4 and make_agent("nts10").goals == 10
     assert make_agent("nts10", search={"stale_window": 0}).stale_window == 0
+    assert make_agent("nts10").utility_prior == 1.0
+    assert make_agent("nts10", search={"utility_prior": 0}).utility_prior == 0.0
     with pytest.raises(ValueError, match="unknown search setting"):
         make_agent("nts10", search={"discount": 0.9})

@@ -222,5 +222,6 @@ def test_the_utility_prior_steers_the_root_towards_the_goals_worth_most(agent):
         assert act(100.0, no_map)[0].action == act(0.0, no_map)[0].action == plain.action
     finally:
         agent.utility_prior = 1.0
-    with pytest.raises(ConfigError, match="utility_prior"):
-        NTSAgent(agent.cfg, agent.params, utility_prior=-1.0)
+    for bad in (-1.0, float("inf"), "much", None):
+        with pytest.raises(ConfigError, match="utility_prior"):
+            NTSAgent(agent.cfg, agent.params, utility_prior=bad)
